@@ -1,0 +1,77 @@
+"""The assembly file: the physical tree a person bolted together (input of the virtual bus)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from ..errors import AssemblyError
+
+
+class Mounted(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = Field(pattern=r"^[A-Za-z0-9_\-]+$", description="label of this unit in the file")
+    module: str = Field(description="catalog module name")
+    parent: str | None = Field(None, description="label of the module it hangs on; none for the base")
+    connector: str | None = Field(None, description="connector of the parent it hangs on")
+    omega_deg: float = Field(0.0, description="mount rotation about the common connector Z")
+    serial: int | None = Field(None, ge=0, le=0xFFFFFFFF, description="unit serial; default from file order")
+
+
+class Assembly(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str
+    summary: str = ""
+    modules: tuple[Mounted, ...] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _tree(self) -> "Assembly":
+        names = [m.name for m in self.modules]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise ValueError(f"module labels repeat: {sorted(dup)}")
+        roots = [m.name for m in self.modules if m.parent is None]
+        if roots != [self.modules[0].name]:
+            raise ValueError(f"the first module is the base and the only one without a parent; roots: {roots}")
+        used = set()
+        for i, m in enumerate(self.modules):
+            if m.parent is None:
+                continue
+            if m.parent not in names[:i]:
+                raise ValueError(f"modules.{i} ({m.name}): parent {m.parent!r} must be listed before it")
+            if m.connector is None:
+                raise ValueError(f"modules.{i} ({m.name}): name the parent connector it hangs on")
+            if (m.parent, m.connector) in used:
+                raise ValueError(f"modules.{i} ({m.name}): {m.parent}.{m.connector} already holds a module")
+            used.add((m.parent, m.connector))
+        return self
+
+    def serial_of(self, index: int) -> int:
+        serial = self.modules[index].serial
+        return serial if serial is not None else 1001 + index
+
+    def children(self, name: str) -> list[Mounted]:
+        return [m for m in self.modules if m.parent == name]
+
+
+def parse_assembly(data: object, source: str = "assembly") -> Assembly:
+    try:
+        return Assembly.model_validate(data)
+    except ValidationError as e:
+        lines = [f"{source}: {'.'.join(str(p) for p in err['loc']) or '(top level)'}: {err['msg']}" for err in e.errors()]
+        raise AssemblyError("\n".join(lines)) from None
+
+
+def load_assembly(path: Path | str) -> Assembly:
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as e:
+        raise AssemblyError(f"{path}: cannot read: {e.strerror}") from None
+    except yaml.YAMLError as e:
+        raise AssemblyError(f"{path}: not valid YAML: {e}") from None
+    return parse_assembly(data, str(path))

@@ -1,0 +1,78 @@
+"""ESC register addresses and bit layouts (ETG.1000 / ESC datasheets) used by plugwork."""
+
+TYPE = 0x0000
+REVISION = 0x0001
+BUILD = 0x0002
+FMMU_COUNT = 0x0004
+SM_COUNT = 0x0005
+RAM_SIZE = 0x0006
+PORT_DESCRIPTOR = 0x0007
+FEATURES = 0x0008
+STATION_ADDRESS = 0x0010
+STATION_ALIAS = 0x0012
+DL_CONTROL = 0x0100
+DL_STATUS = 0x0110
+AL_CONTROL = 0x0120
+AL_STATUS = 0x0130
+AL_STATUS_CODE = 0x0134
+EEPROM_CONFIG = 0x0500
+EEPROM_CONTROL = 0x0502
+EEPROM_ADDRESS = 0x0504
+EEPROM_DATA = 0x0508
+
+REGISTER_SPACE = 0x1000
+
+# SII EEPROM word addresses
+SII_ALIAS = 0x04
+SII_CHECKSUM = 0x07
+SII_VENDOR_ID = 0x08
+SII_PRODUCT_CODE = 0x0A
+SII_REVISION = 0x0C
+SII_SERIAL = 0x0E
+SII_STD_RX_MAILBOX = 0x18
+SII_SIZE = 0x3E
+SII_VERSION = 0x3F
+SII_FIRST_CATEGORY = 0x40
+
+CAT_STRINGS = 10
+CAT_GENERAL = 30
+CAT_END = 0xFFFF
+
+EEPROM_CMD_READ = 0x0100
+EEPROM_BUSY = 0x8000
+
+AL_INIT, AL_PREOP, AL_BOOT, AL_SAFEOP, AL_OP = 1, 2, 3, 4, 8
+
+#: Order in which an ESC passes a frame on after its processing unit (port 0 comes last).
+PROCESSING_ORDER = (3, 1, 2)
+_CYCLE = (0, 3, 1, 2)
+
+
+def next_port(port: int) -> int:
+    """The port a frame goes to after the one it came in on (or was looped back at)."""
+    return _CYCLE[(_CYCLE.index(port) + 1) % 4]
+
+
+def dl_status(implemented: tuple[int, ...], connected: set[int]) -> int:
+    """Register 0x0110 of an ESC whose ports in `connected` have a live partner.
+
+    Bit 0 PDI operational; bits 4-7 physical link on ports 0-3; for port p bit 8+2p is
+    "loop closed" and bit 9+2p "communication established".
+    """
+    value = 0x0001
+    for p in range(4):
+        if p in connected and p in implemented:
+            value |= (1 << (4 + p)) | (1 << (9 + 2 * p))
+        else:
+            value |= 1 << (8 + 2 * p)
+    return value
+
+
+def open_ports(dl: int) -> tuple[int, ...]:
+    """Ports whose loop is open and whose communication is established."""
+    return tuple(p for p in range(4) if not dl & (1 << (8 + 2 * p)) and dl & (1 << (9 + 2 * p)))
+
+
+def implemented_ports(descriptor: int) -> tuple[int, ...]:
+    """Register 0x0007: two bits per port, 00 = not implemented."""
+    return tuple(p for p in range(4) if (descriptor >> (2 * p)) & 0b11)

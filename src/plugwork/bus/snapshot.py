@@ -1,0 +1,92 @@
+"""The bus snapshot: what a master reads of every slave, in ring order.
+
+It is the single input of everything downstream, so that a snapshot saved as JSON
+reproduces the same model byte for byte.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from ..errors import SnapshotError
+from .registers import implemented_ports, open_ports
+
+U32 = Field(ge=0, le=0xFFFFFFFF)
+
+
+class SlaveRecord(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    position: int = Field(ge=1, description="1-based place on the ring")
+    dl_status: int | None = Field(None, ge=0, le=0xFFFF, description="register 0x0110")
+    open_ports: tuple[int, ...] | None = Field(None, description="instead of dl_status: ports with a partner")
+    port_descriptor: int = Field(ge=0, le=0xFF, description="register 0x0007")
+    vendor_id: int = U32
+    product_code: int = U32
+    revision: int = U32
+    serial: int = U32
+
+    @model_validator(mode="after")
+    def _one_port_source(self) -> "SlaveRecord":
+        if (self.dl_status is None) == (self.open_ports is None):
+            raise ValueError("give exactly one of dl_status and open_ports")
+        if self.open_ports is not None:
+            if any(p not in (0, 1, 2, 3) for p in self.open_ports) or len(set(self.open_ports)) != len(self.open_ports):
+                raise ValueError(f"open_ports must be distinct ports 0..3, got {list(self.open_ports)}")
+        return self
+
+    @property
+    def ports_open(self) -> tuple[int, ...]:
+        if self.open_ports is not None:
+            return tuple(sorted(self.open_ports))
+        return open_ports(self.dl_status)
+
+    @property
+    def ports_implemented(self) -> tuple[int, ...]:
+        return implemented_ports(self.port_descriptor)
+
+
+class BusSnapshot(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    slaves: tuple[SlaveRecord, ...]
+
+    @model_validator(mode="after")
+    def _positions(self) -> "BusSnapshot":
+        for i, s in enumerate(self.slaves, start=1):
+            if s.position != i:
+                raise ValueError(f"slaves.{i - 1}: position {s.position} where {i} was expected (ring order 1..N)")
+        return self
+
+    def to_json(self) -> str:
+        return json.dumps(self.model_dump(mode="json", exclude_none=True), indent=2) + "\n"
+
+
+def parse_snapshot(data: object, source: str = "snapshot") -> BusSnapshot:
+    try:
+        return BusSnapshot.model_validate(data)
+    except ValidationError as e:
+        lines = []
+        for err in e.errors():
+            loc = list(err["loc"])
+            where = ".".join(str(p) for p in loc) or "(top level)"
+            if len(loc) >= 2 and loc[0] == "slaves" and isinstance(loc[1], int):
+                where = f"slave at index {loc[1]} (position {loc[1] + 1})" + (
+                    f", field {'.'.join(str(p) for p in loc[2:])}" if len(loc) > 2 else ""
+                )
+            lines.append(f"{source}: {where}: {err['msg']}")
+        raise SnapshotError("\n".join(lines)) from None
+
+
+def load_snapshot(path: Path | str) -> BusSnapshot:
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except OSError as e:
+        raise SnapshotError(f"{path}: cannot read: {e.strerror}") from None
+    except json.JSONDecodeError as e:
+        raise SnapshotError(f"{path}: not valid JSON: {e}") from None
+    return parse_snapshot(data, str(path))

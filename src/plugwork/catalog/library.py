@@ -1,0 +1,112 @@
+"""Loading module descriptions from catalog folders and looking them up by identifier."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable
+
+import yaml
+from pydantic import ValidationError
+
+from ..errors import CatalogError
+from .schema import Identifier, ModuleDescription
+
+DEFAULT_DIR = Path(__file__).with_name("modules")
+
+
+def describe_validation_error(source: str, err: ValidationError) -> str:
+    """One line per problem, each naming the file and the dotted field."""
+    lines = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        lines.append(f"{source}: {loc}: {e['msg']}")
+    return "\n".join(lines)
+
+
+def load_yaml(path: Path) -> object:
+    try:
+        return yaml.safe_load(path.read_text())
+    except OSError as e:
+        raise CatalogError(f"{path}: cannot read: {e.strerror}") from None
+    except yaml.YAMLError as e:
+        raise CatalogError(f"{path}: not valid YAML: {e}") from None
+
+
+def load_description(path: Path) -> ModuleDescription:
+    data = load_yaml(path)
+    try:
+        desc = ModuleDescription.model_validate(data)
+    except ValidationError as e:
+        raise CatalogError(describe_validation_error(str(path), e)) from None
+    return _resolve_meshes(desc, path.parent)
+
+
+def _resolve_meshes(desc: ModuleDescription, folder: Path) -> ModuleDescription:
+    """Mesh files are named relative to their description; make them absolute once."""
+    def fix(geoms):
+        return [
+            g.model_copy(update={"shape": g.shape.model_copy(update={"mesh": str((folder / g.shape.mesh).resolve())})})
+            if g.shape.mesh and not Path(g.shape.mesh).is_absolute() else g
+            for g in geoms
+        ]
+    if not any(g.shape.mesh for b in desc.bodies for g in (*b.visual, *b.collision)):
+        return desc
+    bodies = [b.model_copy(update={"visual": fix(b.visual), "collision": fix(b.collision)}) for b in desc.bodies]
+    return desc.model_copy(update={"bodies": bodies})
+
+
+@dataclass(frozen=True)
+class Catalog:
+    """Module descriptions by product code; later folders override earlier ones."""
+
+    by_code: dict[int, ModuleDescription]
+    sources: dict[int, Path]
+    folders: tuple[Path, ...] = field(default=())
+
+    def lookup(self, product_code: int, *, where: str = "") -> ModuleDescription:
+        prefix = f"{where}: " if where else ""
+        try:
+            ident = Identifier.from_product_code(product_code)
+        except ValueError as e:
+            raise CatalogError(f"{prefix}{e}") from None
+        desc = self.by_code.get(product_code)
+        if desc is None:
+            folders = ", ".join(str(f) for f in self.folders)
+            raise CatalogError(f"{prefix}unknown module {ident}: not in the catalog ({folders})")
+        return desc
+
+    def by_name(self, name: str, *, where: str = "") -> ModuleDescription:
+        for desc in self.by_code.values():
+            if desc.name == name:
+                return desc
+        prefix = f"{where}: " if where else ""
+        raise CatalogError(f"{prefix}no module named {name!r} in the catalog; known: {', '.join(self.names())}")
+
+    def names(self) -> list[str]:
+        return sorted(d.name for d in self.by_code.values())
+
+
+def load_catalog(folders: Iterable[Path | str] = (), *, include_default: bool = True) -> Catalog:
+    """The default family, then each user folder layered over it (same identifier: later wins)."""
+    chain = ([DEFAULT_DIR] if include_default else []) + [Path(f) for f in folders]
+    by_code: dict[int, ModuleDescription] = {}
+    sources: dict[int, Path] = {}
+    for folder in chain:
+        if not folder.is_dir():
+            raise CatalogError(f"{folder}: catalog folder does not exist")
+        seen: dict[int, Path] = {}
+        for path in sorted(folder.glob("*.yaml")):
+            desc = load_description(path)
+            code = desc.identifier.product_code
+            if code in seen:
+                raise CatalogError(f"{path}: identifier {desc.identifier} already described by {seen[code]}")
+            seen[code] = path
+            by_code[code] = desc
+            sources[code] = path
+    names = [d.name for d in by_code.values()]
+    for name in set(names):
+        if names.count(name) > 1:
+            clash = [str(sources[c]) for c, d in by_code.items() if d.name == name]
+            raise CatalogError(f"module name {name!r} is used by several identifiers: {', '.join(clash)}")
+    return Catalog(by_code=by_code, sources=sources, folders=tuple(chain))

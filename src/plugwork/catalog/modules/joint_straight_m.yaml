@@ -1,0 +1,66 @@
+# plugwork default module family: joint_straight_m
+identifier: {type: joint, id: 1, size: medium, revision: 1}
+name: joint_straight_m
+kind: joint
+summary: 'Straight joint, medium: 90.0 N m peak, torque sensing; distal connector on ESC port 1.'
+escs:
+- implemented: [0, 1]
+  ports: {0: input, 1: output}
+connectors:
+- {name: input, gender: female, type: emi, size: medium, body: proximal}
+- name: output
+  gender: male
+  type: emi
+  size: medium
+  body: distal
+  pose:
+    xyz: [0, 0, 0.045]
+    rpy: [0, 0, 0]
+bodies:
+- name: proximal
+  mass: 1.6
+  com: [0, 0, 0.036]
+  inertia: {ixx: 0.0020633, iyy: 0.0020633, izz: 0.00242}
+  visual:
+  - shape:
+      cylinder: [0.055, 0.08]
+    origin:
+      xyz: [0, 0, 0.04]
+      rpy: [0, 0, 0]
+    rgba: [0.2, 0.35, 0.7, 1.0]
+  collision:
+  - shape:
+      cylinder: [0.055, 0.08]
+    origin:
+      xyz: [0, 0, 0.04]
+      rpy: [0, 0, 0]
+    rgba: [0.2, 0.35, 0.7, 1.0]
+- name: distal
+  mass: 0.8
+  com: [0, 0, 0.02025]
+  inertia: {ixx: 0.00074, iyy: 0.00074, izz: 0.00121}
+  visual:
+  - shape:
+      cylinder: [0.055, 0.045]
+    origin:
+      xyz: [0, 0, 0.0225]
+      rpy: [0, 0, 0]
+    rgba: [0.6, 0.6, 0.62, 1.0]
+  collision:
+  - shape:
+      cylinder: [0.055, 0.045]
+    origin:
+      xyz: [0, 0, 0.0225]
+      rpy: [0, 0, 0]
+    rgba: [0.6, 0.6, 0.62, 1.0]
+joint:
+  type: revolute
+  parent: proximal
+  child: distal
+  origin:
+    xyz: [0, 0, 0.08]
+  limits: {lower: -3.0, upper: 3.0, velocity: 3.2, acceleration: 12.0, effort: 90.0}
+  gear_ratio: 100
+  rotor_inertia: 1.6e-05
+  friction: {viscous: 0.8, coulomb: 0.6}
+  home: 0.0

@@ -1,0 +1,298 @@
+"""The module description: what the catalog knows about one module type and revision.
+
+Units are SI. Frames follow the convention of the project (connector Z points downstream):
+the *input frame* of a module is its upstream connector; a joint module's proximal body
+lives in the input frame and its distal body in the joint frame, whose Z is the axis.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+MODULE_TYPES = {"joint": 1, "base": 2, "end_effector": 3, "link": 4, "hub": 5}
+MODULE_SIZES = {"small": 1, "medium": 2, "large": 3}
+#: Vendor id written into the SII of the default module family.
+PLUGWORK_VENDOR_ID = 0x00504C57
+
+ModuleTypeName = Literal["joint", "base", "end_effector", "link", "hub"]
+SizeName = Literal["small", "medium", "large"]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Identifier(_Strict):
+    """Key of the catalog; travels in the SII product code."""
+
+    type: ModuleTypeName
+    id: int = Field(ge=0, le=255)
+    size: SizeName
+    revision: int = Field(ge=0, le=255)
+
+    @property
+    def product_code(self) -> int:
+        return (MODULE_TYPES[self.type] << 24) | (self.id << 16) | (MODULE_SIZES[self.size] << 8) | self.revision
+
+    @classmethod
+    def from_product_code(cls, code: int) -> "Identifier":
+        """Decode; raises ValueError when the type or size field holds no known value."""
+        types = {v: k for k, v in MODULE_TYPES.items()}
+        sizes = {v: k for k, v in MODULE_SIZES.items()}
+        t, i, s, r = (code >> 24) & 0xFF, (code >> 16) & 0xFF, (code >> 8) & 0xFF, code & 0xFF
+        if code >> 32 or t not in types or s not in sizes:
+            raise ValueError(f"product code 0x{code:08X} has type {t} / size {s}, not a module identifier")
+        return cls(type=types[t], id=i, size=sizes[s], revision=r)
+
+    def __str__(self) -> str:
+        return f"{self.type} id={self.id} size={self.size} rev={self.revision} (product code 0x{self.product_code:08X})"
+
+
+class Pose(_Strict):
+    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def is_identity(self) -> bool:
+        return not any(self.xyz) and not any(self.rpy)
+
+
+class Inertia(_Strict):
+    """Inertia tensor about the centre of mass, in the body frame's axes (kg m²)."""
+
+    ixx: float
+    iyy: float
+    izz: float
+    ixy: float = 0.0
+    ixz: float = 0.0
+    iyz: float = 0.0
+
+    def matrix(self) -> np.ndarray:
+        return np.array(
+            [[self.ixx, self.ixy, self.ixz], [self.ixy, self.iyy, self.iyz], [self.ixz, self.iyz, self.izz]]
+        )
+
+    @model_validator(mode="after")
+    def _physical(self) -> "Inertia":
+        principal = np.linalg.eigvalsh(self.matrix())
+        if principal[0] <= 0:
+            raise ValueError(f"inertia tensor is not positive definite (principal moments {principal.tolist()})")
+        a, b, c = principal
+        tol = 1e-9 * c
+        if a + b < c - tol:
+            raise ValueError(
+                f"principal moments {principal.tolist()} break the triangle inequality (no real body has them)"
+            )
+        return self
+
+
+class Shape(_Strict):
+    """Exactly one of box [x, y, z], cylinder [radius, length] (along Z), sphere radius, mesh file."""
+
+    box: tuple[float, float, float] | None = None
+    cylinder: tuple[float, float] | None = None
+    sphere: float | None = None
+    mesh: str | None = None
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+
+    @model_validator(mode="after")
+    def _one(self) -> "Shape":
+        given = [k for k in ("box", "cylinder", "sphere", "mesh") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of box, cylinder, sphere, mesh (got {given or 'none'})")
+        dims = self.box or self.cylinder or ((self.sphere,) if self.sphere is not None else ())
+        if any(d <= 0 for d in dims):
+            raise ValueError(f"{given[0]} dimensions must be positive, got {dims}")
+        return self
+
+
+class Geometry(_Strict):
+    shape: Shape
+    origin: Pose = Pose()
+    rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.72, 1.0)
+
+
+class Body(_Strict):
+    name: str
+    mass: float = Field(gt=0, description="kg; every body of a module moves once the module is mounted")
+    com: tuple[float, float, float] = Field(description="centre of mass in the body frame (m)")
+    inertia: Inertia
+    visual: list[Geometry] = []
+    collision: list[Geometry] = []
+
+
+class Connector(_Strict):
+    name: str
+    body: str | None = Field(None, description="body carrying it; default the module's first body")
+    pose: Pose = Pose()
+    gender: Literal["male", "female"]
+    type: str = "emi"
+    size: SizeName = "medium"
+
+    def mates_with(self, other: "Connector") -> bool:
+        return self.gender != other.gender and self.type == other.type and self.size == other.size
+
+
+class Esc(_Strict):
+    """One slave controller: its implemented ports and what each port serves.
+
+    A port serves a connector (by name), the master (``master``, base port 0 only) or
+    another ESC of the same module (``esc1``: that ESC's port 0 is wired to this port).
+    """
+
+    implemented: tuple[int, ...]
+    ports: dict[int, str]
+
+    @field_validator("implemented")
+    @classmethod
+    def _ports(cls, v: tuple[int, ...]) -> tuple[int, ...]:
+        if 0 not in v or any(p not in (0, 1, 2, 3) for p in v) or len(set(v)) != len(v):
+            raise ValueError(f"implemented ports must be distinct values of 0..3 including 0, got {list(v)}")
+        return tuple(sorted(v))
+
+    @property
+    def port_descriptor(self) -> int:
+        """Register 0x0007: 0b11 (MII) for every implemented port, 0b00 otherwise."""
+        return sum(0b11 << (2 * p) for p in self.implemented)
+
+
+class Limits(_Strict):
+    lower: float
+    upper: float
+    velocity: float = Field(gt=0)
+    acceleration: float = Field(gt=0)
+    effort: float = Field(gt=0)
+
+    @model_validator(mode="after")
+    def _range(self) -> "Limits":
+        if not self.lower < self.upper:
+            raise ValueError(f"lower ({self.lower}) must be below upper ({self.upper})")
+        return self
+
+
+class Friction(_Strict):
+    viscous: float = Field(0.0, ge=0, description="N m s / rad at the output")
+    coulomb: float = Field(0.0, ge=0, description="N m at the output")
+
+
+class Joint(_Strict):
+    type: Literal["revolute", "prismatic"]
+    parent: str = "proximal"
+    child: str = "distal"
+    origin: Pose = Field(description="T(input -> joint): the joint frame in the parent body frame")
+    limits: Limits
+    gear_ratio: float = Field(1.0, gt=0)
+    rotor_inertia: float = Field(0.0, ge=0, description="kg m² on the motor side")
+    friction: Friction = Friction()
+    home: float = 0.0
+
+    @property
+    def armature(self) -> float:
+        """Rotor inertia reflected to the output: what MuJoCo calls armature."""
+        return self.rotor_inertia * self.gear_ratio**2
+
+
+class Tcp(_Strict):
+    body: str | None = None
+    pose: Pose
+
+
+class ModuleDescription(_Strict):
+    identifier: Identifier
+    vendor_id: int = PLUGWORK_VENDOR_ID
+    name: str = Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*$")
+    kind: str = Field(description="semantic purpose: joint, link, base, hub, gripper, tool_exchanger, pen, ...")
+    summary: str = ""
+    escs: list[Esc] = Field(min_length=1)
+    connectors: list[Connector]
+    bodies: list[Body] = Field(min_length=1)
+    joint: Joint | None = None
+    tcp: Tcp | None = None
+
+    @property
+    def is_base(self) -> bool:
+        return self.identifier.type == "base"
+
+    @property
+    def input(self) -> Connector | None:
+        """The upstream connector (None for a base, whose port 0 faces the master)."""
+        name = self.escs[0].ports.get(0)
+        return None if self.is_base else self.connector(name)
+
+    @property
+    def outputs(self) -> list[Connector]:
+        """Downstream connectors in declared order: the order that names chains."""
+        inp = self.input
+        return [c for c in self.connectors if inp is None or c.name != inp.name]
+
+    def connector(self, name: str) -> Connector:
+        return next(c for c in self.connectors if c.name == name)
+
+    def body_of(self, connector: Connector) -> str:
+        return connector.body or self.bodies[0].name
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "ModuleDescription":
+        bodies = [b.name for b in self.bodies]
+        if len(set(bodies)) != len(bodies):
+            raise ValueError(f"body names repeat: {bodies}")
+        names = [c.name for c in self.connectors]
+        if len(set(names)) != len(names):
+            raise ValueError(f"connector names repeat: {names}")
+        for c in self.connectors:
+            if c.body is not None and c.body not in bodies:
+                raise ValueError(f"connector {c.name!r} is on body {c.body!r}, which is not among {bodies}")
+        self._check_escs(set(names))
+        kind = self.identifier.type
+        if (kind == "joint") != (self.joint is not None):
+            raise ValueError("a joint module needs a 'joint' section, and only a joint module may have one")
+        if self.joint is not None:
+            if len(bodies) != 2 or {self.joint.parent, self.joint.child} != set(bodies):
+                raise ValueError(f"a joint module has two bodies, joint.parent and joint.child; got {bodies}")
+            if self.input is not None and self.body_of(self.input) != self.joint.parent:
+                raise ValueError("the input connector must be on the joint's parent (proximal) body")
+        elif len(bodies) != 1:
+            raise ValueError(f"a {kind} module has one body, got {bodies}")
+        if (kind == "end_effector") != (self.tcp is not None):
+            raise ValueError("an end_effector module needs a 'tcp', and only an end_effector may have one")
+        if self.tcp is not None and self.tcp.body is not None and self.tcp.body not in bodies:
+            raise ValueError(f"tcp.body {self.tcp.body!r} is not among {bodies}")
+        if self.input is not None and not self.input.pose.is_identity:
+            raise ValueError(f"the input connector {self.input.name!r} defines the input frame: its pose must be zero")
+        return self
+
+    def _check_escs(self, connectors: set[str]) -> None:
+        served: list[str] = []
+        referenced: list[int] = []
+        for k, esc in enumerate(self.escs):
+            for port, target in esc.ports.items():
+                if port not in esc.implemented:
+                    raise ValueError(f"escs.{k}.ports: port {port} is not in implemented {list(esc.implemented)}")
+                if target == "master":
+                    if (k, port) != (0, 0) or not self.is_base:
+                        raise ValueError(f"escs.{k}.ports.{port}: only a base's ESC 0 port 0 faces the master")
+                elif target.startswith("esc") and target[3:].isdigit():
+                    j = int(target[3:])
+                    if not k < j < len(self.escs):
+                        raise ValueError(f"escs.{k}.ports.{port}: {target} must be a later ESC of this module")
+                    if port == 0:
+                        raise ValueError(f"escs.{k}.ports.0: port 0 is upstream, it cannot lead to {target}")
+                    referenced.append(j)
+                elif target in connectors:
+                    if k > 0 and port == 0:
+                        raise ValueError(f"escs.{k}.ports.0: the port 0 of ESC {k} is wired inside the module")
+                    served.append(target)
+                else:
+                    raise ValueError(f"escs.{k}.ports.{port}: {target!r} is no connector of this module")
+        if sorted(referenced) != list(range(1, len(self.escs))):
+            raise ValueError(f"every ESC after the first must be wired exactly once from another; got {referenced}")
+        first = self.escs[0].ports.get(0)
+        if first is None or (self.is_base and first != "master") or (not self.is_base and first == "master"):
+            raise ValueError("escs.0.ports.0 must be 'master' for a base and the input connector otherwise")
+        missing = connectors - set(served)
+        repeated = {c for c in served if served.count(c) > 1}
+        if missing or repeated:
+            raise ValueError(f"each connector needs exactly one ESC port: unserved {sorted(missing)}, repeated {sorted(repeated)}")

@@ -1,0 +1,25 @@
+"""One exception family, so callers can catch everything plugwork reports on bad input."""
+
+
+class PlugworkError(Exception):
+    """Bad input or a state plugwork cannot model; the message names where."""
+
+
+class SnapshotError(PlugworkError):
+    """A bus snapshot is missing a field or holds a malformed one."""
+
+
+class TopologyError(PlugworkError):
+    """The open ports of the ring cannot form a tree wired with port 0 upstream."""
+
+
+class CatalogError(PlugworkError):
+    """A module description does not validate, or an identifier is unknown."""
+
+
+class AssemblyError(PlugworkError):
+    """An assembly file names a module or connector that does not exist or fit."""
+
+
+class ModelError(PlugworkError):
+    """The discovered modules cannot be turned into a body tree."""

@@ -1,0 +1,136 @@
+"""Module tree -> body tree φ by the frame convention.
+
+A joint module becomes a proximal and a distal body joined by its actuated joint (the
+distal body frame is the joint frame); every other module is one body; mated connectors
+coincide up to Ω about their common Z, so a mount is a fixed joint at
+T(parent body -> connector) · Rz(Ω). Each chain gets a tip frame ``ee_<chain>``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..catalog import ModuleTree
+from ..catalog.schema import Geometry, Joint, Pose
+from ..spatial import Transform, rot_z, transform
+from .naming import name_modules
+
+
+@dataclass(frozen=True)
+class Body:
+    name: str
+    module: str
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray  # about the CoM, body axes
+    visual: tuple[Geometry, ...]
+    collision: tuple[Geometry, ...]
+
+
+@dataclass(frozen=True)
+class Edge:
+    name: str
+    kind: str  # fixed | revolute | prismatic
+    parent: str
+    child: str
+    origin: Transform  # child frame in the parent body frame (joint frame for a moving edge)
+    joint: Joint | None = None  # catalog data of an actuated edge
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A massless named frame (TCP, chain tip): a URDF link on a fixed joint."""
+
+    name: str
+    parent: str
+    pose: Transform
+
+
+@dataclass(frozen=True)
+class Chain:
+    name: str  # "A"
+    tip: str  # "ee_A"
+    joints: tuple[str, ...]  # actuated joints base -> tip
+    bodies: tuple[str, ...]  # bodies base -> tip
+    tool: str | None  # end-effector body, if the chain ends in one
+    tool_kind: str | None
+
+
+@dataclass(frozen=True)
+class BodyTree:
+    bodies: tuple[Body, ...]
+    edges: tuple[Edge, ...]  # parents before children
+    frames: tuple[Frame, ...]
+    chains: tuple[Chain, ...]
+
+    @property
+    def actuated(self) -> tuple[Edge, ...]:
+        return tuple(e for e in self.edges if e.kind != "fixed")
+
+    @property
+    def root(self) -> str:
+        return self.bodies[0].name
+
+
+def _pose(p: Pose) -> Transform:
+    return transform(p.xyz, p.rpy)
+
+
+def build_body_tree(tree: ModuleTree) -> BodyTree:
+    names = name_modules(tree)
+    bodies: list[Body] = []
+    edges: list[Edge] = []
+    body_name: dict[tuple[int, str], str] = {}
+    for m in tree.modules:
+        d = m.description
+        mname = names.module[m.index]
+        for b in d.bodies:
+            full = "base_link" if (m.parent is None and len(d.bodies) == 1) else f"{mname}_{b.name}"
+            body_name[(m.index, b.name)] = full
+            bodies.append(
+                Body(full, mname, b.mass, np.asarray(b.com, float), b.inertia.matrix(), tuple(b.visual), tuple(b.collision))
+            )
+        root_body = body_name[(m.index, d.joint.parent if d.joint else d.bodies[0].name)]
+        if m.parent is not None:
+            parent = tree.modules[m.parent]
+            pd = parent.description
+            conn = pd.connector(m.connector)
+            origin = _pose(conn.pose) @ rot_z(m.omega) if m.omega else _pose(conn.pose)
+            edges.append(Edge(f"{mname}_mount", "fixed", body_name[(parent.index, pd.body_of(conn))], root_body, origin))
+        if d.joint is not None:
+            j = d.joint
+            edges.append(
+                Edge(f"{mname}_joint", j.type, body_name[(m.index, j.parent)], body_name[(m.index, j.child)], _pose(j.origin), j)
+            )
+    frames, chains = _chains(tree, names.prefix, body_name, edges)
+    return BodyTree(tuple(bodies), tuple(edges), tuple(frames), tuple(chains))
+
+
+def _chains(tree: ModuleTree, prefix, body_name, edges) -> tuple[list[Frame], list[Chain]]:
+    parent_edge = {e.child: e for e in edges}
+    frames: list[Frame] = []
+    chains: list[Chain] = []
+    has_children = {m.parent for m in tree.modules}
+    leaves = [m for m in tree.modules if m.index not in has_children and m.parent is not None]
+    for leaf in sorted(leaves, key=lambda m: prefix[m.index]):
+        d = leaf.description
+        name = prefix[leaf.index]
+        tip = f"ee_{name}"
+        if d.tcp is not None:
+            body = body_name[(leaf.index, d.tcp.body or d.bodies[0].name)]
+            pose = _pose(d.tcp.pose)
+        else:
+            conn = d.outputs[0]
+            body = body_name[(leaf.index, d.body_of(conn))]
+            pose = _pose(conn.pose)
+        frames.append(Frame(tip, body, pose))
+        path = [body]
+        while path[-1] in parent_edge:
+            path.append(parent_edge[path[-1]].parent)
+        path.reverse()
+        joints = tuple(parent_edge[b].name for b in path[1:] if parent_edge[b].kind != "fixed")
+        tool = body if d.identifier.type == "end_effector" else None
+        chains.append(Chain(name, tip, joints, tuple(path), tool, d.kind if tool else None))
+    return frames, chains

@@ -1,0 +1,72 @@
+"""A thin façade over Pinocchio: named frames, the usual algorithms, nothing in between.
+
+Each method is one Pinocchio call on a pre-allocated Data, so it runs at Pinocchio speed.
+Frame names are checked once (Pinocchio's getFrameId does not raise on unknown names).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ModelError
+
+_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class Dynamics:
+    def __init__(self, model: pin.Model) -> None:
+        for i in range(1, model.njoints):
+            inertia = model.inertias[i]
+            if inertia.mass <= 0 or np.linalg.eigvalsh(inertia.inertia)[0] <= 0:
+                raise ModelError(f"joint {model.names[i]} moves a body without positive mass and inertia")
+        self.model = model
+        self.data = model.createData()
+        self.joint_names = tuple(model.names[1:])
+
+    @classmethod
+    def from_urdf(cls, urdf: str) -> "Dynamics":
+        return cls(pin.buildModelFromXML(urdf))
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        return self.model.nv
+
+    def frame_id(self, name: str) -> int:
+        if not self.model.existFrame(name):
+            raise ModelError(f"no frame named {name!r} in the model")
+        return self.model.getFrameId(name)
+
+    def total_mass(self) -> float:
+        return float(pin.computeTotalMass(self.model))
+
+    def frame_pose(self, frame: int, q: np.ndarray) -> np.ndarray:
+        """Pose of a frame (id from frame_id) in the world, as a 4x4 matrix."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[frame].homogeneous
+
+    def frame_jacobian(self, frame: int, q: np.ndarray) -> np.ndarray:
+        """6 x nv, linear rows first, at the frame origin with world-aligned axes."""
+        return pin.computeFrameJacobian(self.model, self.data, q, frame, _WORLD_ALIGNED)
+
+    def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        return pin.rnea(self.model, self.data, q, v, a)
+
+    def aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        return pin.aba(self.model, self.data, q, v, tau)
+
+    def crba(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space mass matrix, symmetric (Pinocchio fills the upper triangle only)."""
+        M = pin.crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def nonlinear_effects(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """n(q, v): Coriolis, centrifugal and gravity torques."""
+        return pin.nonLinearEffects(self.model, self.data, q, v)
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        return pin.computeGeneralizedGravity(self.model, self.data, q)

@@ -1,0 +1,124 @@
+"""The discovered robot: every stage's output kept together, plus its dynamics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..bus.snapshot import BusSnapshot
+from ..catalog import Catalog, Identifier, ModuleTree, group_modules
+from ..topology import NetworkTree, reconstruct
+from .bodies import BodyTree, Chain, build_body_tree
+from .dynamics import Dynamics
+from .naming import name_modules
+from .srdf import write_srdf
+from .urdf import write_urdf
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    name: str
+    kind: str
+    lower: float
+    upper: float
+    velocity: float
+    acceleration: float
+    effort: float
+    home: float
+    armature: float
+    viscous: float
+    coulomb: float
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    name: str
+    network: NetworkTree
+    modules: ModuleTree
+    bodies: BodyTree
+    urdf: str
+    srdf: str
+    dynamics: Dynamics
+    joints: tuple[JointInfo, ...]  # in the order of q
+
+    @property
+    def dof(self) -> int:
+        return len(self.joints)
+
+    @property
+    def chains(self) -> tuple[Chain, ...]:
+        return self.bodies.chains
+
+    @property
+    def mass(self) -> float:
+        return float(sum(b.mass for b in self.bodies.bodies))
+
+    @property
+    def q_home(self) -> np.ndarray:
+        return np.array([j.home for j in self.joints])
+
+    def summary(self) -> str:
+        names = name_modules(self.modules).module
+        n_slaves = len(self.network.nodes)
+        lines = [
+            f"{self.name}: {len(self.modules.modules)} modules on {n_slaves} slaves, {self.dof} DOF, "
+            f"{len(self.chains)} chain(s), mass {self.mass:.2f} kg"
+        ]
+        for c in self.chains:
+            tool = f", tool {c.tool_kind}" if c.tool_kind else ""
+            lines.append(f"  chain {c.name}: {self.bodies.root} -> {c.tip}, {len(c.joints)} joint(s){tool}")
+        for m in self.modules.modules:
+            where = "master" if m.parent is None else f"{names[m.parent]}.{m.connector}"
+            slaves = ",".join(str(s) for s in m.slaves)
+            lines.append(f"  slave {slaves:<6} {names[m.index]:<8} {m.description.name:<18} on {where}  serial {m.serial}")
+        return "\n".join(lines)
+
+    def network_json(self) -> dict:
+        """χ with module identities: what the bus said and what each slave turned out to be."""
+        names = name_modules(self.modules).module
+        owner = {pos: (m, k) for m in self.modules.modules for k, pos in enumerate(m.slaves)}
+        slaves = []
+        for n in self.network.nodes:
+            m, k = owner[n.position]
+            s = n.slave
+            slaves.append(
+                {
+                    "position": n.position,
+                    "parent": n.parent,
+                    "parent_port": n.parent_port,
+                    "open_ports": list(n.open_ports),
+                    "vendor_id": s.vendor_id,
+                    "product_code": s.product_code,
+                    "identifier": Identifier.from_product_code(s.product_code).model_dump(),
+                    "revision": s.revision,
+                    "serial": s.serial,
+                    "module": names[m.index],
+                    "module_type": m.description.name,
+                    "esc": k,
+                    "connector": m.connector if k == 0 else None,
+                }
+            )
+        return {"robot": self.name, "slaves": slaves}
+
+
+def build_robot(
+    snapshot: BusSnapshot, catalog: Catalog, *, mounts: dict[int, float] | None = None, name: str = "plugwork"
+) -> RobotModel:
+    """The whole pure part of the pipeline: snapshot -> χ -> modules -> φ -> URDF/SRDF -> dynamics."""
+    network = reconstruct(snapshot)
+    modules = group_modules(network, catalog, mounts)
+    bodies = build_body_tree(modules)
+    urdf = write_urdf(bodies, name)
+    srdf = write_srdf(bodies, name)
+    dynamics = Dynamics.from_urdf(urdf)
+    by_name = {e.name: e.joint for e in bodies.actuated}
+    joints = []
+    for jname in dynamics.joint_names:
+        j = by_name[jname]
+        lim = j.limits
+        joints.append(
+            JointInfo(jname, j.type, lim.lower, lim.upper, lim.velocity, lim.acceleration, lim.effort, j.home,
+                      j.armature, j.friction.viscous, j.friction.coulomb)
+        )
+    return RobotModel(name, network, modules, bodies, urdf, srdf, dynamics, tuple(joints))

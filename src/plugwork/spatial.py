@@ -1,0 +1,38 @@
+"""Rigid transforms as 4x4 numpy arrays; roll-pitch-yaw as in URDF (fixed axes X, Y, Z)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pinocchio import rpy as _rpy
+
+Transform = np.ndarray
+
+_EPS = 1e-15
+
+
+def transform(xyz, rpy) -> Transform:
+    T = np.eye(4)
+    T[:3, :3] = _rpy.rpyToMatrix(np.asarray(rpy, dtype=float))
+    T[:3, 3] = xyz
+    return T
+
+
+def rot_z(angle: float) -> Transform:
+    c, s = np.cos(angle), np.sin(angle)
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    return T
+
+
+def xyz_rpy(T: Transform) -> tuple[np.ndarray, np.ndarray]:
+    """Split a transform for a URDF origin; values below 1e-15 become exact zeros."""
+    xyz = np.where(np.abs(T[:3, 3]) < _EPS, 0.0, T[:3, 3])
+    R = np.where(np.abs(T[:3, :3]) < _EPS, 0.0, T[:3, :3])
+    rpy = np.asarray(_rpy.matrixToRpy(R))
+    rpy = np.where(np.abs(rpy) < _EPS, 0.0, rpy)
+    return xyz, rpy
+
+
+def fmt(values) -> str:
+    """Shortest round-trip text of floats, without negative zeros: same numbers, same bytes."""
+    return " ".join(repr(float(v) + 0.0) for v in values)
