@@ -58,7 +58,7 @@ class BusSnapshot(BaseModel):
     def _positions(self) -> "BusSnapshot":
         for i, s in enumerate(self.slaves, start=1):
             if s.position != i:
-                raise ValueError(f"slaves.{i - 1}: position {s.position} where {i} was expected (ring order 1..N)")
+                raise ValueError(f"slave {i}: its position field says {s.position}; positions run 1..N in ring order")
         return self
 
     def to_json(self) -> str:

@@ -1,0 +1,1 @@
+"""Command line and (later) web app on top of the pipeline."""

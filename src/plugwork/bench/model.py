@@ -1,0 +1,62 @@
+"""`plugwork bench model`: snapshot -> URDF/SRDF -> Pinocchio model, warm and cold."""
+
+from __future__ import annotations
+
+import random
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+import pinocchio as pin
+
+from ..bus.random_assembly import random_assembly
+from ..bus.virtual import build_virtual_bus
+from ..catalog import load_catalog
+from ..examples import load_example
+from ..model import build_robot
+from .timing import median_seconds, per_call_seconds
+
+
+def _tree_snapshot(catalog, n: int):
+    for seed in range(1000):
+        asm = random_assembly(catalog, n, random.Random(seed))
+        snap = build_virtual_bus(asm, catalog).snapshot()
+        if len(snap.slaves) == n:
+            return snap
+    raise RuntimeError(f"no random tree of {n} slaves found")
+
+
+def bench_model(args) -> dict[str, tuple[float, str]]:
+    repeat = args.repeat or 100
+    catalog = load_catalog()
+    arm5 = build_virtual_bus(load_example("arm5_pen"), catalog).snapshot()
+    tree100 = _tree_snapshot(catalog, 100)
+    arm5_s = median_seconds(lambda: build_robot(arm5, catalog), repeat)
+    tree_s = median_seconds(lambda: build_robot(tree100, catalog), max(10, repeat // 5))
+
+    cold = []
+    with tempfile.TemporaryDirectory() as out:
+        for _ in range(3):
+            t0 = time.perf_counter()
+            subprocess.run(
+                [sys.executable, "-m", "plugwork", "discover", "--example", "arm5_pen", "--out", out],
+                check=True, stdout=subprocess.DEVNULL,
+            )
+            cold.append(time.perf_counter() - t0)
+
+    dyn = build_robot(arm5, catalog).dynamics
+    rng = np.random.default_rng(0)
+    q, v, a = (rng.uniform(-1, 1, dyn.nv) for _ in range(3))
+    model, data = dyn.model, dyn.data
+    rnea = pin.rnea
+    raw = per_call_seconds(lambda: rnea(model, data, q, v, a), 20000)
+    facade = per_call_seconds(lambda: dyn.rnea(q, v, a), 20000)
+    return {
+        "model_ms_arm5_warm": (arm5_s * 1e3, "ms"),
+        "model_ms_tree100_warm": (tree_s * 1e3, "ms"),
+        "discover_cold_s": (sorted(cold)[1], "s"),
+        "rnea_ratio_to_pinocchio": (facade / raw, "x"),
+        "rnea_us_pinocchio": (raw * 1e6, "us"),
+    }

@@ -1,0 +1,30 @@
+"""Bus specs as the command line writes them: ``virtual:ASSEMBLY.yaml`` (later ``soem:IFNAME``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..catalog.library import Catalog
+from ..errors import PlugworkError
+from .assembly import Assembly, load_assembly
+from .snapshot import BusSnapshot
+from .virtual import build_virtual_bus, mounts_of
+
+
+@dataclass(frozen=True)
+class BusReading:
+    snapshot: BusSnapshot
+    mounts: dict[int, float] = field(default_factory=dict)  # Ω by serial, where the source knows it
+    label: str = ""
+
+
+def read_assembly(assembly: Assembly, catalog: Catalog) -> BusReading:
+    bus = build_virtual_bus(assembly, catalog)
+    return BusReading(bus.snapshot(), mounts_of(assembly), assembly.name)
+
+
+def read_bus(spec: str, catalog: Catalog) -> BusReading:
+    kind, _, target = spec.partition(":")
+    if kind == "virtual" and target:
+        return read_assembly(load_assembly(target), catalog)
+    raise PlugworkError(f"bus {spec!r}: expected virtual:ASSEMBLY.yaml")

@@ -1,0 +1,37 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from plugwork.bus.backends import read_assembly
+from plugwork.catalog import load_catalog
+from plugwork.examples import example_names, load_example
+from plugwork.model import build_robot
+
+DATA = Path(__file__).parent / "data"
+EXAMPLES = example_names()
+
+
+@pytest.fixture(scope="session")
+def catalog():
+    return load_catalog()
+
+
+@pytest.fixture(scope="session")
+def extra_catalog():
+    return load_catalog([DATA / "extra_catalog"])
+
+
+@pytest.fixture(scope="session")
+def robots(catalog):
+    """Every shipped example, discovered through the virtual bus."""
+    out = {}
+    for name in EXAMPLES:
+        reading = read_assembly(load_example(name), catalog)
+        out[name] = build_robot(reading.snapshot, catalog, mounts=reading.mounts)
+    return out
+
+
+def snapshot_of(name: str, catalog):
+    return read_assembly(load_example(name), catalog).snapshot
