@@ -42,7 +42,8 @@ class Dynamics:
         return self.model.getFrameId(name)
 
     def total_mass(self) -> float:
-        return float(pin.computeTotalMass(self.model))
+        """Every body, including those welded to the world (computeTotalMass leaves them out)."""
+        return float(sum(inertia.mass for inertia in self.model.inertias))
 
     def frame_pose(self, frame: int, q: np.ndarray) -> np.ndarray:
         """Pose of a frame (id from frame_id) in the world, as a 4x4 matrix."""

@@ -1,0 +1,81 @@
+"""The plugwork command line."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from conftest import EXAMPLES
+from plugwork.app.cli import main
+from plugwork.examples import FOLDER
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_examples_lists_one_name_per_line(capsys):
+    code, out, _ = run(capsys, "examples")
+    assert code == 0 and out.split() == EXAMPLES
+    assert {"arm4_pen", "arm5_pen", "arm7_gripper", "two_arms", "hub_tree"} <= set(EXAMPLES)
+
+
+def test_snapshot_then_topology(capsys, tmp_path):
+    code, out, _ = run(capsys, "snapshot", "--bus", f"virtual:{FOLDER / 'two_arms.yaml'}")
+    assert code == 0
+    path = tmp_path / "snap.json"
+    path.write_text(out)
+    code, out, _ = run(capsys, "topology", str(path), "--json")
+    rows = json.loads(out)["slaves"]
+    assert rows[0] == {"position": 1, "parent": 0, "parent_port": None}
+    assert rows[1] == {"position": 2, "parent": 1, "parent_port": 3}  # ESC 1 of the base, behind port 3
+    assert rows[2] == {"position": 3, "parent": 1, "parent_port": 1}  # chain A on branch_1 (port 1)
+    assert len(rows) == 14
+
+
+@pytest.mark.parametrize("source", [("--example", "hub_tree"), ("--bus", f"virtual:{FOLDER / 'hub_tree.yaml'}")])
+def test_discover_writes_the_three_files(capsys, tmp_path, source):
+    code, out, _ = run(capsys, "discover", *source, "--out", str(tmp_path))
+    assert code == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["network.json", "robot.srdf", "robot.urdf"]
+    assert "4 DOF, 2 chain(s)" in out and "chain A2" in out and "mass 26.00 kg" in out
+    net = json.loads((tmp_path / "network.json").read_text())
+    hub = next(s for s in net["slaves"] if s["module_type"] == "hub")
+    assert hub["identifier"] == {"type": "hub", "id": 1, "size": "medium", "revision": 1}
+    assert hub["open_ports"] == [0, 2, 3]
+
+
+def test_discover_from_saved_snapshot_equals_virtual_bus(capsys, tmp_path):
+    run(capsys, "discover", "--example", "arm7_gripper", "--out", str(tmp_path / "a"))
+    _, out, _ = run(capsys, "snapshot", "--example", "arm7_gripper")
+    (tmp_path / "s.json").write_text(out)
+    run(capsys, "discover", "--snapshot", str(tmp_path / "s.json"), "--out", str(tmp_path / "b"))
+    for f in ("robot.urdf", "robot.srdf", "network.json"):
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes()
+
+
+def test_bad_snapshot_is_an_error_and_writes_nothing(capsys, tmp_path):
+    snap = json.loads(run(capsys, "snapshot", "--example", "arm4_pen")[1])
+    snap["slaves"][3]["product_code"] = 0x01090301  # unknown joint id 9
+    (tmp_path / "bad.json").write_text(json.dumps(snap))
+    out_dir = tmp_path / "out"
+    code, _, err = run(capsys, "discover", "--snapshot", str(tmp_path / "bad.json"), "--out", str(out_dir))
+    assert code == 2
+    assert "plugwork: error: slave 4: unknown module joint id=9" in err
+    assert not out_dir.exists() or not any(out_dir.iterdir())
+
+
+def test_unknown_bus_kind(capsys, tmp_path):
+    code, _, err = run(capsys, "discover", "--bus", "can:0", "--out", str(tmp_path))
+    assert code == 2 and "expected virtual:ASSEMBLY.yaml" in err
+
+
+def test_console_script_runs_as_a_process(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "plugwork", "discover", "--example", "arm4_pen", "--out", str(tmp_path)],
+        capture_output=True, text=True, check=True,
+    )
+    assert "4 DOF" in result.stdout and (tmp_path / "robot.urdf").is_file()
