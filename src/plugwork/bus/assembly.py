@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from ..documents import read_document, validate
 from ..errors import AssemblyError
 
 
@@ -59,19 +59,8 @@ class Assembly(BaseModel):
 
 
 def parse_assembly(data: object, source: str = "assembly") -> Assembly:
-    try:
-        return Assembly.model_validate(data)
-    except ValidationError as e:
-        lines = [f"{source}: {'.'.join(str(p) for p in err['loc']) or '(top level)'}: {err['msg']}" for err in e.errors()]
-        raise AssemblyError("\n".join(lines)) from None
+    return validate(Assembly, data, source, AssemblyError)
 
 
 def load_assembly(path: Path | str) -> Assembly:
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as e:
-        raise AssemblyError(f"{path}: cannot read: {e.strerror}") from None
-    except yaml.YAMLError as e:
-        raise AssemblyError(f"{path}: not valid YAML: {e}") from None
-    return parse_assembly(data, str(path))
+    return parse_assembly(read_document(path, AssemblyError), str(path))

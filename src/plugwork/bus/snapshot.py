@@ -9,8 +9,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from ..documents import field_path, read_document, validate
 from ..errors import SnapshotError
 from .registers import implemented_ports, open_ports
 
@@ -65,28 +66,16 @@ class BusSnapshot(BaseModel):
         return json.dumps(self.model_dump(mode="json", exclude_none=True), indent=2) + "\n"
 
 
+def _where(loc: tuple) -> str:
+    if len(loc) >= 2 and loc[0] == "slaves" and isinstance(loc[1], int):
+        rest = f", field {field_path(loc[2:])}" if len(loc) > 2 else ""
+        return f"slave at index {loc[1]} (position {loc[1] + 1}){rest}"
+    return field_path(loc)
+
+
 def parse_snapshot(data: object, source: str = "snapshot") -> BusSnapshot:
-    try:
-        return BusSnapshot.model_validate(data)
-    except ValidationError as e:
-        lines = []
-        for err in e.errors():
-            loc = list(err["loc"])
-            where = ".".join(str(p) for p in loc) or "(top level)"
-            if len(loc) >= 2 and loc[0] == "slaves" and isinstance(loc[1], int):
-                where = f"slave at index {loc[1]} (position {loc[1] + 1})" + (
-                    f", field {'.'.join(str(p) for p in loc[2:])}" if len(loc) > 2 else ""
-                )
-            lines.append(f"{source}: {where}: {err['msg']}")
-        raise SnapshotError("\n".join(lines)) from None
+    return validate(BusSnapshot, data, source, SnapshotError, where=_where)
 
 
 def load_snapshot(path: Path | str) -> BusSnapshot:
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except OSError as e:
-        raise SnapshotError(f"{path}: cannot read: {e.strerror}") from None
-    except json.JSONDecodeError as e:
-        raise SnapshotError(f"{path}: not valid JSON: {e}") from None
-    return parse_snapshot(data, str(path))
+    return parse_snapshot(read_document(path, SnapshotError), str(path))

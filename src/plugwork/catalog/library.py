@@ -6,39 +6,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable
 
-import yaml
-from pydantic import ValidationError
-
+from ..documents import read_document, validate
 from ..errors import CatalogError
 from .schema import Identifier, ModuleDescription
 
 DEFAULT_DIR = Path(__file__).with_name("modules")
 
 
-def describe_validation_error(source: str, err: ValidationError) -> str:
-    """One line per problem, each naming the file and the dotted field."""
-    lines = []
-    for e in err.errors():
-        loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
-        lines.append(f"{source}: {loc}: {e['msg']}")
-    return "\n".join(lines)
-
-
-def load_yaml(path: Path) -> object:
-    try:
-        return yaml.safe_load(path.read_text())
-    except OSError as e:
-        raise CatalogError(f"{path}: cannot read: {e.strerror}") from None
-    except yaml.YAMLError as e:
-        raise CatalogError(f"{path}: not valid YAML: {e}") from None
-
-
 def load_description(path: Path) -> ModuleDescription:
-    data = load_yaml(path)
-    try:
-        desc = ModuleDescription.model_validate(data)
-    except ValidationError as e:
-        raise CatalogError(describe_validation_error(str(path), e)) from None
+    desc = validate(ModuleDescription, read_document(path, CatalogError), str(path), CatalogError)
     return _resolve_meshes(desc, path.parent)
 
 
