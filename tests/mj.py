@@ -28,10 +28,12 @@ def dof_order(m: mujoco.MjModel, names) -> np.ndarray:
 
 
 class MjProbe:
-    def __init__(self, urdf: str, joint_names) -> None:
+    def __init__(self, urdf: str, joint_names, armature=None) -> None:
         self.m = load_urdf(urdf)
         self.d = mujoco.MjData(self.m)
         self.idx = dof_order(self.m, joint_names)
+        if armature is not None:  # the URDF cannot carry rotor inertia: give MuJoCo the same numbers
+            self.m.dof_armature[self.idx] = armature
 
     def set(self, q, v=None):
         self.d.qpos[self.idx] = q

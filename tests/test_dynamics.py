@@ -27,7 +27,7 @@ def _random_state(robot, rng):
 def test_pinocchio_and_mujoco_agree(robots, name):
     robot = robots[name]
     dyn = robot.dynamics
-    probe = MjProbe(robot.urdf, dyn.joint_names)
+    probe = MjProbe(robot.urdf, dyn.joint_names, [j.armature for j in robot.joints])
     rng = np.random.default_rng(7)
     for _ in range(10):
         q, v, a, tau = _random_state(robot, rng)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from pinocchio import Quaternion
 from pinocchio import rpy as _rpy
 
 Transform = np.ndarray
@@ -36,3 +37,11 @@ def xyz_rpy(T: Transform) -> tuple[np.ndarray, np.ndarray]:
 def fmt(values) -> str:
     """Shortest round-trip text of floats, without negative zeros: same numbers, same bytes."""
     return " ".join(repr(float(v) + 0.0) for v in values)
+
+
+def quat_wxyz(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix, as MJCF writes it."""
+    x, y, z, w = Quaternion(np.asarray(R, dtype=float)).coeffs()
+    q = np.array([w, x, y, z])
+    q = -q if q[0] < 0 else q
+    return np.where(np.abs(q) < _EPS, 0.0, q)

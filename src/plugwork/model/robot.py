@@ -121,4 +121,6 @@ def build_robot(
             JointInfo(jname, j.type, lim.lower, lim.upper, lim.velocity, lim.acceleration, lim.effort, j.home,
                       j.armature, j.friction.viscous, j.friction.coulomb)
         )
+    # URDF has no rotor inertia: carry the catalog's reflected rotor inertia alongside
+    dynamics.model.armature = np.array([j.armature for j in joints])
     return RobotModel(name, network, modules, bodies, urdf, srdf, dynamics, tuple(joints))

@@ -1,0 +1,145 @@
+"""The reconfigurable torque controller: τ = δτ + n(q, q̇), δτ from the stack of QPs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..model.robot import RobotModel
+from .limits import JointLimits
+from .qp import solve_levels
+from .stack import PAPER_STACK, CartesianImpedance, ControlError, StackSpec
+from .tasks import CartesianTask, PostureTask, Reference
+
+
+@dataclass
+class Status:
+    mode: str = "idle"  # qp | fallback
+    reason: str = ""
+    fallbacks: int = 0  # steps that fell back since the controller was built
+
+
+class Controller:
+    """Bind a stack spec to a robot model; `reshape` rebinds it to a new one, gains untouched."""
+
+    def __init__(self, robot: RobotModel, spec: StackSpec = PAPER_STACK, *, period: float = 0.001) -> None:
+        self.spec = spec
+        self.period = period
+        self.status = Status()
+        self.reshape(robot)
+
+    # binding --------------------------------------------------------------------------------
+    def reshape(self, robot: RobotModel, q: np.ndarray | None = None) -> None:
+        """Rebind every task by frame name and resize everything to the new model.
+
+        With `q` (the measured joints of a running robot) every reference starts where the
+        robot is, so the first torque is the new model's gravity compensation plus damping.
+        """
+        model = robot.dynamics.model
+        self.robot = robot
+        self.model = model
+        self.data = model.createData()
+        self.limits = JointLimits.of(robot, self.spec)
+        self._effort_check = self.limits.effort * (1 + 1e-9)
+        self.levels: list[list] = []
+        tips = [c.tip for c in robot.chains]
+        for i, level in enumerate(self.spec.levels, start=1):
+            bound = []
+            for task in level:
+                if isinstance(task, CartesianImpedance):
+                    frames = tips if task.frame == "ee_*" else [task.frame]
+                    for f in frames:
+                        if not model.existFrame(f):
+                            raise ControlError(f"level {i}: no frame {f!r} on this robot; chain tips are {tips}")
+                        bound.append(CartesianTask(task, f, model.getFrameId(f)))
+                else:
+                    start = robot.q_home if (q is None and task.target == "home") else (robot.q_home if q is None else q)
+                    bound.append(PostureTask(task, start))
+            self.levels.append(bound)
+        self._tasks_by_frame: dict[str, list[CartesianTask]] = {}
+        for t in self.cartesian_tasks:
+            self._tasks_by_frame.setdefault(t.frame, []).append(t)
+        self.hold(robot.q_home if q is None else q)
+
+    def hold(self, q: np.ndarray) -> None:
+        """Cartesian references to the poses the frames have at q, at rest."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        for task in self.cartesian_tasks:
+            task.reference = Reference(task.pose(self.data))
+
+    @property
+    def cartesian_tasks(self) -> list[CartesianTask]:
+        return [t for level in self.levels for t in level if isinstance(t, CartesianTask)]
+
+    @property
+    def frames(self) -> list[str]:
+        return [t.frame for t in self.cartesian_tasks]
+
+    def set_reference(self, frame: str, pose: np.ndarray, velocity=None, acceleration=None) -> None:
+        """Desired pose of a frame in the base frame (4x4), velocity and acceleration (6, base axes)."""
+        tasks = self._tasks_by_frame.get(frame)
+        if not tasks:
+            raise ControlError(f"no Cartesian task on frame {frame!r}; tasks act on {self.frames}")
+        for t in tasks:
+            t.reference = Reference(
+                np.array(pose, dtype=float),
+                np.zeros(6) if velocity is None else np.array(velocity, dtype=float),
+                np.zeros(6) if acceleration is None else np.array(acceleration, dtype=float),
+            )
+
+    def track(self, frame: str, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> None:
+        """Move a frame's reference position (orientation held), in place: the fast path of a trajectory."""
+        for task in self._tasks_by_frame[frame]:
+            ref = task.reference
+            ref.pose[:3, 3] = position
+            ref.velocity[:3] = velocity
+            ref.velocity[3:] = 0.0
+            ref.acceleration[:3] = acceleration
+            ref.acceleration[3:] = 0.0
+
+    def reference(self, frame: str) -> Reference:
+        return self._tasks_by_frame[frame][0].reference
+
+    # the control law ------------------------------------------------------------------------
+    def step(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Joint torques for the measured state; never NaN, never beyond the torque limits."""
+        try:
+            tau, reason = self._solve(q, v)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError) as e:
+            tau, reason = None, f"numerical failure: {e}"
+        if tau is not None and (np.abs(tau) <= self._effort_check).all():  # False on NaN too
+            self.status.mode, self.status.reason = "qp", ""
+            return tau
+        self.status.mode = "fallback"
+        self.status.reason = reason or "torque out of range"
+        self.status.fallbacks += 1
+        return self.fallback(q, v)
+
+    def _solve(self, q: np.ndarray, v: np.ndarray):
+        model, data = self.model, self.data
+        pin.computeAllTerms(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        M = data.M
+        Minv = pin.computeMinverse(model, data, q)
+        n = data.nle
+        rows = []
+        for level in self.levels:
+            if len(level) == 1:
+                rows.append(level[0].rows(model, data, q, v, M, Minv))
+            else:
+                parts = [t.rows(model, data, q, v, M, Minv) for t in level]
+                rows.append((np.vstack([a for a, _ in parts]), np.concatenate([b for _, b in parts])))
+        lower, upper = self.limits.bounds(q, v, n, self.period)
+        sol = solve_levels(rows, Minv, lower, upper, self.spec.priority_tolerance)
+        if not sol.ok:
+            return None, sol.reason
+        return sol.x + n, ""
+
+    def fallback(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Gravity compensation plus joint damping scaled by each joint's inertia."""
+        g = pin.computeGeneralizedGravity(self.model, self.data, q)
+        M = pin.crba(self.model, self.data, q)
+        tau = g - self.spec.fallback_damping * np.diag(M) * v
+        return np.clip(np.nan_to_num(tau), -self.limits.effort, self.limits.effort)

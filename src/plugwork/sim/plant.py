@@ -1,0 +1,126 @@
+"""The MuJoCo plant: torque in, joint position / velocity / measured torque out.
+
+The plant is built from the same body tree as the controller's model (optionally
+perturbed), through the MJCF writer. Torques beyond the motors' limits are clamped
+and counted (`saturated_steps`); the closed loop logs commanded and applied torque.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..model.mjcf import write_mjcf
+from ..model.robot import RobotModel
+from .perturb import ModelErrorSpec, perturb
+
+
+class PlantConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    rate_hz: float = Field(1000.0, gt=0)
+    friction: bool = Field(True, description="joint damping and Coulomb friction from the catalog")
+    contacts: bool = Field(False, description="collisions with environment geoms (none by default; costs time)")
+    noise_q: float = Field(0.0, ge=0, description="std of position noise (rad)")
+    noise_v: float = Field(0.0, ge=0, description="std of velocity noise (rad/s)")
+    noise_tau: float = Field(0.0, ge=0, description="std of torque-sensor noise (N m)")
+    model_error: ModelErrorSpec = ModelErrorSpec()
+    seed: int = 0
+
+
+@dataclass
+class JointState:
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray  # measured joint torque
+    time: float
+
+
+class Plant:
+    def __init__(self, robot: RobotModel, config: PlantConfig = PlantConfig()) -> None:
+        self.config = config
+        self.robot = robot
+        self.mjcf = write_mjcf(perturb(robot.bodies, config.model_error), robot.name, 1.0 / config.rate_hz)
+        self.model = mujoco.MjModel.from_xml_string(self.mjcf)
+        if not config.friction:
+            self.model.dof_damping[:] = 0
+            self.model.dof_frictionloss[:] = 0
+        if not config.contacts:
+            self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+        self.data = mujoco.MjData(self.model)
+        self._noisy = bool(config.noise_q or config.noise_v or config.noise_tau)
+        names = [j.name for j in robot.joints]
+        self.qadr = np.array([self.model.jnt_qposadr[self.model.joint(n).id] for n in names])
+        self.vadr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in names])
+        self.act = np.array([self.model.actuator(n).id for n in names])
+        self.effort = np.array([j.effort for j in robot.joints])
+        self.rng = np.random.default_rng(config.seed)
+        self._applied = np.zeros(len(names))
+        self._push: tuple[int, np.ndarray] | None = None
+        self.saturated_steps = 0  # steps whose commanded torque the motors could not give
+
+    @property
+    def dt(self) -> float:
+        return self.model.opt.timestep
+
+    def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> JointState:
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self.qadr] = q
+        if v is not None:
+            self.data.qvel[self.vadr] = v
+        mujoco.mj_forward(self.model, self.data)
+        self._applied[:] = 0
+        return self.state()
+
+    def state(self) -> JointState:
+        c = self.config
+        q = self.data.qpos[self.qadr].copy()
+        v = self.data.qvel[self.vadr].copy()
+        tau = self._applied.copy()
+        if not self._noisy:
+            return JointState(q, v, tau, float(self.data.time))
+        if c.noise_q:
+            q += self.rng.normal(0, c.noise_q, q.shape)
+        if c.noise_v:
+            v += self.rng.normal(0, c.noise_v, v.shape)
+        if c.noise_tau:
+            tau += self.rng.normal(0, c.noise_tau, tau.shape)
+        return JointState(q, v, tau, float(self.data.time))
+
+    def step(self, tau: np.ndarray) -> JointState:
+        """Apply a torque for one period (clamped to the motors' limits, and logged)."""
+        applied = np.clip(tau, -self.effort, self.effort)
+        if (applied != tau).any():
+            self.saturated_steps += 1
+        self._applied = applied
+        self.data.ctrl[self.act] = applied
+        if self._push is not None:
+            self._apply_push()
+        mujoco.mj_step(self.model, self.data)
+        return self.state()
+
+    def push(self, site: str, force: np.ndarray | None) -> None:
+        """A constant external force (world axes, N) at a site, e.g. a hand on the TCP; None releases."""
+        self.data.xfrc_applied[:] = 0
+        self._push = None if force is None else (self.model.site(site).id, np.asarray(force, dtype=float))
+
+    def _apply_push(self) -> None:
+        sid, force = self._push
+        body = self.model.site_bodyid[sid]
+        # xfrc_applied acts at the body's CoM: add the moment of the force about it
+        arm = self.data.site_xpos[sid] - self.data.xipos[body]
+        self.data.xfrc_applied[body, :3] = force
+        self.data.xfrc_applied[body, 3:] = np.cross(arm, force)
+
+    def site_position(self, site_id: int) -> np.ndarray:
+        return self.data.site_xpos[site_id]
+
+    def site_pose(self, site: str) -> np.ndarray:
+        sid = self.model.site(site).id
+        T = np.eye(4)
+        T[:3, :3] = self.data.site_xmat[sid].reshape(3, 3)
+        T[:3, 3] = self.data.site_xpos[sid]
+        return T
