@@ -40,7 +40,7 @@ def test_snapshot_then_topology(capsys, tmp_path):
 def test_discover_writes_the_three_files(capsys, tmp_path, source):
     code, out, _ = run(capsys, "discover", *source, "--out", str(tmp_path))
     assert code == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["network.json", "robot.srdf", "robot.urdf"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["network.json", "robot.mjcf.xml", "robot.srdf", "robot.urdf"]
     assert "4 DOF, 2 chain(s)" in out and "chain A2" in out and "mass 26.00 kg" in out
     net = json.loads((tmp_path / "network.json").read_text())
     hub = next(s for s in net["slaves"] if s["module_type"] == "hub")
@@ -53,7 +53,7 @@ def test_discover_from_saved_snapshot_equals_virtual_bus(capsys, tmp_path):
     _, out, _ = run(capsys, "snapshot", "--example", "arm7_gripper")
     (tmp_path / "s.json").write_text(out)
     run(capsys, "discover", "--snapshot", str(tmp_path / "s.json"), "--out", str(tmp_path / "b"))
-    for f in ("robot.urdf", "robot.srdf", "network.json"):
+    for f in ("robot.urdf", "robot.srdf", "robot.mjcf.xml", "network.json"):
         assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes()
 
 
@@ -79,3 +79,18 @@ def test_console_script_runs_as_a_process(tmp_path):
         capture_output=True, text=True, check=True,
     )
     assert "4 DOF" in result.stdout and (tmp_path / "robot.urdf").is_file()
+
+
+def test_sim_prints_figures_and_plots(capsys, tmp_path):
+    png = tmp_path / "track.png"
+    code, out, _ = run(capsys, "sim", "--example", "arm5_pen", "--offset=-0.03,0.0,-0.02", "--duration", "1.2",
+                       "--no-friction", "--plot", str(png), "--json")
+    figures = json.loads(out)
+    assert code == 0 and png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
+    assert {"final_error_m", "max_error_m", "step_us_median", "step_us_p99", "real_time_factor", "fallbacks"} <= set(figures)
+    assert figures["dof"] == 5 and figures["final_error_m"] < 1e-3 and figures["fallbacks"] == 0
+
+
+def test_sim_rejects_a_malformed_target(capsys):
+    code, _, err = run(capsys, "sim", "--example", "arm4_pen", "--target", "1,2", "--duration", "0.1")
+    assert code == 2 and "--target: expected 3 or 6 comma-separated numbers" in err

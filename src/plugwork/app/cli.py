@@ -65,14 +65,53 @@ def cmd_discover(args) -> int:
     reading = _reading(args, catalog)
     mounts = {**reading.mounts, **_mounts(args.mounts)}
     robot = build_robot(reading.snapshot, catalog, mounts=mounts, name=args.name)
+    from ..model.mjcf import write_mjcf
+
     files = {
         "robot.urdf": robot.urdf,
         "robot.srdf": robot.srdf,
+        "robot.mjcf.xml": write_mjcf(robot.bodies, args.name),
         "network.json": json.dumps(robot.network_json(), indent=2) + "\n",
     }
     written = write_all(Path(args.out), files)
     print(robot.summary())
     print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def _floats(text: str, counts: tuple[int, ...], what: str) -> list[float]:
+    try:
+        values = [float(x) for x in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) not in counts:
+        raise PlugworkError(f"{what}: expected {' or '.join(map(str, counts))} comma-separated numbers, got {text!r}")
+    return values
+
+
+def cmd_sim(args) -> int:
+    from ..control import PAPER_STACK, load_stack
+    from ..model import build_robot
+    from ..sim import ModelErrorSpec, PlantConfig
+    from .simulate import plot, simulate
+
+    catalog = _catalog(args)
+    reading = _reading(args, catalog)
+    robot = build_robot(reading.snapshot, catalog, mounts=reading.mounts)
+    spec = load_stack(args.stack) if args.stack else PAPER_STACK
+    error = ModelErrorSpec(mass=args.model_error, inertia=args.model_error, com=args.model_error * 0.1, seed=args.seed)
+    config = PlantConfig(rate_hz=args.rate, friction=not args.no_friction, model_error=error, seed=args.seed)
+    target = _floats(args.target, (3, 6), "--target") if args.target else None
+    offset = _floats(args.offset, (3,), "--offset") if args.offset else None
+    result = simulate(robot, spec, config, args.duration, target=target, offset=offset, frame=args.frame)
+    if args.plot:
+        plot(result, Path(args.plot))
+    if args.json:
+        print(json.dumps(result.figures()))
+    else:
+        print(f"{reading.label}: {result.summary()}")
+        if args.plot:
+            print(f"wrote {args.plot}")
     return 0
 
 
@@ -130,6 +169,23 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--mounts", help="YAML mapping of unit serial to mount rotation omega in degrees")
     p.add_argument("--name", default="plugwork", help="robot name in the URDF/SRDF")
     p.set_defaults(func=cmd_discover)
+
+    p = sub.add_parser("sim", help="closed-loop simulation: the stack of tasks on the MuJoCo plant")
+    g = _bus_source(p)
+    g.add_argument("--snapshot", help="a saved bus snapshot (JSON)")
+    p.add_argument("--stack", help="stack spec YAML (default: the paper's)")
+    move = p.add_mutually_exclusive_group(required=True)
+    move.add_argument("--target", help="x,y,z[,roll,pitch,yaw] of the frame in the base frame (m, rad)")
+    move.add_argument("--offset", help="dx,dy,dz from the frame's position at the home pose (m)")
+    p.add_argument("--frame", help="task frame to move (default: the first, ee_A)")
+    p.add_argument("--duration", type=float, default=3.0, help="seconds of simulated time")
+    p.add_argument("--rate", type=float, default=1000.0, help="control and plant rate (Hz)")
+    p.add_argument("--model-error", type=float, default=0.0, help="relative error of the plant's masses and inertias")
+    p.add_argument("--no-friction", action="store_true", help="plant without joint friction")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--plot", help="write reference vs actual per axis to this PNG")
+    p.add_argument("--json", action="store_true", help="print one JSON object of figures")
+    p.set_defaults(func=cmd_sim)
 
     p = sub.add_parser("examples", help="list the shipped example assemblies")
     p.set_defaults(func=cmd_examples)

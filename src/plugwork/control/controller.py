@@ -55,13 +55,14 @@ class Controller:
                             raise ControlError(f"level {i}: no frame {f!r} on this robot; chain tips are {tips}")
                         bound.append(CartesianTask(task, f, model.getFrameId(f)))
                 else:
-                    start = robot.q_home if (q is None and task.target == "home") else (robot.q_home if q is None else q)
-                    bound.append(PostureTask(task, start))
+                    bound.append(PostureTask(task, robot.q_home if q is None else q))
             self.levels.append(bound)
         self._tasks_by_frame: dict[str, list[CartesianTask]] = {}
         for t in self.cartesian_tasks:
             self._tasks_by_frame.setdefault(t.frame, []).append(t)
-        self.hold(robot.q_home if q is None else q)
+        start = robot.q_home if q is None else q
+        self.hold(start)
+        self._solve(start, np.zeros(model.nv))  # compiles (or loads) the kernels before the loop runs
 
     def hold(self, q: np.ndarray) -> None:
         """Cartesian references to the poses the frames have at q, at rest."""
@@ -98,6 +99,13 @@ class Controller:
             ref.velocity[3:] = 0.0
             ref.acceleration[:3] = acceleration
             ref.acceleration[3:] = 0.0
+
+    def set_posture(self, q: np.ndarray) -> None:
+        """Joint configuration the posture tasks pull towards (in the null space of higher levels)."""
+        for level in self.levels:
+            for t in level:
+                if isinstance(t, PostureTask):
+                    t.target = np.array(q, dtype=float)
 
     def reference(self, frame: str) -> Reference:
         return self._tasks_by_frame[frame][0].reference

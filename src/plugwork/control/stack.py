@@ -44,10 +44,12 @@ class CartesianImpedance(_Spec):
 
 
 class Posture(_Spec):
+    """Pulls towards the home state, or towards the measured joints after a reshape while
+    running (so a reshape causes no torque jump); `Controller.set_posture` moves it."""
+
     task: Literal["posture"]
     stiffness: float = Field(30.0, gt=0, description="N m/rad on every joint")
     damping_ratio: float = Field(0.7, gt=0)
-    target: Literal["home", "current"] = Field("home", description="home state, or the joints where the controller starts")
 
 
 Task = Annotated[Union[CartesianImpedance, Posture], Field(discriminator="task")]

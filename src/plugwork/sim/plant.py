@@ -93,7 +93,7 @@ class Plant:
     def step(self, tau: np.ndarray) -> JointState:
         """Apply a torque for one period (clamped to the motors' limits, and logged)."""
         applied = np.clip(tau, -self.effort, self.effort)
-        if (applied != tau).any():
+        if (np.abs(tau) > self.effort * (1 + 1e-9)).any():
             self.saturated_steps += 1
         self._applied = applied
         self.data.ctrl[self.act] = applied

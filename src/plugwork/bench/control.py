@@ -1,0 +1,71 @@
+"""`plugwork bench control`: controller step and closed-loop speed on the example robots."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..bus.backends import read_assembly
+from ..catalog import load_catalog
+from ..control import Controller
+from ..control.qp import solve_levels
+from ..control.trajectory import Circle
+from ..examples import load_example
+from ..model import build_robot
+from ..sim import Plant, PlantConfig
+from ..sim.closed_loop import run
+from .timing import per_call_seconds
+
+ROBOTS = {"arm4": "arm4_pen", "arm5": "arm5_pen", "arm7": "arm7_gripper", "two_arms": "two_arms"}
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _raw_pinocchio(controller: Controller, q, v) -> float:
+    """The Pinocchio calls one controller step makes, without anything around them."""
+    model, data = controller.model, controller.data
+    frames = [t.frame_id for t in controller.cartesian_tasks]
+
+    def calls():
+        pin.computeAllTerms(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        pin.computeMinverse(model, data, q)
+        for fid in frames:
+            pin.getFrameJacobian(model, data, fid, _LWA)
+            pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
+
+    return per_call_seconds(calls, 2000)
+
+
+def _qp_only(controller: Controller, q, v) -> float:
+    """The two DAQP levels alone, on the problem of this state."""
+    model, data = controller.model, controller.data
+    pin.computeAllTerms(model, data, q, v)
+    pin.updateFramePlacements(model, data)
+    Minv = pin.computeMinverse(model, data, q).copy()
+    M = data.M.copy()
+    rows = [level[0].rows(model, data, q, v, M, Minv) for level in controller.levels]
+    lower, upper = controller.limits.bounds(q, v, data.nle.copy(), controller.period)
+    return per_call_seconds(lambda: solve_levels(rows, Minv, lower, upper, controller.spec.priority_tolerance), 2000)
+
+
+def bench_control(args) -> dict[str, tuple[float, str]]:
+    duration = (args.repeat or 3) * 1.0
+    catalog = load_catalog()
+    out: dict[str, tuple[float, str]] = {}
+    for key, example in ROBOTS.items():
+        reading = read_assembly(load_example(example), catalog)
+        robot = build_robot(reading.snapshot, catalog)
+        controller = Controller(robot)
+        plant = Plant(robot, PlantConfig())
+        plant.reset(robot.q_home)
+        f = controller.frames[0]
+        circle = Circle(controller.reference(f).pose[:3, 3], 0.04, 2.0, u=(0, 0, 1), w=(1, 0, 0))
+        log = run(controller, plant, duration, {f: circle})
+        q, v = log.q[len(log.q) // 2], log.v[len(log.v) // 2]
+        out[f"step_us_median_{key}"] = (float(np.median(log.step_s) * 1e6), "us")
+        out[f"step_us_p99_{key}"] = (float(np.percentile(log.step_s, 99) * 1e6), "us")
+        out[f"real_time_factor_{key}"] = (log.real_time_factor, "x")
+        out[f"pinocchio_us_{key}"] = (_raw_pinocchio(controller, q, v) * 1e6, "us")
+        out[f"qp_us_{key}"] = (_qp_only(controller, q, v) * 1e6, "us")
+        out[f"fallbacks_{key}"] = (float(log.fallback.sum()), "steps")
+    return out
