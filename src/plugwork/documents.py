@@ -1,8 +1,10 @@
-"""Reading YAML/JSON documents and validating them, with errors that name file and field."""
+"""Reading YAML/JSON documents with errors that name file and field; writing files all-or-nothing."""
 
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 from pathlib import Path
 from typing import TypeVar
 
@@ -39,3 +41,22 @@ def validate(model: type[M], data: object, source: str, error: type[PlugworkErro
         return model.model_validate(data)
     except ValidationError as e:
         raise error("\n".join(f"{source}: {where(err['loc'])}: {err['msg']}" for err in e.errors())) from None
+
+
+def write_all(folder: Path, files: dict[str, str]) -> list[Path]:
+    """Write every file to a temporary name first, then rename them all into place."""
+    folder.mkdir(parents=True, exist_ok=True)
+    staged: list[tuple[str, Path]] = []
+    try:
+        for name, text in files.items():
+            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=folder)
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+            staged.append((tmp, folder / name))
+    except BaseException:
+        for tmp, _ in staged:
+            os.unlink(tmp)
+        raise
+    for tmp, final in staged:
+        os.replace(tmp, final)
+    return [final for _, final in staged]

@@ -16,7 +16,7 @@ from ..catalog import load_catalog
 from ..errors import PlugworkError
 from ..examples import example_names, load_example
 from ..topology import reconstruct
-from .files import write_all
+from ..documents import write_all
 
 
 def _catalog(args):

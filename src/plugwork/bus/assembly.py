@@ -58,6 +58,51 @@ class Assembly(BaseModel):
         return [m for m in self.modules if m.parent == name]
 
 
+def _with_serial(assembly: Assembly, unit: Mounted) -> Mounted:
+    if unit.serial is not None:
+        return unit
+    taken = {assembly.serial_of(i) for i in range(len(assembly.modules))}
+    return unit.model_copy(update={"serial": max(taken) + 1})
+
+
+def plugged(assembly: Assembly, unit: Mounted) -> Assembly:
+    """The assembly with one more module (a fresh serial unless the unit names one)."""
+    return Assembly(name=assembly.name, summary=assembly.summary, modules=(*assembly.modules, _with_serial(assembly, unit)))
+
+
+def unplugged(assembly: Assembly, label: str) -> Assembly:
+    """The assembly without a module and everything hanging below it."""
+    names = [m.name for m in assembly.modules]
+    if label not in names:
+        raise AssemblyError(f"{assembly.name}: no module labelled {label!r}")
+    if label == names[0]:
+        raise AssemblyError(f"{assembly.name}: the base cannot be unplugged")
+    gone = {label}
+    for m in assembly.modules:  # parents come first, so one pass finds the whole subtree
+        if m.parent in gone:
+            gone.add(m.name)
+    kept = tuple(_frozen_serial(assembly, i) for i, m in enumerate(assembly.modules) if m.name not in gone)
+    return Assembly(name=assembly.name, summary=assembly.summary, modules=kept)
+
+
+def inserted(assembly: Assembly, unit: Mounted, output: str) -> Assembly:
+    """Put a module between `unit.parent.connector` and what hangs there, which moves to
+    the new module's `output` connector: what the bus shows once the person is done."""
+    modules = [_frozen_serial(assembly, i) for i in range(len(assembly.modules))]
+    moved = [i for i, m in enumerate(modules) if m.parent == unit.parent and m.connector == unit.connector]
+    for i in moved:
+        modules[i] = modules[i].model_copy(update={"parent": unit.name, "connector": output})
+    at = moved[0] if moved else len(modules)
+    new = _with_serial(assembly, unit)
+    return Assembly(name=assembly.name, summary=assembly.summary, modules=(*modules[:at], new, *modules[at:]))
+
+
+def _frozen_serial(assembly: Assembly, index: int) -> Mounted:
+    """A unit keeps its serial when the file order changes around it."""
+    m = assembly.modules[index]
+    return m if m.serial is not None else m.model_copy(update={"serial": assembly.serial_of(index)})
+
+
 def parse_assembly(data: object, source: str = "assembly") -> Assembly:
     return validate(Assembly, data, source, AssemblyError)
 

@@ -90,15 +90,22 @@ class Controller:
                 np.zeros(6) if acceleration is None else np.array(acceleration, dtype=float),
             )
 
-    def track(self, frame: str, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> None:
-        """Move a frame's reference position (orientation held), in place: the fast path of a trajectory."""
+    def track(self, frame: str, position, velocity, acceleration, rotation=None,
+              angular_velocity=None, angular_acceleration=None) -> None:
+        """Move a frame's reference in place (the fast path of a trajectory); without a
+        rotation the orientation is held."""
         for task in self._tasks_by_frame[frame]:
             ref = task.reference
             ref.pose[:3, 3] = position
             ref.velocity[:3] = velocity
-            ref.velocity[3:] = 0.0
             ref.acceleration[:3] = acceleration
-            ref.acceleration[3:] = 0.0
+            if rotation is None:
+                ref.velocity[3:] = 0.0
+                ref.acceleration[3:] = 0.0
+            else:
+                ref.pose[:3, :3] = rotation
+                ref.velocity[3:] = angular_velocity
+                ref.acceleration[3:] = angular_acceleration
 
     def set_posture(self, q: np.ndarray) -> None:
         """Joint configuration the posture tasks pull towards (in the null space of higher levels)."""
@@ -147,7 +154,11 @@ class Controller:
 
     def fallback(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Gravity compensation plus joint damping scaled by each joint's inertia."""
+        return self.gravity_compensation(q, v, self.spec.fallback_damping)
+
+    def gravity_compensation(self, q: np.ndarray, v: np.ndarray, damping: float) -> np.ndarray:
+        """g(q) − damping·diag(M)·q̇, clipped to the torque limits (and never NaN)."""
         g = pin.computeGeneralizedGravity(self.model, self.data, q)
         M = pin.crba(self.model, self.data, q)
-        tau = g - self.spec.fallback_damping * np.diag(M) * v
+        tau = g - damping * np.diag(M) * v
         return np.clip(np.nan_to_num(tau), -self.limits.effort, self.limits.effort)

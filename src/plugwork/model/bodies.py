@@ -37,6 +37,7 @@ class Edge:
     child: str
     origin: Transform  # child frame in the parent body frame (joint frame for a moving edge)
     joint: Joint | None = None  # catalog data of an actuated edge
+    serial: int = 0  # the unit (SII serial) the edge belongs to: identifies a joint across reconfigurations
 
 
 @dataclass(frozen=True)
@@ -98,11 +99,14 @@ def build_body_tree(tree: ModuleTree) -> BodyTree:
             pd = parent.description
             conn = pd.connector(m.connector)
             origin = _pose(conn.pose) @ rot_z(m.omega) if m.omega else _pose(conn.pose)
-            edges.append(Edge(f"{mname}_mount", "fixed", body_name[(parent.index, pd.body_of(conn))], root_body, origin))
+            edges.append(
+                Edge(f"{mname}_mount", "fixed", body_name[(parent.index, pd.body_of(conn))], root_body, origin, None, m.serial)
+            )
         if d.joint is not None:
             j = d.joint
             edges.append(
-                Edge(f"{mname}_joint", j.type, body_name[(m.index, j.parent)], body_name[(m.index, j.child)], _pose(j.origin), j)
+                Edge(f"{mname}_joint", j.type, body_name[(m.index, j.parent)], body_name[(m.index, j.child)],
+                     _pose(j.origin), j, m.serial)
             )
     frames, chains = _chains(tree, names.prefix, body_name, edges)
     return BodyTree(tuple(bodies), tuple(edges), tuple(frames), tuple(chains))

@@ -29,6 +29,7 @@ class JointInfo:
     armature: float
     viscous: float
     coulomb: float
+    serial: int  # the joint module's unit serial
 
 
 @dataclass(frozen=True)
@@ -107,19 +108,23 @@ def build_robot(
 ) -> RobotModel:
     """The whole pure part of the pipeline: snapshot -> χ -> modules -> φ -> URDF/SRDF -> dynamics."""
     network = reconstruct(snapshot)
-    modules = group_modules(network, catalog, mounts)
+    return model_robot(network, group_modules(network, catalog, mounts), name)
+
+
+def model_robot(network: NetworkTree, modules: ModuleTree, name: str = "plugwork") -> RobotModel:
+    """Modules -> φ -> URDF/SRDF -> Pinocchio (the second half of build_robot)."""
     bodies = build_body_tree(modules)
     urdf = write_urdf(bodies, name)
     srdf = write_srdf(bodies, name)
     dynamics = Dynamics.from_urdf(urdf)
-    by_name = {e.name: e.joint for e in bodies.actuated}
+    by_name = {e.name: e for e in bodies.actuated}
     joints = []
     for jname in dynamics.joint_names:
-        j = by_name[jname]
-        lim = j.limits
+        edge = by_name[jname]
+        j, lim = edge.joint, edge.joint.limits
         joints.append(
             JointInfo(jname, j.type, lim.lower, lim.upper, lim.velocity, lim.acceleration, lim.effort, j.home,
-                      j.armature, j.friction.viscous, j.friction.coulomb)
+                      j.armature, j.friction.viscous, j.friction.coulomb, edge.serial)
         )
     # URDF has no rotor inertia: carry the catalog's reflected rotor inertia alongside
     dynamics.model.armature = np.array([j.armature for j in joints])

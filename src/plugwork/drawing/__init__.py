@@ -1,0 +1,12 @@
+"""The paper's application: teach a sheet, plan a drawing within limits, check it is
+reachable, and draw it with the Cartesian impedance task."""
+
+from .plan import Timeline, Unreachable, check_reach, plan_drawing
+from .plugins import DrawPlugin, TeachPlugin
+from .shapes import BUILTIN, builtin, fit, from_svg
+from .sheet import Sheet
+
+__all__ = [
+    "BUILTIN", "DrawPlugin", "Sheet", "TeachPlugin", "Timeline", "Unreachable", "builtin", "check_reach",
+    "fit", "from_svg", "plan_drawing",
+]

@@ -1,0 +1,50 @@
+"""A sheet of paper: a plane taught by three points (origin, a point on +x, a point on +y)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import PlugworkError
+
+
+@dataclass(frozen=True)
+class Sheet:
+    origin: np.ndarray  # base frame (m)
+    x: np.ndarray  # unit axes of the sheet in the base frame; z is the normal (away from the paper)
+    y: np.ndarray
+    z: np.ndarray
+    width: float  # along x (m)
+    height: float  # along y (m)
+
+    @classmethod
+    def from_points(cls, origin, px, py) -> "Sheet":
+        o, a, b = (np.asarray(p, dtype=float) for p in (origin, px, py))
+        ex = a - o
+        width = float(np.linalg.norm(ex))
+        if width < 1e-3:
+            raise PlugworkError("sheet: the +x point coincides with the origin")
+        ex /= width
+        ey = (b - o) - ((b - o) @ ex) * ex
+        height = float(np.linalg.norm(ey))
+        if height < 1e-3:
+            raise PlugworkError("sheet: the three points are on one line")
+        ey /= height
+        return cls(o, ex, ey, np.cross(ex, ey), width, height)
+
+    @classmethod
+    def horizontal(cls, corner, width: float, height: float) -> "Sheet":
+        """A sheet lying flat with its origin at `corner` and x along the base's x axis."""
+        c = np.asarray(corner, dtype=float)
+        return cls.from_points(c, c + [width, 0, 0], c + [0, height, 0])
+
+    def to_base(self, uv: np.ndarray, lift: float = 0.0) -> np.ndarray:
+        """Sheet coordinates (N x 2, m) to base-frame points, `lift` metres above the paper."""
+        uv = np.atleast_2d(uv)
+        return self.origin + uv[:, :1] * self.x + uv[:, 1:2] * self.y + lift * self.z
+
+    def to_sheet(self, points: np.ndarray) -> np.ndarray:
+        """Base-frame points to sheet coordinates (N x 2)."""
+        d = np.atleast_2d(points) - self.origin
+        return np.column_stack((d @ self.x, d @ self.y))

@@ -1,0 +1,61 @@
+"""Inverse kinematics for reachability: a frame's position plus the direction of its Z
+axis (a pen held normal to a sheet, twist free), by damped least squares on Pinocchio."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .robot import RobotModel
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True)
+class IkResult:
+    q: np.ndarray
+    ok: bool
+    position_error: float  # m
+    axis_error: float  # rad between the frame's Z and the wanted direction
+
+
+class AxisIk:
+    """Solve p(q) = p_d and z(q) = z_d within the joint limits (kept `margin` inside)."""
+
+    def __init__(self, robot: RobotModel, frame: str, *, margin: float = 0.02, damping: float = 1e-3) -> None:
+        self.model = robot.dynamics.model
+        self.data = self.model.createData()
+        self.frame_id = robot.dynamics.frame_id(frame)
+        self.lower = np.array([j.lower for j in robot.joints]) + margin
+        self.upper = np.array([j.upper for j in robot.joints]) - margin
+        self.damping = damping
+
+    def solve(self, q0: np.ndarray, position: np.ndarray, axis: np.ndarray, *, iterations: int = 200,
+              position_tol: float = 1e-3, axis_tol: float = 1e-2) -> IkResult:
+        q = np.clip(np.array(q0, dtype=float), self.lower, self.upper)
+        axis = np.asarray(axis, float) / np.linalg.norm(axis)
+        model, data, fid = self.model, self.data, self.frame_id
+        for _ in range(iterations):
+            pin.framesForwardKinematics(model, data, q)
+            M = data.oMf[fid]
+            z = M.rotation[:, 2]
+            r_pos = position - M.translation
+            r_ang = np.cross(z, axis)  # rotation (world) that turns z towards the wanted axis
+            ang = float(np.arctan2(np.linalg.norm(r_ang), z @ axis))
+            if np.linalg.norm(r_pos) < position_tol and ang < axis_tol:
+                return IkResult(q, True, float(np.linalg.norm(r_pos)), ang)
+            J = pin.computeFrameJacobian(model, data, q, fid, _LWA)
+            P = np.eye(3) - np.outer(z, z)  # twist about the frame's own Z is free
+            A = np.vstack((J[:3], P @ J[3:]))
+            r = np.concatenate((r_pos, P @ r_ang))
+            dq = A.T @ np.linalg.solve(A @ A.T + self.damping * np.eye(6), r)
+            step = np.linalg.norm(dq)
+            if step > 0.3:
+                dq *= 0.3 / step
+            q = np.clip(q + dq, self.lower, self.upper)
+        pin.framesForwardKinematics(model, data, q)
+        M = data.oMf[fid]
+        z = M.rotation[:, 2]
+        return IkResult(q, False, float(np.linalg.norm(position - M.translation)), float(np.arccos(np.clip(z @ axis, -1, 1))))

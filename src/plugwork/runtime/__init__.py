@@ -1,0 +1,7 @@
+"""Runtime stage: the fixed-rate loop, its plugins, the robot API and hot-plug."""
+
+from .api import ChainInfo, RobotAPI
+from .loop import Backend, LoopStats, Reconfiguration, Runtime
+from .plugins import ControllerPlugin, Plugin
+
+__all__ = ["Backend", "ChainInfo", "ControllerPlugin", "LoopStats", "Plugin", "Reconfiguration", "RobotAPI", "Runtime"]

@@ -1,0 +1,256 @@
+"""The fixed-rate runtime: read state -> plugins -> write torques, and follow the bus.
+
+Every cycle reads the backend, runs the plugins in order (the controller writes the
+torque) and writes it back. A bus watcher polls the bus a few times a second; when the
+slaves change it holds the robot (gravity compensation and damping on the joints that
+still exist), rebuilds the model into a new versioned folder, re-shapes the plugins and
+resumes, with no user input. A change that cannot be modelled keeps the robot held and is
+reported; the previous model stays as it was.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from ..bus.snapshot import BusSnapshot
+from ..catalog import Catalog
+from ..errors import PlugworkError
+from ..model import RobotModel
+from .api import RobotAPI
+from .plugins import Plugin
+from .reconfigure import rebuild
+
+log = logging.getLogger("plugwork.runtime")
+
+#: while holding: damping of a known joint, in units of its inertia (1/s), and of a joint
+#: the model does not know yet (N m s/rad)
+HOLD_DAMPING = 10.0
+UNKNOWN_DAMPING = 2.0
+
+
+class Backend(Protocol):
+    """What the runtime needs of a robot: its bus, and joint I/O keyed by unit serial."""
+
+    serials: tuple[int, ...]  # unit serial of each joint, in the order of read() and write()
+
+    def snapshot(self) -> BusSnapshot: ...
+
+    def read(self): ...  # an object with q, v, tau arrays
+
+    def write(self, tau: np.ndarray) -> None: ...
+
+    def advance(self) -> None: ...  # simulation: one physics step; hardware: wait for the next cycle
+
+
+@dataclass
+class Reconfiguration:
+    time: float  # runtime clock (s) when the change was seen
+    ok: bool
+    dof_before: int
+    dof_after: int
+    phases_ms: dict[str, float]
+    folder: Path | None = None
+    reason: str = ""
+
+
+@dataclass
+class LoopStats:
+    cycles: int = 0
+    overruns: int = 0  # realtime cycles that took longer than the period
+    cycle_s: list[float] = field(default_factory=list)  # compute time per cycle
+    period_s: list[float] = field(default_factory=list)  # realtime: start-to-start intervals
+
+    def jitter_us(self, period: float) -> np.ndarray:
+        return np.abs(np.asarray(self.period_s) - period) * 1e6
+
+
+class Runtime:
+    def __init__(
+        self,
+        backend: Backend,
+        catalog: Catalog,
+        plugins: Sequence[Plugin],
+        *,
+        rate_hz: float = 1000.0,
+        watch_hz: float = 5.0,
+        out: Path | str | None = None,
+        mounts: dict[int, float] | None = None,
+        name: str = "plugwork",
+        realtime: bool = False,
+    ) -> None:
+        self.backend = backend
+        self.catalog = catalog
+        self.plugins = list(plugins)
+        self.period = 1.0 / rate_hz
+        self.watch_every = max(1, int(round(rate_hz / watch_hz)))
+        self.out = Path(out) if out is not None else None
+        self.mounts = mounts or {}
+        self.name = name
+        self.realtime = realtime
+        self.stats = LoopStats()
+        self.reconfigurations: list[Reconfiguration] = []
+        self.time = 0.0
+        self.holding = False
+        self.hold_reason = ""
+        self.version = 0
+        self._k = 0
+        self._seen: BusSnapshot | None = None
+
+    # life cycle ----------------------------------------------------------------------------
+    def start(self) -> "Runtime":
+        """Discover what is on the bus and start every plugin; raises if it cannot be modelled."""
+        snapshot = self.backend.snapshot()
+        result = rebuild(snapshot, self.catalog, self.mounts, self.out, self._next_version(), self.name)
+        self._seen = snapshot
+        self._install(result.robot)
+        self._read()
+        for p in self.plugins:
+            p.start(self)
+        self.reconfigurations.append(Reconfiguration(0.0, True, 0, self.robot.dof, result.phases_ms, result.folder))
+        log.info("started: %d DOF, %s", self.robot.dof, _fmt(result.phases_ms))
+        return self
+
+    def stop(self) -> None:
+        for p in self.plugins:
+            p.stop(self)
+
+    def run(self, duration: float) -> None:
+        for _ in range(int(round(duration / self.period))):
+            self.cycle()
+
+    # one cycle -----------------------------------------------------------------------------
+    def cycle(self) -> None:
+        clock = time.perf_counter
+        t0 = clock()
+        if self.realtime and self.stats.cycles:
+            self._wait_until(self._next_start)
+            t0 = clock()
+            self.stats.period_s.append(t0 - self._last_start)
+        if self._k % self.watch_every == 0:
+            self.watch()
+        if not self._read():
+            self._hold("the joints on the bus changed")
+        if self.holding:
+            out = self._hold_torque()
+        else:
+            for p in self.plugins:
+                p.run(self, self.time)
+            out = np.empty_like(self.command)
+            out[self._index] = self.command  # model order -> backend order
+        self.backend.write(out)
+        self.backend.advance()
+        self._k += 1
+        self.time = self._k * self.period
+        self.stats.cycles += 1
+        spent = clock() - t0
+        self.stats.cycle_s.append(spent)
+        if self.realtime:
+            self.stats.overruns += spent > self.period
+            self._last_start = t0
+            self._next_start = t0 + self.period
+
+    def watch(self) -> Reconfiguration | None:
+        """Poll the bus; on a change, rebuild everything above it. Returns what happened."""
+        clock = time.perf_counter
+        t0 = clock()
+        snapshot = self.backend.snapshot()
+        if snapshot == self._seen:
+            return None
+        t_seen = clock()
+        self._seen = snapshot
+        self._hold("the bus changed")
+        before = self.robot.dof
+        try:
+            result = rebuild(snapshot, self.catalog, self.mounts, self.out, self.version + 1, self.name)
+        except PlugworkError as e:
+            rec = Reconfiguration(self.time, False, before, before, {"read": (t_seen - t0) * 1e3}, None, str(e))
+            self.hold_reason = f"cannot model the new bus: {e}"
+            log.warning("holding: %s", self.hold_reason)
+            self.reconfigurations.append(rec)
+            return rec
+        self.version += 1
+        self._install(result.robot)
+        self._read()
+        t_reshape = clock()
+        for p in self.plugins:
+            p.reshape(self)
+        phases = {"read": (t_seen - t0) * 1e3, **result.phases_ms, "reshape": (clock() - t_reshape) * 1e3}
+        phases["total"] = (clock() - t0) * 1e3
+        self.holding, self.hold_reason = False, ""
+        rec = Reconfiguration(self.time, True, before, self.robot.dof, phases, result.folder)
+        self.reconfigurations.append(rec)
+        log.info("reconfigured %d -> %d DOF: %s", before, self.robot.dof, _fmt(phases))
+        return rec
+
+    # internals -----------------------------------------------------------------------------
+    def _next_version(self) -> int:
+        self.version += 1
+        return self.version
+
+    def _install(self, robot: RobotModel) -> None:
+        self.robot = robot
+        self.api = RobotAPI(robot)
+        self.command = np.zeros(robot.dof)
+        self._index: np.ndarray | None = None
+        self._index_serials: tuple[int, ...] = ()
+        self._hold_data = robot.dynamics.model.createData()
+
+    def _read(self) -> bool:
+        """Copy the backend's joints into the API in model order; False if they do not match."""
+        state = self.backend.read()
+        serials = self.backend.serials
+        if self._index is None or self._index_serials != serials:
+            mine = [j.serial for j in self.robot.joints]
+            if sorted(mine) != sorted(serials):
+                self._index = None
+                return False
+            pos = {s: i for i, s in enumerate(serials)}
+            self._index = np.array([pos[s] for s in mine], dtype=int)
+            self._index_serials = serials
+        self.api.q[:] = state.q[self._index]
+        self.api.v[:] = state.v[self._index]
+        self.api.tau[:] = state.tau[self._index]
+        return True
+
+    def _hold(self, reason: str) -> None:
+        if not self.holding:
+            self.holding, self.hold_reason = True, reason
+            log.info("holding the robot: %s", reason)
+
+    def _hold_torque(self) -> np.ndarray:
+        """Gravity compensation and damping (old model) on the joints that still exist,
+        damping alone on joints it does not know yet; written in the backend's order."""
+        state = self.backend.read()
+        serials = self.backend.serials
+        model, data = self.robot.dynamics.model, self._hold_data
+        known = {j.serial: i for i, j in enumerate(self.robot.joints)}
+        q = self.api.q.copy()
+        for k, s in enumerate(serials):
+            if s in known:
+                q[known[s]] = state.q[k]
+        g = pin.computeGeneralizedGravity(model, data, q)
+        inertia = np.diag(pin.crba(model, data, q))
+        tau = np.empty(len(serials))
+        for k, s in enumerate(serials):
+            i = known.get(s)
+            tau[k] = (g[i] - HOLD_DAMPING * inertia[i] * state.v[k]) if i is not None else -UNKNOWN_DAMPING * state.v[k]
+        return tau
+
+    def _wait_until(self, deadline: float) -> None:
+        clock = time.perf_counter
+        remaining = deadline - clock()
+        if remaining > 2e-4:
+            time.sleep(remaining - 2e-4)
+        while clock() < deadline:
+            pass
+
+
+def _fmt(phases: dict[str, float]) -> str:
+    return ", ".join(f"{k} {v:.1f} ms" for k, v in phases.items())

@@ -1,0 +1,53 @@
+"""Plugins run in order every cycle; the controller is one of them."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from ..control import Controller, StackSpec
+
+if TYPE_CHECKING:
+    from .loop import Runtime
+
+
+class Plugin:
+    """start / run / stop, and `reshape` after the robot changed (nothing hard-coded per robot)."""
+
+    def start(self, rt: "Runtime") -> None: ...
+
+    def run(self, rt: "Runtime", t: float) -> None: ...
+
+    def reshape(self, rt: "Runtime") -> None: ...
+
+    def stop(self, rt: "Runtime") -> None: ...
+
+
+class ControllerPlugin(Plugin):
+    """The stack-of-tasks controller: writes the cycle's torque. With `gravity_only` (a
+    teaching mode) it only compensates gravity, with light damping, so a hand can guide it."""
+
+    TEACH_DAMPING = 2.0  # 1/s, times each joint's inertia
+
+    def __init__(self, spec: StackSpec) -> None:
+        self.spec = spec
+        self.controller: Controller | None = None
+        self.gravity_only = False
+
+    def resume(self, rt: "Runtime") -> None:
+        """Back to the stack, holding where the robot is now."""
+        self.gravity_only = False
+        self.controller.hold(rt.api.q)
+        self.controller.set_posture(rt.api.q)
+
+    def start(self, rt: "Runtime") -> None:
+        self.controller = Controller(rt.robot, self.spec, period=rt.period)
+        self.controller.reshape(rt.robot, rt.api.q)
+
+    def reshape(self, rt: "Runtime") -> None:
+        self.controller.reshape(rt.robot, rt.api.q)
+
+    def run(self, rt: "Runtime", t: float) -> None:
+        if self.gravity_only:
+            rt.command[:] = self.controller.gravity_compensation(rt.api.q, rt.api.v, self.TEACH_DAMPING)
+        else:
+            rt.command[:] = self.controller.step(rt.api.q, rt.api.v)

@@ -1,0 +1,122 @@
+"""A simulated robot that a person can re-bolt: the virtual bus and the MuJoCo plant of one
+assembly, rebuilt together when a module is plugged in or out.
+
+The rig is the physical world: it builds its plant from the assembly with its own
+(hardware) catalog, and a runtime only ever sees it through its bus and its joints.
+Joint states carry over by unit serial; a freshly plugged joint starts at zero.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..bus.assembly import Assembly, Mounted, inserted, plugged, unplugged
+from ..bus.backends import read_assembly
+from ..bus.snapshot import BusSnapshot
+from ..bus.virtual import build_virtual_bus
+from ..catalog import Catalog
+from ..model import build_robot
+from .plant import JointState, Plant, PlantConfig
+
+
+#: a teaching hand: moves its grip at HAND_SPEED towards the point, holding the tool
+#: through a stiff spring-damper, and pushes no harder than HAND_FORCE
+HAND_SPEED, HAND_STIFFNESS, HAND_DAMPING, HAND_FORCE = 0.3, 3000.0, 120.0, 60.0
+
+
+@dataclass
+class _Hand:
+    site: str
+    sid: int
+    target: np.ndarray
+    grip: np.ndarray  # where the hand holds the tool now
+    last: np.ndarray  # the tool's position one step ago
+
+
+class VirtualRig:
+    def __init__(self, assembly: Assembly, catalog: Catalog, config: PlantConfig = PlantConfig()) -> None:
+        self.catalog = catalog
+        self.config = config
+        self.changes = 0
+        self._tau = np.zeros(0)
+        self._hand = None
+        self._build(assembly, None)
+
+    def _build(self, assembly: Assembly, carry: dict[int, tuple[float, float]] | None) -> None:
+        """carry: joint state by serial from before a change (None at power-up: home pose)."""
+        reading = read_assembly(assembly, self.catalog)
+        truth = build_robot(reading.snapshot, self.catalog, mounts=reading.mounts, name=assembly.name)
+        self.assembly = assembly
+        self.bus = build_virtual_bus(assembly, self.catalog)
+        self.robot = truth
+        self.plant = Plant(truth, self.config)
+        self.serials = tuple(j.serial for j in truth.joints)
+        if carry is None:
+            q, v = truth.q_home, np.zeros(truth.dof)
+        else:
+            q = np.array([carry.get(s, (0.0, 0.0))[0] for s in self.serials])
+            v = np.array([carry.get(s, (0.0, 0.0))[1] for s in self.serials])
+        self.plant.reset(q, v)
+        self._tau = np.zeros(truth.dof)
+
+    # what a master and the drives see ------------------------------------------------------
+    def snapshot(self) -> BusSnapshot:
+        return self.bus.snapshot()
+
+    def read(self) -> JointState:
+        return self.plant.state()
+
+    def write(self, tau: np.ndarray) -> None:
+        self._tau = tau
+
+    def advance(self) -> None:
+        if self._hand is not None:
+            self._apply_hand()
+        self.plant.step(self._tau)
+
+    # a person's hand on the tool (teaching) ---------------------------------------------------
+    def hand(self, target: np.ndarray | None, site: str = "ee_A") -> None:
+        """Guide `site` to `target` (base frame) like a hand would, or let go (None)."""
+        if target is None:
+            self._hand = None
+            self.plant.push(site, None)
+            return
+        sid = self.plant.model.site(site).id
+        p = self.plant.site_position(sid).copy()
+        self._hand = _Hand(site, sid, np.asarray(target, float), p, p)
+
+    def _apply_hand(self) -> None:
+        h = self._hand
+        p = self.plant.site_position(h.sid).copy()
+        dt = self.plant.dt
+        v = (p - h.last) / dt
+        step = h.target - h.grip
+        dist = float(np.linalg.norm(step))
+        if dist > HAND_SPEED * dt:
+            step *= HAND_SPEED * dt / dist
+        h.grip = h.grip + step
+        h.last = p
+        force = HAND_STIFFNESS * (h.grip - p) - HAND_DAMPING * v
+        norm = float(np.linalg.norm(force))
+        if norm > HAND_FORCE:
+            force *= HAND_FORCE / norm
+        self.plant.push(h.site, force)
+
+    # what a person with a torque wrench does -------------------------------------------------
+    def _rebuild(self, assembly: Assembly) -> None:
+        s = self.plant.state()
+        self._build(assembly, {serial: (q, v) for serial, q, v in zip(self.serials, s.q, s.v)})
+        self.changes += 1
+
+    def plug(self, label: str, module: str, parent: str, connector: str, omega_deg: float = 0.0) -> None:
+        unit = Mounted(name=label, module=module, parent=parent, connector=connector, omega_deg=omega_deg)
+        self._rebuild(plugged(self.assembly, unit))
+
+    def insert(self, label: str, module: str, parent: str, connector: str, output: str = "output") -> None:
+        unit = Mounted(name=label, module=module, parent=parent, connector=connector)
+        self._rebuild(inserted(self.assembly, unit, output))
+
+    def unplug(self, label: str) -> None:
+        self._rebuild(unplugged(self.assembly, label))
