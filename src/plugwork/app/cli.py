@@ -115,6 +115,21 @@ def cmd_sim(args) -> int:
     return 0
 
 
+def cmd_demo(args) -> int:
+    from .demo import Progress, run_demo
+
+    out = Path(args.out)
+    report = run_demo(_catalog(args), out, quick=args.quick, drawing=args.drawing, progress=Progress(enabled=not args.json))
+    if args.json:
+        print(json.dumps(report.to_json()))
+    else:
+        print(report.table())
+        print(f"model error of the plant: {report.model_error}")
+        print(f"wrote {out / 'report.json'}, plots {', '.join(str(out / r.plot) for r in report.runs)}, "
+              f"models {', '.join(report.folders)}")
+    return 0
+
+
 def cmd_examples(args) -> int:
     print("\n".join(example_names()))
     return 0
@@ -186,6 +201,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", help="write reference vs actual per axis to this PNG")
     p.add_argument("--json", action="store_true", help="print one JSON object of figures")
     p.set_defaults(func=cmd_sim)
+
+    p = sub.add_parser("demo", help="the paper's experiment in simulation: draw, get refused, plug a joint, draw")
+    p.add_argument("--out", default="plugwork-demo", help="output folder (models, plots, report.json)")
+    p.add_argument("--quick", action="store_true", help="a shorter drawing on half-size sheets (for CI)")
+    p.add_argument("--drawing", help="a built-in drawing name or an SVG file")
+    p.add_argument("--json", action="store_true", help="print the report as JSON instead of the table")
+    p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("examples", help="list the shipped example assemblies")
     p.set_defaults(func=cmd_examples)

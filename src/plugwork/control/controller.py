@@ -162,3 +162,16 @@ class Controller:
         M = pin.crba(self.model, self.data, q)
         tau = g - damping * np.diag(M) * v
         return np.clip(np.nan_to_num(tau), -self.limits.effort, self.limits.effort)
+
+
+def warm_up() -> None:
+    """Load the compiled kernels once per process (a few hundred ms from numba's cache),
+    by binding a controller to a small robot: so that no timed phase pays for it."""
+    from ..bus.backends import read_assembly
+    from ..catalog import load_catalog
+    from ..examples import load_example
+    from ..model import build_robot
+
+    catalog = load_catalog()
+    reading = read_assembly(load_example("arm4_pen"), catalog)
+    Controller(build_robot(reading.snapshot, catalog))

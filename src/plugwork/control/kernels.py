@@ -268,3 +268,4 @@ def add_priority(G, lo, hi, A, x, tolerance):
     G2 = np.concatenate((G, A))
     band = tolerance * (1.0 + np.abs(y))
     return G2, np.concatenate((lo, y - band)), np.concatenate((hi, y + band))
+

@@ -106,15 +106,21 @@ class Runtime:
     # life cycle ----------------------------------------------------------------------------
     def start(self) -> "Runtime":
         """Discover what is on the bus and start every plugin; raises if it cannot be modelled."""
+        clock = time.perf_counter
+        t0 = clock()
         snapshot = self.backend.snapshot()
+        t_read = clock()
         result = rebuild(snapshot, self.catalog, self.mounts, self.out, self._next_version(), self.name)
         self._seen = snapshot
         self._install(result.robot)
         self._read()
+        t_plugins = clock()
         for p in self.plugins:
             p.start(self)
-        self.reconfigurations.append(Reconfiguration(0.0, True, 0, self.robot.dof, result.phases_ms, result.folder))
-        log.info("started: %d DOF, %s", self.robot.dof, _fmt(result.phases_ms))
+        phases = {"read": (t_read - t0) * 1e3, **result.phases_ms, "reshape": (clock() - t_plugins) * 1e3}
+        phases["total"] = (clock() - t0) * 1e3
+        self.reconfigurations.append(Reconfiguration(0.0, True, 0, self.robot.dof, phases, result.folder))
+        log.info("started: %d DOF, %s", self.robot.dof, _fmt(phases))
         return self
 
     def stop(self) -> None:
