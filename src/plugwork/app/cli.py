@@ -8,6 +8,7 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from ..bus.backends import BusReading, read_assembly, read_bus
@@ -130,6 +131,66 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def _event(text: str):
+    """T:plug:LABEL:MODULE:PARENT.CONNECTOR | T:insert:LABEL:MODULE:PARENT.CONNECTOR | T:unplug:LABEL"""
+    parts = text.split(":")
+    try:
+        t, kind = float(parts[0]), parts[1]
+        if kind == "unplug" and len(parts) == 3:
+            return t, kind, (parts[2],)
+        if kind in ("plug", "insert") and len(parts) == 5 and "." in parts[4]:
+            parent, connector = parts[4].split(".", 1)
+            return t, kind, (parts[2], parts[3], parent, connector)
+    except (ValueError, IndexError):
+        pass
+    raise PlugworkError(
+        f"--event {text!r}: expected T:plug:LABEL:MODULE:PARENT.CONNECTOR, T:insert:… or T:unplug:LABEL"
+    )
+
+
+def cmd_run(args) -> int:
+    from ..control import PAPER_STACK, load_stack
+    from ..control.controller import warm_up
+    from ..runtime import ControllerPlugin, Runtime
+    from ..sim import PlantConfig
+    from ..sim.rig import VirtualRig
+
+    warm_up()
+    catalog = _catalog(args)
+    rig_catalog = load_catalog([*(args.catalog or ()), *args.rig_catalog]) if args.rig_catalog else catalog
+    events = sorted((_event(e) for e in args.event or ()), key=lambda e: e[0])
+    rig = VirtualRig(load_example(args.example), rig_catalog, PlantConfig(rate_hz=args.rate))
+    control = ControllerPlugin(load_stack(args.stack) if args.stack else PAPER_STACK)
+    rt = Runtime(rig, catalog, [control], rate_hz=args.rate, watch_hz=args.watch_hz, out=args.out, realtime=args.realtime)
+    rt.start()
+    for t, kind, what in events:
+        rt.run(max(0.0, t - rt.time))
+        getattr(rig, kind)(*what)
+    rt.run(max(0.0, args.duration - rt.time))
+    rows = [
+        {"time_s": r.time, "ok": r.ok, "dof": [r.dof_before, r.dof_after], "phases_ms": r.phases_ms,
+         "folder": str(r.folder) if r.folder else None, "reason": r.reason}
+        for r in rt.reconfigurations
+    ]
+    cycle = np.array(rt.stats.cycle_s) * 1e6
+    stats = {"cycles": rt.stats.cycles, "cycle_us_median": float(np.median(cycle)), "cycle_us_p99": float(np.percentile(cycle, 99)),
+             "overruns": rt.stats.overruns, "holding": rt.holding, "hold_reason": rt.hold_reason}
+    if args.realtime and rt.stats.period_s:
+        stats["jitter_us_p99"] = float(np.percentile(rt.stats.jitter_us(rt.period), 99))
+    if args.json:
+        print(json.dumps({"reconfigurations": rows, "loop": stats, "robot": rt.api.describe()}))
+        return 0
+    for r in rows:
+        phases = ", ".join(f"{k} {v:.2f}" for k, v in r["phases_ms"].items())
+        status = f"-> {r['folder']}" if r["ok"] else f"HELD: {r['reason']}"
+        print(f"t={r['time_s']:7.3f} s  {r['dof'][0]} -> {r['dof'][1]} DOF  [{phases}] ms  {status}")
+    print(f"loop: {stats['cycles']} cycles, median {stats['cycle_us_median']:.0f} us, p99 {stats['cycle_us_p99']:.0f} us"
+          + (f", jitter p99 {stats['jitter_us_p99']:.0f} us, {stats['overruns']} overruns" if "jitter_us_p99" in stats else ""))
+    print(f"robot now: {rt.robot.dof} DOF, chains " + ", ".join(f"{c.name} ({c.tip}, {len(c.joints)} joints)" for c in rt.api.chains)
+          + (f"; HOLDING: {rt.hold_reason}" if rt.holding else ""))
+    return 0
+
+
 def cmd_examples(args) -> int:
     print("\n".join(example_names()))
     return 0
@@ -208,6 +269,21 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--drawing", help="a built-in drawing name or an SVG file")
     p.add_argument("--json", action="store_true", help="print the report as JSON instead of the table")
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("run", help="the runtime on a simulated rig, with modules plugged in and out while it runs")
+    p.add_argument("--example", required=True, choices=example_names(), metavar="NAME")
+    p.add_argument("--event", action="append", metavar="T:KIND:…",
+                   help="at T seconds: plug:LABEL:MODULE:PARENT.CONNECTOR, insert:… (between parent and its child) or unplug:LABEL")
+    p.add_argument("--duration", type=float, default=2.0)
+    p.add_argument("--rate", type=float, default=1000.0)
+    p.add_argument("--watch-hz", type=float, default=5.0, help="bus polling rate")
+    p.add_argument("--stack", help="stack spec YAML (default: the paper's)")
+    p.add_argument("--out", help="write every model version into this folder")
+    p.add_argument("--rig-catalog", action="append", default=[], metavar="DIR",
+                   help="modules that exist physically but that plugwork's catalog may lack")
+    p.add_argument("--realtime", action="store_true", help="pace the loop to the wall clock")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("examples", help="list the shipped example assemblies")
     p.set_defaults(func=cmd_examples)

@@ -166,7 +166,8 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
                        first.phases_ms["model"], first.phases_ms["reshape"], emax, erms, "", ref, act)]
 
     corner2, w2, h2 = SHEET_2
-    if quick:
+    if quick:  # half size, same far edge
+        corner2 = [corner2[0] + w2 / 2, corner2[1] + h2 / 2, corner2[2]]
         w2, h2 = w2 / 2, h2 / 2
     sheet2 = Sheet.horizontal(corner2, w2, h2)
     refusals = []

@@ -2,5 +2,6 @@
 
 from .control import bench_control
 from .model import bench_model
+from .reconfigure import bench_reconfigure
 
-BENCHMARKS = {"model": bench_model, "control": bench_control}
+BENCHMARKS = {"model": bench_model, "control": bench_control, "reconfigure": bench_reconfigure}

@@ -106,8 +106,9 @@ def plan_drawing(
     draw_speed: float = 0.08, travel_speed: float = 0.2, accel: float = 0.8, lift: float = 0.02,
     turn_speed: float = 1.0,
 ) -> Timeline:
-    """From the pose `start` (4x4): turn the pen normal to the sheet, travel above the first
-    stroke, then for each stroke pen down, draw, pen up, and travel to the next."""
+    """From the pose `start` (4x4): turn the pen normal to the sheet on the way down to its
+    height, travel above the first stroke, then for each stroke pen down, draw, pen up, and
+    travel to the next."""
     pos: list[np.ndarray] = []
     down: list[np.ndarray] = []
 
@@ -115,16 +116,20 @@ def plan_drawing(
         pos.append(points)
         down.append(np.full(len(points), pen))
 
-    # approach: first turn the pen normal to the sheet where it is (a pure tilt: its twist
-    # is free, and a tilt is what a 4-DOF arm can do in place), then travel with it so
+    # approach: turn the pen normal to the sheet while going to the sheet's height above
+    # where the tip is now (a tilt in the arm's own vertical plane, which even a 4-DOF arm
+    # can do), then travel with the pen so: its twist about its axis is free
     R0 = start[:3, :3]
     R1 = _swing(R0[:, 2], -sheet.z) @ R0
     w = pin.log3(R0.T @ R1)
     angle = float(np.linalg.norm(w))
-    s, sd, sdd = _profile(1.875 * angle / turn_speed, dt)
+    p0 = start[:3, 3]
+    p1 = p0 - ((p0 - sheet.origin) @ sheet.z - lift) * sheet.z
+    T = max(_duration(float(np.linalg.norm(p1 - p0)), travel_speed, accel), 1.875 * angle / turn_speed)
+    s, sd, sdd = _profile(T, dt)
     n_turn = len(s)
-    add(np.repeat(start[None, :3, 3], n_turn, axis=0), False)
-    here = start[:3, 3]
+    add(p0 + s[:, None] * (p1 - p0), False)
+    here = p1
     for k, stroke in enumerate(strokes):
         top = sheet.to_base(stroke[:1], lift)[0]
         if np.linalg.norm(top - here) > 1e-9:

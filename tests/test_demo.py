@@ -1,0 +1,30 @@
+"""`plugwork demo` end to end, in its reduced form."""
+
+import json
+
+import pytest
+
+from plugwork.app.cli import main
+
+
+@pytest.mark.slow
+def test_quick_demo_replays_the_paper(tmp_path, capsys):
+    assert main(["demo", "--quick", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert lines[0].split()[:2] == ["configuration", "DOF"]
+    assert lines[2].startswith("4-DOF arm, sheet 1") and lines[3].startswith("5-DOF arm, sheet 2")
+    assert lines[4].startswith("refused: 4-DOF arm on sheet 2: the 4-DOF robot cannot reach")
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert [r["dof"] for r in report["runs"]] == [4, 5]
+    assert set(report["runs"][0]) == {"config", "dof", "discovery_ms", "model_ms", "reshape_ms",
+                                      "max_xy_error_mm", "rms_xy_error_mm", "plot"}
+    for r in report["runs"]:
+        assert 0 < r["rms_xy_error_mm"] <= r["max_xy_error_mm"] < 5.0
+        assert r["discovery_ms"] + r["model_ms"] + r["reshape_ms"] < 50
+        assert (tmp_path / r["plot"]).read_bytes()[:4] == b"\x89PNG"
+    assert report["refusals"][0]["joint_motion_rad"] == 0.0
+    assert report["model_error"]["mass"] == 0.05
+    for folder in report["models"]:
+        names = sorted(p.name for p in (tmp_path / "models" / folder.split("/")[-1]).iterdir())
+        assert {"robot.urdf", "robot.srdf", "robot.mjcf.xml"} <= set(names)

@@ -1,0 +1,104 @@
+"""The drawing application: sheets, shapes, trajectories within limits, reachability, drawing."""
+
+import numpy as np
+import pytest
+
+from plugwork.control import PAPER_STACK
+from plugwork.drawing import (DrawPlugin, Sheet, TeachPlugin, Unreachable, builtin, check_reach, fit, from_svg,
+                              plan_drawing)
+from plugwork.errors import PlugworkError
+from plugwork.examples import load_example
+from plugwork.runtime import ControllerPlugin, Runtime
+from plugwork.sim import ModelErrorSpec, PlantConfig
+from plugwork.sim.rig import VirtualRig
+
+DT = 0.001
+
+
+def test_sheet_from_three_points():
+    s = Sheet.from_points([0.5, 0.0, 0.1], [0.7, 0.02, 0.1], [0.49, 0.15, 0.12])
+    np.testing.assert_allclose([s.x @ s.x, s.y @ s.y, s.z @ s.z, s.x @ s.y, s.x @ s.z], [1, 1, 1, 0, 0], atol=1e-12)
+    uv = np.array([[0.01, 0.02], [0.1, 0.05]])
+    np.testing.assert_allclose(s.to_sheet(s.to_base(uv)), uv, atol=1e-12)
+    assert s.z[2] > 0.98  # normal points up, away from the paper
+    with pytest.raises(PlugworkError, match="on one line"):
+        Sheet.from_points([0, 0, 0], [1, 0, 0], [2, 0, 0])
+
+
+def test_shapes_fit_inside_the_margins(tmp_path):
+    sheet = Sheet.horizontal([0.4, -0.1, 0.1], 0.2, 0.15)
+    for name in ("square", "circle", "star", "house", "star_in_circle"):
+        pts = np.vstack(fit(builtin(name), sheet, margin=0.02))
+        assert pts.min() >= 0.02 - 1e-12 and pts[:, 0].max() <= 0.18 + 1e-12 and pts[:, 1].max() <= 0.13 + 1e-12
+    svg = tmp_path / "d.svg"
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 100 100">'
+                   '<path d="M 10 10 L 90 10 A 40 40 0 0 1 90 90 C 60 95 30 95 10 90 Z"/>'
+                   '<path d="M 40 40 L 60 60"/></svg>')
+    strokes = from_svg(svg)
+    assert len(strokes) == 2
+    assert strokes[0][:, 1].max() == pytest.approx(-10) and strokes[0][:, 1].min() < -89  # y flipped
+    with pytest.raises(PlugworkError, match="no built-in drawing 'dragon'"):
+        builtin("dragon")
+    (tmp_path / "empty.svg").write_text('<svg xmlns="http://www.w3.org/2000/svg"></svg>')
+    with pytest.raises(PlugworkError, match="no drawable path"):
+        from_svg(tmp_path / "empty.svg")
+
+
+def test_timeline_respects_speed_acceleration_and_the_sheet(robots):
+    sheet = Sheet.horizontal([0.45, -0.09, 0.10], 0.2, 0.18)
+    dyn = robots["arm4_pen"].dynamics
+    start = dyn.frame_pose(dyn.frame_id("ee_A"), robots["arm4_pen"].q_home)
+    tl = plan_drawing(sheet, fit(builtin("house"), sheet), start, DT, draw_speed=0.08, travel_speed=0.2, accel=0.8)
+    speed = np.linalg.norm(tl.velocity, axis=1)
+    assert speed[tl.pen_down].max() <= 0.08 * 1.02 and speed.max() <= 0.2 * 1.02
+    assert np.linalg.norm(tl.acceleration, axis=1).max() <= 0.8 * 1.05
+    height = (tl.position - sheet.origin) @ sheet.z
+    assert np.abs(height[tl.pen_down]).max() < 1e-9  # pen down: on the paper
+    assert height[~tl.pen_down][-1] == pytest.approx(0.02)  # ends lifted
+    np.testing.assert_allclose(tl.rotation[tl.pen_down][:, :, 2] @ sheet.z, -1.0, atol=1e-9)  # pen normal to it
+    np.testing.assert_allclose(tl.position[0], start[:3, 3])
+
+
+def _rig_and_runtime(catalog, error=ModelErrorSpec(mass=0.05, inertia=0.05, com=0.002, seed=7)):
+    rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig(model_error=error))
+    control = ControllerPlugin(PAPER_STACK)
+    teach, draw = TeachPlugin(control, rig.hand), DrawPlugin(control)
+    rt = Runtime(rig, catalog, [teach, draw, control]).start()
+    return rig, rt, teach, draw
+
+
+def test_square_and_circle_on_a_taught_sheet(catalog):
+    rig, rt, teach, draw = _rig_and_runtime(catalog)
+    c = np.array([0.47, -0.06, 0.10])
+    points = [c, c + [0.12, 0, 0], c + [0, 0.12, 0]]
+    teach.begin(rt, points)
+    while teach.active:
+        rt.cycle()
+    assert not teach.failed
+    np.testing.assert_allclose(teach.recorded, points, atol=0.004)
+    sheet = Sheet.from_points(*teach.recorded)
+    for shape in ("square", "circle"):
+        dyn = rt.robot.dynamics
+        start = dyn.frame_pose(dyn.frame_id("ee_A"), rt.api.q)
+        tl = plan_drawing(sheet, fit(builtin(shape), sheet), start, rt.period)
+        check_reach(rt.robot, "ee_A", tl, rt.api.q, sheet)
+        draw.begin(rt, tl)
+        while draw.active:
+            rt.cycle()
+        m = tl.pen_down & ~np.isnan(draw.actual[:, 0])
+        err = np.linalg.norm(sheet.to_sheet(draw.actual[m]) - sheet.to_sheet(tl.position[m]), axis=1)
+        # with 5 % mass/inertia error, 2 mm CoM error and uncompensated joint friction
+        assert err.max() < 3.5e-3, (shape, err.max())
+
+
+def test_unreachable_sheet_is_refused_before_any_motion(catalog):
+    rig, rt, teach, draw = _rig_and_runtime(catalog)
+    rt.run(0.2)
+    q, t = rig.plant.state().q.copy(), rt.time
+    far = Sheet.horizontal([0.80, -0.09, 0.10], 0.18, 0.18)
+    dyn = rt.robot.dynamics
+    tl = plan_drawing(far, fit(builtin("square"), far), dyn.frame_pose(dyn.frame_id("ee_A"), rt.api.q), rt.period)
+    with pytest.raises(Unreachable, match=r"4-DOF robot cannot reach sheet point \(-?\d+, -?\d+\) mm"):
+        check_reach(rt.robot, "ee_A", tl, rt.api.q, far)
+    assert rt.time == t and not draw.active
+    np.testing.assert_array_equal(rig.plant.state().q, q)

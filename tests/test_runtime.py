@@ -1,0 +1,135 @@
+"""The runtime: fixed-rate loop, robot API, and hot-plug end to end on the simulated rig."""
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import DATA
+from plugwork.catalog import load_catalog
+from plugwork.control import PAPER_STACK
+from plugwork.examples import load_example
+from plugwork.runtime import ControllerPlugin, Plugin, Runtime
+from plugwork.sim import PlantConfig
+from plugwork.sim.rig import VirtualRig
+
+
+def start(catalog, example="arm4_pen", rig_catalog=None, out=None, plugins=()):
+    rig = VirtualRig(load_example(example), rig_catalog or catalog, PlantConfig())
+    control = ControllerPlugin(PAPER_STACK)
+    rt = Runtime(rig, catalog, [*plugins, control], out=out).start()
+    return rig, control, rt
+
+
+def until_reconfigured(rt, n, limit=2.0):
+    start = rt.time
+    while len(rt.reconfigurations) <= n or rt.holding:
+        assert rt.time - start < limit, "the runtime did not reconfigure by itself"
+        rt.cycle()
+
+
+def test_hot_plug_insert_and_unplug_follow_by_themselves(catalog, tmp_path):
+    rig, control, rt = start(catalog, out=tmp_path)
+    rt.run(0.3)
+    tip_before = rig.plant.site_pose("ee_A")[:3, 3].copy()
+    assert rt.robot.dof == 4 and control.controller.model.nv == 4
+
+    rig.insert("extra", "joint_elbow_m", "fore_link", "output")  # nobody tells the runtime
+    until_reconfigured(rt, 1)
+    assert rt.robot.dof == 5 and control.controller.model.nv == 5
+    assert control.controller.frames == ["ee_A"] and rt.api.chains[0].tip == "ee_A"
+    rec = rt.reconfigurations[-1]
+    assert rec.ok and rec.dof_before == 4 and rec.dof_after == 5
+    assert set(rec.phases_ms) == {"read", "discover", "model", "write", "reshape", "total"}
+    assert sorted(p.name for p in rec.folder.iterdir()) == [
+        "network.json", "robot.mjcf.xml", "robot.srdf", "robot.urdf", "snapshot.json"]
+    rt.run(1.0)
+    assert control.controller.status.fallbacks == 0 and not rt.holding
+
+    rig.plug("side", "joint_straight_m", "base", "branch_2")  # a second chain: 6 DOF
+    until_reconfigured(rt, 2)
+    assert rt.robot.dof == 6 and [c.name for c in rt.api.chains] == ["A", "B"]
+    rig.unplug("side")
+    until_reconfigured(rt, 3)
+    assert rt.robot.dof == 5 and [c.name for c in rt.api.chains] == ["A"]
+    versions = sorted(p.name for p in tmp_path.iterdir())
+    assert versions == ["v001_4dof", "v002_5dof", "v003_6dof", "v004_5dof"]
+    # the robot kept working: its tip did not fall while the modules came and went
+    rt.run(1.0)
+    assert np.isfinite(rig.plant.state().q).all()
+    assert rig.plant.site_pose("ee_A")[2, 3] > tip_before[2] - 0.3
+
+
+def test_unknown_module_holds_and_keeps_the_old_model(catalog, extra_catalog, tmp_path):
+    rig, control, rt = start(catalog, rig_catalog=extra_catalog, out=tmp_path)
+    rt.run(0.2)
+    files = {p: p.read_bytes() for p in (tmp_path / "v001_4dof").iterdir()}
+    rig.plug("odd", "link_p3", "base", "branch_2")  # exists physically, not in plugwork's catalog
+    rt.run(0.5)
+    rec = rt.reconfigurations[-1]
+    assert not rec.ok and "unknown module link id=3" in rec.reason and "slave 9" in rec.reason
+    assert rt.holding and "cannot model the new bus" in rt.hold_reason
+    assert rt.robot.dof == 4 and sorted(p.name for p in tmp_path.iterdir()) == ["v001_4dof"]
+    assert {p: p.read_bytes() for p in (tmp_path / "v001_4dof").iterdir()} == files
+    # held: gravity compensation keeps the arm from falling, damping stops it
+    rt.run(1.0)
+    assert np.abs(rig.plant.state().v).max() < 0.05
+    # taking the unknown module off again resumes normal control
+    rig.unplug("odd")
+    until_reconfigured(rt, 2)
+    assert rt.reconfigurations[-1].ok and rt.robot.dof == 4
+
+
+def test_holds_between_the_change_and_the_poll(catalog):
+    rig, control, rt = start(catalog)
+    rt.run(0.05)  # next poll at 0.2 s
+    rig.insert("extra", "joint_elbow_m", "fore_link", "output")
+    rt.cycle()
+    assert rt.holding and rt.hold_reason == "the joints on the bus changed"
+    assert rt.robot.dof == 4  # not rediscovered yet: the bus is polled at 5 Hz
+    until_reconfigured(rt, 1)
+    assert rt.time < 0.25
+
+
+def test_plugins_run_in_order_and_see_the_new_robot(catalog):
+    calls = []
+
+    class Probe(Plugin):
+        def start(self, rt):
+            calls.append(("start", rt.robot.dof))
+
+        def run(self, rt, t):
+            if not calls or calls[-1][0] != "run":
+                calls.append(("run", rt.robot.dof))
+
+        def reshape(self, rt):
+            calls.append(("reshape", rt.robot.dof))
+
+    rig, control, rt = start(catalog, plugins=[Probe()])
+    rt.run(0.1)
+    rig.insert("extra", "joint_elbow_m", "fore_link", "output")
+    until_reconfigured(rt, 1)
+    rt.run(0.01)
+    assert calls == [("start", 4), ("run", 4), ("reshape", 5), ("run", 5)]
+
+
+def test_robot_api_is_generated_from_the_model(catalog):
+    rig, control, rt = start(catalog, example="two_arms")
+    api = rt.api.describe()
+    assert api["dof"] == 8 and [c["name"] for c in api["chains"]] == ["A", "B"]
+    assert api["end_effectors"] == {"ee_A": "pen", "ee_B": "gripper"}
+    assert api["limits"]["A_m1_joint"]["effort"] == 90.0
+    rt.run(0.05)
+    state = rt.api.state()
+    assert set(state) == set(api["joints"])
+    np.testing.assert_allclose([state[j]["q"] for j in api["joints"]], rig.plant.state().q, atol=1e-4)  # one cycle old
+    json.dumps(api)
+
+
+def test_realtime_loop_keeps_its_period(catalog):
+    rig = VirtualRig(load_example("arm4_pen"), catalog)
+    rt = Runtime(rig, catalog, [ControllerPlugin(PAPER_STACK)], realtime=True).start()
+    rt.run(0.3)
+    periods = np.array(rt.stats.period_s)
+    assert len(periods) == 299
+    assert np.median(periods) == pytest.approx(rt.period, abs=5e-5)
