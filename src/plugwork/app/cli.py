@@ -157,16 +157,28 @@ def cmd_run(args) -> int:
 
     warm_up()
     catalog = _catalog(args)
-    rig_catalog = load_catalog([*(args.catalog or ()), *args.rig_catalog]) if args.rig_catalog else catalog
     events = sorted((_event(e) for e in args.event or ()), key=lambda e: e[0])
-    rig = VirtualRig(load_example(args.example), rig_catalog, PlantConfig(rate_hz=args.rate))
+    if args.bus:
+        kind, _, ifname = args.bus.partition(":")
+        if kind != "soem" or not ifname or events:
+            raise PlugworkError("run --bus takes soem:IFNAME (plug modules on the real or emulated bus, not with --event)")
+        from ..bus.soem import SoemBackend
+
+        backend = SoemBackend(ifname)
+    else:
+        rig_catalog = load_catalog([*(args.catalog or ()), *args.rig_catalog]) if args.rig_catalog else catalog
+        backend = VirtualRig(load_example(args.example), rig_catalog, PlantConfig(rate_hz=args.rate))
     control = ControllerPlugin(load_stack(args.stack) if args.stack else PAPER_STACK)
-    rt = Runtime(rig, catalog, [control], rate_hz=args.rate, watch_hz=args.watch_hz, out=args.out, realtime=args.realtime)
+    rt = Runtime(backend, catalog, [control], rate_hz=args.rate, watch_hz=args.watch_hz, out=args.out, realtime=args.realtime)
     rt.start()
-    for t, kind, what in events:
-        rt.run(max(0.0, t - rt.time))
-        getattr(rig, kind)(*what)
-    rt.run(max(0.0, args.duration - rt.time))
+    try:
+        for t, kind, what in events:
+            rt.run(max(0.0, t - rt.time))
+            getattr(backend, kind)(*what)
+        rt.run(max(0.0, args.duration - rt.time))
+    finally:
+        if hasattr(backend, "close"):
+            backend.close()
     rows = [
         {"time_s": r.time, "ok": r.ok, "dof": [r.dof_before, r.dof_after], "phases_ms": r.phases_ms,
          "folder": str(r.folder) if r.folder else None, "reason": r.reason}
@@ -188,6 +200,23 @@ def cmd_run(args) -> int:
           + (f", jitter p99 {stats['jitter_us_p99']:.0f} us, {stats['overruns']} overruns" if "jitter_us_p99" in stats else ""))
     print(f"robot now: {rt.robot.dof} DOF, chains " + ", ".join(f"{c.name} ({c.tip}, {len(c.joints)} joints)" for c in rt.api.chains)
           + (f"; HOLDING: {rt.hold_reason}" if rt.holding else ""))
+    return 0
+
+
+def cmd_emulate(args) -> int:
+    from ..bus.assembly import load_assembly
+    from ..bus.emulator import Faults
+    from ..sim import PlantConfig
+    from ..sim.rig import VirtualRig
+    from .emulate import Emulator
+
+    assembly = load_assembly(args.assembly) if args.assembly else load_example(args.example)
+    rig = VirtualRig(assembly, _catalog(args), PlantConfig())
+    faults = Faults(drop=args.drop, bad_wkc=args.bad_wkc, stuck=set(args.stuck or ()), seed=args.seed)
+    emulator = Emulator(rig, faults, plant=args.plant == "mujoco")
+    control = Path(args.control) if args.control else None
+    print(f"emulating {assembly.name} ({len(rig.bus.ring())} slaves) on {args.iface}", flush=True)
+    emulator.serve(args.iface, control)
     return 0
 
 
@@ -217,7 +246,7 @@ def cmd_bench(args) -> int:
 
 def _bus_source(p: argparse.ArgumentParser, required: bool = True) -> argparse._MutuallyExclusiveGroup:
     g = p.add_mutually_exclusive_group(required=required)
-    g.add_argument("--bus", help="bus to read: virtual:ASSEMBLY.yaml")
+    g.add_argument("--bus", help="bus to read: virtual:ASSEMBLY.yaml or soem:IFNAME (a real master)")
     g.add_argument("--example", choices=example_names(), metavar="NAME", help="a shipped example assembly")
     return g
 
@@ -270,8 +299,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the report as JSON instead of the table")
     p.set_defaults(func=cmd_demo)
 
-    p = sub.add_parser("run", help="the runtime on a simulated rig, with modules plugged in and out while it runs")
-    p.add_argument("--example", required=True, choices=example_names(), metavar="NAME")
+    p = sub.add_parser("run", help="the runtime on a simulated rig (or a SOEM bus), following modules plugged in and out")
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--example", choices=example_names(), metavar="NAME", help="a simulated rig of this example")
+    g.add_argument("--bus", help="soem:IFNAME: a real master (process data in OP)")
     p.add_argument("--event", action="append", metavar="T:KIND:…",
                    help="at T seconds: plug:LABEL:MODULE:PARENT.CONNECTOR, insert:… (between parent and its child) or unplug:LABEL")
     p.add_argument("--duration", type=float, default=2.0)
@@ -284,6 +315,19 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--realtime", action="store_true", help="pace the loop to the wall clock")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("emulate", help="serve a simulated robot's EtherCAT ring on a network interface")
+    p.add_argument("--iface", required=True)
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--example", choices=example_names(), metavar="NAME")
+    src.add_argument("--assembly", help="assembly YAML")
+    p.add_argument("--plant", choices=["none", "mujoco"], default="none", help="couple process data to the MuJoCo plant")
+    p.add_argument("--control", help="Unix socket for commands: plug/insert/unplug/load/stuck/drop/quit")
+    p.add_argument("--drop", type=float, default=0.0, help="fraction of frames to drop")
+    p.add_argument("--bad-wkc", type=float, default=0.0, help="fraction of frames with a wrong working counter")
+    p.add_argument("--stuck", type=int, action="append", help="ring position of a slave that never reaches OP")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_emulate)
 
     p = sub.add_parser("examples", help="list the shipped example assemblies")
     p.set_defaults(func=cmd_examples)

@@ -1,7 +1,8 @@
 """Benchmarks behind `plugwork bench NAME`: each returns {key: (value, unit)}."""
 
 from .control import bench_control
+from .ethercat import bench_ethercat
 from .model import bench_model
 from .reconfigure import bench_reconfigure
 
-BENCHMARKS = {"model": bench_model, "control": bench_control, "reconfigure": bench_reconfigure}
+BENCHMARKS = {"model": bench_model, "control": bench_control, "reconfigure": bench_reconfigure, "ethercat": bench_ethercat}

@@ -1,4 +1,4 @@
-"""Bus specs as the command line writes them: ``virtual:ASSEMBLY.yaml`` (later ``soem:IFNAME``)."""
+"""Bus specs as the command line writes them: ``virtual:ASSEMBLY.yaml`` or ``soem:IFNAME``."""
 
 from __future__ import annotations
 
@@ -27,4 +27,8 @@ def read_bus(spec: str, catalog: Catalog) -> BusReading:
     kind, _, target = spec.partition(":")
     if kind == "virtual" and target:
         return read_assembly(load_assembly(target), catalog)
-    raise PlugworkError(f"bus {spec!r}: expected virtual:ASSEMBLY.yaml")
+    if kind == "soem" and target:
+        from .soem import read_soem
+
+        return BusReading(read_soem(target), {}, target)
+    raise PlugworkError(f"bus {spec!r}: expected virtual:ASSEMBLY.yaml or soem:IFNAME")

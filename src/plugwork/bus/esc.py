@@ -20,6 +20,13 @@ class SiiIdentity:
     serial: int
     name: str = ""
     alias: int = 0
+    process_data: bool = False  # a joint drive: torque out; position, velocity, torque in
+
+
+#: process image of a drive (REAL = IEEE float, 32 bits): outputs (master -> slave) and inputs
+OUTPUTS = (("torque_reference", 0x6071),)
+INPUTS = (("position", 0x6064), ("velocity", 0x606C), ("torque", 0x6077))
+REAL = 0x0008
 
 
 def _crc8(data: bytes) -> int:
@@ -38,8 +45,29 @@ def _category(kind: int, payload: bytes) -> bytes:
     return struct.pack("<HH", kind, len(payload) // 2) + payload
 
 
+def _pdo(index: int, sm: int, entries) -> bytes:
+    head = struct.pack("<HBBBBH", index, len(entries), sm, 0, 0, 0)
+    return head + b"".join(struct.pack("<HBBBBH", obj, 0, 0, REAL, 32, 0) for _, obj in entries)
+
+
+def _process_categories() -> bytes:
+    sm = b"".join([
+        struct.pack("<HHBBBB", 0, 0, 0, 0, 0, 0),  # SM0, SM1: no mailbox
+        struct.pack("<HHBBBB", 0, 0, 0, 0, 0, 0),
+        struct.pack("<HHBBBB", R.SM2_OUTPUTS, 4 * len(OUTPUTS), 0x64, 0, 1, 0),  # buffered, write by master
+        struct.pack("<HHBBBB", R.SM3_INPUTS, 4 * len(INPUTS), 0x20, 0, 1, 0),  # buffered, read by master
+    ])
+    return (
+        _category(R.CAT_FMMU, bytes([1, 2, 0xFF, 0xFF]))  # FMMU0 outputs, FMMU1 inputs
+        + _category(R.CAT_SM, sm)
+        + _category(R.CAT_TXPDO, _pdo(0x1A00, 3, INPUTS))
+        + _category(R.CAT_RXPDO, _pdo(0x1600, 2, OUTPUTS))
+    )
+
+
 def sii_image(identity: SiiIdentity) -> bytes:
-    """EEPROM content: info words 0x00-0x3F, then a strings and a general category."""
+    """EEPROM content: info words 0x00-0x3F, then strings and general categories (and, for a
+    drive, FMMU, sync manager and PDO categories, so that any master can map its process data)."""
     words = [0] * R.SII_FIRST_CATEGORY
     words[R.SII_ALIAS] = identity.alias
     words[R.SII_CHECKSUM] = _crc8(struct.pack("<7H", *words[:7]))
@@ -59,6 +87,7 @@ def sii_image(identity: SiiIdentity) -> bytes:
         struct.pack(f"<{len(words)}H", *words)
         + _category(R.CAT_STRINGS, strings)
         + _category(R.CAT_GENERAL, general)
+        + (_process_categories() if identity.process_data else b"")
         + struct.pack("<H", R.CAT_END)
     )
 
@@ -73,6 +102,7 @@ class Esc:
         self.links: dict[int, Esc] = {}
         self.upstream: tuple[Esc, int] | None = None
         self.sii = sii_image(identity)
+        self.refuse_op = False  # fault injection: stays in SAFE-OP with an error
         self.mem = bytearray(R.REGISTER_SPACE)
         descriptor = sum(0b11 << (2 * p) for p in self.implemented)
         self.mem[R.TYPE : R.PORT_DESCRIPTOR + 1] = bytes([0x11, 0x01, 0, 0, 8, 8, 8, descriptor])
@@ -123,9 +153,51 @@ class Esc:
         if address <= R.EEPROM_CONTROL + 1 and address + len(data) > R.EEPROM_CONTROL:
             self._eeprom_command()
         if address <= R.AL_CONTROL and address + len(data) > R.AL_CONTROL:
-            requested = self.mem[R.AL_CONTROL] & 0x0F
-            if requested in (R.AL_INIT, R.AL_PREOP, R.AL_BOOT, R.AL_SAFEOP, R.AL_OP):
-                struct.pack_into("<H", self.mem, R.AL_STATUS, requested)
+            self._al_request(self.mem[R.AL_CONTROL] & 0x0F)
+
+    def _al_request(self, state: int) -> None:
+        """The AL state machine: INIT -> PRE-OP -> SAFE-OP -> OP, one step up at a time."""
+        current = self.mem[R.AL_STATUS] & 0x0F
+        order = {R.AL_INIT: 0, R.AL_PREOP: 1, R.AL_SAFEOP: 2, R.AL_OP: 3}
+        if state not in order:
+            return
+        if order[state] > order.get(current, 0) + 1:
+            self._al_error(current, 0x0011)  # invalid requested state change
+        elif state == R.AL_OP and self.refuse_op:
+            self._al_error(R.AL_SAFEOP, 0x001B)  # sync manager watchdog
+        else:
+            struct.pack_into("<HxxH", self.mem, R.AL_STATUS, state, 0)
+
+    def _al_error(self, state: int, code: int) -> None:
+        struct.pack_into("<HxxH", self.mem, R.AL_STATUS, state | R.AL_ERROR, code)
+
+    def logical(self, cmd: int, address: int, data: bytearray) -> int:
+        """LRD / LWR / LRW through the FMMUs; returns this slave's working-counter increment."""
+        read = wrote = False
+        end = address + len(data)
+        for k in range(8):
+            ls, length, _, _, phys, _, kind, active = struct.unpack_from("<IHBBHBBB", self.mem, R.FMMU0 + 16 * k)
+            if not active & 1 or length == 0:
+                continue
+            lo, hi = max(address, ls), min(end, ls + length)
+            if lo >= hi:
+                continue
+            p = phys + (lo - ls)
+            if kind & 1 and cmd in (10, 12):  # read FMMU: inputs go out to the master
+                data[lo - address : hi - address] = self.mem[p : p + hi - lo]
+                read = True
+            if kind & 2 and cmd in (11, 12):  # write FMMU: outputs come in from the master
+                self.mem[p : p + hi - lo] = data[lo - address : hi - address]
+                wrote = True
+        if cmd == 12:
+            return read + 2 * wrote
+        return int(read or wrote)
+
+    def outputs(self) -> bytes:
+        return bytes(self.mem[R.SM2_OUTPUTS : R.SM2_OUTPUTS + 4 * len(OUTPUTS)])
+
+    def set_inputs(self, values: bytes) -> None:
+        self.mem[R.SM3_INPUTS : R.SM3_INPUTS + len(values)] = values
 
     def _eeprom_command(self) -> None:
         control = struct.unpack_from("<H", self.mem, R.EEPROM_CONTROL)[0]

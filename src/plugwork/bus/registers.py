@@ -20,7 +20,14 @@ EEPROM_CONTROL = 0x0502
 EEPROM_ADDRESS = 0x0504
 EEPROM_DATA = 0x0508
 
-REGISTER_SPACE = 0x1000
+FMMU0 = 0x0600
+SM0 = 0x0800
+PROCESS_RAM = 0x1000
+REGISTER_SPACE = 0x2000  # registers, then 4 KiB of process RAM
+
+# process image of a joint module: outputs through SM2, inputs through SM3
+SM2_OUTPUTS = 0x1100
+SM3_INPUTS = 0x1180
 
 # SII EEPROM word addresses
 SII_ALIAS = 0x04
@@ -36,12 +43,17 @@ SII_FIRST_CATEGORY = 0x40
 
 CAT_STRINGS = 10
 CAT_GENERAL = 30
+CAT_FMMU = 40
+CAT_SM = 41
+CAT_TXPDO = 50
+CAT_RXPDO = 51
 CAT_END = 0xFFFF
 
 EEPROM_CMD_READ = 0x0100
 EEPROM_BUSY = 0x8000
 
 AL_INIT, AL_PREOP, AL_BOOT, AL_SAFEOP, AL_OP = 1, 2, 3, 4, 8
+AL_ERROR = 0x10
 
 #: Order in which an ESC passes a frame on after its processing unit (port 0 comes last).
 PROCESSING_ORDER = (3, 1, 2)

@@ -53,9 +53,9 @@ class Plant:
         self.data = mujoco.MjData(self.model)
         self._noisy = bool(config.noise_q or config.noise_v or config.noise_tau)
         names = [j.name for j in robot.joints]
-        self.qadr = np.array([self.model.jnt_qposadr[self.model.joint(n).id] for n in names])
-        self.vadr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in names])
-        self.act = np.array([self.model.actuator(n).id for n in names])
+        self.qadr = np.array([self.model.jnt_qposadr[self.model.joint(n).id] for n in names], dtype=int)
+        self.vadr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in names], dtype=int)
+        self.act = np.array([self.model.actuator(n).id for n in names], dtype=int)
         self.effort = np.array([j.effort for j in robot.joints])
         self.rng = np.random.default_rng(config.seed)
         self._applied = np.zeros(len(names))

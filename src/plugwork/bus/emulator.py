@@ -1,0 +1,109 @@
+"""EtherCAT datagram processing over a ring of ESC models: what the slaves do to a frame.
+
+Every datagram of a frame visits the slaves in ring order with the real addressing rules
+(auto-increment, configured station address, broadcast, logical through FMMUs) and the
+real working-counter rules; the master gets the frame back with the data and counters
+the slaves left in it. The same ESC model serves the in-process virtual bus.
+"""
+
+from __future__ import annotations
+
+import random
+import struct
+from dataclasses import dataclass, field
+
+from . import frames as F
+from . import registers as R
+from .esc import Esc
+
+
+@dataclass
+class Faults:
+    drop: float = 0.0  # fraction of frames never answered
+    bad_wkc: float = 0.0  # fraction of frames with one working counter off by one
+    stuck: set[int] = field(default_factory=set)  # ring positions that never reach OP
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        self.rng = random.Random(self.seed)
+
+
+class EmulatedRing:
+    def __init__(self, ring: list[Esc], faults: Faults | None = None) -> None:
+        self.faults = faults or Faults()
+        self.set_ring(ring)
+        self.frames = 0
+        self.dropped = 0
+
+    def set_ring(self, ring: list[Esc]) -> None:
+        self.ring = ring
+        for pos, esc in enumerate(ring, start=1):
+            esc.refuse_op = pos in self.faults.stuck
+
+    def handle(self, frame: bytes) -> bytes | None:
+        """The frame as it comes back to the master, or None when it is lost."""
+        self.frames += 1
+        try:
+            header, datagrams = F.parse(frame)
+        except F.FrameError:
+            return None
+        if self.faults.drop and self.faults.rng.random() < self.faults.drop:
+            self.dropped += 1
+            return None
+        for d in datagrams:
+            self.datagram(d)
+        if self.faults.bad_wkc and datagrams and self.faults.rng.random() < self.faults.bad_wkc:
+            datagrams[self.faults.rng.randrange(len(datagrams))].wkc += 1
+        # the first ESC marks the source MAC as locally administered, as real ESCs do
+        header = header[:6] + bytes([header[6] | 0x02]) + header[7:]
+        return F.build(header, datagrams)
+
+    def datagram(self, d: F.Datagram) -> None:
+        cmd, n = d.cmd, len(d.data)
+        ado = d.ado
+        if cmd in (F.APRD, F.APWR, F.APRW, F.ARMW):
+            adp = d.adp
+            for esc in self.ring:
+                if adp == 0:
+                    d.wkc += self._access(esc, cmd, ado, d.data)
+                elif cmd == F.ARMW:
+                    esc.write(ado, bytes(d.data))
+                    d.wkc += 1
+                adp = (adp + 1) & 0xFFFF
+            d.address = (ado << 16) | adp
+        elif cmd in (F.FPRD, F.FPWR, F.FPRW, F.FRMW):
+            for esc in self.ring:
+                if struct.unpack_from("<H", esc.mem, R.STATION_ADDRESS)[0] == d.adp:
+                    d.wkc += self._access(esc, cmd, ado, d.data)
+                elif cmd == F.FRMW:
+                    esc.write(ado, bytes(d.data))
+                    d.wkc += 1
+        elif cmd in (F.BRD, F.BWR, F.BRW):
+            adp = d.adp
+            for esc in self.ring:
+                if cmd == F.BRD:
+                    d.data[:] = bytes(a | b for a, b in zip(d.data, esc.read(ado, n)))
+                    d.wkc += 1
+                else:
+                    d.wkc += self._access(esc, cmd, ado, d.data)
+                adp = (adp + 1) & 0xFFFF
+            d.address = (ado << 16) | adp
+        elif cmd in (F.LRD, F.LWR, F.LRW):
+            for esc in self.ring:
+                d.wkc += esc.logical(cmd, d.address, d.data)
+
+    @staticmethod
+    def _access(esc: Esc, cmd: int, ado: int, data: bytearray) -> int:
+        if ado + len(data) > R.REGISTER_SPACE:
+            return 0  # no such memory: the slave does not count the datagram
+        if cmd in (F.APRD, F.FPRD, F.ARMW, F.FRMW):
+            data[:] = esc.read(ado, len(data))
+            return 1
+        if cmd in (F.APWR, F.FPWR, F.BWR):
+            esc.write(ado, bytes(data))
+            return 1
+        # read-write: the frame takes the old value, the slave the new one
+        new = bytes(data)
+        data[:] = esc.read(ado, len(data))
+        esc.write(ado, new)
+        return 3

@@ -1,0 +1,134 @@
+"""SOEM, a real EtherCAT master, against emulated modules over a veth pair (CI runs as root)."""
+
+import random
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import EXAMPLES
+from plugwork.app.netns import emulated_link, skip_reason
+from plugwork.bus import build_virtual_bus
+from plugwork.bus.backends import read_assembly
+from plugwork.bus.random_assembly import random_assembly
+from plugwork.bus.soem import SoemBackend, SoemError, read_soem
+from plugwork.catalog import load_catalog
+from plugwork.control import PAPER_STACK
+from plugwork.examples import load_example
+from plugwork.model import build_robot
+from plugwork.runtime import ControllerPlugin, Runtime
+from plugwork.topology import reconstruct
+
+pytestmark = pytest.mark.skipif(skip_reason() is not None, reason=skip_reason() or "")
+
+#: the emulator is Python and steps MuJoCo per frame: give it more than a real ESC needs
+SLOW_PEER_US = 20_000
+
+
+def _truth(bus):
+    ring = bus.ring()
+    pos = {id(e): i for i, e in enumerate(ring, start=1)}
+    return [(i, pos[id(e.upstream[0])] if e.upstream else 0, e.upstream[1] if e.upstream else None)
+            for i, e in enumerate(ring, start=1)]
+
+
+@pytest.mark.slow
+def test_every_example_and_random_trees_through_soem(catalog, tmp_path):
+    with emulated_link("--example", EXAMPLES[0]) as link:
+        cases = [(name, load_example(name)) for name in EXAMPLES]
+        rng = random.Random(5)
+        cases += [(f"random{i}", random_assembly(catalog, rng.randint(2, 24), rng, name=f"random{i}")) for i in range(24)]
+        for name, assembly in cases:
+            path = tmp_path / f"{name}.yaml"
+            path.write_text(yaml.safe_dump(assembly.model_dump(mode="json")))
+            assert link.send(f"load {path}") == "ok"
+            snapshot = read_soem(link.iface)
+            bus = build_virtual_bus(assembly, catalog)
+            assert reconstruct(snapshot).edges() == _truth(bus), name
+            virtual = read_assembly(assembly, catalog).snapshot
+            assert build_robot(snapshot, catalog).urdf == build_robot(virtual, catalog).urdf, name
+
+
+def test_process_data_in_op(catalog):
+    with emulated_link("--example", "arm5_pen", "--plant", "mujoco") as link:
+        backend = SoemBackend(link.iface, cycle_timeout_us=SLOW_PEER_US)
+        try:
+            assert len(backend.drives) == 5 and backend.expected_wkc == 15  # 5 drives x (read + write)
+            assert all(s.state == 8 for s in backend.master.slaves) or backend.master.read_state() == 8
+            robot = build_robot(read_assembly(load_example("arm5_pen"), catalog).snapshot, catalog)
+            order = [backend.serials.index(j.serial) for j in robot.joints]
+            for _ in range(3000):  # gravity compensation from the measured joints keeps the arm up
+                q = backend.read().q[order]
+                tau = np.empty(5)
+                tau[order] = robot.dynamics.gravity(q)
+                backend.write(tau)
+                backend.advance()
+            # every frame that came back had the expected counter; the Python emulator may
+            # miss a cycle's deadline now and then on a loaded 2-core machine
+            assert backend.wkc_errors == 0 and backend.lost_frames <= 3
+            np.testing.assert_allclose(backend.read().q[order], robot.q_home, atol=0.05)
+        finally:
+            backend.close()
+
+
+def test_runtime_follows_a_hot_plug_through_soem(catalog):
+    with emulated_link("--example", "arm4_pen", "--plant", "mujoco") as link:
+        backend = SoemBackend(link.iface, cycle_timeout_us=SLOW_PEER_US)
+        try:
+            control = ControllerPlugin(PAPER_STACK)
+            rt = Runtime(backend, catalog, [control]).start()
+            rt.run(0.5)
+            assert rt.robot.dof == 4
+            assert link.send("insert extra joint_elbow_m fore_link output") == "ok"
+            rt.run(0.6)
+            assert rt.robot.dof == 5 and control.controller.model.nv == 5 and not rt.holding
+            assert rt.reconfigurations[-1].ok and rt.reconfigurations[-1].dof_after == 5
+            rt.run(0.5)
+            assert backend.wkc_errors == 0 and backend.lost_frames <= 3
+            assert control.controller.status.fallbacks == 0
+        finally:
+            backend.close()
+
+
+@pytest.mark.slow
+def test_dropped_frames_never_give_a_wrong_tree(catalog):
+    truth = build_virtual_bus(load_example("two_arms"), catalog)
+    with emulated_link("--example", "two_arms", "--drop", "0.05", "--seed", "3") as link:
+        outcomes = []
+        for _ in range(2):
+            try:
+                snapshot = read_soem(link.iface)
+            except SoemError as e:
+                outcomes.append(str(e))
+                assert "no consistent reading" in str(e) or "no slave answers" in str(e)
+                continue
+            assert reconstruct(snapshot).edges() == _truth(truth)
+            outcomes.append("ok")
+        assert "ok" in outcomes
+
+
+def test_a_slave_that_never_reaches_op_is_named(catalog):
+    with emulated_link("--example", "arm4_pen", "--stuck", "3") as link:
+        with pytest.raises(SoemError, match=r"did not reach OP: slave 3 \(joint_elbow_l\) in SAFE-OP, AL status code 0x001B"):
+            SoemBackend(link.iface)
+
+
+def test_clear_errors_without_a_bus(catalog):
+    with pytest.raises(SoemError, match="pwnothere0: no such network interface"):
+        read_soem("pwnothere0")
+    with emulated_link("--example", "arm4_pen") as link:
+        link.process.kill()
+        link.process.wait()
+        with pytest.raises(SoemError, match="no slave answers"):
+            read_soem(link.iface)
+
+
+def test_discover_and_snapshot_commands_read_soem(catalog, tmp_path, capsys):
+    from plugwork.app.cli import main
+
+    with emulated_link("--example", "hub_tree") as link:
+        assert main(["discover", "--bus", f"soem:{link.iface}", "--out", str(tmp_path / "soem")]) == 0
+        assert main(["snapshot", "--bus", f"soem:{link.iface}"]) == 0
+    assert main(["discover", "--example", "hub_tree", "--out", str(tmp_path / "virtual")]) == 0
+    for f in ("robot.urdf", "robot.srdf", "robot.mjcf.xml"):
+        assert (tmp_path / "soem" / f).read_bytes() == (tmp_path / "virtual" / f).read_bytes()
