@@ -105,7 +105,7 @@ def _wait(rt: Runtime, condition: Callable[[], bool], limit: float, what: str, p
         if rt.time - start > limit:
             raise PlugworkError(f"demo: {what} did not finish within {limit:.0f} s of simulated time")
         rt.cycle()
-        if progress is not None and total and rt._k % 500 == 0:
+        if progress is not None and total and rt.stats.cycles % 500 == 0:
             progress.fraction(what, min(1.0, (rt.time - start) / total))
     if progress is not None and total:
         progress.fraction(what, 1.0)

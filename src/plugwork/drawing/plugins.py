@@ -20,6 +20,7 @@ class DrawPlugin(Plugin):
         self.frame = frame
         self.timeline: Timeline | None = None
         self.aborted = ""
+        self._now = 0.0
 
     def begin(self, rt: Runtime, timeline: Timeline) -> None:
         self.timeline = timeline
@@ -66,8 +67,6 @@ class DrawPlugin(Plugin):
         self.timeline = None if self.aborted else self.timeline
         if self.timeline is not None:
             self._bind(rt)
-
-    _now = 0.0
 
 
 class TeachPlugin(Plugin):

@@ -106,21 +106,9 @@ class Runtime:
     # life cycle ----------------------------------------------------------------------------
     def start(self) -> "Runtime":
         """Discover what is on the bus and start every plugin; raises if it cannot be modelled."""
-        clock = time.perf_counter
-        t0 = clock()
+        t0 = time.perf_counter()
         snapshot = self.backend.snapshot()
-        t_read = clock()
-        result = rebuild(snapshot, self.catalog, self.mounts, self.out, self._next_version(), self.name)
-        self._seen = snapshot
-        self._install(result.robot)
-        self._read()
-        t_plugins = clock()
-        for p in self.plugins:
-            p.start(self)
-        phases = {"read": (t_read - t0) * 1e3, **result.phases_ms, "reshape": (clock() - t_plugins) * 1e3}
-        phases["total"] = (clock() - t0) * 1e3
-        self.reconfigurations.append(Reconfiguration(0.0, True, 0, self.robot.dof, phases, result.folder))
-        log.info("started: %d DOF, %s", self.robot.dof, _fmt(phases))
+        self._adopt(snapshot, t0, time.perf_counter(), before=0, hook="start")
         return self
 
     def stop(self) -> None:
@@ -181,24 +169,28 @@ class Runtime:
             log.warning("holding: %s", self.hold_reason)
             self.reconfigurations.append(rec)
             return rec
+        return self._adopt(snapshot, t0, t_seen, before, "reshape", result)
+
+    # internals -----------------------------------------------------------------------------
+    def _adopt(self, snapshot, t0: float, t_read: float, before: int, hook: str, result=None) -> Reconfiguration:
+        """Install the model of `snapshot` and start or re-shape the plugins, timing each phase."""
+        clock = time.perf_counter
+        if result is None:
+            result = rebuild(snapshot, self.catalog, self.mounts, self.out, self.version + 1, self.name)
         self.version += 1
+        self._seen = snapshot
         self._install(result.robot)
         self._read()
-        t_reshape = clock()
+        t_plugins = clock()
         for p in self.plugins:
-            p.reshape(self)
-        phases = {"read": (t_seen - t0) * 1e3, **result.phases_ms, "reshape": (clock() - t_reshape) * 1e3}
+            getattr(p, hook)(self)
+        phases = {"read": (t_read - t0) * 1e3, **result.phases_ms, "reshape": (clock() - t_plugins) * 1e3}
         phases["total"] = (clock() - t0) * 1e3
         self.holding, self.hold_reason = False, ""
         rec = Reconfiguration(self.time, True, before, self.robot.dof, phases, result.folder)
         self.reconfigurations.append(rec)
-        log.info("reconfigured %d -> %d DOF: %s", before, self.robot.dof, _fmt(phases))
+        log.info("%s %d -> %d DOF: %s", "reconfigured" if before else "started with", before, self.robot.dof, _fmt(phases))
         return rec
-
-    # internals -----------------------------------------------------------------------------
-    def _next_version(self) -> int:
-        self.version += 1
-        return self.version
 
     def _install(self, robot: RobotModel) -> None:
         self.robot = robot
