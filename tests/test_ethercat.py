@@ -11,7 +11,7 @@ from plugwork.app.netns import emulated_link, skip_reason
 from plugwork.bus import build_virtual_bus
 from plugwork.bus.backends import read_assembly
 from plugwork.bus.random_assembly import random_assembly
-from plugwork.bus.soem import SoemBackend, SoemError, read_soem
+from plugwork.bus.soem import SoemBackend, SoemError, measure_roundtrip, read_soem
 from plugwork.catalog import load_catalog
 from plugwork.control import PAPER_STACK
 from plugwork.examples import load_example
@@ -90,21 +90,39 @@ def test_runtime_follows_a_hot_plug_through_soem(catalog):
             backend.close()
 
 
-@pytest.mark.slow
 def test_dropped_frames_never_give_a_wrong_tree(catalog):
-    truth = build_virtual_bus(load_example("two_arms"), catalog)
-    with emulated_link("--example", "two_arms", "--drop", "0.05", "--seed", "3") as link:
+    # SOEM does not retry every datagram of config_init: a lost read-back of a station
+    # address can cost it ~30 s of timeouts (seen at 5 % loss). The double scan then
+    # rejects that reading; the test keeps to a short ring to stay quick.
+    example = "arm4_pen"
+    truth = _truth(build_virtual_bus(load_example(example), catalog))
+    with emulated_link("--example", example, "--drop", "0.05", "--seed", "3") as link:
         outcomes = []
         for _ in range(2):
             try:
                 snapshot = read_soem(link.iface)
-            except SoemError as e:
-                outcomes.append(str(e))
-                assert "no consistent reading" in str(e) or "no slave answers" in str(e)
+            except SoemError as e:  # allowed: a clear error; not allowed: a wrong tree
+                assert "no consistent reading" in str(e)
+                outcomes.append("error")
                 continue
-            assert reconstruct(snapshot).edges() == _truth(truth)
+            assert reconstruct(snapshot).edges() == truth
             outcomes.append("ok")
         assert "ok" in outcomes
+
+
+def test_late_frames_and_wrong_counters_are_counted_not_believed(catalog):
+    args = ("--example", "arm4_pen", "--plant", "mujoco", "--bad-wkc", "0.02", "--delay", "0.02", "--delay-ms", "4")
+    with emulated_link(*args) as link:
+        backend = SoemBackend(link.iface, cycle_timeout_us=2000)
+        try:
+            before = backend.read().q.copy()
+            backend.write(np.zeros(4))
+            roundtrip = measure_roundtrip(backend, 1000)
+            assert 5 < backend.wkc_errors < 60  # ~2 % of the cycles: counted, their data not taken
+            assert 5 < np.sum(roundtrip > 0.0035) < 80  # ~2 % answered 4 ms late
+            assert np.all(np.isfinite(backend.read().q)) and not np.array_equal(backend.read().q, before)
+        finally:
+            backend.close()
 
 
 def test_a_slave_that_never_reaches_op_is_named(catalog):

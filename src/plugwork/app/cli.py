@@ -212,7 +212,8 @@ def cmd_emulate(args) -> int:
 
     assembly = load_assembly(args.assembly) if args.assembly else load_example(args.example)
     rig = VirtualRig(assembly, _catalog(args), PlantConfig())
-    faults = Faults(drop=args.drop, bad_wkc=args.bad_wkc, stuck=set(args.stuck or ()), seed=args.seed)
+    faults = Faults(drop=args.drop, delay=args.delay, delay_ms=args.delay_ms, bad_wkc=args.bad_wkc,
+                    stuck=set(args.stuck or ()), seed=args.seed)
     emulator = Emulator(rig, faults, plant=args.plant == "mujoco")
     control = Path(args.control) if args.control else None
     print(f"emulating {assembly.name} ({len(rig.bus.ring())} slaves) on {args.iface}", flush=True)
@@ -324,6 +325,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--plant", choices=["none", "mujoco"], default="none", help="couple process data to the MuJoCo plant")
     p.add_argument("--control", help="Unix socket for commands: plug/insert/unplug/load/stuck/drop/quit")
     p.add_argument("--drop", type=float, default=0.0, help="fraction of frames to drop")
+    p.add_argument("--delay", type=float, default=0.0, help="fraction of frames to answer late")
+    p.add_argument("--delay-ms", type=float, default=5.0, help="how late (ms)")
     p.add_argument("--bad-wkc", type=float, default=0.0, help="fraction of frames with a wrong working counter")
     p.add_argument("--stuck", type=int, action="append", help="ring position of a slave that never reaches OP")
     p.add_argument("--seed", type=int, default=0)

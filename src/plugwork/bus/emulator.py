@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import random
 import struct
+import time
 from dataclasses import dataclass, field
 
 from . import frames as F
@@ -20,6 +21,8 @@ from .esc import Esc
 @dataclass
 class Faults:
     drop: float = 0.0  # fraction of frames never answered
+    delay: float = 0.0  # fraction of frames answered late
+    delay_ms: float = 5.0  # by this much
     bad_wkc: float = 0.0  # fraction of frames with one working counter off by one
     stuck: set[int] = field(default_factory=set)  # ring positions that never reach OP
     seed: int = 0
@@ -50,6 +53,8 @@ class EmulatedRing:
         if self.faults.drop and self.faults.rng.random() < self.faults.drop:
             self.dropped += 1
             return None
+        if self.faults.delay and self.faults.rng.random() < self.faults.delay:
+            time.sleep(self.faults.delay_ms / 1000)
         for d in datagrams:
             self.datagram(d)
         if self.faults.bad_wkc and datagrams and self.faults.rng.random() < self.faults.bad_wkc:
