@@ -90,6 +90,7 @@ def test_runtime_follows_a_hot_plug_through_soem(catalog):
             backend.close()
 
 
+@pytest.mark.slow
 def test_dropped_frames_never_give_a_wrong_tree(catalog):
     # SOEM does not retry every datagram of config_init: a lost read-back of a station
     # address can cost it ~30 s of timeouts (seen at 5 % loss). The double scan then
