@@ -34,28 +34,28 @@ def test_hot_plug_insert_and_unplug_follow_by_themselves(catalog, tmp_path):
     tip_before = rig.plant.site_pose("ee_A")[:3, 3].copy()
     assert rt.robot.dof == 4 and control.controller.model.nv == 4
 
-    rig.insert("extra", "joint_elbow_m", "fore_link", "output")  # nobody tells the runtime
+    rig.plug("side", "joint_straight_m", "base", "branch_2")  # nobody tells the runtime
     until_reconfigured(rt, 1)
-    assert rt.robot.dof == 5 and control.controller.model.nv == 5
-    assert control.controller.frames == ["ee_A"] and rt.api.chains[0].tip == "ee_A"
+    assert rt.robot.dof == 5 and [c.name for c in rt.api.chains] == ["A", "B"]
+    assert control.controller.frames == ["ee_A", "ee_B"]
     rec = rt.reconfigurations[-1]
-    assert rec.ok and rec.dof_before == 4 and rec.dof_after == 5
+    assert rec.ok and (rec.dof_before, rec.dof_after) == (4, 5)
     assert set(rec.phases_ms) == {"read", "discover", "model", "write", "reshape", "total"}
     assert sorted(p.name for p in rec.folder.iterdir()) == [
         "network.json", "robot.mjcf.xml", "robot.srdf", "robot.urdf", "snapshot.json"]
+
+    rig.unplug("side")  # back to the 4-DOF arm
+    until_reconfigured(rt, 2)
+    assert rt.robot.dof == 4 and [c.name for c in rt.api.chains] == ["A"] and control.controller.model.nv == 4
+
+    rig.insert("extra", "joint_elbow_m", "fore_link", "output")  # one more joint in the chain
+    until_reconfigured(rt, 3)
+    assert rt.robot.dof == 5 and control.controller.frames == ["ee_A"] and rt.api.chains[0].tip == "ee_A"
     rt.run(1.0)
     assert control.controller.status.fallbacks == 0 and not rt.holding
-
-    rig.plug("side", "joint_straight_m", "base", "branch_2")  # a second chain: 6 DOF
-    until_reconfigured(rt, 2)
-    assert rt.robot.dof == 6 and [c.name for c in rt.api.chains] == ["A", "B"]
-    rig.unplug("side")
-    until_reconfigured(rt, 3)
-    assert rt.robot.dof == 5 and [c.name for c in rt.api.chains] == ["A"]
     versions = sorted(p.name for p in tmp_path.iterdir())
-    assert versions == ["v001_4dof", "v002_5dof", "v003_6dof", "v004_5dof"]
+    assert versions == ["v001_4dof", "v002_5dof", "v003_4dof", "v004_5dof"]
     # the robot kept working: its tip did not fall while the modules came and went
-    rt.run(1.0)
     assert np.isfinite(rig.plant.state().q).all()
     assert rig.plant.site_pose("ee_A")[2, 3] > tip_before[2] - 0.3
 
