@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import EXAMPLES, DATA
+from conftest import EXAMPLES
 from mj import MjProbe
 from plugwork.bus.assembly import parse_assembly
 from plugwork.bus.backends import read_assembly

@@ -12,7 +12,6 @@ from plugwork.bus import build_virtual_bus
 from plugwork.bus.backends import read_assembly
 from plugwork.bus.random_assembly import random_assembly
 from plugwork.bus.soem import SoemBackend, SoemError, measure_roundtrip, read_soem
-from plugwork.catalog import load_catalog
 from plugwork.control import PAPER_STACK
 from plugwork.examples import load_example
 from plugwork.model import build_robot

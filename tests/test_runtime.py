@@ -5,8 +5,6 @@ import json
 import numpy as np
 import pytest
 
-from conftest import DATA
-from plugwork.catalog import load_catalog
 from plugwork.control import PAPER_STACK
 from plugwork.examples import load_example
 from plugwork.runtime import ControllerPlugin, Plugin, Runtime

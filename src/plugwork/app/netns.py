@@ -21,9 +21,9 @@ def skip_reason() -> str | None:
         return "needs root (network namespaces and raw sockets); CI runs as root"
     if shutil.which("ip") is None:
         return "needs iproute2's ip command (apt-get install iproute2)"
-    try:
-        import pysoem  # noqa: F401
-    except ImportError:
+    import importlib.util
+
+    if importlib.util.find_spec("pysoem") is None:
         return "needs pysoem"
     return None
 
