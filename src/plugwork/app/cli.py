@@ -268,7 +268,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_topology)
 
-    p = sub.add_parser("discover", help="write robot.urdf, robot.srdf and network.json for what is on the bus")
+    p = sub.add_parser("discover", help="write robot.urdf, robot.srdf, robot.mjcf.xml and network.json for what is on the bus")
     g = _bus_source(p)
     g.add_argument("--snapshot", help="a saved bus snapshot (JSON)")
     p.add_argument("--out", required=True, help="output folder")
