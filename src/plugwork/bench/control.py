@@ -37,15 +37,10 @@ def _raw_pinocchio(controller: Controller, q, v) -> float:
 
 
 def _qp_only(controller: Controller, q, v) -> float:
-    """The two DAQP levels alone, on the problem of this state."""
-    model, data = controller.model, controller.data
-    pin.computeAllTerms(model, data, q, v)
-    pin.updateFramePlacements(model, data)
-    Minv = pin.computeMinverse(model, data, q).copy()
-    M = data.M.copy()
-    rows = [level[0].rows(model, data, q, v, M, Minv) for level in controller.levels]
-    lower, upper = controller.limits.bounds(q, v, data.nle.copy(), controller.period)
-    return per_call_seconds(lambda: solve_levels(rows, Minv, lower, upper, controller.spec.priority_tolerance), 2000)
+    """The DAQP levels alone, on the problem of this state."""
+    p = controller.problem(q, v)
+    tol = controller.spec.priority_tolerance
+    return per_call_seconds(lambda: solve_levels(p.rows, p.accel_rows, p.lower, p.upper, tol), 2000)
 
 
 def bench_control(args) -> dict[str, tuple[float, str]]:

@@ -21,6 +21,15 @@ class Status:
     fallbacks: int = 0  # steps that fell back since the controller was built
 
 
+@dataclass
+class Problem:
+    rows: list[tuple[np.ndarray, np.ndarray]]  # (A, b) per priority level
+    accel_rows: np.ndarray  # M⁻¹: q̈ = M⁻¹ δτ, the rows bounded after the torque box
+    lower: np.ndarray  # [δτ; q̈] bounds
+    upper: np.ndarray
+    nle: np.ndarray  # n(q, q̇): τ = δτ + n
+
+
 class Controller:
     """Bind a stack spec to a robot model; `reshape` rebinds it to a new one, gains untouched."""
 
@@ -38,6 +47,7 @@ class Controller:
         robot is, so the first torque is the new model's gravity compensation plus damping.
         """
         model = robot.dynamics.model
+        start = robot.q_home if q is None else q
         self.robot = robot
         self.model = model
         self.data = model.createData()
@@ -55,12 +65,11 @@ class Controller:
                             raise ControlError(f"level {i}: no frame {f!r} on this robot; chain tips are {tips}")
                         bound.append(CartesianTask(task, f, model.getFrameId(f)))
                 else:
-                    bound.append(PostureTask(task, robot.q_home if q is None else q))
+                    bound.append(PostureTask(task, start))
             self.levels.append(bound)
         self._tasks_by_frame: dict[str, list[CartesianTask]] = {}
         for t in self.cartesian_tasks:
             self._tasks_by_frame.setdefault(t.frame, []).append(t)
-        start = robot.q_home if q is None else q
         self.hold(start)
         self._solve(start, np.zeros(model.nv))  # compiles (or loads) the kernels before the loop runs
 
@@ -132,7 +141,8 @@ class Controller:
         self.status.fallbacks += 1
         return self.fallback(q, v)
 
-    def _solve(self, q: np.ndarray, v: np.ndarray):
+    def problem(self, q: np.ndarray, v: np.ndarray) -> Problem:
+        """The stack's QPs for this state: each level's rows, and the limits on δτ and q̈."""
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, v)
         pin.updateFramePlacements(model, data)
@@ -147,10 +157,14 @@ class Controller:
                 parts = [t.rows(model, data, q, v, M, Minv) for t in level]
                 rows.append((np.vstack([a for a, _ in parts]), np.concatenate([b for _, b in parts])))
         lower, upper = self.limits.bounds(q, v, n, self.period)
-        sol = solve_levels(rows, Minv, lower, upper, self.spec.priority_tolerance)
+        return Problem(rows, Minv, lower, upper, n)
+
+    def _solve(self, q: np.ndarray, v: np.ndarray):
+        p = self.problem(q, v)
+        sol = solve_levels(p.rows, p.accel_rows, p.lower, p.upper, self.spec.priority_tolerance)
         if not sol.ok:
             return None, sol.reason
-        return sol.x + n, ""
+        return sol.x + p.nle, ""
 
     def fallback(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Gravity compensation plus joint damping scaled by each joint's inertia."""
