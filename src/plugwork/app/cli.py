@@ -66,15 +66,7 @@ def cmd_discover(args) -> int:
     reading = _reading(args, catalog)
     mounts = {**reading.mounts, **_mounts(args.mounts)}
     robot = build_robot(reading.snapshot, catalog, mounts=mounts, name=args.name)
-    from ..model.mjcf import write_mjcf
-
-    files = {
-        "robot.urdf": robot.urdf,
-        "robot.srdf": robot.srdf,
-        "robot.mjcf.xml": write_mjcf(robot.bodies, args.name),
-        "network.json": json.dumps(robot.network_json(), indent=2) + "\n",
-    }
-    written = write_all(Path(args.out), files)
+    written = write_all(Path(args.out), robot.files())
     print(robot.summary())
     print("wrote " + ", ".join(str(p) for p in written))
     return 0

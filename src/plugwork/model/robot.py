@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,6 +75,17 @@ class RobotModel:
             slaves = ",".join(str(s) for s in m.slaves)
             lines.append(f"  slave {slaves:<6} {names[m.index]:<8} {m.description.name:<18} on {where}  serial {m.serial}")
         return "\n".join(lines)
+
+    def files(self) -> dict[str, str]:
+        """Everything discovery writes, by file name."""
+        from .mjcf import write_mjcf
+
+        return {
+            "robot.urdf": self.urdf,
+            "robot.srdf": self.srdf,
+            "robot.mjcf.xml": write_mjcf(self.bodies, self.name),
+            "network.json": json.dumps(self.network_json(), indent=2) + "\n",
+        }
 
     def network_json(self) -> dict:
         """χ with module identities: what the bus said and what each slave turned out to be."""

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,7 +10,6 @@ from ..documents import write_all
 from ..bus.snapshot import BusSnapshot
 from ..catalog import Catalog, group_modules
 from ..model import RobotModel, model_robot
-from ..model.mjcf import write_mjcf
 from ..topology import reconstruct
 
 
@@ -35,18 +33,12 @@ def rebuild(
     t1 = clock()
     phases["discover"] = (t1 - t0) * 1e3
     robot = model_robot(network, modules, name)
-    mjcf = write_mjcf(robot.bodies, name)
+    files = robot.files()
     t2 = clock()
     phases["model"] = (t2 - t1) * 1e3
     folder = None
     if out is not None:
         folder = out / f"v{version:03d}_{robot.dof}dof"
-        write_all(folder, {
-            "robot.urdf": robot.urdf,
-            "robot.srdf": robot.srdf,
-            "robot.mjcf.xml": mjcf,
-            "network.json": json.dumps(robot.network_json(), indent=2) + "\n",
-            "snapshot.json": snapshot.to_json(),
-        })
+        write_all(folder, {**files, "snapshot.json": snapshot.to_json()})
         phases["write"] = (clock() - t2) * 1e3
     return Rebuild(robot, folder, phases)
