@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import random
 import statistics
 import tempfile
 import time
@@ -12,19 +11,10 @@ import numpy as np
 import yaml
 
 from ..app.netns import emulated_link, skip_reason
-from ..bus.random_assembly import random_assembly
+from ..bus.random_assembly import random_assembly_of_size
 from ..bus.soem import SoemBackend, measure_roundtrip, read_soem
-from ..bus.virtual import build_virtual_bus
 from ..catalog import load_catalog
 from ..errors import PlugworkError
-
-
-def _tree(catalog, n: int):
-    for seed in range(2000):
-        asm = random_assembly(catalog, n, random.Random(seed), name=f"tree{n}")
-        if len(build_virtual_bus(asm, catalog).ring()) == n:
-            return asm
-    raise PlugworkError(f"no random tree of {n} slaves")
 
 
 def bench_ethercat(args) -> dict[str, tuple[float, str]]:
@@ -37,7 +27,7 @@ def bench_ethercat(args) -> dict[str, tuple[float, str]]:
     with tempfile.TemporaryDirectory() as tmp, emulated_link("--example", "arm4_pen") as link:
         for n in (4, 20, 60):
             path = Path(tmp) / f"tree{n}.yaml"
-            path.write_text(yaml.safe_dump(_tree(catalog, n).model_dump(mode="json")))
+            path.write_text(yaml.safe_dump(random_assembly_of_size(catalog, n).model_dump(mode="json")))
             link.send(f"load {path}")
             samples = []
             for _ in range(repeat):

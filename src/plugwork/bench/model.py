@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import random
 import subprocess
 import sys
 import tempfile
@@ -11,7 +10,7 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from ..bus.random_assembly import random_assembly
+from ..bus.random_assembly import random_assembly_of_size
 from ..bus.virtual import build_virtual_bus
 from ..catalog import load_catalog
 from ..examples import load_example
@@ -19,20 +18,11 @@ from ..model import build_robot
 from .timing import median_seconds, per_call_seconds
 
 
-def _tree_snapshot(catalog, n: int):
-    for seed in range(1000):
-        asm = random_assembly(catalog, n, random.Random(seed))
-        snap = build_virtual_bus(asm, catalog).snapshot()
-        if len(snap.slaves) == n:
-            return snap
-    raise RuntimeError(f"no random tree of {n} slaves found")
-
-
 def bench_model(args) -> dict[str, tuple[float, str]]:
     repeat = args.repeat or 100
     catalog = load_catalog()
     arm5 = build_virtual_bus(load_example("arm5_pen"), catalog).snapshot()
-    tree100 = _tree_snapshot(catalog, 100)
+    tree100 = build_virtual_bus(random_assembly_of_size(catalog, 100), catalog).snapshot()
     arm5_s = median_seconds(lambda: build_robot(arm5, catalog), repeat)
     tree_s = median_seconds(lambda: build_robot(tree100, catalog), max(10, repeat // 5))
 

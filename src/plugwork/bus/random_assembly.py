@@ -5,7 +5,9 @@ from __future__ import annotations
 import random
 
 from ..catalog.library import Catalog
+from ..errors import PlugworkError
 from .assembly import Assembly, Mounted
+from .virtual import build_virtual_bus
 
 
 def random_assembly(catalog: Catalog, n_slaves: int, rng: random.Random, *, name: str = "random") -> Assembly:
@@ -31,3 +33,12 @@ def random_assembly(catalog: Catalog, n_slaves: int, rng: random.Random, *, name
         free.extend((mine, desc, c) for c in desc.outputs)
         count += len(desc.escs)
     return Assembly(name=name, modules=tuple(modules))
+
+
+def random_assembly_of_size(catalog: Catalog, n_slaves: int, *, seeds: int = 2000) -> Assembly:
+    """The first seeded random assembly with exactly `n_slaves` ESCs (for benchmarks)."""
+    for seed in range(seeds):
+        asm = random_assembly(catalog, n_slaves, random.Random(seed), name=f"tree{n_slaves}")
+        if len(build_virtual_bus(asm, catalog).ring()) == n_slaves:
+            return asm
+    raise PlugworkError(f"no random tree of exactly {n_slaves} slaves in {seeds} seeds")
