@@ -34,17 +34,11 @@ class Emulator:
         self.drives = [drives[s] for s in self.rig.serials]
 
     def handle(self, frame: bytes) -> bytes | None:
+        before = self.ring.process_frames
         out = self.ring.handle(frame)
-        if out is not None and self.plant and self._has_process_data(frame):
+        if self.plant and self.ring.process_frames > before:
             self._step_plant()
         return out
-
-    @staticmethod
-    def _has_process_data(frame: bytes) -> bool:
-        try:
-            return any(d.cmd in (F.LRD, F.LWR, F.LRW) for d in F.parse(frame)[1])
-        except F.FrameError:
-            return False
 
     def _step_plant(self) -> None:
         tau = np.array([struct.unpack("<f", esc.outputs())[0] for esc in self.drives])

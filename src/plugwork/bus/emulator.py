@@ -37,6 +37,7 @@ class EmulatedRing:
         self.set_ring(ring)
         self.frames = 0
         self.dropped = 0
+        self.process_frames = 0  # answered frames that carried process data (LRD/LWR/LRW)
 
     def set_ring(self, ring: list[Esc]) -> None:
         self.ring = ring
@@ -57,6 +58,8 @@ class EmulatedRing:
             time.sleep(self.faults.delay_ms / 1000)
         for d in datagrams:
             self.datagram(d)
+        if any(d.cmd in (F.LRD, F.LWR, F.LRW) for d in datagrams):
+            self.process_frames += 1
         if self.faults.bad_wkc and datagrams and self.faults.rng.random() < self.faults.bad_wkc:
             datagrams[self.faults.rng.randrange(len(datagrams))].wkc += 1
         # the first ESC marks the source MAC as locally administered, as real ESCs do

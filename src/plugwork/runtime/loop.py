@@ -202,7 +202,7 @@ class Runtime:
 
     def _read(self) -> bool:
         """Copy the backend's joints into the API in model order; False if they do not match."""
-        state = self.backend.read()
+        state = self._state = self.backend.read()
         serials = self.backend.serials
         if self._index is None or self._index_serials != serials:
             mine = [j.serial for j in self.robot.joints]
@@ -225,7 +225,7 @@ class Runtime:
     def _hold_torque(self) -> np.ndarray:
         """Gravity compensation and damping (old model) on the joints that still exist,
         damping alone on joints it does not know yet; written in the backend's order."""
-        state = self.backend.read()
+        state = self._state  # read by _read this cycle
         serials = self.backend.serials
         model, data = self.robot.dynamics.model, self._hold_data
         known = {j.serial: i for i, j in enumerate(self.robot.joints)}
