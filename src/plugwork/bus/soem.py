@@ -78,38 +78,53 @@ def _read_slaves(master) -> BusSnapshot:
     return BusSnapshot(slaves=tuple(slaves))
 
 
-def read_soem(ifname: str, *, attempts: int = 5) -> BusSnapshot:
-    """Enumerate and read every slave; two scans must agree before the snapshot is believed,
-    so lost or damaged frames give a retry or a clear error, never a wrong tree."""
+class _Unsettled(Exception):
+    """This reading of the bus is not to be believed; read it again."""
+
+
+def _scan(master, ifname: str) -> BusSnapshot:
+    """Two enumerations that must agree and form a tree; the master stays enumerated."""
     from ..topology import reconstruct
 
+    scans = []
+    for _ in range(2):
+        if master.config_init() <= 0:
+            raise SoemError(f"{ifname}: no slave answers (is anything plugged into the master port?)")
+        try:
+            scans.append(_read_slaves(master))
+        except SoemError as e:
+            raise _Unsettled(str(e)) from None
+    if scans[0] != scans[1]:
+        raise _Unsettled("two scans of the bus disagree")
+    try:
+        reconstruct(scans[0])
+    except PlugworkError as e:
+        raise _Unsettled(f"inconsistent ring: {e}") from None
+    return scans[0]
+
+
+def _open_scanned(ifname: str, attempts: int):
+    """An open master whose enumeration gave a snapshot worth believing, and that snapshot."""
     last = ""
     for _ in range(attempts):
         master = _open(ifname)
         try:
-            scans = []
-            for _ in range(2):
-                n = master.config_init()
-                if n <= 0:
-                    raise SoemError(f"{ifname}: no slave answers (is anything plugged into the master port?)")
-                scans.append(_read_slaves(master))
-        except SoemError as e:
+            return master, _scan(master, ifname)
+        except _Unsettled as e:
             last = str(e)
-            if "no slave answers" in last:
-                raise
-            continue
-        finally:
             master.close()
-        if scans[0] != scans[1]:
-            last = "two scans of the bus disagree"
-            continue
-        try:
-            reconstruct(scans[0])
-        except PlugworkError as e:
-            last = f"inconsistent ring: {e}"
-            continue
-        return scans[0]
+        except BaseException:
+            master.close()
+            raise
     raise SoemError(f"{ifname}: no consistent reading of the bus after {attempts} attempts ({last})")
+
+
+def read_soem(ifname: str, *, attempts: int = 5) -> BusSnapshot:
+    """Enumerate and read every slave; two scans must agree before the snapshot is believed,
+    so lost or damaged frames give a retry or a clear error, never a wrong tree."""
+    master, snapshot = _open_scanned(ifname, attempts)
+    master.close()
+    return snapshot
 
 
 @dataclass
@@ -132,14 +147,13 @@ class SoemBackend:
     def _start(self) -> None:
         if self.master is not None:
             self.master.close()
-        self._snapshot = read_soem(self.ifname)
-        self.master = _open(self.ifname)
+        # the snapshot comes from the very enumeration whose process data is mapped below
+        self.master, self._snapshot = _open_scanned(self.ifname, attempts=5)
         master = self.master
-        if master.config_init() <= 0:
-            raise SoemError(f"{self.ifname}: no slave answers")
         master.config_map()
-        self.drives = [s for s in master.slaves if len(s.output) >= 4 and len(s.input) >= 12]
-        self.serials = tuple(struct.unpack("<I", s.eeprom_read(R.SII_SERIAL))[0] for s in self.drives)
+        drives = [i for i, s in enumerate(master.slaves) if len(s.output) >= 4 and len(s.input) >= 12]
+        self.drives = [master.slaves[i] for i in drives]
+        self.serials = tuple(self._snapshot.slaves[i].serial for i in drives)
         self._go(4, "SAFE-OP")
         master.send_processdata()
         master.receive_processdata(self.timeout)
@@ -147,7 +161,8 @@ class SoemBackend:
         self.expected_wkc = master.expected_wkc
         self.wkc_errors = 0  # frames back with a wrong working counter
         self.lost_frames = 0  # frames not back within the cycle timeout
-        self._dl = [s._fprd(R.DL_STATUS, 2) for s in master.slaves]
+        self._dl = [_retry(i, "DL status 0x0110", lambda s=s: s._fprd(R.DL_STATUS, 2))
+                    for i, s in enumerate(master.slaves, start=1)]
         n = len(self.drives)
         self._state = JointIO(np.zeros(n), np.zeros(n), np.zeros(n))
         self.write(np.zeros(n))
