@@ -40,7 +40,10 @@ def test_snapshot_then_topology(capsys, tmp_path):
 def test_discover_writes_the_three_files(capsys, tmp_path, source):
     code, out, _ = run(capsys, "discover", *source, "--out", str(tmp_path))
     assert code == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["network.json", "robot.mjcf.xml", "robot.srdf", "robot.urdf"]
+    files = ["network.json", "robot.mjcf.xml", "robot.srdf", "robot.urdf"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([*files, "current", "v0001"])
+    assert sorted(p.name for p in (tmp_path / "v0001").iterdir()) == files  # one complete version
+    assert all((tmp_path / f).resolve() == tmp_path / "v0001" / f for f in files)  # the usual paths lead to it
     assert "4 DOF, 2 chain(s)" in out and "chain A2" in out and "mass 26.00 kg" in out
     net = json.loads((tmp_path / "network.json").read_text())
     hub = next(s for s in net["slaves"] if s["module_type"] == "hub")

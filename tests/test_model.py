@@ -155,6 +155,7 @@ def test_missing_second_esc_of_a_base(catalog):
     records = _records("two_arms", catalog)
     # ESC 1 of the base replaced by a link: same place on the ring, another module
     records[1]["product_code"] = Identifier(type="link", id=1, size="medium", revision=1).product_code
+    records[1]["serial"] = 9999
     with pytest.raises(ModelError, match="slave 2 .* expected ESC 1 of the same base_dual"):
         _build(records, catalog)
 

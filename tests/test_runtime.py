@@ -52,7 +52,8 @@ def test_hot_plug_insert_and_unplug_follow_by_themselves(catalog, tmp_path):
     rt.run(1.0)
     assert control.controller.status.fallbacks == 0 and not rt.holding
     versions = sorted(p.name for p in tmp_path.iterdir())
-    assert versions == ["v001_4dof", "v002_5dof", "v003_4dof", "v004_5dof"]
+    assert versions == ["current", "v001_4dof", "v002_5dof", "v003_4dof", "v004_5dof"]
+    assert (tmp_path / "current").resolve() == tmp_path / "v004_5dof"
     # the robot kept working: its tip did not fall while the modules came and went
     assert np.isfinite(rig.plant.state().q).all()
     assert rig.plant.site_pose("ee_A")[2, 3] > tip_before[2] - 0.3
@@ -67,7 +68,7 @@ def test_unknown_module_holds_and_keeps_the_old_model(catalog, extra_catalog, tm
     rec = rt.reconfigurations[-1]
     assert not rec.ok and "unknown module link id=3" in rec.reason and "slave 9" in rec.reason
     assert rt.holding and "cannot model the new bus" in rt.hold_reason
-    assert rt.robot.dof == 4 and sorted(p.name for p in tmp_path.iterdir()) == ["v001_4dof"]
+    assert rt.robot.dof == 4 and sorted(p.name for p in tmp_path.iterdir()) == ["current", "v001_4dof"]
     assert {p: p.read_bytes() for p in (tmp_path / "v001_4dof").iterdir()} == files
     # held: gravity compensation keeps the arm from falling, damping stops it
     rt.run(1.0)

@@ -1,9 +1,17 @@
-"""Reading YAML/JSON documents with errors that name file and field; writing files all-or-nothing."""
+"""Reading YAML/JSON documents with errors that name file and field; writing files all-or-nothing.
+
+A model is several files (URDF, SRDF, MJCF, network.json) that only make sense together,
+so a set of files is published as one version: written and synced into its own folder,
+then made current by replacing one symlink (``current``), which is atomic. A reader that
+resolves ``current`` once sees one robot's files, whatever is published meanwhile, and a
+crash at any moment leaves ``current`` on a complete version.
+"""
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import TypeVar
@@ -15,6 +23,17 @@ from .errors import PlugworkError
 
 M = TypeVar("M", bound=BaseModel)
 
+try:  # the C loader is several times faster on catalog files
+    _YamlLoader = yaml.CSafeLoader
+except AttributeError:  # pragma: no cover - PyYAML built without libyaml
+    _YamlLoader = yaml.SafeLoader
+
+#: a document larger than this is refused before it is parsed
+MAX_DOCUMENT_BYTES = 16 * 1024 * 1024
+
+#: the pointer to the current version inside a published folder
+CURRENT = "current"
+
 
 def field_path(loc: tuple) -> str:
     return ".".join(str(p) for p in loc) or "(top level)"
@@ -24,14 +43,18 @@ def read_document(path: Path | str, error: type[PlugworkError]) -> object:
     """Parse a .json file as JSON and anything else as YAML."""
     path = Path(path)
     try:
+        if path.stat().st_size > MAX_DOCUMENT_BYTES:
+            raise error(f"{path}: larger than {MAX_DOCUMENT_BYTES // 2**20} MiB, the most plugwork reads")
         text = path.read_text()
     except OSError as e:
         raise error(f"{path}: cannot read: {e.strerror}") from None
+    except UnicodeDecodeError as e:
+        raise error(f"{path}: not UTF-8 text: {e.reason} at byte {e.start}") from None
     try:
-        return json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+        return json.loads(text) if path.suffix == ".json" else yaml.load(text, Loader=_YamlLoader)
     except json.JSONDecodeError as e:
         raise error(f"{path}: not valid JSON: {e}") from None
-    except yaml.YAMLError as e:
+    except (yaml.YAMLError, RecursionError) as e:
         raise error(f"{path}: not valid YAML: {e}") from None
 
 
@@ -43,20 +66,130 @@ def validate(model: type[M], data: object, source: str, error: type[PlugworkErro
         raise error("\n".join(f"{source}: {where(err['loc'])}: {err['msg']}" for err in e.errors())) from None
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _fsync_dir(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def ensure_folder(folder: Path, what: str = "output folder") -> Path:
+    """Create `folder` (and parents) or say in one line why it cannot be."""
+    folder = Path(folder)
+    for p in (folder, *folder.parents):
+        if p.exists() or p.is_symlink():
+            if not p.is_dir():
+                raise PlugworkError(f"{what} {folder}: {p} exists and is not a folder")
+            break
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise PlugworkError(f"{what} {folder}: cannot create it: {e.strerror}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise PlugworkError(f"{what} {folder}: not writable")
+    return folder
+
+
+def _stage(folder: Path, name: str, text: str, mode: int) -> Path:
+    fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=folder)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, mode)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    return Path(tmp)
+
+
 def write_all(folder: Path, files: dict[str, str]) -> list[Path]:
-    """Write every file to a temporary name first, then rename them all into place."""
-    folder.mkdir(parents=True, exist_ok=True)
-    staged: list[tuple[str, Path]] = []
+    """Write every file to a temporary name first, then rename them all into place
+    (modes as an ordinary file gets: 0644 under the usual umask)."""
+    folder = ensure_folder(Path(folder))
+    mode = 0o666 & ~_umask()
+    staged: list[tuple[Path, Path]] = []
     try:
         for name, text in files.items():
-            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=folder)
-            with os.fdopen(fd, "w") as fh:
-                fh.write(text)
-            staged.append((tmp, folder / name))
-    except BaseException:
+            staged.append((_stage(folder, name, text, mode), folder / name))
+    except OSError as e:
         for tmp, _ in staged:
-            os.unlink(tmp)
-        raise
+            tmp.unlink(missing_ok=True)
+        raise PlugworkError(f"{folder}: cannot write: {e.strerror}") from None
     for tmp, final in staged:
         os.replace(tmp, final)
+    _fsync_dir(folder)
     return [final for _, final in staged]
+
+
+def publish_version(root: Path, name: str, files: dict[str, str]) -> Path:
+    """Write `files` into `root/name` (complete and synced before anything points at it),
+    then switch `root/current` to it atomically. Returns the version folder."""
+    root = ensure_folder(Path(root))
+    final = root / name
+    if final.exists():
+        raise PlugworkError(f"{final}: a version of that name already exists")
+    staging = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=root))
+    try:
+        os.chmod(staging, 0o777 & ~_umask())
+        write_all(staging, files)
+        os.rename(staging, final)
+        link = root / f".{CURRENT}.{os.getpid()}"
+        link.unlink(missing_ok=True)
+        os.symlink(name, link)
+        os.replace(link, root / CURRENT)
+        _fsync_dir(root)
+    except OSError as e:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise PlugworkError(f"{root}: cannot write version {name}: {e.strerror}") from None
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return final
+
+
+def current_version(root: Path) -> Path | None:
+    """The version folder `root/current` points at, resolved once (None if there is none)."""
+    link = Path(root) / CURRENT
+    return link.resolve() if link.is_symlink() else None
+
+
+def next_version_number(root: Path) -> int:
+    """One more than the highest ``vNNN…`` folder in `root` (1 for an empty or new folder)."""
+    numbers = [0]
+    if Path(root).is_dir():
+        for p in Path(root).iterdir():
+            digits = p.name[1:].split("_", 1)[0]
+            if p.name.startswith("v") and digits.isdigit() and p.is_dir():
+                numbers.append(int(digits))
+    return max(numbers) + 1
+
+
+def publish_files(root: Path, files: dict[str, str], *, keep: int = 3) -> Path:
+    """`discover --out`: a new version ``vNNNN`` made current, and ``root/<file>`` links that
+    go through ``current``, so the usual paths work. Older versions beyond `keep` are removed."""
+    root = ensure_folder(Path(root))
+    for name in files:  # refuse before writing anything
+        p = root / name
+        if p.is_dir() and not p.is_symlink():
+            raise PlugworkError(f"{p}: a folder is in the way of the file plugwork writes there")
+    n = next_version_number(root)
+    folder = publish_version(root, f"v{n:04d}", files)
+    for name in files:
+        link = root / f".{name}.{os.getpid()}.link"
+        link.unlink(missing_ok=True)
+        os.symlink(f"{CURRENT}/{name}", link)
+        os.replace(link, root / name)
+    old = sorted(p for p in root.iterdir() if p.is_dir() and p.name.startswith("v") and p.name[1:].isdigit()
+                 and int(p.name[1:]) <= n - keep)
+    for p in old:
+        shutil.rmtree(p, ignore_errors=True)
+    return folder

@@ -5,7 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import re
 import sys
+import tempfile
+import traceback
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +21,8 @@ from ..catalog import load_catalog
 from ..errors import PlugworkError
 from ..examples import example_names, load_example
 from ..topology import reconstruct
-from ..documents import write_all
+from ..documents import ensure_folder, publish_files
+from .options import bounded, check_plot_path, count, finite_floats, positive
 
 
 def _catalog(args):
@@ -33,13 +38,24 @@ def _reading(args, catalog) -> BusReading:
 
 
 def _mounts(path: str | None) -> dict[int, float]:
+    """A site file: unit serial -> mount rotation Ω in degrees (finite, within ±360)."""
     if not path:
         return {}
-    try:
-        data = yaml.safe_load(Path(path).read_text()) or {}
-        return {int(serial): math.radians(float(deg)) for serial, deg in data.items()}
-    except (OSError, yaml.YAMLError, AttributeError, TypeError, ValueError) as e:
-        raise PlugworkError(f"{path}: expected a mapping 'serial: omega_deg': {e}") from None
+    from ..documents import read_document
+
+    data = read_document(path, PlugworkError)
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise PlugworkError(f"{path}: expected a mapping 'serial: omega_deg', got a {type(data).__name__}")
+    out = {}
+    for serial, deg in data.items():
+        if isinstance(serial, bool) or not isinstance(serial, int) or not 0 <= serial <= 0xFFFFFFFF:
+            raise PlugworkError(f"{path}: key {serial!r}: a unit serial is an integer 0..4294967295")
+        if isinstance(deg, bool) or not isinstance(deg, (int, float)) or not math.isfinite(deg) or abs(deg) > 360:
+            raise PlugworkError(f"{path}: serial {serial}: omega_deg must be a finite number within ±360, got {deg!r}")
+        out[serial] = math.radians(deg)
+    return out
 
 
 def cmd_snapshot(args) -> int:
@@ -66,20 +82,11 @@ def cmd_discover(args) -> int:
     reading = _reading(args, catalog)
     mounts = {**reading.mounts, **_mounts(args.mounts)}
     robot = build_robot(reading.snapshot, catalog, mounts=mounts, name=args.name)
-    written = write_all(Path(args.out), robot.files())
+    files = robot.files()
+    folder = publish_files(Path(args.out), files)
     print(robot.summary())
-    print("wrote " + ", ".join(str(p) for p in written))
+    print(f"wrote {', '.join(str(Path(args.out) / f) for f in files)} (version {folder.name}, now {Path(args.out) / 'current'})")
     return 0
-
-
-def _floats(text: str, counts: tuple[int, ...], what: str) -> list[float]:
-    try:
-        values = [float(x) for x in text.split(",")]
-    except ValueError:
-        values = []
-    if len(values) not in counts:
-        raise PlugworkError(f"{what}: expected {' or '.join(map(str, counts))} comma-separated numbers, got {text!r}")
-    return values
 
 
 def cmd_sim(args) -> int:
@@ -88,30 +95,31 @@ def cmd_sim(args) -> int:
     from ..sim import ModelErrorSpec, PlantConfig
     from .simulate import plot, simulate
 
+    target = finite_floats(args.target, (3, 6), "--target", bound=10.0) if args.target else None
+    offset = finite_floats(args.offset, (3,), "--offset", bound=10.0) if args.offset else None
+    plot_path = check_plot_path(args.plot) if args.plot else None
     catalog = _catalog(args)
     reading = _reading(args, catalog)
-    robot = build_robot(reading.snapshot, catalog, mounts=reading.mounts)
+    robot = build_robot(reading.snapshot, catalog, mounts={**reading.mounts, **_mounts(args.mounts)})
     spec = load_stack(args.stack) if args.stack else PAPER_STACK
     error = ModelErrorSpec(mass=args.model_error, inertia=args.model_error, com=args.model_error * 0.1, seed=args.seed)
     config = PlantConfig(rate_hz=args.rate, friction=not args.no_friction, model_error=error, seed=args.seed)
-    target = _floats(args.target, (3, 6), "--target") if args.target else None
-    offset = _floats(args.offset, (3,), "--offset") if args.offset else None
     result = simulate(robot, spec, config, args.duration, target=target, offset=offset, frame=args.frame)
-    if args.plot:
-        plot(result, Path(args.plot))
+    if plot_path:
+        plot(result, plot_path)
     if args.json:
         print(json.dumps(result.figures()))
     else:
         print(f"{reading.label}: {result.summary()}")
-        if args.plot:
-            print(f"wrote {args.plot}")
+        if plot_path:
+            print(f"wrote {plot_path}")
     return 0
 
 
 def cmd_demo(args) -> int:
     from .demo import Progress, run_demo
 
-    out = Path(args.out)
+    out = ensure_folder(Path(args.out))
     report = run_demo(_catalog(args), out, quick=args.quick, drawing=args.drawing, progress=Progress(enabled=not args.json))
     if args.json:
         print(json.dumps(report.to_json()))
@@ -123,21 +131,45 @@ def cmd_demo(args) -> int:
     return 0
 
 
-def _event(text: str):
+def _event(text: str, duration: float):
     """T:plug:LABEL:MODULE:PARENT.CONNECTOR | T:insert:LABEL:MODULE:PARENT.CONNECTOR | T:unplug:LABEL"""
     parts = text.split(":")
     try:
         t, kind = float(parts[0]), parts[1]
-        if kind == "unplug" and len(parts) == 3:
-            return t, kind, (parts[2],)
-        if kind in ("plug", "insert") and len(parts) == 5 and "." in parts[4]:
-            parent, connector = parts[4].split(".", 1)
-            return t, kind, (parts[2], parts[3], parent, connector)
     except (ValueError, IndexError):
-        pass
-    raise PlugworkError(
-        f"--event {text!r}: expected T:plug:LABEL:MODULE:PARENT.CONNECTOR, T:insert:… or T:unplug:LABEL"
-    )
+        t, kind = math.nan, ""
+    if kind == "unplug" and len(parts) == 3:
+        event = (t, kind, (parts[2],))
+    elif kind in ("plug", "insert") and len(parts) == 5 and "." in parts[4]:
+        parent, connector = parts[4].split(".", 1)
+        event = (t, kind, (parts[2], parts[3], parent, connector))
+    else:
+        raise PlugworkError(
+            f"--event {text!r}: expected T:plug:LABEL:MODULE:PARENT.CONNECTOR, T:insert:… or T:unplug:LABEL"
+        )
+    if not 0 <= t <= duration:  # also refuses nan and inf
+        raise PlugworkError(f"--event {text!r}: time {parts[0]} is outside the run (0 to --duration {duration:g} s)")
+    return event
+
+
+def _check_events(assembly, catalog, events) -> None:
+    """Apply the events to the assembly on paper first: a mistake is refused before anything runs."""
+    from ..bus.assembly import Mounted, inserted, plugged, unplugged
+    from ..bus.virtual import build_virtual_bus
+
+    for t, kind, what in events:
+        where = f"--event at {t:g} s ({kind} {' '.join(what)})"
+        try:
+            if kind == "unplug":
+                assembly = unplugged(assembly, what[0])
+            else:
+                label, module, parent, connector = what
+                unit = Mounted.model_construct(name=label, module=module, parent=parent, connector=connector,
+                                               omega_deg=0.0, serial=None)
+                assembly = (plugged if kind == "plug" else inserted)(assembly, unit, *(() if kind == "plug" else ("output",)))
+            build_virtual_bus(assembly, catalog)
+        except PlugworkError as e:
+            raise PlugworkError(f"{where}: {e}") from None
 
 
 def cmd_run(args) -> int:
@@ -145,11 +177,14 @@ def cmd_run(args) -> int:
     from ..control.controller import warm_up
     from ..runtime import ControllerPlugin, Runtime
     from ..sim import PlantConfig
+    from ..bus.virtual import mounts_of
     from ..sim.rig import VirtualRig
 
-    warm_up()
     catalog = _catalog(args)
-    events = sorted((_event(e) for e in args.event or ()), key=lambda e: e[0])
+    events = sorted((_event(e, args.duration) for e in args.event or ()), key=lambda e: e[0])
+    mounts = _mounts(args.mounts)
+    if args.out:
+        ensure_folder(Path(args.out))
     if args.bus:
         kind, _, ifname = args.bus.partition(":")
         if kind != "soem" or not ifname or events:
@@ -159,9 +194,16 @@ def cmd_run(args) -> int:
         backend = SoemBackend(ifname)
     else:
         rig_catalog = load_catalog([*(args.catalog or ()), *args.rig_catalog]) if args.rig_catalog else catalog
-        backend = VirtualRig(load_example(args.example), rig_catalog, PlantConfig(rate_hz=args.rate))
+        assembly = load_example(args.example)
+        _check_events(assembly, rig_catalog, events)
+        backend = VirtualRig(assembly, rig_catalog, PlantConfig(rate_hz=args.rate))
+        mounts = {**mounts_of(assembly), **mounts}  # the rig's own file knows Ω; --mounts overrides
+    if args.watch_hz > args.rate:
+        raise PlugworkError(f"--watch-hz {args.watch_hz:g}: the bus cannot be polled faster than the loop runs (--rate {args.rate:g})")
     control = ControllerPlugin(load_stack(args.stack) if args.stack else PAPER_STACK)
-    rt = Runtime(backend, catalog, [control], rate_hz=args.rate, watch_hz=args.watch_hz, out=args.out, realtime=args.realtime)
+    warm_up()
+    rt = Runtime(backend, catalog, [control], rate_hz=args.rate, watch_hz=args.watch_hz, out=args.out,
+                 mounts=mounts, realtime=args.realtime)
     rt.start()
     try:
         for t, kind, what in events:
@@ -244,12 +286,33 @@ def _bus_source(p: argparse.ArgumentParser, required: bool = True) -> argparse._
     return g
 
 
+def _robot_name(text: str) -> str:
+    if not re.fullmatch(r"[A-Za-z0-9_.\-]{1,64}", text):
+        raise argparse.ArgumentTypeError(f"1 to 64 letters, digits, '_', '.' or '-', got {text!r}")
+    return text
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports mistakes the way every other plugwork error is reported."""
+
+    def error(self, message: str):
+        print(f"plugwork: error: {self.prog}: {message}\n  (see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(2)
+
+
+#: bounds of the run options (documented in --help)
+MAX_DURATION_S = 3600.0
+MIN_RATE_HZ, MAX_RATE_HZ = 10.0, 10_000.0
+
+
 def parser() -> argparse.ArgumentParser:
     from ..bench import BENCHMARKS
 
-    top = argparse.ArgumentParser(prog="plugwork", description="Plug-and-work modular robots without ROS.")
+    top = _Parser(prog="plugwork", description="Plug-and-work modular robots without ROS.")
     top.add_argument("--catalog", action="append", metavar="DIR", help="catalog folder layered over the default (repeatable)")
-    sub = top.add_subparsers(dest="command", required=True)
+    top.add_argument("--max-model-mb", type=positive(1e9), metavar="MIB",
+                     help="refuse robots whose dynamics would need more memory (default 1024; env PLUGWORK_MAX_MODEL_MB)")
+    sub = top.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("snapshot", help="print the bus snapshot (JSON)")
     _bus_source(p)
@@ -265,7 +328,7 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--snapshot", help="a saved bus snapshot (JSON)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--mounts", help="YAML mapping of unit serial to mount rotation omega in degrees")
-    p.add_argument("--name", default="plugwork", help="robot name in the URDF/SRDF")
+    p.add_argument("--name", type=_robot_name, default="plugwork", help="robot name in the URDF/SRDF (letters, digits, _ . -)")
     p.set_defaults(func=cmd_discover)
 
     p = sub.add_parser("sim", help="closed-loop simulation: the stack of tasks on the MuJoCo plant")
@@ -276,11 +339,12 @@ def parser() -> argparse.ArgumentParser:
     move.add_argument("--target", help="x,y,z[,roll,pitch,yaw] of the frame in the base frame (m, rad)")
     move.add_argument("--offset", help="dx,dy,dz from the frame's position at the home pose (m)")
     p.add_argument("--frame", help="task frame to move (default: the first, ee_A)")
-    p.add_argument("--duration", type=float, default=3.0, help="seconds of simulated time")
-    p.add_argument("--rate", type=float, default=1000.0, help="control and plant rate (Hz)")
-    p.add_argument("--model-error", type=float, default=0.0, help="relative error of the plant's masses and inertias")
+    p.add_argument("--duration", type=positive(MAX_DURATION_S), default=3.0, help="seconds of simulated time (at most 3600)")
+    p.add_argument("--rate", type=bounded(MIN_RATE_HZ, MAX_RATE_HZ), default=1000.0, help="control and plant rate (Hz, 10 to 10000)")
+    p.add_argument("--model-error", type=bounded(0.0, 0.5), default=0.0, help="relative error of the plant's masses and inertias (0 to 0.5)")
     p.add_argument("--no-friction", action="store_true", help="plant without joint friction")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--mounts", help="YAML mapping of unit serial to mount rotation omega in degrees")
+    p.add_argument("--seed", type=count(0, 2**32 - 1), default=0)
     p.add_argument("--plot", help="write reference vs actual per axis to this PNG")
     p.add_argument("--json", action="store_true", help="print one JSON object of figures")
     p.set_defaults(func=cmd_sim)
@@ -298,9 +362,10 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--bus", help="soem:IFNAME: a real master (process data in OP)")
     p.add_argument("--event", action="append", metavar="T:KIND:…",
                    help="at T seconds: plug:LABEL:MODULE:PARENT.CONNECTOR, insert:… (between parent and its child) or unplug:LABEL")
-    p.add_argument("--duration", type=float, default=2.0)
-    p.add_argument("--rate", type=float, default=1000.0)
-    p.add_argument("--watch-hz", type=float, default=5.0, help="bus polling rate")
+    p.add_argument("--duration", type=positive(MAX_DURATION_S), default=2.0, help="seconds (at most 3600)")
+    p.add_argument("--rate", type=bounded(MIN_RATE_HZ, MAX_RATE_HZ), default=1000.0, help="loop rate (Hz, 10 to 10000)")
+    p.add_argument("--watch-hz", type=positive(MAX_RATE_HZ), default=5.0, help="bus polling rate (Hz, at most --rate)")
+    p.add_argument("--mounts", help="YAML mapping of unit serial to mount rotation omega in degrees")
     p.add_argument("--stack", help="stack spec YAML (default: the paper's)")
     p.add_argument("--out", help="write every model version into this folder")
     p.add_argument("--rig-catalog", action="append", default=[], metavar="DIR",
@@ -316,12 +381,12 @@ def parser() -> argparse.ArgumentParser:
     src.add_argument("--assembly", help="assembly YAML")
     p.add_argument("--plant", choices=["none", "mujoco"], default="none", help="couple process data to the MuJoCo plant")
     p.add_argument("--control", help="Unix socket for commands: plug/insert/unplug/load/stuck/drop/quit")
-    p.add_argument("--drop", type=float, default=0.0, help="fraction of frames to drop")
-    p.add_argument("--delay", type=float, default=0.0, help="fraction of frames to answer late")
-    p.add_argument("--delay-ms", type=float, default=5.0, help="how late (ms)")
-    p.add_argument("--bad-wkc", type=float, default=0.0, help="fraction of frames with a wrong working counter")
-    p.add_argument("--stuck", type=int, action="append", help="ring position of a slave that never reaches OP")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--drop", type=bounded(0.0, 0.99), default=0.0, help="fraction of frames to drop")
+    p.add_argument("--delay", type=bounded(0.0, 0.99), default=0.0, help="fraction of frames to answer late")
+    p.add_argument("--delay-ms", type=bounded(0.0, 10_000.0), default=5.0, help="how late (ms)")
+    p.add_argument("--bad-wkc", type=bounded(0.0, 0.99), default=0.0, help="fraction of frames with a wrong working counter")
+    p.add_argument("--stuck", type=count(1, 65535), action="append", help="ring position of a slave that never reaches OP")
+    p.add_argument("--seed", type=count(0, 2**32 - 1), default=0)
     p.set_defaults(func=cmd_emulate)
 
     p = sub.add_parser("examples", help="list the shipped example assemblies")
@@ -333,18 +398,51 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="run a benchmark and print its figures")
     p.add_argument("name", choices=sorted(BENCHMARKS))
     p.add_argument("--json", action="store_true", help="one JSON object instead of key: value lines")
-    p.add_argument("--repeat", type=int, default=0, help="repetitions (0: the benchmark's default)")
+    p.add_argument("--repeat", type=count(0, 10_000), default=0, help="repetitions (0: the benchmark's default)")
     p.set_defaults(func=cmd_bench)
     return top
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
+    """Exit codes: 0 done, 2 a user mistake (one line naming where), 1 an internal failure
+    (one line naming the log with the traceback), 130 interrupted. A closed pipe ends quietly."""
     try:
-        return args.func(args)
+        args = parser().parse_args(argv)
+    except SystemExit as e:  # --help, or a mistake _Parser has reported
+        return int(e.code or 0)
+    if args.max_model_mb is not None:
+        os.environ["PLUGWORK_MAX_MODEL_MB"] = repr(args.max_model_mb)
+    try:
+        code = args.func(args)
+        sys.stdout.flush()
+        return code
     except PlugworkError as e:
         print(f"plugwork: error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (`plugwork catalog | head -1`)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
+    except OSError as e:
+        if e.filename is None:
+            return _internal(e)
+        print(f"plugwork: error: {e.filename}: {e.strerror}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("plugwork: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # a defect of plugwork, not of the input
+        return _internal(e)
+
+
+def _internal(e: BaseException) -> int:
+    fd, log = tempfile.mkstemp(prefix="plugwork-crash-", suffix=".log")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(f"plugwork {' '.join(sys.argv[1:])}\n\n")
+        traceback.print_exception(e, file=fh)
+    print(f"plugwork: internal error: {type(e).__name__}: {str(e)[:200]} (traceback in {log}; please report it)",
+          file=sys.stderr)
+    return 1
 
 
 if __name__ == "__main__":

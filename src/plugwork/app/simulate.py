@@ -9,6 +9,8 @@ import numpy as np
 
 from ..control import Controller, StackSpec
 from ..control.trajectory import MinJerk
+from ..errors import PlugworkError
+from ..model.ik import AxisIk
 from ..model.robot import RobotModel
 from ..sim import Plant, PlantConfig
 from ..sim.closed_loop import LoopLog, run
@@ -27,13 +29,27 @@ class SimResult:
     log: LoopLog
     saturated_steps: int
 
+    @property
+    def simulated_s(self) -> float:
+        return float(self.log.time[-1] + self.log.time[1])
+
+    @property
+    def completed(self) -> bool:
+        """False when --duration ended the run before the move did."""
+        return self.simulated_s + 1e-9 >= self.move_s
+
     def figures(self) -> dict:
         err = self.log.error(self.frame)
-        final = float(np.linalg.norm(self.log.actual[self.frame][-1] - self.target))
+        end = float(np.linalg.norm(self.log.actual[self.frame][-1] - self.target))
         return {
             "dof": self.robot.dof,
             "frame": self.frame,
-            "final_error_m": final,
+            "move_s": self.move_s,
+            "simulated_s": self.simulated_s,
+            "completed": self.completed,
+            # distance to the target when the run ended; only a final error if the move completed
+            "final_error_m": end if self.completed else None,
+            "error_at_end_m": end,
             "max_error_m": float(err.max()),
             "step_us_median": float(np.median(self.log.step_s) * 1e6),
             "step_us_p99": float(np.percentile(self.log.step_s, 99) * 1e6),
@@ -44,10 +60,15 @@ class SimResult:
 
     def summary(self) -> str:
         f = self.figures()
+        if self.completed:
+            end = f"final error {f['error_at_end_m'] * 1e3:.3f} mm"
+        else:
+            end = (f"CUT SHORT: the run ended {self.simulated_s:.2f} s into a {self.move_s:.2f} s move "
+                   f"(raise --duration); {f['error_at_end_m'] * 1e3:.3f} mm from the target when it ended")
         return (
             f"{self.robot.dof} DOF, {self.frame} to {np.round(self.target, 4).tolist()} (base frame) "
-            f"in a {self.move_s:.2f} s move, {self.log.time[-1] + self.log.time[1]:.2f} s simulated\n"
-            f"  final error {f['final_error_m'] * 1e3:.3f} mm, max tracking error {f['max_error_m'] * 1e3:.3f} mm\n"
+            f"in a {self.move_s:.2f} s move, {self.simulated_s:.2f} s simulated\n"
+            f"  {end}, max tracking error {f['max_error_m'] * 1e3:.3f} mm\n"
             f"  controller step median {f['step_us_median']:.1f} us, p99 {f['step_us_p99']:.1f} us; "
             f"real-time factor {f['real_time_factor']:.1f}; fallbacks {f['fallbacks']}; "
             f"saturated steps {f['saturated_steps']}"
@@ -66,20 +87,46 @@ def simulate(
 ) -> SimResult:
     """Start at home, move `frame` (default the first task frame) along a min-jerk line."""
     controller = Controller(robot, spec, period=1.0 / plant_config.rate_hz)
-    plant = Plant(robot, plant_config)
-    plant.reset(robot.q_home)
     frame = frame or controller.frames[0]
+    if frame not in controller.frames:
+        raise PlugworkError(f"--frame {frame}: not a task frame of this robot; its task frames: {', '.join(controller.frames)}")
     start = controller.reference(frame).pose.copy()
+    axis = None  # a position target: the tool's orientation is the controller's best effort
     if target is not None:
         goal = np.asarray(target[:3], float)
         if len(target) == 6:
             pose = transform(goal, target[3:])
-            controller.set_reference(frame, pose)
+            axis = pose[:3, 2]
     else:
         goal = start[:3, 3] + np.asarray(offset, float)
+    _check_reach(robot, frame, start[:3, 3], goal, axis)
+    if target is not None and len(target) == 6:
+        controller.set_reference(frame, pose)
+    plant = Plant(robot, plant_config)
+    plant.reset(robot.q_home)
     move = MinJerk.within(start[:3, 3], goal, MOVE_SPEED, MOVE_ACCEL)
     log = run(controller, plant, duration, {frame: move})
     return SimResult(robot, frame, goal, move.duration, log, plant.saturated_steps)
+
+
+def _check_reach(robot: RobotModel, frame: str, start: np.ndarray, goal: np.ndarray, axis: np.ndarray | None,
+                 samples: int = 20) -> None:
+    """Follow the straight move with inverse kinematics before anything moves (as drawing does):
+    the tool position within 1 mm (and, for a pose target, its axis within 2 degrees), within
+    the joint limits."""
+    ik = AxisIk(robot, frame, margin=0.0)
+    q = robot.q_home
+    for s in np.linspace(0.0, 1.0, samples + 1)[1:]:
+        point = start + s * (goal - start)
+        r = ik.solve(q, point, axis, axis_tol=np.radians(2.0))
+        if not r.ok:
+            raise PlugworkError(
+                f"the {robot.dof}-DOF robot cannot move {frame} to {np.round(goal, 4).tolist()} m (base frame): "
+                f"{np.round(point, 4).tolist()} is out of reach (closest {r.position_error * 1e3:.0f} mm away"
+                + (f", tool axis off by {np.degrees(r.axis_error):.0f} deg" if axis is not None else "")
+                + "); nothing was moved"
+            )
+        q = r.q
 
 
 def plot(result: SimResult, path: Path) -> None:
@@ -101,5 +148,5 @@ def plot(result: SimResult, path: Path) -> None:
     axes[3].set_ylabel("error [mm]")
     axes[3].set_xlabel("time [s]")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, format=path.suffix.lower().lstrip("."))
     plt.close(fig)

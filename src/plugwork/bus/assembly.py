@@ -10,44 +10,62 @@ from ..documents import read_document, validate
 from ..errors import AssemblyError
 
 
+#: the most modules an assembly may hold: one ESC each at least, and EtherCAT addresses
+#: 65,535 slaves
+MAX_MODULES = 65535
+
+
 class Mounted(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     name: str = Field(pattern=r"^[A-Za-z0-9_\-]+$", description="label of this unit in the file")
     module: str = Field(description="catalog module name")
     parent: str | None = Field(None, description="label of the module it hangs on; none for the base")
     connector: str | None = Field(None, description="connector of the parent it hangs on")
-    omega_deg: float = Field(0.0, description="mount rotation about the common connector Z")
+    omega_deg: float = Field(0.0, ge=-360, le=360, description="mount rotation about the common connector Z")
     serial: int | None = Field(None, ge=0, le=0xFFFFFFFF, description="unit serial; default from file order")
 
 
 class Assembly(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    name: str
+    name: str = Field(min_length=1, max_length=200)
     summary: str = ""
-    modules: tuple[Mounted, ...] = Field(min_length=1)
+    modules: tuple[Mounted, ...] = Field(min_length=1, max_length=MAX_MODULES)
 
     @model_validator(mode="after")
     def _tree(self) -> "Assembly":
         names = [m.name for m in self.modules]
-        dup = {n for n in names if names.count(n) > 1}
+        seen: set[str] = set()
+        dup = {n for n in names if n in seen or seen.add(n)}
         if dup:
             raise ValueError(f"module labels repeat: {sorted(dup)}")
         roots = [m.name for m in self.modules if m.parent is None]
         if roots != [self.modules[0].name]:
             raise ValueError(f"the first module is the base and the only one without a parent; roots: {roots}")
         used = set()
+        earlier: set[str] = set()
         for i, m in enumerate(self.modules):
+            earlier.add(m.name)
             if m.parent is None:
                 continue
-            if m.parent not in names[:i]:
+            if m.parent not in earlier - {m.name}:
                 raise ValueError(f"modules.{i} ({m.name}): parent {m.parent!r} must be listed before it")
             if m.connector is None:
                 raise ValueError(f"modules.{i} ({m.name}): name the parent connector it hangs on")
             if (m.parent, m.connector) in used:
                 raise ValueError(f"modules.{i} ({m.name}): {m.parent}.{m.connector} already holds a module")
             used.add((m.parent, m.connector))
+        holder: dict[int, int] = {}
+        for i in range(len(self.modules)):
+            serial = self.serial_of(i)
+            if serial in holder:
+                j = holder[serial]
+                raise ValueError(
+                    f"modules.{i} ({self.modules[i].name}) and modules.{j} ({self.modules[j].name}) have the same "
+                    f"unit serial {serial}; a serial identifies one physical unit"
+                )
+            holder[serial] = i
         return self
 
     def serial_of(self, index: int) -> int:
@@ -67,7 +85,7 @@ def _with_serial(assembly: Assembly, unit: Mounted) -> Mounted:
 
 def plugged(assembly: Assembly, unit: Mounted) -> Assembly:
     """The assembly with one more module (a fresh serial unless the unit names one)."""
-    return Assembly(name=assembly.name, summary=assembly.summary, modules=(*assembly.modules, _with_serial(assembly, unit)))
+    return _assembly(assembly, (*assembly.modules, _with_serial(assembly, unit)))
 
 
 def unplugged(assembly: Assembly, label: str) -> Assembly:
@@ -82,7 +100,7 @@ def unplugged(assembly: Assembly, label: str) -> Assembly:
         if m.parent in gone:
             gone.add(m.name)
     kept = tuple(_frozen_serial(assembly, i) for i, m in enumerate(assembly.modules) if m.name not in gone)
-    return Assembly(name=assembly.name, summary=assembly.summary, modules=kept)
+    return _assembly(assembly, kept)
 
 
 def inserted(assembly: Assembly, unit: Mounted, output: str) -> Assembly:
@@ -94,7 +112,13 @@ def inserted(assembly: Assembly, unit: Mounted, output: str) -> Assembly:
         modules[i] = modules[i].model_copy(update={"parent": unit.name, "connector": output})
     at = moved[0] if moved else len(modules)
     new = _with_serial(assembly, unit)
-    return Assembly(name=assembly.name, summary=assembly.summary, modules=(*modules[:at], new, *modules[at:]))
+    return _assembly(assembly, (*modules[:at], new, *modules[at:]))
+
+
+def _assembly(like: Assembly, modules: tuple[Mounted, ...]) -> Assembly:
+    """A changed assembly, validated as a file would be (errors name the module)."""
+    data = {"name": like.name, "summary": like.summary, "modules": [m.model_dump() for m in modules]}
+    return parse_assembly(data, like.name)
 
 
 def _frozen_serial(assembly: Assembly, index: int) -> Mounted:

@@ -50,16 +50,27 @@ class SlaveRecord(BaseModel):
         return implemented_ports(self.port_descriptor)
 
 
+#: EtherCAT addresses at most 65,535 slaves on one segment
+MAX_SLAVES = 65535
+
+
 class BusSnapshot(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    slaves: tuple[SlaveRecord, ...]
+    slaves: tuple[SlaveRecord, ...] = Field(max_length=MAX_SLAVES)
 
     @model_validator(mode="after")
     def _positions(self) -> "BusSnapshot":
+        first: dict[int, SlaveRecord] = {}
         for i, s in enumerate(self.slaves, start=1):
             if s.position != i:
                 raise ValueError(f"slave {i}: its position field says {s.position}; positions run 1..N in ring order")
+            other = first.setdefault(s.serial, s)
+            if other is not s and (other.vendor_id, other.product_code, other.revision) != (s.vendor_id, s.product_code, s.revision):
+                raise ValueError(
+                    f"slaves {other.position} and {i} have the same unit serial {s.serial} but different identities "
+                    f"(product codes 0x{other.product_code:08X} and 0x{s.product_code:08X}); a serial identifies one unit"
+                )
         return self
 
     def to_json(self) -> str:

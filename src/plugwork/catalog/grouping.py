@@ -82,6 +82,14 @@ def group_modules(tree: NetworkTree, catalog: Catalog, mounts: dict[int, float] 
         _check_ports(desc, 0, s.ports_implemented, pos)
         owner[pos] = (len(building), 0)
         building.append(dict(desc=desc, slaves=[pos], serial=s.serial, parent=mi, connector=target))
+    holder: dict[int, dict] = {}
+    for b in building:
+        other = holder.setdefault(b["serial"], b)
+        if other is not b:
+            raise ModelError(
+                f"slaves {other['slaves'][0]} and {b['slaves'][0]}: two modules ({other['desc'].name}, {b['desc'].name}) "
+                f"report the same unit serial {b['serial']}; a serial identifies one physical unit"
+            )
     modules = []
     for i, b in enumerate(building):
         desc = b["desc"]

@@ -15,20 +15,27 @@ DEFAULT_DIR = Path(__file__).with_name("modules")
 
 def load_description(path: Path) -> ModuleDescription:
     desc = validate(ModuleDescription, read_document(path, CatalogError), str(path), CatalogError)
-    return _resolve_meshes(desc, path.parent)
+    return _resolve_meshes(desc, path)
 
 
-def _resolve_meshes(desc: ModuleDescription, folder: Path) -> ModuleDescription:
-    """Mesh files are named relative to their description; make them absolute once."""
-    def fix(geoms):
-        return [
-            g.model_copy(update={"shape": g.shape.model_copy(update={"mesh": str((folder / g.shape.mesh).resolve())})})
-            if g.shape.mesh and not Path(g.shape.mesh).is_absolute() else g
-            for g in geoms
-        ]
+def _resolve_meshes(desc: ModuleDescription, path: Path) -> ModuleDescription:
+    """Mesh files are named relative to their description; make them absolute once, and
+    refuse a description whose mesh is missing (a model that cannot be simulated)."""
+    def fix(geoms, where: str):
+        out = []
+        for k, g in enumerate(geoms):
+            if g.shape.mesh:
+                mesh = (path.parent / g.shape.mesh).resolve()
+                if not mesh.is_file():
+                    raise CatalogError(f"{path}: {where}.{k}.shape.mesh: no such file {mesh}")
+                g = g.model_copy(update={"shape": g.shape.model_copy(update={"mesh": str(mesh)})})
+            out.append(g)
+        return out
     if not any(g.shape.mesh for b in desc.bodies for g in (*b.visual, *b.collision)):
         return desc
-    bodies = [b.model_copy(update={"visual": fix(b.visual), "collision": fix(b.collision)}) for b in desc.bodies]
+    bodies = [b.model_copy(update={"visual": fix(b.visual, f"bodies.{i}.visual"),
+                                   "collision": fix(b.collision, f"bodies.{i}.collision")})
+              for i, b in enumerate(desc.bodies)]
     return desc.model_copy(update={"bodies": bodies})
 
 

@@ -7,7 +7,8 @@ lives in the input frame and its distal body in the joint frame, whose Z is the 
 
 from __future__ import annotations
 
-from typing import Literal
+import math
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -21,8 +22,20 @@ ModuleTypeName = Literal["joint", "base", "end_effector", "link", "hub"]
 SizeName = Literal["small", "medium", "large"]
 
 
+#: bounds every number of a description must keep (SI): far beyond any real module, close
+#: enough that nothing downstream overflows
+MAX_LENGTH = 10.0  # m: positions, CoMs, shape sizes
+MAX_ANGLE = 4 * math.pi  # rad: rpy values
+MAX_MASS = 1e4  # kg
+MAX_INERTIA = 1e4  # kg m²
+
+Length = Annotated[float, Field(ge=-MAX_LENGTH, le=MAX_LENGTH)]
+Angle = Annotated[float, Field(ge=-MAX_ANGLE, le=MAX_ANGLE)]
+Moment = Annotated[float, Field(ge=-MAX_INERTIA, le=MAX_INERTIA)]
+
+
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Identifier(_Strict):
@@ -52,8 +65,8 @@ class Identifier(_Strict):
 
 
 class Pose(_Strict):
-    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    xyz: tuple[Length, Length, Length] = (0.0, 0.0, 0.0)
+    rpy: tuple[Angle, Angle, Angle] = (0.0, 0.0, 0.0)
 
     @property
     def is_identity(self) -> bool:
@@ -63,12 +76,12 @@ class Pose(_Strict):
 class Inertia(_Strict):
     """Inertia tensor about the centre of mass, in the body frame's axes (kg m²)."""
 
-    ixx: float
-    iyy: float
-    izz: float
-    ixy: float = 0.0
-    ixz: float = 0.0
-    iyz: float = 0.0
+    ixx: Moment
+    iyy: Moment
+    izz: Moment
+    ixy: Moment = 0.0
+    ixz: Moment = 0.0
+    iyz: Moment = 0.0
 
     def matrix(self) -> np.ndarray:
         return np.array(
@@ -92,11 +105,11 @@ class Inertia(_Strict):
 class Shape(_Strict):
     """Exactly one of box [x, y, z], cylinder [radius, length] (along Z), sphere radius, mesh file."""
 
-    box: tuple[float, float, float] | None = None
-    cylinder: tuple[float, float] | None = None
-    sphere: float | None = None
+    box: tuple[Length, Length, Length] | None = None
+    cylinder: tuple[Length, Length] | None = None
+    sphere: Length | None = None
     mesh: str | None = None
-    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    scale: tuple[float, float, float] = Field((1.0, 1.0, 1.0), description="each in (0, 1000]")
 
     @model_validator(mode="after")
     def _one(self) -> "Shape":
@@ -106,19 +119,28 @@ class Shape(_Strict):
         dims = self.box or self.cylinder or ((self.sphere,) if self.sphere is not None else ())
         if any(d <= 0 for d in dims):
             raise ValueError(f"{given[0]} dimensions must be positive, got {dims}")
+        if not all(0 < k <= 1000 for k in self.scale):
+            raise ValueError(f"scale values must be in (0, 1000], got {list(self.scale)}")
         return self
 
 
 class Geometry(_Strict):
     shape: Shape
     origin: Pose = Pose()
-    rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.72, 1.0)
+    rgba: tuple[float, float, float, float] = Field((0.7, 0.7, 0.72, 1.0), description="each in [0, 1]")
+
+    @field_validator("rgba")
+    @classmethod
+    def _rgba(cls, v):
+        if not all(0 <= c <= 1 for c in v):
+            raise ValueError(f"rgba values must be in [0, 1], got {list(v)}")
+        return v
 
 
 class Body(_Strict):
     name: str
-    mass: float = Field(gt=0, description="kg; every body of a module moves once the module is mounted")
-    com: tuple[float, float, float] = Field(description="centre of mass in the body frame (m)")
+    mass: float = Field(gt=0, le=MAX_MASS, description="kg; every body of a module moves once the module is mounted")
+    com: tuple[Length, Length, Length] = Field(description="centre of mass in the body frame (m)")
     inertia: Inertia
     visual: list[Geometry] = []
     collision: list[Geometry] = []
@@ -160,11 +182,11 @@ class Esc(_Strict):
 
 
 class Limits(_Strict):
-    lower: float
-    upper: float
-    velocity: float = Field(gt=0)
-    acceleration: float = Field(gt=0)
-    effort: float = Field(gt=0)
+    lower: float = Field(ge=-1e3, le=1e3)
+    upper: float = Field(ge=-1e3, le=1e3)
+    velocity: float = Field(gt=0, le=1e3)
+    acceleration: float = Field(gt=0, le=1e5)
+    effort: float = Field(gt=0, le=1e5)
 
     @model_validator(mode="after")
     def _range(self) -> "Limits":
@@ -174,8 +196,8 @@ class Limits(_Strict):
 
 
 class Friction(_Strict):
-    viscous: float = Field(0.0, ge=0, description="N m s / rad at the output")
-    coulomb: float = Field(0.0, ge=0, description="N m at the output")
+    viscous: float = Field(0.0, ge=0, le=1e4, description="N m s / rad at the output")
+    coulomb: float = Field(0.0, ge=0, le=1e4, description="N m at the output")
 
 
 class Joint(_Strict):
@@ -184,10 +206,16 @@ class Joint(_Strict):
     child: str = "distal"
     origin: Pose = Field(description="T(input -> joint): the joint frame in the parent body frame")
     limits: Limits
-    gear_ratio: float = Field(1.0, gt=0)
-    rotor_inertia: float = Field(0.0, ge=0, description="kg m² on the motor side")
+    gear_ratio: float = Field(1.0, gt=0, le=1e4)
+    rotor_inertia: float = Field(0.0, ge=0, le=1.0, description="kg m² on the motor side")
     friction: Friction = Friction()
-    home: float = 0.0
+    home: float = Field(0.0, description="value in the SRDF home state; within the limits")
+
+    @model_validator(mode="after")
+    def _home(self) -> "Joint":
+        if not self.limits.lower <= self.home <= self.limits.upper:
+            raise ValueError(f"home {self.home} is outside the limits [{self.limits.lower}, {self.limits.upper}]")
+        return self
 
     @property
     def armature(self) -> float:

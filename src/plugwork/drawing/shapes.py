@@ -42,24 +42,71 @@ def builtin(name: str) -> Strokes:
     return BUILTIN[name]()
 
 
-def from_svg(path: Path | str, tolerance: float = 0.5) -> Strokes:
-    """Every continuous sub-path of every <path> (lines, arcs, Béziers), sampled every
-    `tolerance` SVG units; y is flipped (SVG y points down, the sheet's y up)."""
-    from svgpathtools import svg2paths
+#: bounds of an SVG drawing, checked before and while it is read
+MAX_SVG_BYTES = 16 * 1024 * 1024
+MAX_SVG_PATHS = 10_000
+MAX_SVG_SEGMENTS = 200_000
+MAX_SVG_COORDINATE = 1e7  # SVG user units
+#: a curve is sampled at 1/1000 of the drawing's extent, with at most this many points
+MAX_POINTS_PER_CURVE = 64
 
+
+def from_svg(path: Path | str) -> Strokes:
+    """Every continuous run of segments of every <path> (lines, arcs, Béziers); lines keep
+    their end points, curves are sampled at 1/1000 of the drawing's extent; y is flipped
+    (SVG y points down, the sheet's y up). Linear in the number of segments."""
+    from xml.parsers.expat import ExpatError
+
+    from svgpathtools import Line, svg2paths
+
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+    except OSError as e:
+        raise PlugworkError(f"{path}: cannot read the SVG: {e.strerror}") from None
+    if size > MAX_SVG_BYTES:
+        raise PlugworkError(f"{path}: {size / 2**20:.1f} MiB; an SVG drawing may be at most {MAX_SVG_BYTES // 2**20} MiB")
     try:
         paths, _ = svg2paths(str(path))
-    except (OSError, ValueError, KeyError) as e:
-        raise PlugworkError(f"{path}: cannot read the SVG: {e}") from None
+    except (OSError, ValueError, KeyError, IndexError, TypeError, AttributeError, ExpatError, SyntaxError) as e:
+        raise PlugworkError(f"{path}: cannot read the SVG: {e or type(e).__name__}") from None
+    if len(paths) > MAX_SVG_PATHS:
+        raise PlugworkError(f"{path}: {len(paths)} paths; an SVG drawing may have at most {MAX_SVG_PATHS}")
+    segments = sum(len(p) for p in paths)
+    if segments > MAX_SVG_SEGMENTS:
+        raise PlugworkError(f"{path}: {segments} path segments; an SVG drawing may have at most {MAX_SVG_SEGMENTS}")
+    ends = np.array([z for p in paths for seg in p for z in (seg.start, seg.end)], dtype=complex)
+    if ends.size == 0:
+        raise PlugworkError(f"{path}: no drawable path in the SVG")
+    if not np.all(np.isfinite(ends)) or np.abs(ends.real).max() > MAX_SVG_COORDINATE or np.abs(ends.imag).max() > MAX_SVG_COORDINATE:
+        raise PlugworkError(f"{path}: a path coordinate is not finite or beyond ±{MAX_SVG_COORDINATE:g} user units")
+    extent = max(np.ptp(ends.real), np.ptp(ends.imag))
+    if extent <= 0:
+        raise PlugworkError(f"{path}: no drawable path in the SVG (every path is a single point)")
+    tolerance = extent / 1000
     strokes: Strokes = []
-    for p in paths:
-        for sub in p.continuous_subpaths():
-            length = sub.length()
-            if length <= 0:
-                continue
-            ts = np.linspace(0, 1, max(2, int(np.ceil(length / tolerance)) + 1))
-            z = np.array([sub.point(t) for t in ts])
+    run: list[np.ndarray] = []
+
+    def close_run() -> None:
+        if run:
+            z = np.concatenate(run)
             strokes.append(np.column_stack((z.real, -z.imag)))
+            run.clear()
+
+    for p in paths:
+        last = None
+        for seg in p:
+            if last is None or abs(seg.start - last) > 1e-9 * extent:
+                close_run()
+                run.append(np.array([seg.start]))
+            if isinstance(seg, Line):
+                run.append(np.array([seg.end]))
+            else:
+                n = int(np.clip(np.ceil(seg.length(error=1e-4) / tolerance), 2, MAX_POINTS_PER_CURVE))
+                run.append(np.asarray(seg.point(np.linspace(0.0, 1.0, n + 1)[1:]), dtype=complex))
+            last = seg.end
+        close_run()
+    strokes = [s for s in strokes if np.ptp(s, axis=0).max() > 0]
     if not strokes:
         raise PlugworkError(f"{path}: no drawable path in the SVG")
     return strokes

@@ -15,6 +15,7 @@ import numpy as np
 from ..catalog import ModuleTree
 from ..catalog.schema import Geometry, Joint, Pose
 from ..spatial import Transform, rot_z, transform
+from .limits import check_depth, check_dof
 from .naming import name_modules
 
 
@@ -108,6 +109,11 @@ def build_body_tree(tree: ModuleTree) -> BodyTree:
                 Edge(f"{mname}_joint", j.type, body_name[(m.index, j.parent)], body_name[(m.index, j.child)],
                      _pose(j.origin), j, m.serial)
             )
+    depth = {bodies[0].name: 0}
+    for e in edges:  # parents before children
+        depth[e.child] = depth[e.parent] + 1
+        check_depth(depth[e.child], e.child)
+    check_dof(sum(e.kind != "fixed" for e in edges))
     frames, chains = _chains(tree, names.prefix, body_name, edges)
     return BodyTree(tuple(bodies), tuple(edges), tuple(frames), tuple(chains))
 

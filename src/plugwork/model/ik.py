@@ -32,10 +32,12 @@ class AxisIk:
         self.upper = np.array([j.upper for j in robot.joints]) - margin
         self.damping = damping
 
-    def solve(self, q0: np.ndarray, position: np.ndarray, axis: np.ndarray, *, iterations: int = 200,
+    def solve(self, q0: np.ndarray, position: np.ndarray, axis: np.ndarray | None, *, iterations: int = 200,
               position_tol: float = 1e-3, axis_tol: float = 1e-2) -> IkResult:
+        """`axis` None: the position alone (the axis is left free and reported as 0)."""
         q = np.clip(np.array(q0, dtype=float), self.lower, self.upper)
-        axis = np.asarray(axis, float) / np.linalg.norm(axis)
+        free_axis = axis is None
+        axis = np.zeros(3) if free_axis else np.asarray(axis, float) / np.linalg.norm(axis)
         model, data, fid = self.model, self.data, self.frame_id
         for _ in range(iterations):
             pin.framesForwardKinematics(model, data, q)
@@ -43,14 +45,17 @@ class AxisIk:
             z = M.rotation[:, 2]
             r_pos = position - M.translation
             r_ang = np.cross(z, axis)  # rotation (world) that turns z towards the wanted axis
-            ang = float(np.arctan2(np.linalg.norm(r_ang), z @ axis))
+            ang = 0.0 if free_axis else float(np.arctan2(np.linalg.norm(r_ang), z @ axis))
             if np.linalg.norm(r_pos) < position_tol and ang < axis_tol:
                 return IkResult(q, True, float(np.linalg.norm(r_pos)), ang)
             J = pin.computeFrameJacobian(model, data, q, fid, _LWA)
-            P = np.eye(3) - np.outer(z, z)  # twist about the frame's own Z is free
-            A = np.vstack((J[:3], P @ J[3:]))
-            r = np.concatenate((r_pos, P @ r_ang))
-            dq = A.T @ np.linalg.solve(A @ A.T + self.damping * np.eye(6), r)
+            if free_axis:
+                A, r = J[:3], r_pos
+            else:
+                P = np.eye(3) - np.outer(z, z)  # twist about the frame's own Z is free
+                A = np.vstack((J[:3], P @ J[3:]))
+                r = np.concatenate((r_pos, P @ r_ang))
+            dq = A.T @ np.linalg.solve(A @ A.T + self.damping * np.eye(len(r)), r)
             step = np.linalg.norm(dq)
             if step > 0.3:
                 dq *= 0.3 / step
@@ -58,4 +63,5 @@ class AxisIk:
         pin.framesForwardKinematics(model, data, q)
         M = data.oMf[fid]
         z = M.rotation[:, 2]
-        return IkResult(q, False, float(np.linalg.norm(position - M.translation)), float(np.arccos(np.clip(z @ axis, -1, 1))))
+        ang = 0.0 if free_axis else float(np.arccos(np.clip(z @ axis, -1, 1)))
+        return IkResult(q, False, float(np.linalg.norm(position - M.translation)), ang)

@@ -53,8 +53,14 @@ def write_mjcf(tree: BodyTree, name: str = "plugwork", timestep: float = 0.001) 
     meshes: dict = {}
     lines: list[str] = []
 
-    def emit(body_name: str, placement: str, edge, depth: int) -> None:
+    # depth-first with an explicit stack (no recursion on the depth of the tree)
+    stack: list = [("open", tree.root, 'pos="0.0 0.0 0.0"', None, 2)]
+    while stack:
+        what, body_name, placement, edge, depth = stack.pop()
         pad = "  " * depth
+        if what == "close":
+            lines.append(f"{pad}</body>")
+            continue
         b = bodies[body_name]
         I = b.inertia
         lines.append(f'{pad}<body name="{b.name}" {placement}>')
@@ -74,11 +80,10 @@ def write_mjcf(tree: BodyTree, name: str = "plugwork", timestep: float = 0.001) 
         lines.extend(f"{pad}  {_geom(g, True, meshes)}" for g in b.collision)
         for f in frames.get(body_name, []):
             lines.append(f'{pad}  <site name="{f.name}" {_placement(f.pose)} size="0.006" rgba="1 0.2 0.2 1"/>')
-        for child in children.get(body_name, []):
-            emit(child.child, _placement(child.origin), child, depth + 1)
-        lines.append(f"{pad}</body>")
+        stack.append(("close", body_name, "", None, depth))
+        for child in reversed(children.get(body_name, [])):
+            stack.append(("open", child.child, _placement(child.origin), child, depth + 1))
 
-    emit(tree.root, 'pos="0.0 0.0 0.0"', None, 2)
     motors = [
         f'    <motor name="{e.name}" joint="{e.name}" ctrllimited="true" '
         f'ctrlrange="{fmt([-e.joint.limits.effort, e.joint.limits.effort])}"/>'

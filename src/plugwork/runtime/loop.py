@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from ..bus.snapshot import BusSnapshot
 from ..catalog import Catalog
+from ..documents import next_version_number
 from ..errors import PlugworkError
 from ..model import RobotModel
 from .api import RobotAPI
@@ -99,7 +100,7 @@ class Runtime:
         self.time = 0.0
         self.holding = False
         self.hold_reason = ""
-        self.version = 0
+        self.version = next_version_number(self.out) - 1 if self.out is not None else 0  # never overwrite
         self._k = 0
         self._seen: BusSnapshot | None = None
 
@@ -129,15 +130,16 @@ class Runtime:
             self.stats.period_s.append(t0 - self._last_start)
         if self._k % self.watch_every == 0:
             self.watch()
-        if not self._read():
-            self._hold("the joints on the bus changed")
+        mismatch = self._read()
+        if mismatch:
+            self._hold(mismatch)
         if self.holding:
             out = self._hold_torque()
         else:
             for p in self.plugins:
                 p.run(self, self.time)
-            out = np.empty_like(self.command)
-            out[self._index] = self.command  # model order -> backend order
+            out = np.zeros(len(self.backend.serials))
+            out[self._index] = self.command  # model order -> backend order (a permutation)
         self.backend.write(out)
         self.backend.advance()
         self._k += 1
@@ -180,13 +182,15 @@ class Runtime:
         self.version += 1
         self._seen = snapshot
         self._install(result.robot)
-        self._read()
+        mismatch = self._read()
         t_plugins = clock()
         for p in self.plugins:
             getattr(p, hook)(self)
         phases = {"read": (t_read - t0) * 1e3, **result.phases_ms, "reshape": (clock() - t_plugins) * 1e3}
         phases["total"] = (clock() - t0) * 1e3
-        self.holding, self.hold_reason = False, ""
+        self.holding, self.hold_reason = bool(mismatch), mismatch
+        if mismatch:
+            log.warning("holding: %s", mismatch)
         rec = Reconfiguration(self.time, True, before, self.robot.dof, phases, result.folder)
         self.reconfigurations.append(rec)
         log.info("%s %d -> %d DOF: %s", "reconfigured" if before else "started with", before, self.robot.dof, _fmt(phases))
@@ -200,22 +204,27 @@ class Runtime:
         self._index_serials: tuple[int, ...] = ()
         self._hold_data = robot.dynamics.model.createData()
 
-    def _read(self) -> bool:
-        """Copy the backend's joints into the API in model order; False if they do not match."""
+    def _read(self) -> str:
+        """Copy the backend's joints into the API in model order; says why not if they do
+        not match the model one to one (then the caller holds)."""
         state = self._state = self.backend.read()
-        serials = self.backend.serials
+        serials = tuple(self.backend.serials)
         if self._index is None or self._index_serials != serials:
+            self._index = None
+            repeated = _repeated(serials)
+            if repeated:
+                return "joint drives on the bus report the same unit serial: " + "; ".join(
+                    f"serial {s} on drives {', '.join(map(str, k))}" for s, k in repeated.items())
             mine = [j.serial for j in self.robot.joints]
             if sorted(mine) != sorted(serials):
-                self._index = None
-                return False
+                return "the joints on the bus changed"
             pos = {s: i for i, s in enumerate(serials)}
             self._index = np.array([pos[s] for s in mine], dtype=int)
             self._index_serials = serials
         self.api.q[:] = state.q[self._index]
         self.api.v[:] = state.v[self._index]
         self.api.tau[:] = state.tau[self._index]
-        return True
+        return ""
 
     def _hold(self, reason: str) -> None:
         if not self.holding:
@@ -228,7 +237,8 @@ class Runtime:
         state = self._state  # read by _read this cycle
         serials = self.backend.serials
         model, data = self.robot.dynamics.model, self._hold_data
-        known = {j.serial: i for i, j in enumerate(self.robot.joints)}
+        ambiguous = _repeated(serials)  # a drive whose identity is in doubt gets damping only
+        known = {j.serial: i for i, j in enumerate(self.robot.joints) if j.serial not in ambiguous}
         q = self.api.q.copy()
         for k, s in enumerate(serials):
             if s in known:
@@ -248,6 +258,14 @@ class Runtime:
             time.sleep(remaining - 2e-4)
         while clock() < deadline:
             pass
+
+
+def _repeated(serials: Sequence[int]) -> dict[int, list[int]]:
+    """Serials that more than one drive reports, with the drives' indices."""
+    where: dict[int, list[int]] = {}
+    for k, s in enumerate(serials):
+        where.setdefault(s, []).append(k)
+    return {s: k for s, k in where.items() if len(k) > 1}
 
 
 def _fmt(phases: dict[str, float]) -> str:

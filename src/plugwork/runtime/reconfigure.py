@@ -6,7 +6,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..documents import write_all
+from ..documents import publish_version
 from ..bus.snapshot import BusSnapshot
 from ..catalog import Catalog, group_modules
 from ..model import RobotModel, model_robot
@@ -38,7 +38,6 @@ def rebuild(
     phases["model"] = (t2 - t1) * 1e3
     folder = None
     if out is not None:
-        folder = out / f"v{version:03d}_{robot.dof}dof"
-        write_all(folder, {**files, "snapshot.json": snapshot.to_json()})
+        folder = publish_version(out, f"v{version:03d}_{robot.dof}dof", {**files, "snapshot.json": snapshot.to_json()})
         phases["write"] = (clock() - t2) * 1e3
     return Rebuild(robot, folder, phases)

@@ -1,0 +1,91 @@
+"""Command-line values checked where they enter: finite, in range, and paths that can be written.
+
+Each checker raises ``argparse.ArgumentTypeError`` (argparse names the option) or
+``PlugworkError`` (the message names it), so every mistake ends in one line and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+
+from ..errors import PlugworkError
+
+#: what `--plot` may write (matplotlib's raster and vector formats)
+PLOT_FORMATS = ("png", "pdf", "svg", "jpg", "jpeg", "eps", "ps", "tif", "tiff", "webp")
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def positive(high: float):
+    """A finite number in (0, high]."""
+    def check(text: str) -> float:
+        value = _number(text)
+        if not 0 < value <= high:
+            raise argparse.ArgumentTypeError(f"must be > 0 and at most {high:g}, got {text!r}")
+        return value
+    check.__name__ = "number"
+    return check
+
+
+def bounded(low: float, high: float):
+    """A finite number in [low, high] (or [low, high) when high is a fraction's 1)."""
+    def check(text: str) -> float:
+        value = _number(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be within [{low:g}, {high:g}], got {text!r}")
+        return value
+    check.__name__ = "number"
+    return check
+
+
+def count(low: int, high: int):
+    def check(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be within [{low}, {high}], got {text!r}")
+        return value
+    check.__name__ = "integer"
+    return check
+
+
+def finite_floats(text: str, counts: tuple[int, ...], what: str, *, bound: float) -> list[float]:
+    """Comma-separated finite numbers, each within ±bound."""
+    try:
+        values = [float(x) for x in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) not in counts:
+        raise PlugworkError(f"{what}: expected {' or '.join(map(str, counts))} comma-separated numbers, got {text!r}")
+    if not all(math.isfinite(v) and abs(v) <= bound for v in values):
+        raise PlugworkError(f"{what}: every value must be a finite number within ±{bound:g}, got {text!r}")
+    return values
+
+
+def check_plot_path(text: str) -> Path:
+    """A file to write a plot to: its folder exists and is writable, its extension a format."""
+    path = Path(text)
+    ext = path.suffix.lower().lstrip(".")
+    if path.is_dir():
+        raise PlugworkError(f"--plot {text}: is a folder; give a file name such as {path / 'plot.png'}")
+    if ext not in PLOT_FORMATS:
+        raise PlugworkError(f"--plot {text}: the file name must end in one of .{', .'.join(PLOT_FORMATS)}")
+    folder = path.parent
+    if not folder.is_dir():
+        raise PlugworkError(f"--plot {text}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise PlugworkError(f"--plot {text}: cannot write there (permission denied)")
+    return path
