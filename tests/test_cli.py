@@ -41,9 +41,15 @@ def test_discover_writes_the_three_files(capsys, tmp_path, source):
     code, out, _ = run(capsys, "discover", *source, "--out", str(tmp_path))
     assert code == 0
     files = ["network.json", "robot.mjcf.xml", "robot.srdf", "robot.urdf"]
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([*files, "current", "v0001"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["current", "v0001"]
     assert sorted(p.name for p in (tmp_path / "v0001").iterdir()) == files  # one complete version
-    assert all((tmp_path / f).resolve() == tmp_path / "v0001" / f for f in files)  # the usual paths lead to it
+    assert (tmp_path / "current").resolve() == tmp_path / "v0001"
+    # discovering again makes a new version current and leaves the first as it was
+    first = {f: (tmp_path / "v0001" / f).read_bytes() for f in files}
+    assert run(capsys, "discover", *source, "--out", str(tmp_path))[0] == 0
+    assert (tmp_path / "current").resolve() == tmp_path / "v0002"
+    assert {f: (tmp_path / "v0001" / f).read_bytes() for f in files} == first
+    tmp_path = tmp_path / "current"
     assert "4 DOF, 2 chain(s)" in out and "chain A2" in out and "mass 26.00 kg" in out
     net = json.loads((tmp_path / "network.json").read_text())
     hub = next(s for s in net["slaves"] if s["module_type"] == "hub")
@@ -57,7 +63,7 @@ def test_discover_from_saved_snapshot_equals_virtual_bus(capsys, tmp_path):
     (tmp_path / "s.json").write_text(out)
     run(capsys, "discover", "--snapshot", str(tmp_path / "s.json"), "--out", str(tmp_path / "b"))
     for f in ("robot.urdf", "robot.srdf", "robot.mjcf.xml", "network.json"):
-        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes()
+        assert (tmp_path / "a" / "current" / f).read_bytes() == (tmp_path / "b" / "current" / f).read_bytes()
 
 
 def test_bad_snapshot_is_an_error_and_writes_nothing(capsys, tmp_path):
@@ -81,7 +87,7 @@ def test_console_script_runs_as_a_process(tmp_path):
         [sys.executable, "-m", "plugwork", "discover", "--example", "arm4_pen", "--out", str(tmp_path)],
         capture_output=True, text=True, check=True,
     )
-    assert "4 DOF" in result.stdout and (tmp_path / "robot.urdf").is_file()
+    assert "4 DOF" in result.stdout and (tmp_path / "current" / "robot.urdf").is_file()
 
 
 def test_sim_prints_figures_and_plots(capsys, tmp_path):

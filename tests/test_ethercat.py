@@ -149,4 +149,4 @@ def test_discover_and_snapshot_commands_read_soem(catalog, tmp_path, capsys):
         assert main(["snapshot", "--bus", f"soem:{link.iface}"]) == 0
     assert main(["discover", "--example", "hub_tree", "--out", str(tmp_path / "virtual")]) == 0
     for f in ("robot.urdf", "robot.srdf", "robot.mjcf.xml"):
-        assert (tmp_path / "soem" / f).read_bytes() == (tmp_path / "virtual" / f).read_bytes()
+        assert (tmp_path / "soem" / "current" / f).read_bytes() == (tmp_path / "virtual" / "current" / f).read_bytes()

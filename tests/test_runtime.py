@@ -132,3 +132,50 @@ def test_realtime_loop_keeps_its_period(catalog):
     periods = np.array(rt.stats.period_s)
     assert len(periods) == 299
     assert np.median(periods) == pytest.approx(rt.period, abs=5e-5)
+
+
+class _ClonedSerial:
+    """A rig whose second drive answers with the first drive's serial (a cloned EEPROM):
+    the bus still shows distinct units, the joint mapping does not."""
+
+    def __init__(self, rig):
+        self.rig = rig
+        self.written = []
+
+    @property
+    def serials(self):
+        s = list(self.rig.serials)
+        s[1] = s[0]
+        return tuple(s)
+
+    def snapshot(self):
+        return self.rig.snapshot()
+
+    def read(self):
+        return self.rig.read()
+
+    def write(self, tau):
+        self.written.append(np.array(tau, copy=True))
+        self.rig.write(tau)
+
+    def advance(self):
+        self.rig.advance()
+
+
+def test_duplicate_serials_on_the_drives_hold_the_robot(catalog):
+    from plugwork.runtime.loop import UNKNOWN_DAMPING
+
+    rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig())
+    backend = _ClonedSerial(rig)
+    control = ControllerPlugin(PAPER_STACK)
+    rt = Runtime(backend, catalog, [control]).start()
+    assert rt.holding and f"serial {rig.serials[0]} on drives 0, 1" in rt.hold_reason
+    for _ in range(300):
+        v = rig.read().v.copy()
+        rt.cycle()
+        tau = backend.written[-1]
+        assert np.all(np.isfinite(tau)) and len(tau) == 4
+        # the two drives whose identity is in doubt get damping only, never a model torque
+        np.testing.assert_allclose(tau[:2], -UNKNOWN_DAMPING * v[:2], atol=1e-12)
+        assert np.all(np.abs(tau) <= np.array([j.effort for j in rt.robot.joints]))
+    assert rt.holding and control.controller is not None

@@ -20,6 +20,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from .errors import PlugworkError
+from .limits import MAX_DOCUMENT_BYTES
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -27,9 +28,6 @@ try:  # the C loader is several times faster on catalog files
     _YamlLoader = yaml.CSafeLoader
 except AttributeError:  # pragma: no cover - PyYAML built without libyaml
     _YamlLoader = yaml.SafeLoader
-
-#: a document larger than this is refused before it is parsed
-MAX_DOCUMENT_BYTES = 16 * 1024 * 1024
 
 #: the pointer to the current version inside a published folder
 CURRENT = "current"
@@ -63,7 +61,8 @@ def validate(model: type[M], data: object, source: str, error: type[PlugworkErro
     try:
         return model.model_validate(data)
     except ValidationError as e:
-        raise error("\n".join(f"{source}: {where(err['loc'])}: {err['msg']}" for err in e.errors())) from None
+        lines = [f"{source}: {where(err['loc'])}: {err['msg'].removeprefix('Value error, ')}" for err in e.errors()]
+        raise error("\n".join(lines)) from None
 
 
 def _umask() -> int:
@@ -174,22 +173,13 @@ def next_version_number(root: Path) -> int:
 
 
 def publish_files(root: Path, files: dict[str, str], *, keep: int = 3) -> Path:
-    """`discover --out`: a new version ``vNNNN`` made current, and ``root/<file>`` links that
-    go through ``current``, so the usual paths work. Older versions beyond `keep` are removed."""
+    """`discover --out`: a new version ``vNNNN`` made current (read it as ``root/current/…``).
+    Versions older than the last `keep` are removed."""
     root = ensure_folder(Path(root))
-    for name in files:  # refuse before writing anything
-        p = root / name
-        if p.is_dir() and not p.is_symlink():
-            raise PlugworkError(f"{p}: a folder is in the way of the file plugwork writes there")
     n = next_version_number(root)
     folder = publish_version(root, f"v{n:04d}", files)
-    for name in files:
-        link = root / f".{name}.{os.getpid()}.link"
-        link.unlink(missing_ok=True)
-        os.symlink(f"{CURRENT}/{name}", link)
-        os.replace(link, root / name)
-    old = sorted(p for p in root.iterdir() if p.is_dir() and p.name.startswith("v") and p.name[1:].isdigit()
-                 and int(p.name[1:]) <= n - keep)
-    for p in old:
-        shutil.rmtree(p, ignore_errors=True)
+    for p in root.iterdir():
+        digits = p.name[1:]
+        if p.name.startswith("v") and digits.isdigit() and int(digits) <= n - keep and p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
     return folder

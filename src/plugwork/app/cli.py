@@ -13,13 +13,13 @@ import traceback
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from ..bus.backends import BusReading, read_assembly, read_bus
 from ..bus.snapshot import load_snapshot
 from ..catalog import load_catalog
 from ..errors import PlugworkError
 from ..examples import example_names, load_example
+from ..limits import ENV_MAX_MODEL_MB
 from ..topology import reconstruct
 from ..documents import ensure_folder, publish_files
 from .options import bounded, check_plot_path, count, finite_floats, positive
@@ -85,8 +85,14 @@ def cmd_discover(args) -> int:
     files = robot.files()
     folder = publish_files(Path(args.out), files)
     print(robot.summary())
-    print(f"wrote {', '.join(str(Path(args.out) / f) for f in files)} (version {folder.name}, now {Path(args.out) / 'current'})")
+    current = Path(args.out) / "current"
+    print(f"wrote {', '.join(files)} into {folder} (now {current} -> {folder.name})")
     return 0
+
+
+def _one_cycle_at_least(args) -> None:
+    if args.duration * args.rate < 1:
+        raise PlugworkError(f"--duration {args.duration:g}: shorter than one cycle at --rate {args.rate:g} Hz")
 
 
 def cmd_sim(args) -> int:
@@ -95,6 +101,7 @@ def cmd_sim(args) -> int:
     from ..sim import ModelErrorSpec, PlantConfig
     from .simulate import plot, simulate
 
+    _one_cycle_at_least(args)
     target = finite_floats(args.target, (3, 6), "--target", bound=10.0) if args.target else None
     offset = finite_floats(args.offset, (3,), "--offset", bound=10.0) if args.offset else None
     plot_path = check_plot_path(args.plot) if args.plot else None
@@ -119,7 +126,7 @@ def cmd_sim(args) -> int:
 def cmd_demo(args) -> int:
     from .demo import Progress, run_demo
 
-    out = ensure_folder(Path(args.out))
+    out = Path(args.out)
     report = run_demo(_catalog(args), out, quick=args.quick, drawing=args.drawing, progress=Progress(enabled=not args.json))
     if args.json:
         print(json.dumps(report.to_json()))
@@ -180,6 +187,7 @@ def cmd_run(args) -> int:
     from ..bus.virtual import mounts_of
     from ..sim.rig import VirtualRig
 
+    _one_cycle_at_least(args)
     catalog = _catalog(args)
     events = sorted((_event(e, args.duration) for e in args.event or ()), key=lambda e: e[0])
     mounts = _mounts(args.mounts)
@@ -252,6 +260,39 @@ def cmd_emulate(args) -> int:
     control = Path(args.control) if args.control else None
     print(f"emulating {assembly.name} ({len(rig.bus.ring())} slaves) on {args.iface}", flush=True)
     emulator.serve(args.iface, control)
+    return 0
+
+
+def cmd_drawing(args) -> int:
+    """Read a drawing as the demo would, and say what it holds (before a robot draws it)."""
+    from ..drawing import load_drawing
+
+    plot_path = check_plot_path(args.plot) if args.plot else None
+    strokes = load_drawing(args.drawing)
+    allp = np.vstack(strokes)
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    info = {"drawing": args.drawing, "strokes": len(strokes), "points": int(len(allp)),
+            "extent": [float(hi[0] - lo[0]), float(hi[1] - lo[1])]}
+    if plot_path:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(5, 5))
+        for stroke in strokes:
+            ax.plot(stroke[:, 0], stroke[:, 1], lw=1)
+        ax.set_aspect("equal")
+        ax.set_title(f"{Path(args.drawing).name}: {len(strokes)} strokes, {len(allp)} points")
+        fig.savefig(plot_path, dpi=100, format=plot_path.suffix.lower().lstrip("."))
+        plt.close(fig)
+    if args.json:
+        print(json.dumps(info))
+    else:
+        print(f"{args.drawing}: {info['strokes']} stroke(s), {info['points']} points, "
+              f"extent {info['extent'][0]:.4g} x {info['extent'][1]:.4g} (drawing units; scaled into the sheet)")
+        if plot_path:
+            print(f"wrote {plot_path}")
     return 0
 
 
@@ -364,7 +405,7 @@ def parser() -> argparse.ArgumentParser:
                    help="at T seconds: plug:LABEL:MODULE:PARENT.CONNECTOR, insert:… (between parent and its child) or unplug:LABEL")
     p.add_argument("--duration", type=positive(MAX_DURATION_S), default=2.0, help="seconds (at most 3600)")
     p.add_argument("--rate", type=bounded(MIN_RATE_HZ, MAX_RATE_HZ), default=1000.0, help="loop rate (Hz, 10 to 10000)")
-    p.add_argument("--watch-hz", type=positive(MAX_RATE_HZ), default=5.0, help="bus polling rate (Hz, at most --rate)")
+    p.add_argument("--watch-hz", type=bounded(0.01, MAX_RATE_HZ), default=5.0, help="bus polling rate (Hz, 0.01 to --rate)")
     p.add_argument("--mounts", help="YAML mapping of unit serial to mount rotation omega in degrees")
     p.add_argument("--stack", help="stack spec YAML (default: the paper's)")
     p.add_argument("--out", help="write every model version into this folder")
@@ -389,6 +430,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=count(0, 2**32 - 1), default=0)
     p.set_defaults(func=cmd_emulate)
 
+    p = sub.add_parser("drawing", help="read a drawing (built-in name or SVG file) and say what it holds")
+    p.add_argument("drawing", help="built-in name (square, circle, star, house, star_in_circle) or FILE.svg")
+    p.add_argument("--plot", help="draw its strokes into this image file")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_drawing)
+
     p = sub.add_parser("examples", help="list the shipped example assemblies")
     p.set_defaults(func=cmd_examples)
 
@@ -410,8 +457,9 @@ def main(argv: list[str] | None = None) -> int:
         args = parser().parse_args(argv)
     except SystemExit as e:  # --help, or a mistake _Parser has reported
         return int(e.code or 0)
-    if args.max_model_mb is not None:
-        os.environ["PLUGWORK_MAX_MODEL_MB"] = repr(args.max_model_mb)
+    saved = os.environ.get(ENV_MAX_MODEL_MB)
+    if args.max_model_mb is not None:  # for this command only (main may be called again in-process)
+        os.environ[ENV_MAX_MODEL_MB] = repr(args.max_model_mb)
     try:
         code = args.func(args)
         sys.stdout.flush()
@@ -433,6 +481,11 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except Exception as e:  # a defect of plugwork, not of the input
         return _internal(e)
+    finally:
+        if saved is None:
+            os.environ.pop(ENV_MAX_MODEL_MB, None)
+        else:
+            os.environ[ENV_MAX_MODEL_MB] = saved
 
 
 def _internal(e: BaseException) -> int:

@@ -19,8 +19,8 @@ import numpy as np
 from ..catalog import Catalog
 from ..control import PAPER_STACK
 from ..control.controller import warm_up
-from ..documents import write_all
-from ..drawing import DrawPlugin, Sheet, TeachPlugin, Unreachable, builtin, check_reach, fit, from_svg, plan_drawing
+from ..documents import ensure_folder, write_all
+from ..drawing import DrawPlugin, Sheet, TeachPlugin, Unreachable, check_reach, fit, load_drawing, plan_drawing
 from ..errors import PlugworkError
 from ..examples import load_example
 from ..runtime import ControllerPlugin, Runtime
@@ -131,13 +131,10 @@ def _draw(rt: Runtime, draw: DrawPlugin, sheet: Sheet, strokes, progress: Progre
 def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str | None = None,
              model_error: ModelErrorSpec = MODEL_ERROR, progress: Progress | None = None) -> DemoReport:
     progress = progress or Progress(enabled=False)
-    if drawing and Path(drawing).suffix.lower() == ".svg":
-        strokes = from_svg(drawing)
-    else:
-        strokes = builtin(drawing or ("square" if quick else "star_in_circle"))
+    strokes = load_drawing(drawing or ("square" if quick else "star_in_circle"))
     if quick:
         strokes = [0.5 * s for s in strokes]  # fit() rescales; the half-size sheet below keeps it small
-    out.mkdir(parents=True, exist_ok=True)
+    ensure_folder(out)
     warm_up()  # load the compiled controller once, so that no phase below is timed with it
 
     progress.phase("bolting together the 4-DOF pen arm on the virtual bus")

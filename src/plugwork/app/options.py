@@ -27,26 +27,21 @@ def _number(text: str) -> float:
     return value
 
 
+def bounded(low: float, high: float, *, above: bool = False):
+    """A finite number in [low, high]; with `above`, in (low, high]."""
+    def check(text: str) -> float:
+        value = _number(text)
+        if not (low < value if above else low <= value) or value > high:
+            raise argparse.ArgumentTypeError(
+                f"must be > {low:g} and at most {high:g}, got {text!r}" if above else f"must be within [{low:g}, {high:g}], got {text!r}")
+        return value
+    check.__name__ = "number"
+    return check
+
+
 def positive(high: float):
     """A finite number in (0, high]."""
-    def check(text: str) -> float:
-        value = _number(text)
-        if not 0 < value <= high:
-            raise argparse.ArgumentTypeError(f"must be > 0 and at most {high:g}, got {text!r}")
-        return value
-    check.__name__ = "number"
-    return check
-
-
-def bounded(low: float, high: float):
-    """A finite number in [low, high] (or [low, high) when high is a fraction's 1)."""
-    def check(text: str) -> float:
-        value = _number(text)
-        if not low <= value <= high:
-            raise argparse.ArgumentTypeError(f"must be within [{low:g}, {high:g}], got {text!r}")
-        return value
-    check.__name__ = "number"
-    return check
+    return bounded(0.0, high, above=True)
 
 
 def count(low: int, high: int):

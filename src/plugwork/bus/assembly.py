@@ -8,11 +8,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..documents import read_document, validate
 from ..errors import AssemblyError
-
-
-#: the most modules an assembly may hold: one ESC each at least, and EtherCAT addresses
-#: 65,535 slaves
-MAX_MODULES = 65535
+from ..limits import MAX_SLAVES  # every module has an ESC at least
 
 
 class Mounted(BaseModel):
@@ -31,7 +27,7 @@ class Assembly(BaseModel):
 
     name: str = Field(min_length=1, max_length=200)
     summary: str = ""
-    modules: tuple[Mounted, ...] = Field(min_length=1, max_length=MAX_MODULES)
+    modules: tuple[Mounted, ...] = Field(min_length=1, max_length=MAX_SLAVES)
 
     @model_validator(mode="after")
     def _tree(self) -> "Assembly":

@@ -13,6 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..documents import field_path, read_document, validate
 from ..errors import SnapshotError
+from ..limits import MAX_SLAVES
 from .registers import implemented_ports, open_ports
 
 U32 = Field(ge=0, le=0xFFFFFFFF)
@@ -48,10 +49,6 @@ class SlaveRecord(BaseModel):
     @property
     def ports_implemented(self) -> tuple[int, ...]:
         return implemented_ports(self.port_descriptor)
-
-
-#: EtherCAT addresses at most 65,535 slaves on one segment
-MAX_SLAVES = 65535
 
 
 class BusSnapshot(BaseModel):

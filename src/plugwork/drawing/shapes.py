@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import PlugworkError
+from ..limits import MAX_SVG_BYTES, MAX_SVG_COORDINATE, MAX_SVG_PATHS, MAX_SVG_SEGMENTS
 from .sheet import Sheet
 
 Strokes = list[np.ndarray]  # each an (N x 2) polyline in sheet coordinates (m), pen down
@@ -42,11 +43,6 @@ def builtin(name: str) -> Strokes:
     return BUILTIN[name]()
 
 
-#: bounds of an SVG drawing, checked before and while it is read
-MAX_SVG_BYTES = 16 * 1024 * 1024
-MAX_SVG_PATHS = 10_000
-MAX_SVG_SEGMENTS = 200_000
-MAX_SVG_COORDINATE = 1e7  # SVG user units
 #: a curve is sampled at 1/1000 of the drawing's extent, with at most this many points
 MAX_POINTS_PER_CURVE = 64
 
@@ -110,6 +106,11 @@ def from_svg(path: Path | str) -> Strokes:
     if not strokes:
         raise PlugworkError(f"{path}: no drawable path in the SVG")
     return strokes
+
+
+def load_drawing(spec: str) -> Strokes:
+    """A built-in drawing by name, or an SVG file (a name ending in .svg)."""
+    return from_svg(spec) if spec.lower().endswith(".svg") else builtin(spec)
 
 
 def fit(strokes: Strokes, sheet: Sheet, margin: float = 0.015) -> Strokes:

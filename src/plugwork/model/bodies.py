@@ -15,7 +15,7 @@ import numpy as np
 from ..catalog import ModuleTree
 from ..catalog.schema import Geometry, Joint, Pose
 from ..spatial import Transform, rot_z, transform
-from .limits import check_depth, check_dof
+from ..limits import check_depth, check_dof
 from .naming import name_modules
 
 

@@ -1,6 +1,7 @@
-"""Bounds on the models plugwork builds, checked on the body tree before any costly step.
+"""Every bound on what a user can give plugwork, in one place (the README lists them).
 
-A bus can hold 65,535 slaves, but dynamics are not free: Pinocchio's ``Data`` holds four
+Each is checked where the input enters, before the costly work. A bus can hold 65,535
+slaves, but dynamics are not free: Pinocchio's ``Data`` holds four
 nv x nv x nv tensors (about 32 nv³ bytes: 2.4 GB at 423 DOF), and MuJoCo's XML reader
 nests at most 500 elements, which bounds how deep an MJCF body tree can go. A tree past
 either bound is refused with its size and the limit, never left to exhaust the machine.
@@ -10,7 +11,17 @@ from __future__ import annotations
 
 import os
 
-from ..errors import ModelError
+from .errors import ModelError
+
+#: EtherCAT addresses at most 65,535 slaves on one segment (snapshots and assemblies)
+MAX_SLAVES = 65535
+#: a YAML or JSON document (catalog, assembly, snapshot, stack, mounts) larger than this is refused
+MAX_DOCUMENT_BYTES = 16 * 1024 * 1024
+#: SVG drawings: file size, paths, segments, coordinates (user units)
+MAX_SVG_BYTES = 16 * 1024 * 1024
+MAX_SVG_PATHS = 10_000
+MAX_SVG_SEGMENTS = 200_000
+MAX_SVG_COORDINATE = 1e7
 
 #: bodies from the base to the deepest body (MuJoCo nests at most 500 XML elements)
 MAX_BODY_DEPTH = 400
