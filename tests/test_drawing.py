@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from plugwork.control import PAPER_STACK
-from plugwork.drawing import (DrawPlugin, Sheet, TeachPlugin, Unreachable, builtin, check_reach, fit, from_svg,
+from plugwork.drawing import (DrawPlugin, Sheet, TeachPlugin, Unreachable, builtin, check_reach, fit, from_svg, guide,
                               plan_drawing)
 from plugwork.errors import PlugworkError
 from plugwork.examples import load_example
@@ -62,7 +62,7 @@ def test_timeline_respects_speed_acceleration_and_the_sheet(robots):
 def _rig_and_runtime(catalog, error=ModelErrorSpec(mass=0.05, inertia=0.05, com=0.002, seed=7)):
     rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig(model_error=error))
     control = ControllerPlugin(PAPER_STACK)
-    teach, draw = TeachPlugin(control, rig.hand), DrawPlugin(control)
+    teach, draw = TeachPlugin(control), DrawPlugin(control)
     rt = Runtime(rig, catalog, [teach, draw, control]).start()
     return rig, rt, teach, draw
 
@@ -71,12 +71,15 @@ def test_square_and_circle_on_a_taught_sheet(catalog):
     rig, rt, teach, draw = _rig_and_runtime(catalog)
     c = np.array([0.47, -0.06, 0.10])
     points = [c, c + [0.12, 0, 0], c + [0, 0.12, 0]]
-    teach.begin(rt, points)
-    while teach.active:
-        rt.cycle()
-    assert not teach.failed
+    teach.begin(rt)
+    assert teach.control.gravity_only
+    for p in points:  # the hand goes there; the plugin is never told where
+        guide(rt, rig.hand, teach, p)
+        teach.record(rt)
+    teach.end(rt)
+    assert not teach.control.gravity_only
     np.testing.assert_allclose(teach.recorded, points, atol=0.004)
-    sheet = Sheet.from_points(*teach.recorded)
+    sheet = teach.sheet()
     for shape in ("square", "circle"):
         dyn = rt.robot.dynamics
         start = dyn.frame_pose(dyn.frame_id("ee_A"), rt.api.q)

@@ -245,6 +245,18 @@ def cmd_run(args) -> int:
     return 0
 
 
+def cmd_serve(args) -> int:
+    from ..service.server import ServeOptions, host_for, make_token, serve
+
+    token = make_token(args.token)
+    if args.out:
+        ensure_folder(Path(args.out))
+    opts = ServeOptions(args.host, args.port, token, Path(args.out) if args.out else None, args.rate, args.watch_hz)
+    host = host_for(args.example, args.bus, _catalog(args), opts, _mounts(args.mounts))
+    serve(host, opts, token)
+    return 0
+
+
 def cmd_emulate(args) -> int:
     from ..bus.assembly import load_assembly
     from ..bus.emulator import Faults
@@ -414,6 +426,19 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--realtime", action="store_true", help="pace the loop to the wall clock")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("serve", help="run the robot with a web app and a network API (default: the arm4_pen example, simulated)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--example", choices=example_names(), metavar="NAME", help="a simulated rig of this example (default arm4_pen)")
+    g.add_argument("--bus", help="virtual:ASSEMBLY.yaml (simulated rig) or soem:IFNAME (a real bus)")
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
+    p.add_argument("--port", type=count(1, 65535), default=8321)
+    p.add_argument("--token", help="the access token (default: $PLUGWORK_TOKEN, else a random one)")
+    p.add_argument("--out", help="write every model version into this folder")
+    p.add_argument("--mounts", help="YAML mapping of unit serial to mount rotation omega in degrees")
+    p.add_argument("--rate", type=bounded(MIN_RATE_HZ, MAX_RATE_HZ), default=1000.0, help="loop rate (Hz)")
+    p.add_argument("--watch-hz", type=bounded(0.01, MAX_RATE_HZ), default=5.0, help="bus polling rate (Hz)")
+    p.set_defaults(func=cmd_serve)
 
     p = sub.add_parser("emulate", help="serve a simulated robot's EtherCAT ring on a network interface")
     p.add_argument("--iface", required=True)

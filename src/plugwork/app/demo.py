@@ -20,7 +20,7 @@ from ..catalog import Catalog
 from ..control import PAPER_STACK
 from ..control.controller import warm_up
 from ..documents import ensure_folder, write_all
-from ..drawing import DrawPlugin, Sheet, TeachPlugin, Unreachable, check_reach, fit, load_drawing, plan_drawing
+from ..drawing import DrawPlugin, Sheet, TeachPlugin, Unreachable, check_reach, fit, guide, load_drawing, plan_drawing
 from ..errors import PlugworkError
 from ..examples import load_example
 from ..runtime import ControllerPlugin, Runtime
@@ -111,6 +111,22 @@ def _wait(rt: Runtime, condition: Callable[[], bool], limit: float, what: str, p
         progress.fraction(what, 1.0)
 
 
+def _teach(rt: Runtime, rig: VirtualRig, teach: TeachPlugin, corners) -> Sheet:
+    """A person guides the tip to each corner and presses 'record'; the teach plugin sees
+    only the measured joints, so the sheet is where the hand really brought the pen."""
+    teach.begin(rt)
+    teach.clear()
+    rest = teach.tip(rt)
+    for corner in corners:
+        guide(rt, rig.hand, teach, corner)
+        teach.record(rt)
+    sheet = teach.sheet()
+    guide(rt, rig.hand, teach, rest)  # and brings the arm back to where it was before letting go
+    teach.end(rt)
+    rt.run(0.3)
+    return sheet
+
+
 def _draw(rt: Runtime, draw: DrawPlugin, sheet: Sheet, strokes, progress: Progress, label: str):
     """Plan, check reachability (raises Unreachable before anything moves), then draw."""
     dyn = rt.robot.dynamics
@@ -140,7 +156,7 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
     progress.phase("bolting together the 4-DOF pen arm on the virtual bus")
     rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig(model_error=model_error))
     control = ControllerPlugin(PAPER_STACK)
-    teach = TeachPlugin(control, rig.hand)
+    teach = TeachPlugin(control)
     draw = DrawPlugin(control)
     rt = Runtime(rig, catalog, [teach, draw, control], out=out / "models", name="plugwork")
     rt.start()
@@ -152,11 +168,7 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
         w, h = w / 2, h / 2
     c = np.asarray(corner)
     progress.phase("teaching sheet 1 by hand (gravity compensation only)")
-    teach.begin(rt, [c, c + [w, 0, 0], c + [0, h, 0]])
-    _wait(rt, lambda: not teach.active, 30.0, "teaching")
-    if teach.failed:
-        raise PlugworkError(f"demo: teaching failed: {teach.failed}")
-    sheet1 = Sheet.from_points(*teach.recorded)
+    sheet1 = _teach(rt, rig, teach, [c, c + [w, 0, 0], c + [0, h, 0]])
     progress.phase("drawing on sheet 1")
     ref, act, emax, erms = _draw(rt, draw, sheet1, strokes, progress, "sheet 1")
     runs = [DrawingRun("4-DOF arm, sheet 1", rt.robot.dof, first.phases_ms["read"] + first.phases_ms["discover"],
@@ -166,7 +178,9 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
     if quick:  # half size, same far edge
         corner2 = [corner2[0] + w2 / 2, corner2[1] + h2 / 2, corner2[2]]
         w2, h2 = w2 / 2, h2 / 2
-    sheet2 = Sheet.horizontal(corner2, w2, h2)
+    c2 = np.asarray(corner2)
+    corners2 = [c2, c2 + [w2, 0, 0], c2 + [0, h2, 0]]
+    sheet2 = Sheet.from_points(*corners2)  # where the 4-DOF arm is asked to draw: its hand cannot teach there
     refusals = []
     q_before = rt.api.q.copy()
     progress.phase("trying sheet 2, farther away")
@@ -188,6 +202,8 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
         raise PlugworkError(f"demo: rediscovery failed: {second.reason}")
     progress.phase(f"rediscovered {rt.robot.dof} DOF and reshaped in {second.phases_ms['total']:.1f} ms -> {second.folder}")
     rt.run(0.5)
+    progress.phase("teaching sheet 2 by hand (the 5-DOF arm reaches it)")
+    sheet2 = _teach(rt, rig, teach, corners2)
     progress.phase("drawing on sheet 2")
     ref, act, emax, erms = _draw(rt, draw, sheet2, strokes, progress, "sheet 2")
     runs.append(DrawingRun("5-DOF arm, sheet 2", rt.robot.dof, second.phases_ms["read"] + second.phases_ms["discover"],

@@ -10,7 +10,7 @@ import numpy as np
 from ..control import Controller, StackSpec
 from ..control.trajectory import MinJerk
 from ..errors import PlugworkError
-from ..model.ik import AxisIk
+from ..model.ik import check_line
 from ..model.robot import RobotModel
 from ..sim import Plant, PlantConfig
 from ..sim.closed_loop import LoopLog, run
@@ -99,7 +99,7 @@ def simulate(
             axis = pose[:3, 2]
     else:
         goal = start[:3, 3] + np.asarray(offset, float)
-    _check_reach(robot, frame, start[:3, 3], goal, axis)
+    check_line(robot, frame, start[:3, 3], goal, axis)
     if target is not None and len(target) == 6:
         controller.set_reference(frame, pose)
     plant = Plant(robot, plant_config)
@@ -107,26 +107,6 @@ def simulate(
     move = MinJerk.within(start[:3, 3], goal, MOVE_SPEED, MOVE_ACCEL)
     log = run(controller, plant, duration, {frame: move})
     return SimResult(robot, frame, goal, move.duration, log, plant.saturated_steps)
-
-
-def _check_reach(robot: RobotModel, frame: str, start: np.ndarray, goal: np.ndarray, axis: np.ndarray | None,
-                 samples: int = 20) -> None:
-    """Follow the straight move with inverse kinematics before anything moves (as drawing does):
-    the tool position within 1 mm (and, for a pose target, its axis within 2 degrees), within
-    the joint limits."""
-    ik = AxisIk(robot, frame, margin=0.0)
-    q = robot.q_home
-    for s in np.linspace(0.0, 1.0, samples + 1)[1:]:
-        point = start + s * (goal - start)
-        r = ik.solve(q, point, axis, axis_tol=np.radians(2.0))
-        if not r.ok:
-            raise PlugworkError(
-                f"the {robot.dof}-DOF robot cannot move {frame} to {np.round(goal, 4).tolist()} m (base frame): "
-                f"{np.round(point, 4).tolist()} is out of reach (closest {r.position_error * 1e3:.0f} mm away"
-                + (f", tool axis off by {np.degrees(r.axis_error):.0f} deg" if axis is not None else "")
-                + "); nothing was moved"
-            )
-        q = r.q
 
 
 def plot(result: SimResult, path: Path) -> None:

@@ -116,6 +116,28 @@ class Controller:
                 ref.velocity[3:] = angular_velocity
                 ref.acceleration[3:] = angular_acceleration
 
+    def set_gains(self, stiffness, damping_ratio: float) -> None:
+        """New Cartesian stiffness (6 values, as in the spec) and damping ratio for every
+        Cartesian task; references are kept. Ramp them from the caller to avoid a jump."""
+        for level in self.levels:
+            for i, t in enumerate(level):
+                if isinstance(t, CartesianTask):
+                    spec = t.spec.model_copy(update={"stiffness": tuple(float(k) for k in stiffness),
+                                                     "damping_ratio": float(damping_ratio)})
+                    new = CartesianTask(spec, t.frame, t.frame_id)
+                    new.reference = t.reference
+                    level[i] = new
+        self._tasks_by_frame = {}
+        for t in self.cartesian_tasks:
+            self._tasks_by_frame.setdefault(t.frame, []).append(t)
+
+    def gains(self) -> tuple[tuple[float, ...], float]:
+        """Stiffness and damping ratio of the first Cartesian task."""
+        tasks = self.cartesian_tasks
+        if not tasks:
+            return (), 0.0
+        return tuple(tasks[0].spec.stiffness), tasks[0].spec.damping_ratio
+
     def set_posture(self, q: np.ndarray) -> None:
         """Joint configuration the posture tasks pull towards (in the null space of higher levels)."""
         for level in self.levels:

@@ -7,6 +7,7 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
+from ..errors import PlugworkError
 from ..runtime import ControllerPlugin, Plugin, Runtime
 from .plan import Timeline
 
@@ -70,56 +71,75 @@ class DrawPlugin(Plugin):
 
 
 class TeachPlugin(Plugin):
-    """Teaching mode: the controller only compensates gravity while a hand guides the tip
-    to each point; each point is recorded (forward kinematics of the measured joints) once
-    the tip has settled there."""
+    """Teaching mode: the controller only compensates gravity (with light damping) so that
+    a hand can guide the tip; `record` stores where the tip is now, from the forward
+    kinematics of the measured joints. It is never told where the hand is going: any three
+    recorded points that are not on one line make a sheet."""
 
-    def __init__(self, control: ControllerPlugin, hand: Callable[[np.ndarray | None], None], frame: str = "ee_A",
-                 settle: float = 0.25, tolerance: float = 0.003, timeout: float = 4.0) -> None:
-        self.control, self.hand, self.frame = control, hand, frame
-        self.settle, self.tolerance, self.timeout = settle, tolerance, timeout
-        self.targets: list[np.ndarray] = []
+    def __init__(self, control: ControllerPlugin, frame: str = "ee_A") -> None:
+        self.control, self.frame = control, frame
         self.recorded: list[np.ndarray] = []
-        self.failed = ""
+        self.active = False
 
-    def begin(self, rt: Runtime, targets: list[np.ndarray]) -> None:
-        self.targets = [np.asarray(t, float) for t in targets]
-        self.recorded = []
-        self.failed = ""
-        self.control.gravity_only = True
+    def begin(self, rt: Runtime) -> None:
+        self.control.free()
+        self.active = True
+        self._bind(rt)
+
+    def _bind(self, rt: Runtime) -> None:
         self.model = rt.robot.dynamics.model
         self.data = self.model.createData()
         self.frame_id = rt.robot.dynamics.frame_id(self.frame)
-        self._next(rt)
 
-    def _next(self, rt: Runtime) -> None:
-        self._since = rt.time
-        self._still = None
-        if len(self.recorded) < len(self.targets):
-            self.hand(self.targets[len(self.recorded)])
-        else:
-            self.hand(None)
-            self.control.resume(rt)
-
-    @property
-    def active(self) -> bool:
-        return bool(self.targets) and len(self.recorded) < len(self.targets) and not self.failed
-
-    def run(self, rt: Runtime, t: float) -> None:
-        if not self.active:
-            return
+    def tip(self, rt: Runtime) -> np.ndarray:
+        """The measured tip position now (base frame)."""
         pin.framesForwardKinematics(self.model, self.data, rt.api.q)
-        p = self.data.oMf[self.frame_id].translation.copy()
-        target = self.targets[len(self.recorded)]
-        near = np.linalg.norm(p - target) < self.tolerance and np.abs(rt.api.v).max() < 0.02
-        if near and self._still is None:
-            self._still = t
-        elif not near:
-            self._still = None
-        if self._still is not None and t - self._still >= self.settle:
-            self.recorded.append(p)
-            self._next(rt)
-        elif t - self._since > self.timeout:
-            self.failed = f"the hand could not bring the tip to {np.round(target, 3).tolist()} m"
-            self.hand(None)
+        return self.data.oMf[self.frame_id].translation.copy()
+
+    def record(self, rt: Runtime) -> np.ndarray:
+        p = self.tip(rt)
+        self.recorded.append(p)
+        return p
+
+    def clear(self) -> None:
+        self.recorded = []
+
+    def sheet(self):
+        """The sheet of the last three recorded points (origin, +x, +y); says why not."""
+        from .sheet import Sheet
+
+        if len(self.recorded) < 3:
+            raise PlugworkError(f"teaching: a sheet needs three recorded points (origin, +x, +y); {len(self.recorded)} recorded")
+        return Sheet.from_points(*self.recorded[-3:])
+
+    def end(self, rt: Runtime) -> None:
+        """Back to the stack, holding where the hand left the robot."""
+        if self.active:
+            self.active = False
             self.control.resume(rt)
+
+    def reshape(self, rt: Runtime) -> None:
+        self.recorded = []  # points of another robot's tip frame mean nothing now
+        self.active = False
+        self._bind(rt)
+
+    def start(self, rt: Runtime) -> None:
+        self._bind(rt)
+
+
+def guide(rt: Runtime, hand: Callable[[np.ndarray | None], None], teach: TeachPlugin, target: np.ndarray, *,
+          settle: float = 0.25, tolerance: float = 0.003, timeout: float = 6.0) -> None:
+    """What a person does in simulation: guide the tip to `target` by hand until it rests
+    there, then let go. The teach plugin sees only the measured joints."""
+    hand(np.asarray(target, float))
+    start, still = rt.time, None
+    while True:
+        rt.cycle()
+        near = np.linalg.norm(teach.tip(rt) - target) < tolerance and np.abs(rt.api.v).max() < 0.02
+        still = (still if still is not None else rt.time) if near else None
+        if still is not None and rt.time - still >= settle:
+            break
+        if rt.time - start > timeout:
+            hand(None)
+            raise PlugworkError(f"teaching: the hand could not bring the tip to {np.round(target, 3).tolist()} m")
+    hand(None)

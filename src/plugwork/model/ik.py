@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from ..errors import PlugworkError
 from .robot import RobotModel
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -65,3 +66,23 @@ class AxisIk:
         z = M.rotation[:, 2]
         ang = 0.0 if free_axis else float(np.arccos(np.clip(z @ axis, -1, 1)))
         return IkResult(q, False, float(np.linalg.norm(position - M.translation)), ang)
+
+
+def check_line(robot: RobotModel, frame: str, start: np.ndarray, goal: np.ndarray, axis: np.ndarray | None,
+               samples: int = 20, q0: np.ndarray | None = None) -> None:
+    """Follow a straight move of `frame` with inverse kinematics before anything moves: the
+    position within 1 mm (and, with `axis`, the frame's Z within 2 degrees of it), within
+    the joint limits. Raises PlugworkError naming the first point out of reach."""
+    ik = AxisIk(robot, frame, margin=0.0)
+    q = robot.q_home if q0 is None else q0
+    for s in np.linspace(0.0, 1.0, samples + 1)[1:]:
+        point = start + s * (goal - start)
+        r = ik.solve(q, point, axis, axis_tol=np.radians(2.0))
+        if not r.ok:
+            raise PlugworkError(
+                f"the {robot.dof}-DOF robot cannot move {frame} to {np.round(goal, 4).tolist()} m (base frame): "
+                f"{np.round(point, 4).tolist()} is out of reach (closest {r.position_error * 1e3:.0f} mm away"
+                + (f", tool axis off by {np.degrees(r.axis_error):.0f} deg" if axis is not None else "")
+                + "); nothing was moved"
+            )
+        q = r.q

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import logging
 import time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol, Sequence
@@ -61,12 +63,16 @@ class Reconfiguration:
     reason: str = ""
 
 
+#: cycles of timing kept (10 minutes at 1 kHz): a long-running loop must not grow
+STATS_KEPT = 600_000
+
+
 @dataclass
 class LoopStats:
     cycles: int = 0
     overruns: int = 0  # realtime cycles that took longer than the period
-    cycle_s: list[float] = field(default_factory=list)  # compute time per cycle
-    period_s: list[float] = field(default_factory=list)  # realtime: start-to-start intervals
+    cycle_s: deque = field(default_factory=lambda: deque(maxlen=STATS_KEPT))  # compute time per cycle
+    period_s: deque = field(default_factory=lambda: deque(maxlen=STATS_KEPT))  # realtime: start-to-start intervals
 
     def jitter_us(self, period: float) -> np.ndarray:
         return np.abs(np.asarray(self.period_s) - period) * 1e6
@@ -85,7 +91,13 @@ class Runtime:
         mounts: dict[int, float] | None = None,
         name: str = "plugwork",
         realtime: bool = False,
+        rebuild_in_worker: bool = False,
+        spin_s: float = 2e-4,
     ) -> None:
+        """`rebuild_in_worker`: a bus change is modelled in a worker thread while the loop keeps
+        holding the robot at its rate; the new model is swapped in between two cycles.
+        `spin_s`: realtime pacing sleeps until this close to the next cycle, then spins
+        (0: sleep only, which leaves the interpreter to other threads)."""
         self.backend = backend
         self.catalog = catalog
         self.plugins = list(plugins)
@@ -95,6 +107,7 @@ class Runtime:
         self.mounts = mounts or {}
         self.name = name
         self.realtime = realtime
+        self.spin_s = spin_s
         self.stats = LoopStats()
         self.reconfigurations: list[Reconfiguration] = []
         self.time = 0.0
@@ -103,6 +116,8 @@ class Runtime:
         self.version = next_version_number(self.out) - 1 if self.out is not None else 0  # never overwrite
         self._k = 0
         self._seen: BusSnapshot | None = None
+        self._worker = ThreadPoolExecutor(1, thread_name_prefix="plugwork-rebuild") if rebuild_in_worker else None
+        self._pending: tuple | None = None  # (future, snapshot, t0, t_seen, dof before)
 
     # life cycle ----------------------------------------------------------------------------
     def start(self) -> "Runtime":
@@ -115,6 +130,8 @@ class Runtime:
     def stop(self) -> None:
         for p in self.plugins:
             p.stop(self)
+        if self._worker is not None:
+            self._worker.shutdown(wait=True, cancel_futures=True)
 
     def run(self, duration: float) -> None:
         for _ in range(int(round(duration / self.period))):
@@ -128,7 +145,9 @@ class Runtime:
             self._wait_until(self._next_start)
             t0 = clock()
             self.stats.period_s.append(t0 - self._last_start)
-        if self._k % self.watch_every == 0:
+        if self._pending is not None and self._pending[0].done():
+            self._swap_in()
+        if self._k % self.watch_every == 0 and self._pending is None:
             self.watch()
         mismatch = self._read()
         if mismatch:
@@ -149,8 +168,11 @@ class Runtime:
         self.stats.cycle_s.append(spent)
         if self.realtime:
             self.stats.overruns += spent > self.period
+            # an absolute schedule: a late wake-up is made up by the next cycle, not carried on;
+            # more than a period late and the schedule starts again from now
+            nxt = getattr(self, "_next_start", t0) + self.period
             self._last_start = t0
-            self._next_start = t0 + self.period
+            self._next_start = nxt if nxt > clock() - self.period else t0 + self.period
 
     def watch(self) -> Reconfiguration | None:
         """Poll the bus; on a change, rebuild everything above it. Returns what happened."""
@@ -163,17 +185,40 @@ class Runtime:
         self._seen = snapshot
         self._hold("the bus changed")
         before = self.robot.dof
+        args = (snapshot, self.catalog, self.mounts, self.out, self.version + 1, self.name)
+        if self._worker is not None:
+            self._pending = (self._worker.submit(rebuild, *args), snapshot, t0, t_seen, before)
+            return None
         try:
-            result = rebuild(snapshot, self.catalog, self.mounts, self.out, self.version + 1, self.name)
+            result = rebuild(*args)
         except PlugworkError as e:
-            rec = Reconfiguration(self.time, False, before, before, {"read": (t_seen - t0) * 1e3}, None, str(e))
-            self.hold_reason = f"cannot model the new bus: {e}"
-            log.warning("holding: %s", self.hold_reason)
-            self.reconfigurations.append(rec)
-            return rec
+            return self._refuse(e, t0, t_seen, before)
         return self._adopt(snapshot, t0, t_seen, before, "reshape", result)
 
+    @property
+    def rebuilding(self) -> bool:
+        """A bus change is being modelled in the worker (the robot is held meanwhile)."""
+        return self._pending is not None
+
     # internals -----------------------------------------------------------------------------
+    def _swap_in(self) -> None:
+        """Between two cycles: install what the worker built (or report why it could not)."""
+        future, snapshot, t0, t_seen, before = self._pending
+        self._pending = None
+        try:
+            result = future.result()
+        except PlugworkError as e:
+            self._refuse(e, t0, t_seen, before)
+            return
+        self._adopt(snapshot, t0, t_seen, before, "reshape", result)
+
+    def _refuse(self, e: PlugworkError, t0: float, t_seen: float, before: int) -> Reconfiguration:
+        rec = Reconfiguration(self.time, False, before, before, {"read": (t_seen - t0) * 1e3}, None, str(e))
+        self.hold_reason = f"cannot model the new bus: {e}"
+        log.warning("holding: %s", self.hold_reason)
+        self.reconfigurations.append(rec)
+        return rec
+
     def _adopt(self, snapshot, t0: float, t_read: float, before: int, hook: str, result=None) -> Reconfiguration:
         """Install the model of `snapshot` and start or re-shape the plugins, timing each phase."""
         clock = time.perf_counter
@@ -254,9 +299,9 @@ class Runtime:
     def _wait_until(self, deadline: float) -> None:
         clock = time.perf_counter
         remaining = deadline - clock()
-        if remaining > 2e-4:
-            time.sleep(remaining - 2e-4)
-        while clock() < deadline:
+        if remaining > self.spin_s:
+            time.sleep(remaining - self.spin_s)
+        while self.spin_s and clock() < deadline:
             pass
 
 

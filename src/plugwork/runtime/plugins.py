@@ -23,15 +23,22 @@ class Plugin:
 
 
 class ControllerPlugin(Plugin):
-    """The stack-of-tasks controller: writes the cycle's torque. With `gravity_only` (a
-    teaching mode) it only compensates gravity, with light damping, so a hand can guide it."""
+    """The stack-of-tasks controller: writes the cycle's torque. With `gravity_only` it only
+    compensates gravity, with `damping` (1/s, times each joint's inertia): light for teaching,
+    so a hand can guide it, stronger for holding."""
 
     TEACH_DAMPING = 2.0  # 1/s, times each joint's inertia
+    HOLD_DAMPING = 10.0
 
     def __init__(self, spec: StackSpec) -> None:
         self.spec = spec
         self.controller: Controller | None = None
         self.gravity_only = False
+        self.damping = self.TEACH_DAMPING
+
+    def free(self, damping: float = TEACH_DAMPING) -> None:
+        """Gravity compensation and joint damping only."""
+        self.gravity_only, self.damping = True, damping
 
     def resume(self, rt: "Runtime") -> None:
         """Back to the stack, holding where the robot is now."""
@@ -48,6 +55,6 @@ class ControllerPlugin(Plugin):
 
     def run(self, rt: "Runtime", t: float) -> None:
         if self.gravity_only:
-            rt.command[:] = self.controller.gravity_compensation(rt.api.q, rt.api.v, self.TEACH_DAMPING)
+            rt.command[:] = self.controller.gravity_compensation(rt.api.q, rt.api.v, self.damping)
         else:
             rt.command[:] = self.controller.step(rt.api.q, rt.api.v)

@@ -17,6 +17,7 @@ from ..bus.backends import read_assembly
 from ..bus.snapshot import BusSnapshot
 from ..bus.virtual import build_virtual_bus
 from ..catalog import Catalog
+from ..errors import AssemblyError
 from ..model import build_robot
 from .plant import JointState, Plant, PlantConfig
 
@@ -46,12 +47,17 @@ class VirtualRig:
 
     def _build(self, assembly: Assembly, carry: dict[int, tuple[float, float]] | None) -> None:
         """carry: joint state by serial from before a change (None at power-up: home pose)."""
+        self._install(self._make(assembly), carry)
+
+    def _make(self, assembly: Assembly) -> tuple:
+        """The costly, pure part of a change (bus, model, MuJoCo plant): it may run anywhere."""
         reading = read_assembly(assembly, self.catalog)
         truth = build_robot(reading.snapshot, self.catalog, mounts=reading.mounts, name=assembly.name)
-        self.assembly = assembly
-        self.bus = build_virtual_bus(assembly, self.catalog)
-        self.robot = truth
-        self.plant = Plant(truth, self.config)
+        return assembly, build_virtual_bus(assembly, self.catalog), truth, Plant(truth, self.config)
+
+    def _install(self, made: tuple, carry: dict[int, tuple[float, float]] | None) -> None:
+        assembly, bus, truth, plant = made
+        self.assembly, self.bus, self.robot, self.plant = assembly, bus, truth, plant
         self.serials = tuple(j.serial for j in truth.joints)
         if carry is None:
             q, v = truth.q_home, np.zeros(truth.dof)
@@ -60,6 +66,7 @@ class VirtualRig:
             v = np.array([carry.get(s, (0.0, 0.0))[1] for s in self.serials])
         self.plant.reset(q, v)
         self._tau = np.zeros(truth.dof)
+        self._hand = None
 
     # what a master and the drives see ------------------------------------------------------
     def snapshot(self) -> BusSnapshot:
@@ -87,6 +94,11 @@ class VirtualRig:
         p = self.plant.site_position(sid).copy()
         self._hand = _Hand(site, sid, np.asarray(target, float), p, p)
 
+    def push(self, site: str, force: np.ndarray | None) -> None:
+        """A hand pushing `site` with a constant force (base axes, N); None lets go."""
+        self._hand = None
+        self.plant.push(site, force)
+
     def _apply_hand(self) -> None:
         h = self._hand
         p = self.plant.site_position(h.sid).copy()
@@ -105,18 +117,35 @@ class VirtualRig:
         self.plant.push(h.site, force)
 
     # what a person with a torque wrench does -------------------------------------------------
-    def _rebuild(self, assembly: Assembly) -> None:
-        s = self.plant.state()
-        self._build(assembly, {serial: (q, v) for serial, q, v in zip(self.serials, s.q, s.v)})
-        self.changes += 1
+    def prepare(self, kind: str, label: str, module: str | None = None, parent: str | None = None,
+                connector: str | None = None, omega_deg: float = 0.0):
+        """Build the rig after a change (`plug`, `insert` or `unplug`) without touching the
+        running one; returns the function that swaps it in (cheap: call it between two
+        cycles). Raises PlugworkError for a change that cannot be made."""
+        if kind == "unplug":
+            assembly = unplugged(self.assembly, label)
+        elif kind in ("plug", "insert"):
+            if not (module and parent and connector):
+                raise AssemblyError(f"{kind} {label}: name the module, the parent and its connector")
+            unit = Mounted.model_construct(name=label, module=module, parent=parent, connector=connector,
+                                           omega_deg=omega_deg, serial=None)
+            assembly = plugged(self.assembly, unit) if kind == "plug" else inserted(self.assembly, unit, "output")
+        else:
+            raise AssemblyError(f"no rig change {kind!r}: plug, insert or unplug")
+        made = self._make(assembly)
+
+        def apply() -> None:
+            s = self.plant.state()
+            self._install(made, {serial: (q, v) for serial, q, v in zip(self.serials, s.q, s.v)})
+            self.changes += 1
+
+        return apply
 
     def plug(self, label: str, module: str, parent: str, connector: str, omega_deg: float = 0.0) -> None:
-        unit = Mounted(name=label, module=module, parent=parent, connector=connector, omega_deg=omega_deg)
-        self._rebuild(plugged(self.assembly, unit))
+        self.prepare("plug", label, module, parent, connector, omega_deg)()
 
-    def insert(self, label: str, module: str, parent: str, connector: str, output: str = "output") -> None:
-        unit = Mounted(name=label, module=module, parent=parent, connector=connector)
-        self._rebuild(inserted(self.assembly, unit, output))
+    def insert(self, label: str, module: str, parent: str, connector: str) -> None:
+        self.prepare("insert", label, module, parent, connector)()
 
     def unplug(self, label: str) -> None:
-        self._rebuild(unplugged(self.assembly, label))
+        self.prepare("unplug", label)()

@@ -1,0 +1,140 @@
+"""A small typed client for a running ``plugwork serve``: script the robot from another process.
+
+    from plugwork.client import Client
+    robot = Client("http://127.0.0.1:8321", token)
+    robot.mode("running")
+    robot.reference("ee_A", [0.5, 0.0, 0.3])
+    robot.wait(lambda s: s["mode"] == "running" and max(map(abs, s["v"])) < 1e-3)
+
+Every method returns the server's JSON answer; a refused request raises `Refused` with the
+HTTP status and the server's reason (409: not in this mode, 422: bad input, 404: no such thing).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from typing import Any, Callable, Iterator, Sequence
+
+import httpx
+
+
+class Refused(Exception):
+    def __init__(self, status: int, detail: str, mode: str | None = None) -> None:
+        super().__init__(f"{status}: {detail}")
+        self.status, self.detail, self.mode = status, detail, mode
+
+
+class Client:
+    def __init__(self, url: str, token: str, *, timeout: float = 30.0) -> None:
+        self.url = url.rstrip("/")
+        self.token = token
+        self.http = httpx.Client(base_url=self.url + "/api/v1", headers={"Authorization": f"Bearer {token}"},
+                                 timeout=timeout)
+
+    def close(self) -> None:
+        self.http.close()
+
+    def __enter__(self) -> "Client":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _do(self, method: str, path: str, body: dict | None = None) -> Any:
+        r = self.http.request(method, path, json=body)
+        if r.status_code >= 400:
+            try:
+                data = r.json()
+            except ValueError:
+                data = {"detail": r.text}
+            detail = data.get("detail")
+            raise Refused(r.status_code, detail if isinstance(detail, str) else json.dumps(detail), data.get("mode"))
+        return r.json() if r.headers.get("content-type", "").startswith("application/json") and path.split("/")[-1] not in ("urdf", "srdf", "mjcf") else r.text
+
+    # the robot ----------------------------------------------------------------------------------
+    def health(self) -> dict:
+        return httpx.get(self.url + "/api/v1/health", timeout=10).json()
+
+    def robot(self) -> dict:
+        return self._do("GET", "/robot")
+
+    def file(self, kind: str) -> str:
+        """The current model's 'urdf', 'srdf', 'mjcf' or 'network' file."""
+        return self._do("GET", f"/robot/{kind}")
+
+    def state(self) -> dict:
+        return self._do("GET", "/state")
+
+    def mode(self, mode: str) -> dict:
+        return self._do("POST", "/mode", {"mode": mode})
+
+    def gains(self, stiffness: Sequence[float], damping_ratio: float) -> dict:
+        return self._do("PUT", "/controller/gains", {"stiffness": list(stiffness), "damping_ratio": damping_ratio})
+
+    def pose(self, q: Sequence[float] | None = None, *, home: bool = False, duration: float | None = None) -> dict:
+        return self._do("POST", "/pose", {"q": None if q is None else list(q), "home": home, "duration": duration})
+
+    def reference(self, frame: str, position: Sequence[float], rpy: Sequence[float] | None = None,
+                  duration: float | None = None) -> dict:
+        return self._do("POST", "/reference", {"frame": frame, "position": list(position),
+                                                "rpy": None if rpy is None else list(rpy), "duration": duration})
+
+    # teaching -------------------------------------------------------------------------------------
+    def record(self) -> dict:
+        return self._do("POST", "/teach/record")
+
+    def points(self) -> dict:
+        return self._do("GET", "/teach")
+
+    def sheet(self) -> dict:
+        return self._do("POST", "/teach/sheet")
+
+    def clear_points(self) -> dict:
+        return self._do("DELETE", "/teach")
+
+    # drawing ----------------------------------------------------------------------------------------
+    def drawing(self, shape: str | None = None, *, svg: str | None = None, size_mm: float | None = None) -> dict:
+        return self._do("POST", "/drawing", {"shape": shape, "svg": svg, "size_mm": size_mm})
+
+    def run_drawing(self, drawing_id: str) -> dict:
+        return self._do("POST", f"/drawing/{drawing_id}/run")
+
+    def drawing_progress(self, drawing_id: str) -> dict:
+        return self._do("GET", f"/drawing/{drawing_id}")
+
+    # the simulated rig ----------------------------------------------------------------------------
+    def plug(self, label: str, module: str, parent: str, connector: str, omega_deg: float = 0.0) -> dict:
+        return self._do("POST", "/rig/plug", {"label": label, "module": module, "parent": parent,
+                                              "connector": connector, "omega_deg": omega_deg})
+
+    def insert(self, label: str, module: str, parent: str, connector: str) -> dict:
+        return self._do("POST", "/rig/insert", {"label": label, "module": module, "parent": parent, "connector": connector})
+
+    def unplug(self, label: str) -> dict:
+        return self._do("POST", "/rig/unplug", {"label": label})
+
+    def push(self, force: Sequence[float], frame: str = "ee_A") -> dict:
+        """A hand pushing the tip with a constant force (N, base axes); (0, 0, 0) lets go."""
+        return self._do("POST", "/rig/hand", {"frame": frame, "force": list(force)})
+
+    # waiting --------------------------------------------------------------------------------------------
+    def wait(self, condition: Callable[[dict], bool], timeout: float = 30.0, poll: float = 0.02) -> dict:
+        """Poll the state until `condition(state)` holds; raises TimeoutError with the last state."""
+        end = time.monotonic() + timeout
+        while True:
+            s = self.state()
+            if condition(s):
+                return s
+            if time.monotonic() > end:
+                raise TimeoutError(f"condition not met within {timeout:g} s; last state: mode {s['mode']}, t = {s['time']:.3f} s")
+            time.sleep(poll)
+
+    def stream(self, hz: float = 50.0) -> Iterator[dict]:
+        """The WebSocket stream: state messages and events as they come (a generator)."""
+        from websockets.sync.client import connect
+
+        ws_url = self.url.replace("http", "ws", 1) + f"/api/v1/stream?token={self.token}&hz={hz}"
+        with connect(ws_url) as ws:
+            for message in ws:
+                yield json.loads(message)

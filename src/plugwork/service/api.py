@@ -1,0 +1,202 @@
+"""The network API (``/api/v1``), its WebSocket stream, and the web app, over one RobotHost.
+
+Every call but ``health`` needs the token (``Authorization: Bearer`` or ``?token=``); a
+WebSocket upgrade is also refused unless its Origin is this server's own (WebSockets are
+not covered by CORS). Handlers never touch the robot: they hand the host a command and
+await it, so a slow client or a slow request never holds the loop.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import secrets
+from pathlib import Path
+from urllib.parse import urlsplit
+
+from fastapi.exceptions import RequestValidationError
+from fastapi import APIRouter, Depends, FastAPI, HTTPException, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse
+from fastapi.staticfiles import StaticFiles
+
+from .. import __version__
+from .host import RobotHost, sheet_json
+from .modes import Refused
+from .schemas import (DrawingOut, DrawingProgress, DrawingRequest, GainsRequest, HandRequest, ModeRequest, Ok,
+                      PoseRequest, ReferenceRequest, RigModuleRequest, RobotOut, StateOut, TeachOut)
+
+STATIC = Path(__file__).with_name("static")
+#: the stream sends the state this often (Hz)
+STREAM_HZ = 50.0
+
+
+def state_json(host: RobotHost) -> dict:
+    s = host.state
+    job = host.drawings.get(s.drawing) if s.drawing else None
+    return {
+        "mode": s.mode, "reason": s.reason, "time": s.time, "model_version": s.model_version,
+        "q": s.q.tolist(), "v": s.v.tolist(), "tau": s.tau.tolist(),
+        "tips": {name: {"position": p.tolist(), "rotation": R.tolist()} for name, (p, R) in s.tips.items()},
+        "controller": {"mode": s.controller[0], "reason": s.controller[1], "fallbacks": s.controller[2],
+                       "stiffness": list(s.stiffness), "damping_ratio": s.damping_ratio},
+        "loop": {"cycles": s.cycles, "overruns": s.overruns, "period_us_p99": s.period_us_p99},
+        "drawing": None if job is None else {"id": job.id, "progress": min(1.0, (s.time - job.started) / job.timeline.duration)},
+    }
+
+
+def _given_token(headers, query) -> str | None:
+    auth = headers.get("authorization", "")
+    if auth.lower().startswith("bearer "):
+        return auth[7:].strip()
+    return query.get("token")
+
+
+def create_app(host: RobotHost, token: str) -> FastAPI:
+    app = FastAPI(title="plugwork", version=__version__,
+                  description="A running modular robot: its model, its state, and what it may be asked to do.")
+
+    def authorised(request: Request) -> None:
+        given = _given_token(request.headers, request.query_params)
+        if not given or not secrets.compare_digest(given.encode(), token.encode()):
+            raise HTTPException(401, "missing or wrong token (Authorization: Bearer TOKEN, or ?token=TOKEN)")
+
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(request: Request, e: RequestValidationError):
+        # the offending input is left out: it may be NaN, which JSON cannot carry back
+        detail = [{"loc": list(err["loc"]), "msg": err["msg"], "type": err["type"]} for err in e.errors()]
+        return JSONResponse({"detail": detail}, status_code=422)
+
+    @app.exception_handler(Refused)
+    async def _refused(request: Request, e: Refused):
+        body = {"detail": str(e)}
+        if e.status == 409:
+            body["mode"] = host.mode
+        return JSONResponse(body, status_code=e.status)
+
+    async def do(fn, *args):
+        """Run a host call off the event loop (it waits for the robot's loop thread)."""
+        return await asyncio.get_running_loop().run_in_executor(None, fn, *args)
+
+    @app.get("/api/v1/health")
+    async def health() -> dict:
+        return {"ok": True}
+
+    api = APIRouter(prefix="/api/v1", dependencies=[Depends(authorised)])
+
+    @api.get("/robot", response_model=RobotOut)
+    async def robot():
+        return host.describe()
+
+    @api.get("/robot/{kind}", response_class=PlainTextResponse)
+    async def robot_file(kind: str):
+        names = {"urdf": "robot.urdf", "srdf": "robot.srdf", "mjcf": "robot.mjcf.xml", "network": "network.json"}
+        if kind not in names:
+            raise HTTPException(404, f"no file {kind!r}; files: {', '.join(names)}")
+        return PlainTextResponse(host.files()[names[kind]], media_type="application/xml" if kind != "network" else "application/json")
+
+    @api.get("/state", response_model=StateOut)
+    async def state():
+        return state_json(host)
+
+    @api.post("/mode")
+    async def mode(req: ModeRequest) -> dict:
+        return await do(host.set_mode, req.mode)
+
+    @api.put("/controller/gains")
+    async def gains(req: GainsRequest) -> dict:
+        return await do(host.set_gains, req.stiffness, req.damping_ratio)
+
+    @api.post("/pose")
+    async def pose(req: PoseRequest) -> dict:
+        return await do(host.move_joints, req.q, req.home, req.duration)
+
+    @api.post("/reference")
+    async def reference(req: ReferenceRequest) -> dict:
+        return await do(host.move_frame, req.frame, req.position, req.rpy, req.duration)
+
+    @api.post("/teach/record")
+    async def record() -> dict:
+        return await do(host.record)
+
+    @api.get("/teach", response_model=TeachOut)
+    async def teach():
+        return {"points": [{"position": p} for p in host.points()], "sheet": sheet_json(host.sheet) if host.sheet else None}
+
+    @api.post("/teach/sheet")
+    async def sheet() -> dict:
+        return sheet_json(await do(host.make_sheet))
+
+    @api.delete("/teach", response_model=Ok)
+    async def clear():
+        await do(host.clear_points)
+        return {"ok": True}
+
+    @api.post("/drawing", response_model=DrawingOut)
+    async def drawing(req: DrawingRequest):
+        job = await do(host.plan, req.shape, req.svg, req.size_mm)
+        return {"id": job.id, "preview": [s.tolist() for s in job.strokes_on_sheet], "reachable": job.reachable,
+                "reason": job.reason, "duration_s": job.timeline.duration}
+
+    @api.post("/drawing/{job_id}/run")
+    async def run_drawing(job_id: str) -> dict:
+        job = await do(host.run_drawing, job_id)
+        return {"id": job.id, "state": job.state, "duration_s": job.timeline.duration}
+
+    @api.get("/drawing/{job_id}", response_model=DrawingProgress)
+    async def drawing_progress(job_id: str):
+        return await do(host.progress, job_id)
+
+    @api.get("/catalog")
+    async def catalog() -> dict:
+        mods = [{"name": d.name, "kind": d.kind, "type": d.identifier.type, "summary": d.summary,
+                 "input": d.input.name if d.input else None} for d in host.catalog.by_code.values() if not d.is_base]
+        return {"modules": sorted(mods, key=lambda m: m["name"]), "rig": host.rig_layout()}
+
+    @api.post("/rig/hand")  # before /rig/{kind}, which would take it otherwise
+    async def hand(req: HandRequest) -> dict:
+        return await do(host.push, req.frame, req.force)
+
+    @api.post("/rig/{kind}")
+    async def rig(kind: str, req: RigModuleRequest) -> dict:
+        if host.rig is None:
+            raise HTTPException(404, "there is no simulated rig: this robot is on a real bus")
+        if kind not in ("plug", "insert", "unplug"):
+            raise HTTPException(404, f"no rig change {kind!r}: plug, insert or unplug")
+        return await do(host.rig_change, kind, req.label, req.module, req.parent, req.connector, req.omega_deg)
+
+    app.include_router(api)
+
+    @app.websocket("/api/v1/stream")
+    async def stream(ws: WebSocket):
+        given = _given_token(ws.headers, ws.query_params)
+        if not given or not secrets.compare_digest(given.encode(), token.encode()):
+            await ws.close(code=1008, reason="missing or wrong token")
+            return
+        origin = ws.headers.get("origin")
+        if origin is not None and urlsplit(origin).netloc != ws.headers.get("host", ""):
+            await ws.close(code=1008, reason=f"origin {origin} is not this server's")
+            return
+        await ws.accept()
+        rate = min(200.0, max(1.0, float(ws.query_params.get("hz", STREAM_HZ))))
+        seq = max((e["seq"] for e in list(host.events)), default=0)
+        try:
+            while True:
+                for e in host.events_since(seq):
+                    seq = e["seq"]
+                    await ws.send_text(json.dumps(e))
+                await ws.send_text(json.dumps({"type": "state", **state_json(host)}))
+                await asyncio.sleep(1.0 / rate)
+        except (WebSocketDisconnect, RuntimeError):
+            return
+
+    @app.get("/", response_class=HTMLResponse)
+    async def page(request: Request):
+        given = request.query_params.get("token")
+        if not given or not secrets.compare_digest(given.encode(), token.encode()):
+            return HTMLResponse("<h1>plugwork</h1><p>Open the link with its token, as the server printed it: "
+                                "<code>http://HOST:PORT/?token=…</code></p>", status_code=401)
+        return HTMLResponse((STATIC / "index.html").read_text())
+
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    return app
+

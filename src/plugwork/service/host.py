@@ -1,0 +1,583 @@
+"""The robot host: the runtime's loop in its own thread, and the one door into it.
+
+The loop thread owns the robot: it alone touches the runtime, the controller and the
+backend. Everything else hands it a command (a function of the runtime) that it runs at
+the start of a cycle, so mode changes and references take effect at a cycle boundary and
+a refused request leaves the robot as it was. After every cycle it publishes one immutable
+snapshot of the state; readers take the newest one at their own pace and the loop never
+waits for them. A bus change is modelled in a worker while the loop holds the robot.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import sys
+import threading
+import time
+import uuid
+from collections import deque
+from concurrent.futures import Future
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pinocchio as pin
+
+from ..catalog import Catalog
+from ..control import PAPER_STACK, StackSpec
+from ..control.controller import warm_up
+from ..drawing import DrawPlugin, Sheet, TeachPlugin, Unreachable, check_reach, fit, load_drawing, plan_drawing
+from ..drawing.plan import Timeline
+from ..drawing.shapes import Strokes, from_svg
+from ..errors import PlugworkError
+from ..model.ik import check_line
+from ..model.naming import name_modules
+from ..runtime import ControllerPlugin, Runtime
+from ..spatial import transform
+from .modes import Refused, check_transition
+from .motion import MotionPlugin, cartesian_move_duration, joint_move_duration
+
+log = logging.getLogger("plugwork.service")
+
+#: bounds of what a client may ask (the catalog's limits bound the rest)
+MAX_LINEAR_STIFFNESS, MAX_ANGULAR_STIFFNESS = 5000.0, 100.0
+MAX_HAND_FORCE = 100.0  # N
+#: a drawing starts where it was planned: the tip may have moved this much since (m)
+REPLAN_TOLERANCE = 0.002
+
+
+@dataclass(frozen=True)
+class Published:
+    """One cycle's state, as the loop saw it (never mutated after publication)."""
+
+    time: float
+    mode: str
+    reason: str
+    model_version: int
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    tips: dict[str, tuple[np.ndarray, np.ndarray]]  # frame -> (position, rotation)
+    controller: tuple[str, str, int]
+    stiffness: tuple[float, ...]
+    damping_ratio: float
+    cycles: int
+    overruns: int
+    period_us_p99: float
+    drawing: str | None
+
+
+@dataclass
+class DrawingJob:
+    id: str
+    strokes_on_sheet: Strokes
+    sheet: Sheet
+    timeline: Timeline
+    reachable: bool
+    reason: str
+    version: int
+    state: str = "planned"
+    started: float = 0.0
+    actual: np.ndarray | None = field(default=None, repr=False)
+
+
+class RobotHost:
+    def __init__(self, backend, catalog: Catalog, *, rig=None, out: Path | None = None,
+                 mounts: dict[int, float] | None = None, rate_hz: float = 1000.0, watch_hz: float = 5.0,
+                 stack: StackSpec = PAPER_STACK, name: str = "plugwork") -> None:
+        self.control = ControllerPlugin(stack)
+        self.teach = TeachPlugin(self.control)
+        self.draw = DrawPlugin(self.control)
+        self.motion = MotionPlugin(self.control)
+        self.rt = Runtime(backend, catalog, [self.teach, self.draw, self.motion, self.control], rate_hz=rate_hz,
+                          watch_hz=watch_hz, out=out, mounts=mounts, name=name, realtime=True,
+                          rebuild_in_worker=True, spin_s=1e-4)
+        self.catalog = catalog
+        self.rig = rig
+        self.mode, self.reason = "held", ""
+        self.sheet: Sheet | None = None
+        self.drawings: dict[str, DrawingJob] = {}
+        self.events: deque = deque(maxlen=2000)
+        self._seq = 0
+        self._commands: queue.SimpleQueue = queue.SimpleQueue()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.state: Published | None = None
+        self._version = 0
+        self._drawing: DrawingJob | None = None
+        self._p99 = 0.0
+        self._files: dict[int, dict[str, str]] = {}
+
+    # life cycle ---------------------------------------------------------------------------------
+    def start(self) -> "RobotHost":
+        """Discover, start the plugins held, and run the loop thread."""
+        warm_up()
+        sys.setswitchinterval(2e-4)  # the loop thread must get the interpreter back quickly
+        self.rt.start()
+        self._enter("held", "")
+        self._version = self.rt.version
+        self._bind_tips()
+        self._publish()
+        self._event("started", dof=self.rt.robot.dof, model_version=self.rt.version)
+        self._thread = threading.Thread(target=self._loop, name="plugwork-loop", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Hold the robot, then stop the loop (and the rebuild worker)."""
+        if self._thread is None:
+            return
+        try:
+            self.call(lambda rt: self._enter("held", "stopping"), timeout=2.0)
+        except Exception:  # the loop may already be gone; stopping must still finish
+            pass
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+        self._thread = None
+        self.rt.stop()
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    # the one door -------------------------------------------------------------------------------
+    def submit(self, fn: Callable[[Runtime], Any]) -> Future:
+        """Run `fn(runtime)` in the loop thread at the start of the next cycle."""
+        future: Future = Future()
+        if not self.running:
+            future.set_exception(Refused("the robot's loop is not running", 503))
+        else:
+            self._commands.put((fn, future))
+        return future
+
+    def call(self, fn: Callable[[Runtime], Any], timeout: float = 5.0):
+        return self.submit(fn).result(timeout)
+
+    # the loop -------------------------------------------------------------------------------------
+    def _loop(self) -> None:
+        rt = self.rt
+        while not self._stop.is_set():
+            self._drain()
+            n, holding = len(rt.reconfigurations), rt.holding
+            try:
+                rt.cycle()
+            except Exception as e:  # a defect: hold the robot, say so, keep the loop alive
+                log.exception("cycle failed")
+                self._enter("fault", f"internal error in the loop: {type(e).__name__}: {e}")
+                self._event("fault", reason=self.reason)
+                time.sleep(rt.period)
+                continue
+            self._observe(n, holding)
+            self._publish()
+
+    def _drain(self) -> None:
+        while True:
+            try:
+                fn, future = self._commands.get_nowait()
+            except queue.Empty:
+                return
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                future.set_result(fn(self.rt))
+            except BaseException as e:
+                future.set_exception(e)
+
+    def _observe(self, n_before: int, was_holding: bool) -> None:
+        rt = self.rt
+        if rt.holding and not was_holding:
+            self._enter("held", rt.hold_reason)
+            self._event("held", reason=rt.hold_reason)
+        for rec in rt.reconfigurations[n_before:]:
+            if rec.ok:
+                self._version = rt.version
+                self._bind_tips()
+                self._enter("held", "")
+                self._event("reconfigured", dof=rec.dof_after, dof_before=rec.dof_before, model_version=rt.version,
+                            phases_ms=rec.phases_ms, folder=str(rec.folder) if rec.folder else None)
+            else:
+                self._enter("fault", rec.reason)
+                self._event("fault", reason=rec.reason)
+        job = self._drawing
+        if job is not None and self.mode == "drawing":
+            if self.draw.aborted:
+                job.state = "aborted"
+                self._drawing = None
+                self._enter("held", self.draw.aborted)
+                self._event("refused", reason=self.draw.aborted)
+            elif self.draw.done:
+                job.state = "done"
+                self._drawing = None
+                self.mode, self.reason = "running", ""
+                self._event("drawing_done", id=job.id, **self._errors(job))
+        if rt.stats.cycles % 250 == 0 and rt.stats.period_s:
+            recent = np.fromiter((rt.stats.period_s[-k] for k in range(1, min(2000, len(rt.stats.period_s)) + 1)), float)
+            self._p99 = float(np.percentile(recent, 99) * 1e6)
+
+    def _bind_tips(self) -> None:
+        robot = self.rt.robot
+        self._model = robot.dynamics.model
+        self._data = self._model.createData()
+        self._tip_ids = {c.tip: robot.dynamics.frame_id(c.tip) for c in robot.chains}
+
+    def _publish(self) -> None:
+        rt, api = self.rt, self.rt.api
+        pin.framesForwardKinematics(self._model, self._data, api.q)
+        tips = {name: (self._data.oMf[i].translation.copy(), self._data.oMf[i].rotation.copy())
+                for name, i in self._tip_ids.items()}
+        ctl = self.control.controller
+        st = ctl.status
+        k, z = ctl.gains()
+        self.state = Published(
+            rt.time, self.mode, self.reason, self._version, api.q.copy(), api.v.copy(), api.tau.copy(), tips,
+            (("held" if rt.holding else "gravity") if (rt.holding or self.control.gravity_only) else st.mode,
+             rt.hold_reason if rt.holding else st.reason, st.fallbacks),
+            k, z, rt.stats.cycles, rt.stats.overruns, self._p99,
+            self._drawing.id if self._drawing else None,
+        )
+
+    def _event(self, kind: str, **data) -> None:
+        self._seq += 1
+        self.events.append({"type": "event", "event": kind, "seq": self._seq, "time": self.rt.time, **data})
+
+    def events_since(self, seq: int) -> list[dict]:
+        return [e for e in list(self.events) if e["seq"] > seq]
+
+    # modes (loop thread) --------------------------------------------------------------------------
+    def _enter(self, mode: str, reason: str) -> None:
+        rt = self.rt
+        if self.mode == "drawing" and mode != "drawing":
+            self.draw.timeline = None
+            if self._drawing is not None:
+                self._drawing.state = "aborted"
+                self._drawing = None
+        if self.mode == "teaching" and mode != "teaching":
+            self.teach.active = False
+        self.motion.clear()
+        if mode in ("held", "fault"):
+            self.control.free(ControllerPlugin.HOLD_DAMPING)
+        elif mode == "teaching":
+            self.teach.begin(rt)
+        elif mode == "running" and (self.control.gravity_only or self.mode != "running"):
+            self.control.resume(rt)
+        self.mode, self.reason = mode, reason
+
+    def set_mode(self, mode: str) -> dict:
+        def fn(rt):
+            check_transition(self.mode, mode)
+            if rt.holding:
+                raise Refused(f"the robot is held by the runtime: {rt.hold_reason}")
+            if mode != self.mode:
+                self._enter(mode, "")
+                self._event("mode", mode=mode)
+            return {"mode": self.mode}
+        return self.call(fn)
+
+    def _require(self, *modes: str) -> None:
+        if self.mode not in modes:
+            raise Refused(f"the robot is {self.mode}: this needs it {' or '.join(modes)}")
+
+    # motions ----------------------------------------------------------------------------------------
+    def set_gains(self, stiffness, damping_ratio: float) -> dict:
+        k = np.asarray(stiffness, float)
+        if np.any(k < 0) or np.any(k[:3] > MAX_LINEAR_STIFFNESS) or np.any(k[3:] > MAX_ANGULAR_STIFFNESS) or not k.any():
+            raise Refused(f"stiffness: each of x, y, z within 0..{MAX_LINEAR_STIFFNESS:g} N/m, roll, pitch, yaw within "
+                          f"0..{MAX_ANGULAR_STIFFNESS:g} N m/rad, and one at least above 0", 422)
+        current = np.asarray(self.control.controller.gains()[0])
+        if (current > 0).tolist() != (k > 0).tolist():
+            raise Refused("stiffness: an axis cannot be freed or bound while the robot runs (0 must stay 0, "
+                          "and a held axis above 0)", 422)
+
+        def fn(rt):
+            self.motion.set_gains(rt, k, damping_ratio)
+            self._event("gains", stiffness=k.tolist(), damping_ratio=damping_ratio)
+            return {"stiffness": k.tolist(), "damping_ratio": damping_ratio}
+        return self.call(fn)
+
+    def move_joints(self, q: list[float] | None, home: bool, duration: float | None) -> dict:
+        robot = self.rt.robot
+        if home == (q is not None):
+            raise Refused("give either q or home: true", 422)
+        target = robot.q_home if home else np.asarray(q, float)
+        if len(target) != robot.dof:
+            raise Refused(f"q: the robot has {robot.dof} joints, got {len(target)} values", 422)
+        for j, x in zip(robot.joints, target):
+            if not j.lower <= x <= j.upper:
+                raise Refused(f"q: {j.name} = {x:g} is outside its limits [{j.lower:g}, {j.upper:g}]", 422)
+        vel = np.array([j.velocity for j in robot.joints])
+        acc = np.array([j.acceleration for j in robot.joints])
+        version = self.rt.version
+
+        def fn(rt):
+            self._require("running")
+            if rt.version != version:
+                raise Refused("the robot changed while the request was on its way; ask again")
+            shortest = joint_move_duration(target - rt.api.q, vel, acc)
+            if duration is not None and duration < shortest:
+                raise Refused(f"duration: {duration:g} s is too short within the joint limits; at least {shortest:.2f} s", 422)
+            T = duration or shortest
+            self.motion.move_joints(rt, target, T)
+            return {"duration_s": T, "q": target.tolist()}
+        return self.call(fn)
+
+    def move_frame(self, frame: str, position, rpy, duration: float | None) -> dict:
+        robot = self.rt.robot
+        tips = [c.tip for c in robot.chains]
+        if frame not in self.control.controller.frames:
+            raise Refused(f"frame: {frame!r} is not a task frame of this robot; its task frames: {', '.join(tips)}", 422)
+        state = self.state
+        ref = self.control.controller.reference(frame).pose.copy()
+        goal = ref.copy()
+        goal[:3, 3] = position
+        if rpy is not None:
+            goal = transform(position, rpy)
+        try:
+            check_line(robot, frame, ref[:3, 3], goal[:3, 3], goal[:3, 2] if rpy is not None else None, q0=state.q)
+        except PlugworkError as e:
+            raise Refused(str(e), 422) from None
+        angle = float(np.linalg.norm(pin.log3(goal[:3, :3] @ ref[:3, :3].T)))
+        shortest = cartesian_move_duration(float(np.linalg.norm(goal[:3, 3] - ref[:3, 3])), angle)
+        if duration is not None and duration < shortest:
+            raise Refused(f"duration: {duration:g} s is too short for the speed limits; at least {shortest:.2f} s", 422)
+        version = self.rt.version
+
+        def fn(rt):
+            self._require("running")
+            if rt.version != version:
+                raise Refused("the robot changed while the request was on its way; ask again")
+            self.motion.move_frame(rt, frame, goal, duration or shortest)
+            return {"duration_s": duration or shortest}
+        return self.call(fn)
+
+    # teaching ---------------------------------------------------------------------------------------
+    def record(self) -> dict:
+        def fn(rt):
+            self._require("teaching")
+            p = self.teach.record(rt)
+            self._event("recorded", position=p.tolist(), count=len(self.teach.recorded))
+            return {"position": p.tolist()}
+        return self.call(fn)
+
+    def points(self) -> list[list[float]]:
+        return [p.tolist() for p in list(self.teach.recorded)]
+
+    def make_sheet(self) -> Sheet:
+        def fn(rt):
+            try:
+                sheet = self.teach.sheet()
+            except PlugworkError as e:
+                raise Refused(str(e), 422) from None
+            self.sheet = sheet
+            self._event("sheet", **sheet_json(sheet))
+            return sheet
+        return self.call(fn)
+
+    def clear_points(self) -> None:
+        self.call(lambda rt: self.teach.clear())
+
+    # drawing ------------------------------------------------------------------------------------------
+    def plan(self, shape: str | None, svg: str | None, size_mm: float | None) -> DrawingJob:
+        """Plan a drawing on the taught sheet from where the tip is now, and check that the
+        current robot reaches all of it (off the loop: nothing moves)."""
+        if (shape is None) == (svg is None):
+            raise Refused("give either shape or svg", 422)
+        sheet = self.sheet
+        if sheet is None:
+            raise Refused("no sheet: teach three points (origin, +x, +y) and make a sheet first", 409)
+        try:
+            strokes = load_drawing(shape) if shape else _svg_strokes(svg)
+        except PlugworkError as e:
+            raise Refused(f"{'shape' if shape else 'svg'}: {e}", 422) from None
+        placed = fit(strokes, sheet)
+        if size_mm is not None:
+            placed = _shrink(placed, sheet, size_mm / 1e3)
+        job = self._plan_job(placed, sheet, uuid.uuid4().hex[:12])
+        self.drawings[job.id] = job
+        while len(self.drawings) > 20:
+            self.drawings.pop(next(iter(self.drawings)))
+        return job
+
+    def _plan_job(self, placed: Strokes, sheet: Sheet, job_id: str) -> DrawingJob:
+        state = self.state
+        robot = self.rt.robot
+        frame = self.draw.frame
+        start = np.eye(4)
+        start[:3, :3], start[:3, 3] = state.tips[frame][1], state.tips[frame][0]
+        timeline = plan_drawing(sheet, placed, start, self.rt.period)
+        reachable, reason = True, ""
+        try:
+            check_reach(robot, frame, timeline, state.q, sheet)
+        except Unreachable as e:
+            reachable, reason = False, str(e)
+        return DrawingJob(job_id, placed, sheet, timeline, reachable, reason, state.model_version)
+
+    def run_drawing(self, job_id: str) -> DrawingJob:
+        job = self.drawings.get(job_id)
+        if job is None:
+            raise Refused(f"no drawing {job_id!r}", 404)
+        if self.mode != "running":
+            raise Refused(f"the robot is {self.mode}: a drawing runs from running")
+        fresh = self._plan_job(job.strokes_on_sheet, job.sheet, job.id)  # from where the tip is now
+        if not fresh.reachable:
+            raise Refused(fresh.reason, 422)
+        start = fresh.timeline.position[0].copy()
+        frame = self.draw.frame
+
+        def fn(rt):
+            self._require("running")
+            if rt.version != fresh.version:
+                raise Refused("the robot changed since the drawing was planned; plan it again")
+            if np.linalg.norm(self.state.tips[frame][0] - start) > REPLAN_TOLERANCE:
+                raise Refused("the robot moved since the drawing was planned; run it again")
+            self.motion.clear()
+            self.draw.begin(rt, fresh.timeline)
+            fresh.state, fresh.started = "running", rt.time
+            fresh.actual = self.draw.actual
+            self.drawings[job.id] = fresh
+            self._drawing = fresh
+            self.mode, self.reason = "drawing", ""
+            self._event("drawing", id=job.id, duration_s=fresh.timeline.duration)
+            return fresh
+        return self.call(fn)
+
+    def progress(self, job_id: str) -> dict:
+        job = self.drawings.get(job_id)
+        if job is None:
+            raise Refused(f"no drawing {job_id!r}", 404)
+        tl = job.timeline
+        done = 0.0
+        if job.state == "running":
+            done = min(1.0, (self.rt.time - job.started) / tl.duration)
+        elif job.state == "done":
+            done = 1.0
+        ref, act = _on_sheet(job)
+        return {"id": job.id, "state": job.state, "progress": done, "reference": ref, "actual": act,
+                "reason": job.reason if not job.reachable else "", **self._errors(job)}
+
+    @staticmethod
+    def _errors(job: DrawingJob) -> dict:
+        if job.actual is None:
+            return {"max_xy_error_mm": None, "rms_xy_error_mm": None}
+        mask = job.timeline.pen_down & ~np.isnan(job.actual[:, 0])
+        if not mask.any():
+            return {"max_xy_error_mm": None, "rms_xy_error_mm": None}
+        err = np.linalg.norm(job.sheet.to_sheet(job.actual[mask]) - job.sheet.to_sheet(job.timeline.position[mask]), axis=1)
+        return {"max_xy_error_mm": float(err.max() * 1e3), "rms_xy_error_mm": float(np.sqrt(np.mean(err**2)) * 1e3)}
+
+    # the simulated rig --------------------------------------------------------------------------------
+    def rig_change(self, kind: str, label: str, module=None, parent=None, connector=None, omega_deg=0.0) -> dict:
+        if self.rig is None:
+            raise Refused("there is no simulated rig: this robot is on a real bus", 404)
+        try:
+            apply = self.rig.prepare(kind, label, module, parent, connector, omega_deg)  # the costly part, here
+        except PlugworkError as e:
+            raise Refused(str(e), 422) from None
+
+        def fn(rt):
+            apply()
+            self._event("rig", change=kind, label=label, module=module, parent=parent, connector=connector)
+            return {"ok": True}
+        return self.call(fn)
+
+    def push(self, frame: str, force) -> dict:
+        if self.rig is None:
+            raise Refused("there is no simulated rig: this robot is on a real bus", 404)
+        f = np.asarray(force, float)
+        if np.linalg.norm(f) > MAX_HAND_FORCE:
+            raise Refused(f"force: at most {MAX_HAND_FORCE:g} N", 422)
+        if frame not in [c.tip for c in self.rt.robot.chains]:
+            raise Refused(f"frame: {frame!r} is not a chain tip of this robot", 422)
+
+        def fn(rt):
+            self.rig.push(frame, None if not f.any() else f)
+            return {"ok": True}
+        return self.call(fn)
+
+    # what the API reads ---------------------------------------------------------------------------------
+    def files(self) -> dict[str, str]:
+        robot, version = self.rt.robot, self.rt.version
+        if version not in self._files:
+            self._files = {version: robot.files()}
+        return self._files[version]
+
+    def describe(self) -> dict:
+        robot = self.rt.robot
+        names = name_modules(robot.modules).module
+        net = robot.network_json()["slaves"]
+        modules = [
+            {"label": names[m.index], "module": m.description.name, "kind": m.description.kind,
+             "type": m.description.identifier.type, "serial": m.serial, "positions": list(m.slaves),
+             "parent": names[m.parent] if m.parent is not None else None, "connector": m.connector,
+             "omega_deg": float(np.degrees(m.omega))}
+            for m in robot.modules.modules
+        ]
+        return {
+            "model_version": self.rt.version,
+            "dof": robot.dof,
+            "chains": [{"name": c.name, "tip": c.tip, "joints": list(c.joints), "tool": c.tool_kind} for c in robot.chains],
+            "joints": [{"name": j.name, "serial": j.serial, "lower": j.lower, "upper": j.upper, "velocity": j.velocity,
+                        "effort": j.effort} for j in robot.joints],
+            "modules": modules,
+            "network": [{"position": s["position"], "parent": s["parent"], "parent_port": s["parent_port"],
+                         "open_ports": s["open_ports"], "product_code": s["product_code"], "serial": s["serial"],
+                         "module": s["module"]} for s in net],
+            "bodies": [{"name": b.name, "module": b.module, "mass": b.mass} for b in robot.bodies.bodies],
+            "edges": [{"name": e.name, "kind": e.kind, "parent": e.parent, "child": e.child} for e in robot.bodies.edges],
+            "home": robot.q_home.tolist(),
+        }
+
+    def rig_layout(self) -> dict:
+        """The simulated rig as the person sees it: its modules (by their labels) and the free
+        connectors where a module can be plugged now (for the build panel)."""
+        if self.rig is None:
+            return {"modules": [], "free_connectors": []}
+        asm = self.rig.assembly
+        used = {(m.parent, m.connector) for m in asm.modules if m.parent}
+        free = []
+        for m in asm.modules:
+            for c in self.rig.catalog.by_name(m.module).outputs:
+                if (m.name, c.name) not in used:
+                    free.append({"parent": m.name, "connector": c.name, "module": m.module})
+        modules = [{"label": m.name, "module": m.module, "parent": m.parent, "connector": m.connector,
+                    "serial": asm.serial_of(i)} for i, m in enumerate(asm.modules)]
+        return {"modules": modules, "free_connectors": free}
+
+
+def sheet_json(sheet: Sheet) -> dict:
+    return {"origin": sheet.origin.tolist(), "x": sheet.x.tolist(), "y": sheet.y.tolist(), "z": sheet.z.tolist(),
+            "width": sheet.width, "height": sheet.height}
+
+
+def _svg_strokes(text: str) -> Strokes:
+    import tempfile
+
+    with tempfile.NamedTemporaryFile("w", suffix=".svg", delete=True) as fh:
+        fh.write(text)
+        fh.flush()
+        return from_svg(fh.name)
+
+
+def _shrink(placed: Strokes, sheet: Sheet, size: float) -> Strokes:
+    allp = np.vstack(placed)
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    scale = min(1.0, size / float(np.max(hi - lo)))
+    centre = np.array([sheet.width, sheet.height]) / 2
+    return [(s - (lo + hi) / 2) * scale + centre for s in placed]
+
+
+def _on_sheet(job: DrawingJob, most: int = 2000) -> tuple[list, list]:
+    tl = job.timeline
+    step = max(1, len(tl.position) // most)
+    idx = np.arange(0, len(tl.position), step)
+    down = tl.pen_down[idx]
+    ref = job.sheet.to_sheet(tl.position[idx])
+    ref = np.where(down[:, None], ref, np.nan)
+    act = np.full_like(ref, np.nan)
+    if job.actual is not None:
+        a = job.actual[idx]
+        ok = down & ~np.isnan(a[:, 0])
+        act[ok] = job.sheet.to_sheet(a[ok])
+    clean = lambda xy: [[None, None] if np.isnan(p[0]) else [float(p[0]), float(p[1])] for p in xy]  # noqa: E731
+    return clean(ref), clean(act)

@@ -1,0 +1,34 @@
+"""The application's state machine: which mode the robot is in and where it may go next.
+
+``held`` is where it starts and where every reconfiguration and fault returns it; a
+transition the table does not allow is refused and leaves everything as it was.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+Mode = Literal["held", "running", "teaching", "drawing", "fault"]
+
+#: mode -> modes a request may move it to (``drawing`` is entered by running a drawing)
+ALLOWED: dict[str, frozenset[str]] = {
+    "held": frozenset({"held", "running", "teaching"}),
+    "running": frozenset({"held", "running", "teaching", "drawing"}),
+    "teaching": frozenset({"held", "running", "teaching"}),
+    "drawing": frozenset({"held", "running"}),
+    "fault": frozenset({"held"}),
+}
+
+
+class Refused(Exception):
+    """A request the robot's current state does not allow; `status` is the HTTP code."""
+
+    def __init__(self, message: str, status: int = 409) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+def check_transition(current: str, target: str) -> None:
+    if target not in ALLOWED[current]:
+        allowed = ", ".join(sorted(ALLOWED[current]))
+        raise Refused(f"the robot is {current}: it cannot go to {target} from there (allowed: {allowed})")

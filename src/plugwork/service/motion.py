@@ -1,0 +1,153 @@
+"""Smooth motions the application asks for: a joint pose, a Cartesian reference, new gains.
+
+Every motion is a minimum-jerk profile within the catalog's limits, fed to the controller
+one sample per cycle, so a request never makes the torque jump.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..runtime import ControllerPlugin, Plugin, Runtime
+
+#: joint moves use this fraction of each joint's velocity and acceleration limits
+JOINT_SPEED_SCALE = 0.5
+#: Cartesian references move at most this fast (m/s, m/s², rad/s)
+CARTESIAN_SPEED, CARTESIAN_ACCEL, ANGULAR_SPEED = 0.2, 0.8, 0.8
+#: gains change over this long (s)
+GAIN_RAMP_S = 0.3
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def min_jerk(s: float) -> tuple[float, float, float]:
+    """s(τ), ds/dτ, d²s/dτ² of the minimum-jerk profile for τ in [0, 1]."""
+    s = min(max(s, 0.0), 1.0)
+    return 10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4, 60 * s - 180 * s**2 + 120 * s**3
+
+
+def joint_move_duration(dq: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> float:
+    """The shortest min-jerk time for which every joint stays within the scaled limits."""
+    d = np.abs(dq)
+    t = np.maximum(1.875 * d / (JOINT_SPEED_SCALE * velocity), np.sqrt(5.774 * d / (JOINT_SPEED_SCALE * acceleration)))
+    return float(max(t.max(initial=0.0), 0.2))
+
+
+def cartesian_move_duration(dp: float, dangle: float) -> float:
+    return float(max(1.875 * dp / CARTESIAN_SPEED, np.sqrt(5.774 * dp / CARTESIAN_ACCEL), 1.875 * dangle / ANGULAR_SPEED, 0.2))
+
+
+@dataclass
+class _JointMove:
+    start: float
+    duration: float
+    q0: np.ndarray
+    q1: np.ndarray
+
+
+@dataclass
+class _CartesianMove:
+    frame: str
+    start: float
+    duration: float
+    p0: np.ndarray
+    p1: np.ndarray
+    R0: np.ndarray
+    axis_angle: np.ndarray  # rotation from R0 to R1, in base axes (R1 = exp(w) R0)
+
+
+@dataclass
+class _GainRamp:
+    start: float
+    k0: np.ndarray
+    k1: np.ndarray
+    z0: float
+    z1: float
+
+
+class MotionPlugin(Plugin):
+    """Runs before the controller each cycle and moves its references."""
+
+    def __init__(self, control: ControllerPlugin) -> None:
+        self.control = control
+        self.joint: _JointMove | None = None
+        self.cartesian: dict[str, _CartesianMove] = {}
+        self.ramp: _GainRamp | None = None
+
+    @property
+    def moving(self) -> bool:
+        return self.joint is not None or bool(self.cartesian)
+
+    def clear(self) -> None:
+        self.joint, self.cartesian = None, {}
+
+    def start(self, rt: Runtime) -> None:
+        self._bind(rt)
+
+    def reshape(self, rt: Runtime) -> None:
+        self.clear()
+        self._bind(rt)
+
+    def _bind(self, rt: Runtime) -> None:
+        self.model = rt.robot.dynamics.model
+        self.data = self.model.createData()
+
+    # requests (called in the loop thread, between cycles) ----------------------------------
+    def move_joints(self, rt: Runtime, q1: np.ndarray, duration: float) -> None:
+        self.cartesian = {}
+        self.joint = _JointMove(rt.time, duration, rt.api.q.copy(), np.array(q1, float))
+
+    def move_frame(self, rt: Runtime, frame: str, pose: np.ndarray, duration: float) -> None:
+        self.joint = None
+        ref = self.control.controller.reference(frame).pose
+        R0 = ref[:3, :3].copy()
+        w = pin.log3(pose[:3, :3] @ R0.T)
+        self.cartesian[frame] = _CartesianMove(frame, rt.time, duration, ref[:3, 3].copy(), pose[:3, 3].copy(), R0, w)
+
+    def set_gains(self, rt: Runtime, stiffness: np.ndarray, damping_ratio: float) -> None:
+        k0, z0 = self.control.controller.gains()
+        self.ramp = _GainRamp(rt.time, np.array(k0, float), np.array(stiffness, float), z0, damping_ratio)
+
+    # every cycle -------------------------------------------------------------------------------
+    def run(self, rt: Runtime, t: float) -> None:
+        ctl = self.control.controller
+        if self.ramp is not None:
+            r = self.ramp
+            s = min(1.0, (t - r.start) / GAIN_RAMP_S)
+            if s >= 1.0 or rt.stats.cycles % 10 == 0:  # rebinding tasks costs; 30 steps are smooth enough
+                ctl.set_gains(r.k0 + s * (r.k1 - r.k0), r.z0 + s * (r.z1 - r.z0))
+            if s >= 1.0:
+                self.ramp = None
+        if self.control.gravity_only:
+            return
+        if self.joint is not None:
+            self._joint_step(ctl, t)
+        for frame, m in list(self.cartesian.items()):
+            tau = (t - m.start) / m.duration
+            s, ds, dds = min_jerk(tau)
+            dp = m.p1 - m.p0
+            R = pin.exp3(s * m.axis_angle) @ m.R0
+            ctl.track(frame, m.p0 + s * dp, ds / m.duration * dp, dds / m.duration**2 * dp,
+                      R, ds / m.duration * m.axis_angle, dds / m.duration**2 * m.axis_angle)
+            if tau >= 1.0:
+                del self.cartesian[frame]
+
+    def _joint_step(self, ctl, t: float) -> None:
+        m = self.joint
+        tau = (t - m.start) / m.duration
+        s, ds, dds = min_jerk(tau)
+        dq = m.q1 - m.q0
+        q, v, a = m.q0 + s * dq, ds / m.duration * dq, dds / m.duration**2 * dq
+        ctl.set_posture(q)
+        pin.forwardKinematics(self.model, self.data, q, v, a)
+        pin.updateFramePlacements(self.model, self.data)
+        for task in ctl.cartesian_tasks:
+            oMf = self.data.oMf[task.frame_id]
+            vel = pin.getFrameVelocity(self.model, self.data, task.frame_id, _LWA)
+            acc = pin.getFrameClassicalAcceleration(self.model, self.data, task.frame_id, _LWA)
+            ctl.track(task.frame, oMf.translation, vel.linear, acc.linear, oMf.rotation, vel.angular, acc.angular)
+        if tau >= 1.0:
+            self.joint = None

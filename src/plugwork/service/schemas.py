@@ -1,0 +1,189 @@
+"""The service's contract: every request and answer of ``/api/v1``, typed.
+
+Requests forbid unknown fields and non-finite numbers, so bad input is a 422 that names
+the field, before anything reaches the robot.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..limits import MAX_SVG_BYTES
+
+Vec3 = tuple[float, float, float]
+
+
+class Request(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class ModeRequest(Request):
+    mode: Literal["running", "held", "teaching"]
+
+
+class GainsRequest(Request):
+    stiffness: tuple[float, float, float, float, float, float] = Field(
+        description="x, y, z (N/m, each 0..5000) and roll, pitch, yaw (N m/rad, each 0..100)")
+    damping_ratio: float = Field(ge=0.1, le=2.0)
+
+
+class PoseRequest(Request):
+    q: list[float] | None = Field(None, max_length=1000, description="joint positions (rad or m), in the robot's joint order")
+    home: bool = False
+    duration: float | None = Field(None, gt=0, le=60, description="s; default: the shortest within the limits")
+
+
+class ReferenceRequest(Request):
+    frame: str = Field(max_length=64)
+    position: Vec3 = Field(description="m, base frame")
+    rpy: Vec3 | None = Field(None, description="rad, base frame; default: keep the orientation")
+    duration: float | None = Field(None, gt=0, le=60)
+
+
+class DrawingRequest(Request):
+    shape: str | None = Field(None, max_length=64, description="a built-in drawing")
+    svg: str | None = Field(None, max_length=MAX_SVG_BYTES, description="the text of an SVG file")
+    size_mm: float | None = Field(None, gt=5, le=2000, description="largest side on the sheet (default: fill it)")
+
+
+class RigModuleRequest(Request):
+    label: str = Field(pattern=r"^[A-Za-z0-9_\-]{1,64}$")
+    module: str | None = Field(None, max_length=64)
+    parent: str | None = Field(None, max_length=64)
+    connector: str | None = Field(None, max_length=64)
+    omega_deg: float = Field(0.0, ge=-360, le=360)
+
+
+class HandRequest(Request):
+    frame: str = Field("ee_A", max_length=64)
+    force: Vec3 = Field(description="N, base frame; (0, 0, 0) lets go")
+
+
+class Ok(BaseModel):
+    ok: bool = True
+
+
+class ChainOut(BaseModel):
+    name: str
+    tip: str
+    joints: list[str]
+    tool: str | None
+
+
+class JointOut(BaseModel):
+    name: str
+    serial: int
+    lower: float
+    upper: float
+    velocity: float
+    effort: float
+
+
+class ModuleOut(BaseModel):
+    label: str
+    module: str
+    kind: str
+    type: str
+    serial: int
+    positions: list[int]
+    parent: str | None
+    connector: str | None
+    omega_deg: float
+
+
+class SlaveOut(BaseModel):
+    position: int
+    parent: int
+    parent_port: int | None
+    open_ports: list[int]
+    product_code: int
+    serial: int
+    module: str
+
+
+class BodyOut(BaseModel):
+    name: str
+    module: str
+    mass: float
+
+
+class EdgeOut(BaseModel):
+    name: str
+    kind: str
+    parent: str
+    child: str
+
+
+class RobotOut(BaseModel):
+    model_version: int
+    dof: int
+    chains: list[ChainOut]
+    joints: list[JointOut]
+    modules: list[ModuleOut]
+    network: list[SlaveOut]
+    bodies: list[BodyOut]
+    edges: list[EdgeOut]
+    home: list[float]
+
+
+class TipOut(BaseModel):
+    position: list[float]
+    rotation: list[list[float]]
+
+
+class ControllerOut(BaseModel):
+    mode: str
+    reason: str
+    fallbacks: int
+    stiffness: list[float]
+    damping_ratio: float
+
+
+class LoopOut(BaseModel):
+    cycles: int
+    overruns: int
+    period_us_p99: float
+
+
+class StateOut(BaseModel):
+    mode: str
+    reason: str
+    time: float
+    model_version: int
+    q: list[float]
+    v: list[float]
+    tau: list[float]
+    tips: dict[str, TipOut]
+    controller: ControllerOut
+    loop: LoopOut
+    drawing: dict | None = None
+
+
+class TeachPoint(BaseModel):
+    position: list[float]
+
+
+class TeachOut(BaseModel):
+    points: list[TeachPoint]
+    sheet: dict | None = None
+
+
+class DrawingOut(BaseModel):
+    id: str
+    preview: list[list[list[float]]] = Field(description="strokes on the sheet, each a list of [x, y] (m)")
+    reachable: bool
+    reason: str
+    duration_s: float
+
+
+class DrawingProgress(BaseModel):
+    id: str
+    state: Literal["planned", "running", "done", "aborted"]
+    progress: float
+    reference: list[list[float | None]] = Field(description="[x, y] on the sheet (m), decimated; [null, null] while the pen is up")
+    actual: list[list[float | None]]
+    max_xy_error_mm: float | None
+    rms_xy_error_mm: float | None
+    reason: str = ""

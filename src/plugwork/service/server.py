@@ -1,0 +1,77 @@
+"""`plugwork serve`: the runtime and its HTTP + WebSocket server in one process."""
+
+from __future__ import annotations
+
+import os
+import secrets
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..catalog import Catalog
+from .host import RobotHost
+
+ENV_TOKEN = "PLUGWORK_TOKEN"
+
+
+@dataclass
+class ServeOptions:
+    host: str = "127.0.0.1"
+    port: int = 8321
+    token: str | None = None
+    out: Path | None = None
+    rate_hz: float = 1000.0
+    watch_hz: float = 5.0
+
+
+def make_token(given: str | None) -> str:
+    token = given or os.environ.get(ENV_TOKEN) or secrets.token_urlsafe(24)
+    if len(token) < 8:
+        from ..errors import PlugworkError
+
+        raise PlugworkError("--token: at least 8 characters (it is all that stands between the network and the robot)")
+    return token
+
+
+def host_for(example: str | None, bus: str | None, catalog: Catalog, opts: ServeOptions, mounts: dict[int, float]) -> RobotHost:
+    """A simulated rig of an example (arm4_pen by default) or of an assembly file, or a real bus."""
+    from ..bus.assembly import load_assembly
+    from ..bus.virtual import mounts_of
+    from ..errors import PlugworkError
+    from ..examples import load_example
+    from ..sim import PlantConfig
+    from ..sim.rig import VirtualRig
+
+    if bus and bus.startswith("soem:"):
+        from ..bus.soem import SoemBackend
+
+        backend = SoemBackend(bus.partition(":")[2])
+        return RobotHost(backend, catalog, out=opts.out, mounts=mounts, rate_hz=opts.rate_hz, watch_hz=opts.watch_hz)
+    if bus and not bus.startswith("virtual:"):
+        raise PlugworkError(f"--bus {bus!r}: expected virtual:ASSEMBLY.yaml or soem:IFNAME")
+    assembly = load_assembly(bus.partition(":")[2]) if bus else load_example(example or "arm4_pen")
+    rig = VirtualRig(assembly, catalog, PlantConfig(rate_hz=opts.rate_hz))
+    return RobotHost(rig, catalog, rig=rig, out=opts.out, mounts={**mounts_of(assembly), **mounts},
+                     rate_hz=opts.rate_hz, watch_hz=opts.watch_hz)
+
+
+def serve(host: RobotHost, opts: ServeOptions, token: str) -> None:
+    """Start the robot, serve until Ctrl-C, then hold the robot and stop the loop."""
+    import uvicorn
+
+    from .api import create_app
+
+    if opts.host not in ("127.0.0.1", "localhost", "::1"):
+        print(f"plugwork: warning: serving on {opts.host}: anyone who can reach it and has the token can move the robot",
+              file=sys.stderr)
+    host.start()
+    app = create_app(host, token)
+    config = uvicorn.Config(app, host=opts.host, port=opts.port, log_level="warning", lifespan="off")
+    server = uvicorn.Server(config)
+    shown = f"[{opts.host}]" if ":" in opts.host else opts.host
+    print(f"plugwork: {host.rt.robot.dof}-DOF robot, serving at http://{shown}:{opts.port}/?token={token}", flush=True)
+    try:
+        server.run()
+    finally:
+        host.stop()
+        print("plugwork: robot held, loop stopped", flush=True)

@@ -1,0 +1,327 @@
+"""The application level: the API over a running robot, its state machine, its stream."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+from starlette.websockets import WebSocketDisconnect
+
+from plugwork.examples import load_example
+from plugwork.service.api import create_app
+from plugwork.service.host import RobotHost
+from plugwork.service.modes import ALLOWED, Refused, check_transition
+from plugwork.sim import PlantConfig
+from plugwork.sim.rig import VirtualRig
+
+TOKEN = "test-token-0123"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+
+
+@pytest.fixture(scope="module")
+def host(catalog):
+    rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig())
+    h = RobotHost(rig, catalog, rig=rig).start()
+    yield h
+    h.stop()
+
+
+@pytest.fixture(scope="module")
+def client(host):
+    with TestClient(create_app(host, TOKEN)) as c:
+        yield c
+
+
+def ok(r, status=200):
+    assert r.status_code == status, r.text
+    return r.json()
+
+
+def mode(client, m):
+    return ok(client.post("/api/v1/mode", json={"mode": m}, headers=AUTH))
+
+
+def wait(client, condition, timeout=10.0):
+    end = time.monotonic() + timeout
+    while True:
+        s = ok(client.get("/api/v1/state", headers=AUTH))
+        if condition(s):
+            return s
+        assert time.monotonic() < end, f"not reached within {timeout} s: mode {s['mode']}, q {s['q']}"
+        time.sleep(0.02)
+
+
+def still(s, tol=0.01):
+    return max(abs(x) for x in s["v"]) < tol
+
+
+ROUTES = [("GET", "/api/v1/robot"), ("GET", "/api/v1/robot/urdf"), ("GET", "/api/v1/state"), ("POST", "/api/v1/mode"),
+          ("PUT", "/api/v1/controller/gains"), ("POST", "/api/v1/pose"), ("POST", "/api/v1/reference"),
+          ("POST", "/api/v1/teach/record"), ("GET", "/api/v1/teach"), ("POST", "/api/v1/teach/sheet"),
+          ("DELETE", "/api/v1/teach"), ("POST", "/api/v1/drawing"), ("POST", "/api/v1/drawing/x/run"),
+          ("GET", "/api/v1/drawing/x"), ("POST", "/api/v1/rig/plug"), ("POST", "/api/v1/rig/hand"), ("GET", "/api/v1/catalog")]
+
+
+@pytest.mark.parametrize("method, path", ROUTES)
+def test_every_call_but_health_needs_the_token(client, host, method, path):
+    q = host.state.q.copy()
+    for headers in ({}, {"Authorization": "Bearer wrong-token"}, {"Authorization": TOKEN}):
+        r = client.request(method, path, headers=headers, json={"mode": "running"})
+        assert r.status_code == 401, (headers, r.text)
+    r = client.request(method, path + "?token=nope", json={"mode": "running"})
+    assert r.status_code == 401
+    assert host.mode == "held" and np.abs(host.state.q - q).max() < 0.05  # nothing moved
+    assert ok(client.get("/api/v1/health")) == {"ok": True}
+
+
+def test_robot_and_its_files(client, host):
+    robot = ok(client.get("/api/v1/robot", headers=AUTH))
+    assert robot["dof"] == 4 and robot["model_version"] == host.rt.version
+    assert [c["tip"] for c in robot["chains"]] == ["ee_A"] and robot["chains"][0]["tool"] == "pen"
+    assert [j["serial"] for j in robot["joints"]] == [1002, 1003, 1005, 1007]
+    assert all(j["lower"] < j["upper"] and j["effort"] > 0 for j in robot["joints"])
+    assert [m["module"] for m in robot["modules"]][:2] == ["base_single", "joint_straight_l"]
+    assert (robot["modules"][1]["parent"], robot["modules"][1]["connector"]) == ("base", "branch_1")
+    assert [s["position"] for s in robot["network"]] == list(range(1, 9)) and robot["network"][1]["parent"] == 1
+    urdf = client.get("/api/v1/robot/urdf", headers=AUTH).text
+    assert urdf.startswith("<?xml") and "A_m1_joint" in urdf and urdf == host.rt.robot.urdf
+    assert "<group name=\"chain_A\">" in client.get("/api/v1/robot/srdf", headers=AUTH).text
+    assert "<mujoco" in client.get("/api/v1/robot/mjcf", headers=AUTH).text
+    assert client.get("/api/v1/robot/step", headers=AUTH).status_code == 404
+
+
+def test_state_has_the_contract_keys(client):
+    s = ok(client.get("/api/v1/state", headers=AUTH))
+    assert {"mode", "time", "q", "v", "tau", "tips", "controller", "loop"} <= set(s)
+    assert len(s["q"]) == 4 and set(s["tips"]) == {"ee_A"} and np.array(s["tips"]["ee_A"]["rotation"]).shape == (3, 3)
+    assert {"mode", "reason", "fallbacks"} <= set(s["controller"]) and {"cycles", "overruns", "period_us_p99"} <= set(s["loop"])
+    t0 = s["time"]
+    assert wait(client, lambda s: s["time"] > t0 + 0.05)["loop"]["cycles"] > s["loop"]["cycles"]
+
+
+def test_transition_table():
+    for current, allowed in ALLOWED.items():
+        for target in ("held", "running", "teaching", "drawing", "fault"):
+            if target in allowed:
+                check_transition(current, target)
+            else:
+                with pytest.raises(Refused, match=f"the robot is {current}"):
+                    check_transition(current, target)
+    assert "held" in ALLOWED["fault"] and ALLOWED["fault"] == {"held"}
+
+
+def test_refused_requests_name_the_mode_and_change_nothing(client, host):
+    mode(client, "held")
+    q = host.state.q.copy()
+    for path, body in (("/api/v1/teach/record", None), ("/api/v1/pose", {"home": True}),
+                       ("/api/v1/reference", {"frame": "ee_A", "position": [0.7, 0, 0.9]})):
+        r = client.post(path, json=body, headers=AUTH)
+        assert r.status_code == 409 and r.json()["mode"] == "held" and "the robot is held" in r.json()["detail"], r.text
+    r = client.post("/api/v1/mode", json={"mode": "drawing"}, headers=AUTH)  # entered only by running a drawing
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "mode"]
+    assert host.mode == "held" and np.abs(host.state.q - q).max() < 0.01
+
+
+@pytest.mark.parametrize("path, body, field", [
+    ("/api/v1/mode", {"mode": "flying"}, "mode"),
+    ("/api/v1/controller/gains", {"stiffness": [2500, 2500, 2500, 20, 20], "damping_ratio": 0.7}, "stiffness"),
+    ("/api/v1/controller/gains", {"stiffness": [2500, 2500, 2500, 20, 20, 0], "damping_ratio": 9}, "damping_ratio"),
+    ("/api/v1/pose", {"q": [0, 0, 0, 0], "duration": -1}, "duration"),
+    ("/api/v1/reference", {"frame": "ee_A", "position": [0.5, 0, "x"]}, "position"),
+    ("/api/v1/reference", {"frame": "ee_A", "position": [0.5, 0, 0.3], "extra": 1}, "extra"),
+    ("/api/v1/drawing", {"shape": "star", "size_mm": 1e9}, "size_mm"),
+    ("/api/v1/rig/plug", {"label": "a b", "module": "hub", "parent": "base", "connector": "branch_2"}, "label"),
+    ("/api/v1/rig/hand", {"frame": "ee_A", "force": [1, 2]}, "force"),
+])
+def test_bad_input_is_422_naming_the_field(client, host, path, body, field):
+    q = host.state.q.copy()
+    r = client.post(path, json=body, headers=AUTH) if "gains" not in path else client.put(path, json=body, headers=AUTH)
+    assert r.status_code == 422, r.text
+    assert field in json.dumps(r.json()["detail"])
+    assert np.abs(host.state.q - q).max() < 0.01
+
+
+def test_non_finite_numbers_are_refused(client):
+    body = '{"frame": "ee_A", "position": [NaN, 0, 0.3]}'
+    r = client.post("/api/v1/reference", content=body, headers={**AUTH, "Content-Type": "application/json"})
+    assert r.status_code == 422 and "position" in r.text
+    body = '{"stiffness": [Infinity, 1, 1, 1, 1, 0], "damping_ratio": 0.7}'
+    r = client.put("/api/v1/controller/gains", content=body, headers={**AUTH, "Content-Type": "application/json"})
+    assert r.status_code == 422 and "stiffness" in r.text
+
+
+def test_run_hold_pose_and_reference(client, host):
+    mode(client, "running")
+    robot = ok(client.get("/api/v1/robot", headers=AUTH))
+    r = client.post("/api/v1/pose", json={"q": [0, 0, 0]}, headers=AUTH)
+    assert r.status_code == 422 and "the robot has 4 joints" in r.json()["detail"]
+    r = client.post("/api/v1/pose", json={"q": [0, 3.0, 0, 0]}, headers=AUTH)
+    assert r.status_code == 422 and "outside its limits" in r.json()["detail"]
+    r = client.post("/api/v1/pose", json={"q": [0.3, 0.6, 0.6, 0.3], "duration": 0.01}, headers=AUTH)
+    assert r.status_code == 422 and "too short" in r.json()["detail"]
+    target = [0.3, 0.6, 0.6, 0.3]
+    dyn = host.rt.robot.dynamics
+    tip_goal = dyn.frame_pose(dyn.frame_id("ee_A"), np.array(target))[:3, 3]
+    move = ok(client.post("/api/v1/pose", json={"q": target}, headers=AUTH))
+    # the Cartesian task (top priority) follows the pose's forward kinematics exactly; with 4 DOF
+    # for 5 task axes and joint friction the joints settle close to the target, not on it
+    s = wait(client, lambda s: np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - tip_goal) < 0.003 and still(s),
+             move["duration_s"] + 5)
+    assert np.abs(np.array(s["q"]) - target).max() < 0.1
+    assert s["controller"]["fallbacks"] == 0
+    # a Cartesian reference, then one out of reach (refused, nothing moves)
+    tip = np.array(s["tips"]["ee_A"]["position"])
+    goal = tip + [-0.04, 0.03, -0.05]
+    ok(client.post("/api/v1/reference", json={"frame": "ee_A", "position": goal.tolist()}, headers=AUTH))
+    s = wait(client, lambda s: np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - goal) < 0.003 and still(s), 6)
+    q = np.array(s["q"])
+    r = client.post("/api/v1/reference", json={"frame": "ee_A", "position": [2.0, 0, 0.2]}, headers=AUTH)
+    assert r.status_code == 422 and "cannot move ee_A" in r.json()["detail"]
+    r = client.post("/api/v1/reference", json={"frame": "ee_Q", "position": [0.5, 0, 0.2]}, headers=AUTH)
+    assert r.status_code == 422 and "ee_Q" in r.json()["detail"]
+    time.sleep(0.3)
+    assert np.abs(np.array(ok(client.get("/api/v1/state", headers=AUTH))["q"]) - q).max() < 0.005
+    ok(client.post("/api/v1/pose", json={"home": True}, headers=AUTH))
+    home_tip = dyn.frame_pose(dyn.frame_id("ee_A"), np.array(robot["home"]))[:3, 3]
+    wait(client, lambda s: np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - home_tip) < 0.003 and still(s), 8)
+
+
+def test_gains_ramp_without_a_jump(client, host):
+    mode(client, "running")
+    r = client.put("/api/v1/controller/gains", json={"stiffness": [6000, 1, 1, 1, 1, 0], "damping_ratio": 0.7}, headers=AUTH)
+    assert r.status_code == 422 and "stiffness" in r.json()["detail"]
+    r = client.put("/api/v1/controller/gains", json={"stiffness": [2500, 2500, 2500, 20, 20, 5], "damping_ratio": 0.7}, headers=AUTH)
+    assert r.status_code == 422 and "cannot be freed or bound" in r.json()["detail"]
+    ok(client.put("/api/v1/controller/gains", json={"stiffness": [1000, 1000, 1000, 10, 10, 0], "damping_ratio": 1.0}, headers=AUTH))
+    first = ok(client.get("/api/v1/state", headers=AUTH))["controller"]["stiffness"][0]
+    assert first > 1000  # ramping, not stepped
+    s = wait(client, lambda s: s["controller"]["stiffness"][0] == 1000, 3)
+    assert s["controller"]["damping_ratio"] == 1.0 and s["controller"]["fallbacks"] == 0
+    ok(client.put("/api/v1/controller/gains", json={"stiffness": [2500, 2500, 2500, 20, 20, 0], "damping_ratio": 0.7}, headers=AUTH))
+    wait(client, lambda s: s["controller"]["stiffness"][0] == 2500, 3)
+
+
+def guide_by_force(client, target, timeout=12.0):
+    """A hand in the test: pushes the tip towards `target` through the rig's hand force."""
+    end = time.monotonic() + timeout
+    while True:
+        s = ok(client.get("/api/v1/state", headers=AUTH))
+        p, v = np.array(s["tips"]["ee_A"]["position"]), np.array(s["v"])
+        if np.linalg.norm(p - target) < 0.004 and np.abs(v).max() < 0.02:
+            break
+        assert time.monotonic() < end, f"the hand did not bring the tip to {target}: at {p}"
+        f = 600.0 * (target - p)
+        f *= min(1.0, 40.0 / max(np.linalg.norm(f), 1e-9))
+        ok(client.post("/api/v1/rig/hand", json={"frame": "ee_A", "force": f.tolist()}, headers=AUTH))
+        time.sleep(0.02)
+    ok(client.post("/api/v1/rig/hand", json={"frame": "ee_A", "force": [0, 0, 0]}, headers=AUTH))
+
+
+def test_teach_a_sheet_by_hand_and_draw_on_it(client, host):
+    mode(client, "running")
+    ok(client.post("/api/v1/pose", json={"home": True}, headers=AUTH))
+    r = client.post("/api/v1/drawing", json={"shape": "square"}, headers=AUTH)
+    if host.sheet is None:
+        assert r.status_code == 409 and "no sheet" in r.json()["detail"]
+    mode(client, "teaching")
+    ok(client.delete("/api/v1/teach", headers=AUTH))
+    c = np.array([0.47, -0.05, 0.10])
+    corners = [c, c + [0.10, 0, 0], c + [0, 0.10, 0]]
+    for k, corner in enumerate(corners):
+        guide_by_force(client, corner)
+        rec = ok(client.post("/api/v1/teach/record", headers=AUTH))
+        assert np.linalg.norm(np.array(rec["position"]) - corner) < 0.006
+        assert len(ok(client.get("/api/v1/teach", headers=AUTH))["points"]) == k + 1
+    sheet = ok(client.post("/api/v1/teach/sheet", headers=AUTH))
+    assert sheet["width"] == pytest.approx(0.10, abs=0.01) and sheet["z"][2] == pytest.approx(1, abs=0.02)
+    ok(client.post("/api/v1/teach/record", headers=AUTH))  # a fourth point on top of the third: too close
+    ok(client.post("/api/v1/teach/record", headers=AUTH))
+    r = client.post("/api/v1/teach/sheet", headers=AUTH)
+    assert r.status_code == 422 and "sheet" in r.json()["detail"]
+    guide_by_force(client, np.array([0.55, 0.0, 0.35]))  # lift the pen off the paper
+    mode(client, "running")
+    # a drawing: preview and verdict, refused inputs, then run it
+    assert client.post("/api/v1/drawing", json={"shape": "dragon"}, headers=AUTH).status_code == 422
+    r = client.post("/api/v1/drawing", json={"svg": "<svg"}, headers=AUTH)
+    assert r.status_code == 422 and "svg" in r.json()["detail"]
+    d = ok(client.post("/api/v1/drawing", json={"shape": "square", "size_mm": 50}, headers=AUTH))
+    assert d["reachable"] and d["reason"] == "" and d["duration_s"] > 1 and len(d["preview"]) == 1
+    pts = np.array(d["preview"][0])
+    assert np.ptp(pts, axis=0).max() == pytest.approx(0.05, abs=1e-6)
+    assert client.post("/api/v1/drawing/nope/run", headers=AUTH).status_code == 404
+    ok(client.post(f"/api/v1/drawing/{d['id']}/run", headers=AUTH))
+    assert wait(client, lambda s: s["mode"] == "drawing", 2)["drawing"]["id"] == d["id"]
+    assert client.post("/api/v1/mode", json={"mode": "teaching"}, headers=AUTH).status_code == 409
+    wait(client, lambda s: s["mode"] == "running", d["duration_s"] + 10)
+    p = ok(client.get(f"/api/v1/drawing/{d['id']}", headers=AUTH))
+    assert p["state"] == "done" and p["progress"] == 1.0
+    assert 0 < p["rms_xy_error_mm"] <= p["max_xy_error_mm"] < 5.0
+    assert sum(a[0] is not None for a in p["actual"]) > 100
+
+
+def test_rig_changes_reconfigure_and_the_stream_says_so(client, host):
+    seen = []
+    with client.websocket_connect(f"/api/v1/stream?token={TOKEN}") as ws:
+        first = ws.receive_json()
+        assert first["type"] == "state" and len(first["q"]) == host.rt.robot.dof
+        r = client.post("/api/v1/rig/plug", json={"label": "x", "module": "warp_drive", "parent": "base", "connector": "branch_2"},
+                        headers=AUTH)
+        assert r.status_code == 422 and "warp_drive" in r.json()["detail"]
+        ok(client.post("/api/v1/rig/plug", json={"label": "side", "module": "joint_straight_m", "parent": "base",
+                                                  "connector": "branch_2"}, headers=AUTH))
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 5:
+            m = ws.receive_json()
+            seen.append(m)
+            if m["type"] == "event" and m["event"] == "reconfigured":
+                break
+        states = [m for m in seen if m["type"] == "state"]
+        assert any(m["type"] == "event" and m["event"] == "reconfigured" and m["dof"] == 5 for m in seen), [m.get("event") for m in seen]
+        assert len(states) >= 3
+    assert host.mode == "held" and ok(client.get("/api/v1/robot", headers=AUTH))["dof"] == 5
+    ok(client.post("/api/v1/rig/unplug", json={"label": "side"}, headers=AUTH))
+    wait(client, lambda s: len(s["q"]) == 4 and s["mode"] == "held", 5)
+
+
+def test_stream_rate_and_origin_check(client):
+    with client.websocket_connect(f"/api/v1/stream?token={TOKEN}") as ws:
+        stamps = []
+        while len(stamps) < 40:
+            if ws.receive_json()["type"] == "state":
+                stamps.append(time.monotonic())
+    assert np.median(np.diff(stamps)) < 0.03  # 50 Hz, with margin for a busy machine
+    for url, headers in ((f"/api/v1/stream?token={TOKEN}", {"origin": "http://evil.example"}),
+                         ("/api/v1/stream", {}), ("/api/v1/stream?token=wrong", {})):
+        with pytest.raises(WebSocketDisconnect) as e:
+            with client.websocket_connect(url, headers=headers) as ws:
+                ws.receive_json()
+        assert e.value.code == 1008
+    with client.websocket_connect(f"/api/v1/stream?token={TOKEN}", headers={"origin": "http://testserver"}) as ws:
+        assert ws.receive_json()["type"] == "state"
+
+
+def test_page_needs_the_token_and_ships_its_assets(client):
+    assert client.get("/").status_code == 401
+    page = client.get(f"/?token={TOKEN}")
+    assert page.status_code == 200 and "/static/app.js" in page.text and "importmap" in page.text
+    assert "https://" not in page.text and "http://" not in page.text  # nothing from a CDN
+    for asset in ("/static/app.js", "/static/vendor/three/three.module.min.js", "/static/vendor/urdf-loader/URDFLoader.js",
+                  "/static/vendor/uplot/uPlot.iife.min.js"):
+        assert client.get(asset).status_code == 200, asset
+
+
+def test_rig_endpoints_are_404_on_a_real_bus(catalog):
+    rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig())
+    h = RobotHost(rig, catalog, rig=None).start()  # the rig stands for hardware: no hand, no wrench
+    try:
+        with TestClient(create_app(h, TOKEN)) as c:
+            for path, body in (("/api/v1/rig/plug", {"label": "a", "module": "hub", "parent": "base", "connector": "branch_2"}),
+                               ("/api/v1/rig/hand", {"frame": "ee_A", "force": [1, 0, 0]})):
+                r = c.post(path, json=body, headers=AUTH)
+                assert r.status_code == 404 and "real bus" in r.json()["detail"]
+            assert ok(c.get("/api/v1/catalog", headers=AUTH))["rig"] == {"modules": [], "free_connectors": []}
+    finally:
+        h.stop()
