@@ -21,6 +21,9 @@ from .shapes import Strokes
 
 CORNER = np.radians(25)  # strokes stop at corners sharper than this
 SMOOTHING = 0.02  # s, window of the acceleration feed-forward
+#: the pen may lean this far from the sheet's normal: a sheet taught by hand is tilted by a
+#: few degrees, and an arm of pitch joints cannot lean its pen sideways
+AXIS_TOLERANCE = np.radians(5.0)
 
 
 class Unreachable(PlugworkError):
@@ -171,7 +174,11 @@ def check_reach(robot: RobotModel, frame: str, timeline: Timeline, q0: np.ndarra
     q = np.array(q0, dtype=float)
     solutions = []
     for i in idx:
-        res = ik.solve(q, timeline.position[i], timeline.rotation[i][:, 2], iterations=100 if solutions else 300)
+        res = ik.solve(q, timeline.position[i], timeline.rotation[i][:, 2], iterations=100 if solutions else 300,
+                       axis_tol=AXIS_TOLERANCE)
+        if not res.ok:  # a warm start can sit in a branch that does not get there: a second try from home
+            res = ik.solve(robot.q_home, timeline.position[i], timeline.rotation[i][:, 2], iterations=300,
+                           axis_tol=AXIS_TOLERANCE)
         if not res.ok:
             p = timeline.position[i]
             where = f"base frame ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m"

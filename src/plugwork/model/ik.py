@@ -12,6 +12,8 @@ from ..errors import PlugworkError
 from .robot import RobotModel
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: 1 mm of position weighs as much as 10 mrad of axis in the least squares
+AXIS_WEIGHT = 0.1
 
 
 @dataclass(frozen=True)
@@ -54,8 +56,10 @@ class AxisIk:
                 A, r = J[:3], r_pos
             else:
                 P = np.eye(3) - np.outer(z, z)  # twist about the frame's own Z is free
-                A = np.vstack((J[:3], P @ J[3:]))
-                r = np.concatenate((r_pos, P @ r_ang))
+                # position first: where both cannot be met (a 4-DOF arm on a slightly tilted
+                # sheet), the compromise keeps the tip in place and lets the axis lean
+                A = np.vstack((J[:3], AXIS_WEIGHT * P @ J[3:]))
+                r = np.concatenate((r_pos, AXIS_WEIGHT * P @ r_ang))
             dq = A.T @ np.linalg.solve(A @ A.T + self.damping * np.eye(len(r)), r)
             step = np.linalg.norm(dq)
             if step > 0.3:

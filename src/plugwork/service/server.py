@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import secrets
+import signal
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -70,8 +71,14 @@ def serve(host: RobotHost, opts: ServeOptions, token: str) -> None:
     server = uvicorn.Server(config)
     shown = f"[{opts.host}]" if ":" in opts.host else opts.host
     print(f"plugwork: {host.rt.robot.dof}-DOF robot, serving at http://{shown}:{opts.port}/?token={token}", flush=True)
+    # uvicorn stops on SIGINT/SIGTERM and then raises the signal again: let that land here,
+    # so the robot is held and the loop stopped before the process ends
+    stopped: list[int] = []
+    previous = {sig: signal.signal(sig, lambda s, f: stopped.append(s)) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         server.run()
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         host.stop()
         print("plugwork: robot held, loop stopped", flush=True)

@@ -76,6 +76,8 @@ function setView(name) {
   camera.position.set(...eye);
   orbit.target.set(...target);
   orbit.update();
+  // in a flat view the handle moves in the drawing plane only (no axis pointing at the eye)
+  gizmo.showX = true; gizmo.showY = name !== 'front'; gizmo.showZ = name !== 'top';
 }
 app.setView = setView;
 app.screenOf = (p) => {  // pixel position of a base-frame point (page coordinates)
@@ -313,7 +315,7 @@ function plotDrawing(p) {
   const dt = app.drawing.duration_s / Math.max(1, p.reference.length);
   p.reference.forEach((r, i) => {
     const a = p.actual[i];
-    if (r[0] !== null && a[0] !== null) { t.push(i * dt); err.push(1000 * Math.hypot(a[0] - r[0], a[1] - r[1])); }
+    if (a && r[0] !== null && a[0] !== null) { t.push(i * dt); err.push(1000 * Math.hypot(a[0] - r[0], a[1] - r[1])); }
   });
   const opts = { width: Math.max(300, $('errplot').clientWidth), height: 250, scales: { x: { time: false } },
     series: [{ label: 't [s]' }, { label: 'x-y error [mm]', stroke: '#d0302f' }], axes: [{}, { label: 'mm' }] };

@@ -1,0 +1,158 @@
+"""The paper's experiment driven only through the network API, by `plugwork.client`, against
+`plugwork serve` running in another process; and the loop's isolation from its clients."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from plugwork.client import Client
+
+TOKEN = "client-test-token"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def server():
+    port = free_port()
+    env = {**os.environ, "PLUGWORK_TOKEN": TOKEN}
+    proc = subprocess.Popen([sys.executable, "-m", "plugwork", "serve", "--port", str(port)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()  # printed once the robot runs and just before the server listens
+    assert f"http://127.0.0.1:{port}/?token={TOKEN}" in line, line + proc.stderr.read()
+    client = Client(f"http://127.0.0.1:{port}", TOKEN)
+    for _ in range(200):
+        try:
+            if client.health()["ok"]:
+                break
+        except Exception:
+            time.sleep(0.05)
+    yield client, proc
+    client.close()
+    proc.terminate()  # SIGTERM: uvicorn stops, the robot is held, the loop stops
+    out, err = proc.communicate(timeout=20)
+    assert "robot held, loop stopped" in out, out + err
+    assert "Traceback" not in err, err
+
+
+def guide(robot: Client, target, timeout=15.0) -> None:
+    """A person's hand, from another process: push the tip towards `target` until it rests."""
+    target = np.asarray(target, float)
+    end = time.monotonic() + timeout
+    while True:
+        s = robot.state()
+        p = np.array(s["tips"]["ee_A"]["position"])
+        if np.linalg.norm(p - target) < 0.004 and max(abs(x) for x in s["v"]) < 0.02:
+            break
+        assert time.monotonic() < end, f"the hand could not bring the tip to {target}: at {p}"
+        f = 600.0 * (target - p)
+        robot.push((f * min(1.0, 40.0 / max(np.linalg.norm(f), 1e-9))).tolist())
+        time.sleep(0.02)
+    robot.push([0, 0, 0])
+
+
+def teach(robot: Client, corners, lift) -> dict:
+    robot.mode("teaching")
+    robot.clear_points()
+    rest = robot.state()["tips"]["ee_A"]["position"]
+    lift = rest if lift is None else lift  # back where the arm was before teaching
+    for c in corners:
+        guide(robot, c)
+        robot.record()
+    sheet = robot.sheet()
+    guide(robot, lift)  # and lifts the pen off the paper before letting go
+    robot.mode("running")
+    return sheet
+
+
+def draw(robot: Client, shape: str, size_mm: float) -> dict:
+    d = robot.drawing(shape, size_mm=size_mm)
+    assert d["reachable"], d["reason"]
+    robot.run_drawing(d["id"])
+    robot.wait(lambda s: s["mode"] == "running" and s["drawing"] is None, timeout=d["duration_s"] + 20)
+    p = robot.drawing_progress(d["id"])
+    assert p["state"] == "done"
+    return p
+
+
+@pytest.mark.slow
+def test_the_papers_experiment_through_the_api(server):
+    robot, _ = server
+    assert robot.robot()["dof"] == 4 and robot.state()["mode"] == "held"
+    robot.mode("running")
+    sheet1 = teach(robot, [[0.47, -0.06, 0.10], [0.59, -0.06, 0.10], [0.47, 0.06, 0.10]], [0.50, 0.0, 0.13])
+    assert sheet1["width"] == pytest.approx(0.12, abs=0.01)
+    p1 = draw(robot, "square", 60)
+    assert 0 < p1["rms_xy_error_mm"] <= p1["max_xy_error_mm"] < 5.0  # the bounds `plugwork demo` is held to
+    # sheet 2, farther away: the 4-DOF arm cannot teach it (nor draw on it)
+    far = [[0.76, -0.04, 0.10], [0.84, -0.04, 0.10], [0.76, 0.04, 0.10]]
+    robot.mode("teaching")
+    with pytest.raises(AssertionError, match="could not bring the tip"):
+        guide(robot, far[1], timeout=6.0)
+    robot.mode("held")
+    # plug one more joint module between the fore link and the wrist: 5 DOF, without a restart
+    robot.insert("extra", "joint_elbow_m", "fore_link", "output")
+    robot.wait(lambda s: len(s["q"]) == 5 and s["mode"] == "held", timeout=10)
+    assert robot.robot()["dof"] == 5
+    robot.mode("running")
+    teach(robot, far, [0.72, 0.0, 0.13])
+    p2 = draw(robot, "square", 40)
+    assert 0 < p2["rms_xy_error_mm"] <= p2["max_xy_error_mm"] < 5.0
+    assert robot.state()["controller"]["fallbacks"] == 0
+
+
+@pytest.mark.slow
+def test_the_loop_keeps_its_period_under_clients(server):
+    """A streaming client, requests in a loop, and a client that never reads its stream."""
+    robot, _ = server
+    time.sleep(1.0)
+    idle = robot.state()["loop"]
+    from websockets.sync.client import connect
+
+    stop = threading.Event()
+    counts = {"stream": 0, "requests": 0}
+
+    def stream():
+        for m in robot.stream(hz=100):
+            counts["stream"] += m["type"] == "state"
+            if stop.is_set():
+                return
+
+    def requests():
+        while not stop.is_set():
+            robot.state()
+            robot.robot()
+            counts["requests"] += 1
+
+    url = robot.url.replace("http", "ws", 1) + f"/api/v1/stream?token={TOKEN}&hz=200"
+    slow = connect(url)  # never reads
+    threads = [threading.Thread(target=stream, daemon=True), threading.Thread(target=requests, daemon=True)]
+    for t in threads:
+        t.start()
+    time.sleep(4.0)
+    t0 = time.monotonic()
+    loaded = robot.state()["loop"]
+    answer_s = time.monotonic() - t0
+    stop.set()
+    slow.close()
+    assert counts["stream"] > 100 and counts["requests"] > 20
+    assert answer_s < 1.0  # the server stays responsive
+    cycles = loaded["cycles"] - idle["cycles"]
+    assert cycles > 0.9 * 1000 * 4.0  # the loop kept its rate
+    print(idle, loaded, counts)
+    # every client shares the interpreter with the loop: cycles get late under load (overruns,
+    # counted), but the schedule catches up and none is lost for long
+    assert loaded["overruns"] - idle["overruns"] < 0.25 * cycles
+    assert loaded["period_us_p99"] < 3000
