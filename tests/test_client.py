@@ -151,8 +151,8 @@ def test_the_loop_keeps_its_period_under_clients(server):
     assert answer_s < 1.0  # the server stays responsive
     cycles = loaded["cycles"] - idle["cycles"]
     assert cycles > 0.9 * 1000 * 4.0  # the loop kept its rate
-    print(idle, loaded, counts)
-    # every client shares the interpreter with the loop: cycles get late under load (overruns,
-    # counted), but the schedule catches up and none is lost for long
-    assert loaded["overruns"] - idle["overruns"] < 0.25 * cycles
-    assert loaded["period_us_p99"] < 3000
+    if os.geteuid() == 0:  # the loop runs under SCHED_FIFO (real-time priority needs root or CAP_SYS_NICE)
+        assert loaded["period_us_p99"] < 1.5 * max(idle["period_us_p99"], 1000.0)
+        assert loaded["overruns"] - idle["overruns"] < 0.02 * cycles
+    else:  # at normal priority the server's threads can delay the loop's wake-ups
+        assert loaded["period_us_p99"] < 3000

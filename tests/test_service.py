@@ -325,3 +325,22 @@ def test_rig_endpoints_are_404_on_a_real_bus(catalog):
             assert ok(c.get("/api/v1/catalog", headers=AUTH))["rig"] == {"modules": [], "free_connectors": []}
     finally:
         h.stop()
+
+
+def test_a_mount_rotation_set_from_the_app_remodels_the_robot(client, host):
+    robot = ok(client.get("/api/v1/robot", headers=AUTH))
+    shoulder = next(m for m in robot["modules"] if m["module"] == "joint_elbow_l")
+    assert shoulder["omega_deg"] == 0
+    assert client.put("/api/v1/modules/999/mount", json={"omega_deg": 90}, headers=AUTH).status_code == 404
+    assert client.put(f"/api/v1/modules/{robot['modules'][0]['serial']}/mount", json={"omega_deg": 90}, headers=AUTH).status_code == 422
+    r = client.put(f"/api/v1/modules/{shoulder['serial']}/mount", json={"omega_deg": 1e9}, headers=AUTH)
+    assert r.status_code == 422 and "omega_deg" in r.text
+    version = robot["model_version"]
+    urdf = client.get("/api/v1/robot/urdf", headers=AUTH).text
+    ok(client.put(f"/api/v1/modules/{shoulder['serial']}/mount", json={"omega_deg": 90}, headers=AUTH))
+    wait(client, lambda s: s["model_version"] > version and s["mode"] == "held", 5)
+    after = ok(client.get("/api/v1/robot", headers=AUTH))
+    assert next(m for m in after["modules"] if m["serial"] == shoulder["serial"])["omega_deg"] == pytest.approx(90)
+    assert client.get("/api/v1/robot/urdf", headers=AUTH).text != urdf  # the mount joint turned by 90°
+    ok(client.put(f"/api/v1/modules/{shoulder['serial']}/mount", json={"omega_deg": 0}, headers=AUTH))
+    wait(client, lambda s: s["model_version"] > version + 1, 5)

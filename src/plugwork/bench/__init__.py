@@ -1,8 +1,9 @@
 """Benchmarks behind `plugwork bench NAME`: each returns {key: (value, unit)}."""
 
+from .app import bench_app
 from .control import bench_control
 from .ethercat import bench_ethercat
 from .model import bench_model
 from .reconfigure import bench_reconfigure
 
-BENCHMARKS = {"model": bench_model, "control": bench_control, "reconfigure": bench_reconfigure, "ethercat": bench_ethercat}
+BENCHMARKS = {"app": bench_app, "model": bench_model, "control": bench_control, "reconfigure": bench_reconfigure, "ethercat": bench_ethercat}

@@ -73,12 +73,14 @@ class AxisIk:
 
 
 def check_line(robot: RobotModel, frame: str, start: np.ndarray, goal: np.ndarray, axis: np.ndarray | None,
-               samples: int = 20, q0: np.ndarray | None = None) -> None:
-    """Follow a straight move of `frame` with inverse kinematics before anything moves: the
-    position within 1 mm (and, with `axis`, the frame's Z within 2 degrees of it), within
-    the joint limits. Raises PlugworkError naming the first point out of reach."""
+               step: float = 0.02, q0: np.ndarray | None = None) -> None:
+    """Follow a straight move of `frame` with inverse kinematics before anything moves (a
+    point every `step` metres): the position within 1 mm (and, with `axis`, the frame's Z
+    within 2 degrees of it), within the joint limits. Raises PlugworkError naming the
+    first point out of reach."""
     ik = AxisIk(robot, frame, margin=0.0)
     q = robot.q_home if q0 is None else q0
+    samples = int(np.clip(np.ceil(np.linalg.norm(goal - start) / step), 1, 200))
     for s in np.linspace(0.0, 1.0, samples + 1)[1:]:
         point = start + s * (goal - start)
         r = ik.solve(q, point, axis, axis_tol=np.radians(2.0))

@@ -195,6 +195,11 @@ class Runtime:
             return self._refuse(e, t0, t_seen, before)
         return self._adopt(snapshot, t0, t_seen, before, "reshape", result)
 
+    def set_mount(self, serial: int, omega: float) -> None:
+        """Ω of one unit (rad), which no bus can see: the model is rebuilt at the next poll."""
+        self.mounts = {**self.mounts, serial: omega}
+        self._seen = None
+
     @property
     def rebuilding(self) -> bool:
         """A bus change is being modelled in the worker (the robot is held meanwhile)."""

@@ -16,13 +16,13 @@ from urllib.parse import urlsplit
 
 from fastapi.exceptions import RequestValidationError
 from fastapi import APIRouter, Depends, FastAPI, HTTPException, Request, WebSocket, WebSocketDisconnect
-from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse
+from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, Response
 from fastapi.staticfiles import StaticFiles
 
 from .. import __version__
 from .host import RobotHost, sheet_json
 from .modes import Refused
-from .schemas import (DrawingOut, DrawingProgress, DrawingRequest, GainsRequest, HandRequest, ModeRequest, Ok,
+from .schemas import (DrawingOut, DrawingProgress, DrawingRequest, GainsRequest, HandRequest, ModeRequest, MountRequest, Ok,
                       PoseRequest, ReferenceRequest, RigModuleRequest, RobotOut, StateOut, TeachOut)
 
 STATIC = Path(__file__).with_name("static")
@@ -30,8 +30,22 @@ STATIC = Path(__file__).with_name("static")
 STREAM_HZ = 50.0
 
 
+_last: list = [None, None, None]  # (published state, its dict, its JSON): one encoding per state
+
+
+def state_text(host: RobotHost) -> str:
+    """The newest state as JSON text, encoded once however many clients read it."""
+    s = host.state
+    if _last[0] is not s:
+        d = state_json(host)
+        _last[:] = [s, d, json.dumps(d)]
+    return _last[2]
+
+
 def state_json(host: RobotHost) -> dict:
     s = host.state
+    if _last[0] is s:
+        return _last[1]
     job = host.drawings.get(s.drawing) if s.drawing else None
     return {
         "mode": s.mode, "reason": s.reason, "time": s.time, "model_version": s.model_version,
@@ -83,9 +97,11 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
 
     api = APIRouter(prefix="/api/v1", dependencies=[Depends(authorised)])
 
+    # the two hot reads answer with ready JSON (their models document them; re-validating a
+    # known-good answer per request would only take interpreter time from the loop)
     @api.get("/robot", response_model=RobotOut)
     async def robot():
-        return host.describe()
+        return JSONResponse(host.describe())
 
     @api.get("/robot/{kind}", response_class=PlainTextResponse)
     async def robot_file(kind: str):
@@ -96,7 +112,7 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
 
     @api.get("/state", response_model=StateOut)
     async def state():
-        return state_json(host)
+        return Response(state_text(host), media_type="application/json")
 
     @api.post("/mode")
     async def mode(req: ModeRequest) -> dict:
@@ -113,6 +129,10 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
     @api.post("/reference")
     async def reference(req: ReferenceRequest) -> dict:
         return await do(host.move_frame, req.frame, req.position, req.rpy, req.duration)
+
+    @api.put("/modules/{serial}/mount")
+    async def mount(serial: int, req: MountRequest) -> dict:
+        return await do(host.set_mount, serial, req.omega_deg)
 
     @api.post("/teach/record")
     async def record() -> dict:
@@ -184,7 +204,7 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
                 for e in host.events_since(seq):
                     seq = e["seq"]
                     await ws.send_text(json.dumps(e))
-                await ws.send_text(json.dumps({"type": "state", **state_json(host)}))
+                await ws.send_text('{"type": "state", ' + state_text(host)[1:])
                 await asyncio.sleep(1.0 / rate)
         except (WebSocketDisconnect, RuntimeError):
             return

@@ -11,6 +11,7 @@ waits for them. A bus change is modelled in a worker while the loop holds the ro
 from __future__ import annotations
 
 import logging
+import os
 import queue
 import sys
 import threading
@@ -44,6 +45,8 @@ log = logging.getLogger("plugwork.service")
 #: bounds of what a client may ask (the catalog's limits bound the rest)
 MAX_LINEAR_STIFFNESS, MAX_ANGULAR_STIFFNESS = 5000.0, 100.0
 MAX_HAND_FORCE = 100.0  # N
+#: the loop thread's real-time priority (SCHED_FIFO), where the system grants it
+LOOP_PRIORITY = 20
 #: a drawing starts where it was planned: the tip may have moved this much since (m)
 REPLAN_TOLERANCE = 0.002
 
@@ -109,12 +112,13 @@ class RobotHost:
         self._drawing: DrawingJob | None = None
         self._p99 = 0.0
         self._files: dict[int, dict[str, str]] = {}
+        self._described: tuple[int, dict] | None = None
 
     # life cycle ---------------------------------------------------------------------------------
     def start(self) -> "RobotHost":
         """Discover, start the plugins held, and run the loop thread."""
         warm_up()
-        sys.setswitchinterval(2e-4)  # the loop thread must get the interpreter back quickly
+        sys.setswitchinterval(5e-5)  # a thread holding the interpreter gives it back to the loop quickly
         self.rt.start()
         self._enter("held", "")
         self._version = self.rt.version
@@ -158,6 +162,7 @@ class RobotHost:
     # the loop -------------------------------------------------------------------------------------
     def _loop(self) -> None:
         rt = self.rt
+        self.realtime_priority = _realtime_priority()
         while not self._stop.is_set():
             self._drain()
             n, holding = len(rt.reconfigurations), rt.holding
@@ -466,6 +471,20 @@ class RobotHost:
         err = np.linalg.norm(job.sheet.to_sheet(job.actual[mask]) - job.sheet.to_sheet(job.timeline.position[mask]), axis=1)
         return {"max_xy_error_mm": float(err.max() * 1e3), "rms_xy_error_mm": float(np.sqrt(np.mean(err**2)) * 1e3)}
 
+    def set_mount(self, serial: int, omega_deg: float) -> dict:
+        """Ω of a module, which no bus can see; the robot is held and remodelled."""
+        serials = {m.serial: m for m in self.rt.robot.modules.modules}
+        if serial not in serials:
+            raise Refused(f"no module with serial {serial} on this robot; serials: {sorted(serials)}", 404)
+        if serials[serial].parent is None:
+            raise Refused(f"serial {serial} is the base: it has no mount rotation", 422)
+
+        def fn(rt):
+            rt.set_mount(serial, float(np.radians(omega_deg)))
+            self._event("mount", serial=serial, omega_deg=omega_deg)
+            return {"serial": serial, "omega_deg": omega_deg}
+        return self.call(fn)
+
     # the simulated rig --------------------------------------------------------------------------------
     def rig_change(self, kind: str, label: str, module=None, parent=None, connector=None, omega_deg=0.0) -> dict:
         if self.rig is None:
@@ -503,6 +522,14 @@ class RobotHost:
         return self._files[version]
 
     def describe(self) -> dict:
+        """The current robot for the API (computed once per model version)."""
+        version = self.rt.version
+        cached = self._described
+        if cached is None or cached[0] != version:
+            cached = self._described = (version, self._describe())
+        return cached[1]
+
+    def _describe(self) -> dict:
         robot = self.rt.robot
         names = name_modules(robot.modules).module
         net = robot.network_json()["slaves"]
@@ -543,6 +570,18 @@ class RobotHost:
         modules = [{"label": m.name, "module": m.module, "parent": m.parent, "connector": m.connector,
                     "serial": asm.serial_of(i)} for i, m in enumerate(asm.modules)]
         return {"modules": modules, "free_connectors": free}
+
+
+def _realtime_priority() -> bool:
+    """Run the calling thread (the loop) under SCHED_FIFO, as control loops do, so that the
+    server's threads never delay its wake-up; without the right (root or CAP_SYS_NICE) it
+    runs at normal priority and says so."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(LOOP_PRIORITY))
+        return True
+    except (AttributeError, PermissionError, OSError) as e:
+        log.warning("the loop runs without real-time priority (%s): its period may stretch under load", e)
+        return False
 
 
 def sheet_json(sheet: Sheet) -> dict:

@@ -56,6 +56,10 @@ class RigModuleRequest(Request):
     omega_deg: float = Field(0.0, ge=-360, le=360)
 
 
+class MountRequest(Request):
+    omega_deg: float = Field(ge=-360, le=360, description="rotation about the mated connectors' common Z (deg)")
+
+
 class HandRequest(Request):
     frame: str = Field("ee_A", max_length=64)
     force: Vec3 = Field(description="N, base frame; (0, 0, 0) lets go")

@@ -236,6 +236,8 @@ async function loadRobot() {
   const chains = app.robot.chains.map((c) => `${c.name}: ${c.joints.length} joints${c.tool ? ', ' + c.tool : ''}`).join('; ');
   $('summary').textContent = `${app.robot.dof}-DOF robot, model v${app.robot.model_version}, ${app.robot.modules.length} modules (${chains})`;
   drawTopology();
+  $('mserial').innerHTML = app.robot.modules.filter((m) => m.parent).map((m) =>
+    `<option value="${m.serial}">${m.label} (${m.module}, serial ${m.serial}, Ω ${m.omega_deg.toFixed(0)}°)</option>`).join('');
   await loadModel();
   fillJoints();
   await loadBuild();
@@ -367,6 +369,7 @@ const rigChange = (kind) => {
   const [parent, connector] = $('bconn').value.split('.');
   return act(kind, () => api('POST', `/rig/${kind}`, { label: $('blabel').value, module: $('bmodule').value, parent, connector }));
 };
+$('btn-mount').onclick = () => act('mount', () => api('PUT', `/modules/${$('mserial').value}/mount`, { omega_deg: +$('momega').value }));
 $('btn-plug').onclick = () => rigChange('plug');
 $('btn-insert').onclick = () => rigChange('insert');
 $('shape').innerHTML = ['star', 'square', 'circle', 'house', 'star_in_circle'].map((s) => `<option>${s}</option>`).join('');

@@ -1,0 +1,120 @@
+"""`plugwork bench app`: a running `plugwork serve`, measured from another process.
+
+The benchmark starts `plugwork serve` (the arm4_pen rig) on a loopback port and acts as
+its clients. The loop's period p99 (as the service reports it over the last 2000 cycles)
+is taken idle, then while a 100 Hz stream, a client that never reads its stream and
+request loops run, in the same run, so the two can be compared.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import socket
+import statistics
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def bench_app(args) -> dict[str, tuple[float, str]]:
+    from websockets.sync.client import connect
+
+    from ..client import Client
+
+    repeat = args.repeat or 200
+    token = secrets.token_urlsafe(16)
+    port = _free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "plugwork", "serve", "--port", str(port)],
+                            env={**os.environ, "PLUGWORK_TOKEN": token}, stdout=subprocess.PIPE, text=True)
+    proc.stdout.readline()
+    url = f"http://127.0.0.1:{port}"
+    robot = Client(url, token)
+    for _ in range(400):
+        try:
+            robot.health()
+            break
+        except Exception:
+            time.sleep(0.025)
+    ws_url = f"ws://127.0.0.1:{port}/api/v1/stream?token={token}"
+    figures: dict[str, tuple[float, str]] = {}
+    try:
+        robot.mode("running")
+        time.sleep(3.0)
+        figures["loop_p99_us_idle"] = (robot.state()["loop"]["period_us_p99"], "us")
+
+        # load: a 100 Hz stream, a client that never reads, and the request loops measured below
+        stop = threading.Event()
+        received = []
+
+        def stream():
+            with connect(ws_url + "&hz=100") as ws:
+                t0 = time.perf_counter()
+                for message in ws:
+                    if json.loads(message)["type"] == "state":
+                        received.append(time.perf_counter() - t0)
+                    if stop.is_set():
+                        return
+
+        slow = connect(ws_url + "&hz=200")  # never read
+        reader = threading.Thread(target=stream, daemon=True)
+        reader.start()
+        t_load = time.perf_counter()
+        get_ms = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            robot.state()
+            get_ms.append((time.perf_counter() - t0) * 1e3)
+        tip = np.array(robot.state()["tips"]["ee_A"]["position"])
+        post_ms = []
+        for k in range(max(20, repeat // 4)):
+            goal = tip + (0.01 if k % 2 else -0.01) * np.array([1.0, 0.0, 1.0])
+            t0 = time.perf_counter()
+            robot.reference("ee_A", goal.tolist())
+            post_ms.append((time.perf_counter() - t0) * 1e3)
+        while time.perf_counter() - t_load < 4.0:
+            robot.robot()
+        figures["loop_p99_us_loaded"] = (robot.state()["loop"]["period_us_p99"], "us")
+        figures["loop_loaded_over_idle"] = (figures["loop_p99_us_loaded"][0] / figures["loop_p99_us_idle"][0], "x")
+        stop.set()
+        slow.close()
+        reader.join(timeout=5)
+        span = received[-1] - received[0] if len(received) > 1 else float("nan")
+        figures["stream_hz"] = ((len(received) - 1) / span, "Hz")
+        figures["api_ms_median_get_state"] = (statistics.median(get_ms), "ms")
+        figures["api_ms_p99_get_state"] = (float(np.percentile(get_ms, 99)), "ms")
+        figures["api_ms_median_post_reference"] = (statistics.median(post_ms), "ms")
+        figures["api_ms_p99_post_reference"] = (float(np.percentile(post_ms, 99)), "ms")
+
+        # hot-plug: the request that plugs a module -> the `reconfigured` event on the stream
+        robot.mode("held")
+        hotplug = []
+        with connect(ws_url + "&hz=20") as ws:
+            for k in range(6):
+                t0 = time.perf_counter()
+                if k % 2 == 0:
+                    robot.plug("side", "joint_straight_m", "base", "branch_2")
+                else:
+                    robot.unplug("side")
+                while True:
+                    m = json.loads(ws.recv(timeout=10))
+                    if m["type"] == "event" and m["event"] == "reconfigured":
+                        hotplug.append((time.perf_counter() - t0) * 1e3)
+                        break
+        figures["hotplug_to_event_ms"] = (statistics.median(hotplug), "ms")
+        figures["hotplug_to_event_ms_max"] = (max(hotplug), "ms")
+    finally:
+        robot.close()
+        proc.terminate()
+        proc.wait(timeout=20)
+    return figures
