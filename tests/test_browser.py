@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from test_client import TOKEN, guide, server  # noqa: F401  (server is a fixture)
+from test_client import TOKEN, above, guide, server  # noqa: F401  (server is a fixture)
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 SHOTS = Path(__file__).parent / "screenshots"
@@ -65,12 +65,20 @@ def test_the_web_app_end_to_end(server):  # noqa: F811
         page.wait_for_function("document.querySelectorAll('#points li').length === 3")
         page.click("#btn-sheet")
         page.wait_for_function("document.getElementById('sheetinfo').textContent.startsWith('sheet ')")
-        guide(robot, [0.50, 0.0, 0.13])
+        ready = above(robot.points()["sheet"])
+        guide(robot, ready)
         page.screenshot(path=SHOTS / "2_taught.png")
 
-        # choose a drawing, see the verdict, run it, watch the plot fill
+        # run, send the pen above the sheet pointing down, choose a drawing, see the verdict,
+        # run it, watch the plot fill
         page.click("#btn-run")
         page.wait_for_function("window.plugwork.state.mode === 'running'")
+        for key, value in zip(("#gx", "#gy", "#gz"), ready):
+            page.fill(key, f"{value * 1e3:.1f}")
+        page.check("#gdown")
+        page.click("#btn-go")
+        page.wait_for_timeout(500)
+        robot.wait(lambda s: max(abs(x) for x in s["v"]) < 0.005, timeout=10)
         page.select_option("#shape", "square")
         page.fill("#size", "50")
         page.click("#btn-preview")

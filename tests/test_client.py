@@ -63,17 +63,25 @@ def guide(robot: Client, target, timeout=15.0) -> None:
     robot.push([0, 0, 0])
 
 
-def teach(robot: Client, corners, lift) -> dict:
+def above(sheet: dict, height: float = 0.03) -> list[float]:
+    """A point `height` above the middle of a sheet (from the API's sheet description)."""
+    o, x, y, z = (np.array(sheet[k]) for k in ("origin", "x", "y", "z"))
+    return (o + sheet["width"] / 2 * x + sheet["height"] / 2 * y + height * z).tolist()
+
+
+def teach(robot: Client, corners) -> dict:
     robot.mode("teaching")
     robot.clear_points()
-    rest = robot.state()["tips"]["ee_A"]["position"]
-    lift = rest if lift is None else lift  # back where the arm was before teaching
     for c in corners:
         guide(robot, c)
         robot.record()
     sheet = robot.sheet()
-    guide(robot, lift)  # and lifts the pen off the paper before letting go
+    guide(robot, above(sheet))  # and lifts the pen off the paper before letting go
     robot.mode("running")
+    # then points the pen at the paper (as with the app's Cartesian target), ready to draw
+    move = robot.reference("ee_A", above(sheet), axis=(-np.array(sheet["z"])).tolist())
+    time.sleep(move["duration_s"])
+    robot.wait(lambda s: max(abs(x) for x in s["v"]) < 0.005, timeout=5)
     return sheet
 
 
@@ -84,6 +92,8 @@ def draw(robot: Client, shape: str, size_mm: float) -> dict:
     robot.wait(lambda s: s["mode"] == "running" and s["drawing"] is None, timeout=d["duration_s"] + 20)
     p = robot.drawing_progress(d["id"])
     assert p["state"] == "done"
+    s = robot.state()
+    print("drawing", d["duration_s"], p["max_xy_error_mm"], s["controller"], s["loop"])
     return p
 
 
@@ -92,7 +102,7 @@ def test_the_papers_experiment_through_the_api(server):
     robot, _ = server
     assert robot.robot()["dof"] == 4 and robot.state()["mode"] == "held"
     robot.mode("running")
-    sheet1 = teach(robot, [[0.47, -0.06, 0.10], [0.59, -0.06, 0.10], [0.47, 0.06, 0.10]], [0.50, 0.0, 0.13])
+    sheet1 = teach(robot, [[0.47, -0.06, 0.10], [0.59, -0.06, 0.10], [0.47, 0.06, 0.10]])
     assert sheet1["width"] == pytest.approx(0.12, abs=0.01)
     p1 = draw(robot, "square", 60)
     assert 0 < p1["rms_xy_error_mm"] <= p1["max_xy_error_mm"] < 5.0  # the bounds `plugwork demo` is held to
@@ -107,7 +117,7 @@ def test_the_papers_experiment_through_the_api(server):
     robot.wait(lambda s: len(s["q"]) == 5 and s["mode"] == "held", timeout=10)
     assert robot.robot()["dof"] == 5
     robot.mode("running")
-    teach(robot, far, [0.72, 0.0, 0.13])
+    teach(robot, far)
     p2 = draw(robot, "square", 40)
     assert 0 < p2["rms_xy_error_mm"] <= p2["max_xy_error_mm"] < 5.0
     assert robot.state()["controller"]["fallbacks"] == 0

@@ -76,9 +76,11 @@ class Client:
         return self._do("POST", "/pose", {"q": None if q is None else list(q), "home": home, "duration": duration})
 
     def reference(self, frame: str, position: Sequence[float], rpy: Sequence[float] | None = None,
-                  duration: float | None = None) -> dict:
+                  duration: float | None = None, *, axis: Sequence[float] | None = None) -> dict:
+        """Move `frame` to `position` (and to `rpy`, or with its Z along `axis`, twist free)."""
         return self._do("POST", "/reference", {"frame": frame, "position": list(position),
-                                                "rpy": None if rpy is None else list(rpy), "duration": duration})
+                                                "rpy": None if rpy is None else list(rpy),
+                                                "axis": None if axis is None else list(axis), "duration": duration})
 
     # teaching -------------------------------------------------------------------------------------
     def record(self) -> dict:

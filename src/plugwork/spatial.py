@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from pinocchio import Quaternion
+from pinocchio import Quaternion, exp3
 from pinocchio import rpy as _rpy
 
 Transform = np.ndarray
@@ -45,3 +45,15 @@ def quat_wxyz(R: np.ndarray) -> np.ndarray:
     q = np.array([w, x, y, z])
     q = -q if q[0] < 0 else q
     return np.where(np.abs(q) < _EPS, 0.0, q)
+
+
+def swing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit vector a to unit vector b (3x3)."""
+    axis = np.cross(a, b)
+    s, c = np.linalg.norm(axis), float(a @ b)
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        perp = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
+        return exp3(np.pi * perp / np.linalg.norm(perp))
+    return exp3(axis / s * np.arctan2(s, c))

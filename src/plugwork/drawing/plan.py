@@ -15,6 +15,7 @@ import pinocchio as pin
 
 from ..errors import PlugworkError
 from ..model.ik import AxisIk
+from ..spatial import swing
 from ..model.robot import RobotModel
 from .sheet import Sheet
 from .shapes import Strokes
@@ -92,18 +93,6 @@ def _along(poly: np.ndarray, speed: float, accel: float, dt: float) -> np.ndarra
     return np.column_stack([np.interp(at, s, poly[:, i]) for i in range(3)])
 
 
-def _swing(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking unit vector a to unit vector b."""
-    axis = np.cross(a, b)
-    s, c = np.linalg.norm(axis), float(a @ b)
-    if s < 1e-12:
-        if c > 0:
-            return np.eye(3)
-        perp = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
-        return pin.exp3(np.pi * perp / np.linalg.norm(perp))
-    return pin.exp3(axis / s * np.arctan2(s, c))
-
-
 def plan_drawing(
     sheet: Sheet, strokes: Strokes, start: np.ndarray, dt: float, *,
     draw_speed: float = 0.08, travel_speed: float = 0.2, accel: float = 0.8, lift: float = 0.02,
@@ -123,7 +112,7 @@ def plan_drawing(
     # where the tip is now (a tilt in the arm's own vertical plane, which even a 4-DOF arm
     # can do), then travel with the pen so: its twist about its axis is free
     R0 = start[:3, :3]
-    R1 = _swing(R0[:, 2], -sheet.z) @ R0
+    R1 = swing(R0[:, 2], -sheet.z) @ R0
     w = pin.log3(R0.T @ R1)
     angle = float(np.linalg.norm(w))
     p0 = start[:3, 3]

@@ -12,8 +12,6 @@ from ..errors import PlugworkError
 from .robot import RobotModel
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-#: 1 mm of position weighs as much as 10 mrad of axis in the least squares
-AXIS_WEIGHT = 0.1
 
 
 @dataclass(frozen=True)
@@ -52,15 +50,17 @@ class AxisIk:
             if np.linalg.norm(r_pos) < position_tol and ang < axis_tol:
                 return IkResult(q, True, float(np.linalg.norm(r_pos)), ang)
             J = pin.computeFrameJacobian(model, data, q, fid, _LWA)
-            if free_axis:
-                A, r = J[:3], r_pos
-            else:
+            Jp = J[:3]
+            Jp_pinv = Jp.T @ np.linalg.inv(Jp @ Jp.T + self.damping * np.eye(3))
+            dq = Jp_pinv @ r_pos
+            if not free_axis:
+                # the axis in the null space of the position: where both cannot be met (a
+                # pitch-only arm on a slightly tilted sheet) the tip stays put and the axis leans
                 P = np.eye(3) - np.outer(z, z)  # twist about the frame's own Z is free
-                # position first: where both cannot be met (a 4-DOF arm on a slightly tilted
-                # sheet), the compromise keeps the tip in place and lets the axis lean
-                A = np.vstack((J[:3], AXIS_WEIGHT * P @ J[3:]))
-                r = np.concatenate((r_pos, AXIS_WEIGHT * P @ r_ang))
-            dq = A.T @ np.linalg.solve(A @ A.T + self.damping * np.eye(len(r)), r)
+                N = np.eye(len(q)) - np.linalg.pinv(Jp, rcond=1e-6) @ Jp  # an exact projector
+                Ja = P @ J[3:]
+                JaN = Ja @ N
+                dq = dq + JaN.T @ np.linalg.solve(JaN @ JaN.T + self.damping * np.eye(3), P @ r_ang - Ja @ dq)
             step = np.linalg.norm(dq)
             if step > 0.3:
                 dq *= 0.3 / step

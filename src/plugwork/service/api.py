@@ -128,7 +128,7 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
 
     @api.post("/reference")
     async def reference(req: ReferenceRequest) -> dict:
-        return await do(host.move_frame, req.frame, req.position, req.rpy, req.duration)
+        return await do(host.move_frame, req.frame, req.position, req.rpy, req.duration, req.axis)
 
     @api.put("/modules/{serial}/mount")
     async def mount(serial: int, req: MountRequest) -> dict:

@@ -36,7 +36,7 @@ from ..errors import PlugworkError
 from ..model.ik import check_line
 from ..model.naming import name_modules
 from ..runtime import ControllerPlugin, Runtime
-from ..spatial import transform
+from ..spatial import swing, transform
 from .modes import Refused, check_transition
 from .motion import MotionPlugin, cartesian_move_duration, joint_move_duration
 
@@ -327,7 +327,7 @@ class RobotHost:
             return {"duration_s": T, "q": target.tolist()}
         return self.call(fn)
 
-    def move_frame(self, frame: str, position, rpy, duration: float | None) -> dict:
+    def move_frame(self, frame: str, position, rpy, duration: float | None, axis=None) -> dict:
         robot = self.rt.robot
         tips = [c.tip for c in robot.chains]
         if frame not in self.control.controller.frames:
@@ -336,10 +336,18 @@ class RobotHost:
         ref = self.control.controller.reference(frame).pose.copy()
         goal = ref.copy()
         goal[:3, 3] = position
+        if rpy is not None and axis is not None:
+            raise Refused("give rpy or axis, not both", 422)
         if rpy is not None:
             goal = transform(position, rpy)
+        elif axis is not None:
+            a = np.asarray(axis, float)
+            if np.linalg.norm(a) < 1e-9:
+                raise Refused("axis: a direction, not (0, 0, 0)", 422)
+            goal[:3, :3] = swing(ref[:3, 2], a / np.linalg.norm(a)) @ ref[:3, :3]
+        oriented = rpy is not None or axis is not None
         try:
-            check_line(robot, frame, ref[:3, 3], goal[:3, 3], goal[:3, 2] if rpy is not None else None, q0=state.q)
+            check_line(robot, frame, ref[:3, 3], goal[:3, 3], goal[:3, 2] if oriented else None, q0=state.q)
         except PlugworkError as e:
             raise Refused(str(e), 422) from None
         angle = float(np.linalg.norm(pin.log3(goal[:3, :3] @ ref[:3, :3].T)))

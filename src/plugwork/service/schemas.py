@@ -39,6 +39,7 @@ class ReferenceRequest(Request):
     frame: str = Field(max_length=64)
     position: Vec3 = Field(description="m, base frame")
     rpy: Vec3 | None = Field(None, description="rad, base frame; default: keep the orientation")
+    axis: Vec3 | None = Field(None, description="instead of rpy: point the frame's Z along this (base frame), twist free")
     duration: float | None = Field(None, gt=0, le=60)
 
 

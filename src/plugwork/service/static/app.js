@@ -352,7 +352,7 @@ async function preview() {
 // ---------------------------------------------------------------- controls
 for (const v of Object.keys(VIEWS)) $('view-' + v).onclick = () => setView(v);
 $('btn-go').onclick = () => act('reference', () => api('POST', '/reference', {
-  frame: 'ee_A', position: ['gx', 'gy', 'gz'].map((k) => +$(k).value / 1000) }));
+  frame: 'ee_A', position: ['gx', 'gy', 'gz'].map((k) => +$(k).value / 1000), axis: $('gdown').checked ? [0, 0, -1] : null }));
 $('btn-hold').onclick = () => act('hold', () => api('POST', '/mode', { mode: 'held' }));
 $('btn-run').onclick = () => act('run', () => api('POST', '/mode', { mode: 'running' }));
 $('btn-teach').onclick = () => act('teach', () => api('POST', '/mode', { mode: 'teaching' }));
