@@ -50,12 +50,21 @@ def test_the_web_app_end_to_end(server):  # noqa: F811
         page.mouse.move(x, y)
         page.mouse.down()
         for k in range(1, 11):
-            page.mouse.move(x - 6 * k, y + 8 * k)
+            page.mouse.move(x - 4 * k, y + 5 * k)
             page.wait_for_timeout(30)
-        page.wait_for_timeout(1500)  # the hand pulls the tip towards the handle
+        page.wait_for_timeout(800)  # the hand pulls the tip towards the handle
         page.mouse.up()
+        js("window.plugwork.released")  # the hand has let go (a promise: evaluate waits for it)
         moved = np.linalg.norm(np.array(js("window.plugwork.state.tips.ee_A.position")) - before)
         assert moved > 0.02, f"dragging the handle moved the tip by {moved * 1e3:.1f} mm only"
+        # back home under the controller, then teach the sheet's corners
+        page.click("#btn-run")
+        page.wait_for_function("window.plugwork.state.mode === 'running'")
+        page.click("#btn-home")
+        page.wait_for_timeout(500)
+        robot.wait(lambda s: max(abs(x) for x in s["v"]) < 0.005, timeout=15)
+        page.click("#btn-teach")
+        page.wait_for_function("window.plugwork.state.mode === 'teaching'")
         # the person guides the pen to each corner (here through the same hand force) and records
         page.click("#btn-clear")
         for corner in ([0.47, -0.05, 0.10], [0.57, -0.05, 0.10], [0.47, 0.05, 0.10]):

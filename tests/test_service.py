@@ -10,6 +10,7 @@ import pytest
 from fastapi.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
+import hand
 from plugwork.examples import load_example
 from plugwork.service.api import create_app
 from plugwork.service.host import RobotHost
@@ -135,6 +136,7 @@ def test_refused_requests_name_the_mode_and_change_nothing(client, host):
     ("/api/v1/drawing", {"shape": "star", "size_mm": 1e9}, "size_mm"),
     ("/api/v1/rig/plug", {"label": "a b", "module": "hub", "parent": "base", "connector": "branch_2"}, "label"),
     ("/api/v1/rig/hand", {"frame": "ee_A", "force": [1, 2]}, "force"),
+    ("/api/v1/rig/hand", {"frame": "ee_A", "target": [0.5, 0, "up"]}, "target"),
 ])
 def test_bad_input_is_422_naming_the_field(client, host, path, body, field):
     q = host.state.q.copy()
@@ -204,20 +206,12 @@ def test_gains_ramp_without_a_jump(client, host):
     wait(client, lambda s: s["controller"]["stiffness"][0] == 2500, 3)
 
 
-def guide_by_force(client, target, timeout=12.0):
-    """A hand in the test: pushes the tip towards `target` through the rig's hand force."""
-    end = time.monotonic() + timeout
-    while True:
-        s = ok(client.get("/api/v1/state", headers=AUTH))
-        p, v = np.array(s["tips"]["ee_A"]["position"]), np.array(s["v"])
-        if np.linalg.norm(p - target) < 0.004 and np.abs(v).max() < 0.02:
-            break
-        assert time.monotonic() < end, f"the hand did not bring the tip to {target}: at {p}"
-        f = 600.0 * (target - p)
-        f *= min(1.0, 40.0 / max(np.linalg.norm(f), 1e-9))
-        ok(client.post("/api/v1/rig/hand", json={"frame": "ee_A", "force": f.tolist()}, headers=AUTH))
-        time.sleep(0.02)
-    ok(client.post("/api/v1/rig/hand", json={"frame": "ee_A", "force": [0, 0, 0]}, headers=AUTH))
+def guide_by_force(client, target):
+    def hand_says(body):
+        return ok(client.post("/api/v1/rig/hand", json={"frame": "ee_A", **body}, headers=AUTH))
+
+    hand.guide(lambda: ok(client.get("/api/v1/state", headers=AUTH)), lambda p: hand_says({"target": p}),
+               lambda: hand_says({"force": [0, 0, 0]}), target)
 
 
 def test_teach_a_sheet_by_hand_and_draw_on_it(client, host):

@@ -120,6 +120,10 @@ class Client:
         """A hand pushing the tip with a constant force (N, base axes); (0, 0, 0) lets go."""
         return self._do("POST", "/rig/hand", {"frame": frame, "force": list(force)})
 
+    def hand_to(self, target: Sequence[float], frame: str = "ee_A") -> dict:
+        """A hand that guides the tip to `target` (m, base frame) as a person would; `push((0, 0, 0))` lets go."""
+        return self._do("POST", "/rig/hand", {"frame": frame, "target": list(target)})
+
     # waiting --------------------------------------------------------------------------------------------
     def wait(self, condition: Callable[[dict], bool], timeout: float = 30.0, poll: float = 0.02) -> dict:
         """Poll the state until `condition(state)` holds; raises TimeoutError with the last state."""

@@ -174,7 +174,7 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
 
     @api.post("/rig/hand")  # before /rig/{kind}, which would take it otherwise
     async def hand(req: HandRequest) -> dict:
-        return await do(host.push, req.frame, req.force)
+        return await do(host.push, req.frame, req.force, req.target)
 
     @api.post("/rig/{kind}")
     async def rig(kind: str, req: RigModuleRequest) -> dict:

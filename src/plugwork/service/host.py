@@ -508,17 +508,23 @@ class RobotHost:
             return {"ok": True}
         return self.call(fn)
 
-    def push(self, frame: str, force) -> dict:
+    def push(self, frame: str, force=None, target=None) -> dict:
+        """A hand on the tip: a constant force, or a hand that guides it to a target."""
         if self.rig is None:
             raise Refused("there is no simulated rig: this robot is on a real bus", 404)
-        f = np.asarray(force, float)
-        if np.linalg.norm(f) > MAX_HAND_FORCE:
+        if (force is None) == (target is None):
+            raise Refused("give either force or target", 422)
+        f = None if force is None else np.asarray(force, float)
+        if f is not None and np.linalg.norm(f) > MAX_HAND_FORCE:
             raise Refused(f"force: at most {MAX_HAND_FORCE:g} N", 422)
         if frame not in [c.tip for c in self.rt.robot.chains]:
             raise Refused(f"frame: {frame!r} is not a chain tip of this robot", 422)
 
         def fn(rt):
-            self.rig.push(frame, None if not f.any() else f)
+            if target is not None:
+                self.rig.hand(np.asarray(target, float), site=frame)
+            else:
+                self.rig.push(frame, None if not f.any() else f)
             return {"ok": True}
         return self.call(fn)
 

@@ -63,7 +63,9 @@ class MountRequest(Request):
 
 class HandRequest(Request):
     frame: str = Field("ee_A", max_length=64)
-    force: Vec3 = Field(description="N, base frame; (0, 0, 0) lets go")
+    force: Vec3 | None = Field(None, description="N, base frame: a constant push; (0, 0, 0) lets go")
+    target: Vec3 | None = Field(None, description="instead of force: the hand guides the tip to this point (m, base "
+                                                  "frame) as a person would, at most 60 N")
 
 
 class Ok(BaseModel):

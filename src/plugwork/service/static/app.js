@@ -121,7 +121,7 @@ function setDragging(on) {
   if (on) {
     handTimer = setInterval(pushHand, 50);
   } else {
-    act('hand', () => api('POST', '/rig/hand', { frame: 'ee_A', force: [0, 0, 0] }));
+    app.released = act('hand', () => api('POST', '/rig/hand', { frame: 'ee_A', force: [0, 0, 0] }));
   }
 }
 
