@@ -20,7 +20,8 @@ from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, Res
 from fastapi.staticfiles import StaticFiles
 
 from .. import __version__
-from .host import RobotHost, sheet_json
+from .drawings import sheet_json
+from .host import RobotHost
 from .modes import Refused
 from .schemas import (DrawingOut, DrawingProgress, DrawingRequest, GainsRequest, HandRequest, ModeRequest, MountRequest, Ok,
                       PoseRequest, ReferenceRequest, RigModuleRequest, RobotOut, StateOut, TeachOut)

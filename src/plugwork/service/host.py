@@ -19,7 +19,7 @@ import time
 import uuid
 from collections import deque
 from concurrent.futures import Future
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -30,13 +30,13 @@ from ..catalog import Catalog
 from ..control import PAPER_STACK, StackSpec
 from ..control.controller import warm_up
 from ..drawing import DrawPlugin, Sheet, TeachPlugin, Unreachable, check_reach, fit, load_drawing, plan_drawing
-from ..drawing.plan import Timeline
-from ..drawing.shapes import Strokes, from_svg
+from ..drawing.shapes import Strokes
 from ..errors import PlugworkError
 from ..model.ik import check_line
 from ..model.naming import name_modules
 from ..runtime import ControllerPlugin, Runtime
 from ..spatial import swing, transform
+from .drawings import DrawingJob, job_errors, on_sheet, sheet_json, shrink, svg_strokes
 from .modes import Refused, check_transition
 from .motion import MotionPlugin, cartesian_move_duration, joint_move_duration
 
@@ -70,20 +70,6 @@ class Published:
     overruns: int
     period_us_p99: float
     drawing: str | None
-
-
-@dataclass
-class DrawingJob:
-    id: str
-    strokes_on_sheet: Strokes
-    sheet: Sheet
-    timeline: Timeline
-    reachable: bool
-    reason: str
-    version: int
-    state: str = "planned"
-    started: float = 0.0
-    actual: np.ndarray | None = field(default=None, repr=False)
 
 
 class RobotHost:
@@ -216,7 +202,7 @@ class RobotHost:
                 job.state = "done"
                 self._drawing = None
                 self.mode, self.reason = "running", ""
-                self._event("drawing_done", id=job.id, **self._errors(job))
+                self._event("drawing_done", id=job.id, **job_errors(job))
         if rt.stats.cycles % 250 == 0 and rt.stats.period_s:
             recent = np.fromiter((rt.stats.period_s[-k] for k in range(1, min(2000, len(rt.stats.period_s)) + 1)), float)
             self._p99 = float(np.percentile(recent, 99) * 1e6)
@@ -400,12 +386,12 @@ class RobotHost:
         if sheet is None:
             raise Refused("no sheet: teach three points (origin, +x, +y) and make a sheet first", 409)
         try:
-            strokes = load_drawing(shape) if shape else _svg_strokes(svg)
+            strokes = load_drawing(shape) if shape else svg_strokes(svg)
         except PlugworkError as e:
             raise Refused(f"{'shape' if shape else 'svg'}: {e}", 422) from None
         placed = fit(strokes, sheet)
         if size_mm is not None:
-            placed = _shrink(placed, sheet, size_mm / 1e3)
+            placed = shrink(placed, sheet, size_mm / 1e3)
         job = self._plan_job(placed, sheet, uuid.uuid4().hex[:12])
         self.drawings[job.id] = job
         while len(self.drawings) > 20:
@@ -465,19 +451,9 @@ class RobotHost:
             done = min(1.0, (self.rt.time - job.started) / tl.duration)
         elif job.state == "done":
             done = 1.0
-        ref, act = _on_sheet(job)
+        ref, act = on_sheet(job)
         return {"id": job.id, "state": job.state, "progress": done, "reference": ref, "actual": act,
-                "reason": job.reason if not job.reachable else "", **self._errors(job)}
-
-    @staticmethod
-    def _errors(job: DrawingJob) -> dict:
-        if job.actual is None:
-            return {"max_xy_error_mm": None, "rms_xy_error_mm": None}
-        mask = job.timeline.pen_down & ~np.isnan(job.actual[:, 0])
-        if not mask.any():
-            return {"max_xy_error_mm": None, "rms_xy_error_mm": None}
-        err = np.linalg.norm(job.sheet.to_sheet(job.actual[mask]) - job.sheet.to_sheet(job.timeline.position[mask]), axis=1)
-        return {"max_xy_error_mm": float(err.max() * 1e3), "rms_xy_error_mm": float(np.sqrt(np.mean(err**2)) * 1e3)}
+                "reason": job.reason if not job.reachable else "", **job_errors(job)}
 
     def set_mount(self, serial: int, omega_deg: float) -> dict:
         """Ω of a module, which no bus can see; the robot is held and remodelled."""
@@ -596,41 +572,3 @@ def _realtime_priority() -> bool:
     except (AttributeError, PermissionError, OSError) as e:
         log.warning("the loop runs without real-time priority (%s): its period may stretch under load", e)
         return False
-
-
-def sheet_json(sheet: Sheet) -> dict:
-    return {"origin": sheet.origin.tolist(), "x": sheet.x.tolist(), "y": sheet.y.tolist(), "z": sheet.z.tolist(),
-            "width": sheet.width, "height": sheet.height}
-
-
-def _svg_strokes(text: str) -> Strokes:
-    import tempfile
-
-    with tempfile.NamedTemporaryFile("w", suffix=".svg", delete=True) as fh:
-        fh.write(text)
-        fh.flush()
-        return from_svg(fh.name)
-
-
-def _shrink(placed: Strokes, sheet: Sheet, size: float) -> Strokes:
-    allp = np.vstack(placed)
-    lo, hi = allp.min(axis=0), allp.max(axis=0)
-    scale = min(1.0, size / float(np.max(hi - lo)))
-    centre = np.array([sheet.width, sheet.height]) / 2
-    return [(s - (lo + hi) / 2) * scale + centre for s in placed]
-
-
-def _on_sheet(job: DrawingJob, most: int = 2000) -> tuple[list, list]:
-    tl = job.timeline
-    step = max(1, len(tl.position) // most)
-    idx = np.arange(0, len(tl.position), step)
-    down = tl.pen_down[idx]
-    ref = job.sheet.to_sheet(tl.position[idx])
-    ref = np.where(down[:, None], ref, np.nan)
-    act = np.full_like(ref, np.nan)
-    if job.actual is not None:
-        a = job.actual[idx]
-        ok = down & ~np.isnan(a[:, 0])
-        act[ok] = job.sheet.to_sheet(a[ok])
-    clean = lambda xy: [[None, None] if np.isnan(p[0]) else [float(p[0]), float(p[1])] for p in xy]  # noqa: E731
-    return clean(ref), clean(act)
