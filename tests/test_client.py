@@ -141,16 +141,15 @@ def test_the_loop_keeps_its_period_under_clients(server):
             counts["requests"] += 1
 
     url = robot.url.replace("http", "ws", 1) + f"/api/v1/stream?token={TOKEN}&hz=200"
-    slow = connect(url)  # never reads
-    threads = [threading.Thread(target=stream, daemon=True), threading.Thread(target=requests, daemon=True)]
-    for t in threads:
-        t.start()
-    time.sleep(4.0)
-    t0 = time.monotonic()
-    loaded = robot.state()["loop"]
-    answer_s = time.monotonic() - t0
-    stop.set()
-    slow.close()
+    with connect(url):  # a client that never reads its stream
+        threads = [threading.Thread(target=stream, daemon=True), threading.Thread(target=requests, daemon=True)]
+        for t in threads:
+            t.start()
+        time.sleep(4.0)
+        t0 = time.monotonic()
+        loaded = robot.state()["loop"]
+        answer_s = time.monotonic() - t0
+        stop.set()
     assert counts["stream"] > 100 and counts["requests"] > 20
     assert answer_s < 1.0  # the server stays responsive
     cycles = loaded["cycles"] - idle["cycles"]

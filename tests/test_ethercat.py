@@ -150,3 +150,34 @@ def test_discover_and_snapshot_commands_read_soem(catalog, tmp_path, capsys):
     assert main(["discover", "--example", "hub_tree", "--out", str(tmp_path / "virtual")]) == 0
     for f in ("robot.urdf", "robot.srdf", "robot.mjcf.xml"):
         assert (tmp_path / "soem" / "current" / f).read_bytes() == (tmp_path / "virtual" / "current" / f).read_bytes()
+
+
+@pytest.mark.slow
+def test_serve_over_soem(catalog):
+    """`plugwork serve --bus soem:IF`: the API over a real master; no rig to plug by hand."""
+    from fastapi.testclient import TestClient
+
+    from plugwork.service.api import create_app
+    from plugwork.service.server import ServeOptions, host_for
+
+    with emulated_link("--example", "arm4_pen", "--plant", "mujoco") as link:
+        host = host_for(None, f"soem:{link.iface}", catalog, ServeOptions(), {}).start()
+        try:
+            with TestClient(create_app(host, "soem-token-123")) as client:
+                auth = {"Authorization": "Bearer soem-token-123"}
+                robot = client.get("/api/v1/robot", headers=auth).json()
+                assert robot["dof"] == 4 and [j["serial"] for j in robot["joints"]] == [1002, 1003, 1005, 1007]
+                r = client.post("/api/v1/rig/plug", json={"label": "x", "module": "hub", "parent": "base",
+                                                          "connector": "branch_2"}, headers=auth)
+                assert r.status_code == 404
+                assert client.post("/api/v1/mode", json={"mode": "running"}, headers=auth).json() == {"mode": "running"}
+                first = client.get("/api/v1/state", headers=auth).json()
+                import time
+
+                time.sleep(0.5)
+                s = client.get("/api/v1/state", headers=auth).json()
+                assert s["mode"] == "running" and s["loop"]["cycles"] > first["loop"]["cycles"] + 200
+                assert s["controller"]["mode"] == "qp" and len(s["q"]) == 4
+        finally:
+            host.stop()
+            host.rt.backend.close()
