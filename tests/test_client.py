@@ -3,10 +3,6 @@
 
 from __future__ import annotations
 
-import os
-import socket
-import subprocess
-import sys
 import threading
 import time
 
@@ -15,31 +11,16 @@ import pytest
 
 import hand
 from plugwork.client import Client
+from plugwork.service.server import launch
 
 TOKEN = "client-test-token"
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture
 def server():
-    port = free_port()
-    env = {**os.environ, "PLUGWORK_TOKEN": TOKEN}
-    proc = subprocess.Popen([sys.executable, "-m", "plugwork", "serve", "--port", str(port)], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    line = proc.stdout.readline()  # printed once the robot runs and just before the server listens
-    assert f"http://127.0.0.1:{port}/?token={TOKEN}" in line, line + proc.stderr.read()
-    client = Client(f"http://127.0.0.1:{port}", TOKEN)
-    for _ in range(200):
-        try:
-            if client.health()["ok"]:
-                break
-        except Exception:
-            time.sleep(0.05)
+    proc, url, line = launch(TOKEN)
+    assert f"{url}/?token={TOKEN}" in line, line
+    client = Client(url, TOKEN)
     yield client, proc
     client.close()
     proc.terminate()  # SIGTERM: uvicorn stops, the robot is held, the loop stops

@@ -155,21 +155,20 @@ def publish_version(root: Path, name: str, files: dict[str, str]) -> Path:
     return final
 
 
-def current_version(root: Path) -> Path | None:
-    """The version folder `root/current` points at, resolved once (None if there is none)."""
-    link = Path(root) / CURRENT
-    return link.resolve() if link.is_symlink() else None
-
-
-def next_version_number(root: Path) -> int:
-    """One more than the highest ``vNNN…`` folder in `root` (1 for an empty or new folder)."""
-    numbers = [0]
+def _versions(root: Path) -> dict[int, Path]:
+    """The version folders in `root` (``v0001``, ``v002_5dof``…) by number."""
+    found = {}
     if Path(root).is_dir():
         for p in Path(root).iterdir():
             digits = p.name[1:].split("_", 1)[0]
-            if p.name.startswith("v") and digits.isdigit() and p.is_dir():
-                numbers.append(int(digits))
-    return max(numbers) + 1
+            if p.name.startswith("v") and digits.isdigit() and p.is_dir() and not p.is_symlink():
+                found[int(digits)] = p
+    return found
+
+
+def next_version_number(root: Path) -> int:
+    """One more than the highest version folder in `root` (1 for an empty or new folder)."""
+    return max(_versions(root), default=0) + 1
 
 
 def publish_files(root: Path, files: dict[str, str], *, keep: int = 3) -> Path:
@@ -178,8 +177,7 @@ def publish_files(root: Path, files: dict[str, str], *, keep: int = 3) -> Path:
     root = ensure_folder(Path(root))
     n = next_version_number(root)
     folder = publish_version(root, f"v{n:04d}", files)
-    for p in root.iterdir():
-        digits = p.name[1:]
-        if p.name.startswith("v") and digits.isdigit() and int(digits) <= n - keep and p.is_dir() and not p.is_symlink():
+    for k, p in _versions(root).items():
+        if k <= n - keep:
             shutil.rmtree(p, ignore_errors=True)
     return folder

@@ -161,19 +161,13 @@ def _event(text: str, duration: float):
 
 def _check_events(assembly, catalog, events) -> None:
     """Apply the events to the assembly on paper first: a mistake is refused before anything runs."""
-    from ..bus.assembly import Mounted, inserted, plugged, unplugged
+    from ..bus.assembly import changed
     from ..bus.virtual import build_virtual_bus
 
     for t, kind, what in events:
         where = f"--event at {t:g} s ({kind} {' '.join(what)})"
         try:
-            if kind == "unplug":
-                assembly = unplugged(assembly, what[0])
-            else:
-                label, module, parent, connector = what
-                unit = Mounted.model_construct(name=label, module=module, parent=parent, connector=connector,
-                                               omega_deg=0.0, serial=None)
-                assembly = (plugged if kind == "plug" else inserted)(assembly, unit, *(() if kind == "plug" else ("output",)))
+            assembly = changed(assembly, kind, *what)
             build_virtual_bus(assembly, catalog)
         except PlugworkError as e:
             raise PlugworkError(f"{where}: {e}") from None

@@ -9,44 +9,25 @@ request loops run, in the same run, so the two can be compared.
 from __future__ import annotations
 
 import json
-import os
 import secrets
-import socket
 import statistics
-import subprocess
-import sys
 import threading
 import time
 
 import numpy as np
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def bench_app(args) -> dict[str, tuple[float, str]]:
     from websockets.sync.client import connect
 
     from ..client import Client
+    from ..service.server import launch
 
     repeat = args.repeat or 200
     token = secrets.token_urlsafe(16)
-    port = _free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "plugwork", "serve", "--port", str(port)],
-                            env={**os.environ, "PLUGWORK_TOKEN": token}, stdout=subprocess.PIPE, text=True)
-    proc.stdout.readline()
-    url = f"http://127.0.0.1:{port}"
+    proc, url, _ = launch(token)
     robot = Client(url, token)
-    for _ in range(400):
-        try:
-            robot.health()
-            break
-        except Exception:
-            time.sleep(0.025)
-    ws_url = f"ws://127.0.0.1:{port}/api/v1/stream?token={token}"
+    ws_url = f"{url.replace('http', 'ws', 1)}/api/v1/stream?token={token}"
     figures: dict[str, tuple[float, str]] = {}
     try:
         robot.mode("running")
@@ -116,5 +97,5 @@ def bench_app(args) -> dict[str, tuple[float, str]]:
     finally:
         robot.close()
         proc.terminate()
-        proc.wait(timeout=20)
+        proc.communicate(timeout=20)  # drains its output too
     return figures

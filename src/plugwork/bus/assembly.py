@@ -111,6 +111,22 @@ def inserted(assembly: Assembly, unit: Mounted, output: str) -> Assembly:
     return _assembly(assembly, (*modules[:at], new, *modules[at:]))
 
 
+def changed(assembly: Assembly, kind: str, label: str, module: str | None = None, parent: str | None = None,
+            connector: str | None = None, omega_deg: float = 0.0) -> Assembly:
+    """The assembly after what a person does with a torque wrench: `plug` a module on a free
+    connector, `insert` one between a connector and what hangs there (which moves to the new
+    module's `output`), or `unplug` a module and everything below it."""
+    if kind == "unplug":
+        return unplugged(assembly, label)
+    if kind not in ("plug", "insert"):
+        raise AssemblyError(f"no change {kind!r}: plug, insert or unplug")
+    if not (module and parent and connector):
+        raise AssemblyError(f"{kind} {label}: name the module, the parent and its connector")
+    unit = Mounted.model_construct(name=label, module=module, parent=parent, connector=connector,
+                                   omega_deg=omega_deg, serial=None)  # validated with the whole assembly
+    return plugged(assembly, unit) if kind == "plug" else inserted(assembly, unit, "output")
+
+
 def _assembly(like: Assembly, modules: tuple[Mounted, ...]) -> Assembly:
     """A changed assembly, validated as a file would be (errors name the module)."""
     data = {"name": like.name, "summary": like.summary, "modules": [m.model_dump() for m in modules]}

@@ -118,6 +118,7 @@ class Runtime:
         self._seen: BusSnapshot | None = None
         self._worker = ThreadPoolExecutor(1, thread_name_prefix="plugwork-rebuild") if rebuild_in_worker else None
         self._pending: tuple | None = None  # (future, snapshot, t0, t_seen, dof before)
+        self._next_start: float | None = None  # realtime: when the next cycle is due
 
     # life cycle ----------------------------------------------------------------------------
     def start(self) -> "Runtime":
@@ -170,7 +171,7 @@ class Runtime:
             self.stats.overruns += spent > self.period
             # an absolute schedule: a late wake-up is made up by the next cycle, not carried on;
             # more than a period late and the schedule starts again from now
-            nxt = getattr(self, "_next_start", t0) + self.period
+            nxt = (t0 if self._next_start is None else self._next_start) + self.period
             self._last_start = t0
             self._next_start = nxt if nxt > clock() - self.period else t0 + self.period
 
@@ -199,11 +200,6 @@ class Runtime:
         """Ω of one unit (rad), which no bus can see: the model is rebuilt at the next poll."""
         self.mounts = {**self.mounts, serial: omega}
         self._seen = None
-
-    @property
-    def rebuilding(self) -> bool:
-        """A bus change is being modelled in the worker (the robot is held meanwhile)."""
-        return self._pending is not None
 
     # internals -----------------------------------------------------------------------------
     def _swap_in(self) -> None:

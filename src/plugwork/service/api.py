@@ -70,9 +70,11 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
     app = FastAPI(title="plugwork", version=__version__,
                   description="A running modular robot: its model, its state, and what it may be asked to do.")
 
+    def token_ok(given: str | None) -> bool:
+        return bool(given) and secrets.compare_digest(given.encode(), token.encode())
+
     def authorised(request: Request) -> None:
-        given = _given_token(request.headers, request.query_params)
-        if not given or not secrets.compare_digest(given.encode(), token.encode()):
+        if not token_ok(_given_token(request.headers, request.query_params)):
             raise HTTPException(401, "missing or wrong token (Authorization: Bearer TOKEN, or ?token=TOKEN)")
 
     @app.exception_handler(RequestValidationError)
@@ -189,8 +191,7 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
 
     @app.websocket("/api/v1/stream")
     async def stream(ws: WebSocket):
-        given = _given_token(ws.headers, ws.query_params)
-        if not given or not secrets.compare_digest(given.encode(), token.encode()):
+        if not token_ok(_given_token(ws.headers, ws.query_params)):
             await ws.close(code=1008, reason="missing or wrong token")
             return
         origin = ws.headers.get("origin")
@@ -212,8 +213,7 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
 
     @app.get("/", response_class=HTMLResponse)
     async def page(request: Request):
-        given = request.query_params.get("token")
-        if not given or not secrets.compare_digest(given.encode(), token.encode()):
+        if not token_ok(request.query_params.get("token")):
             return HTMLResponse("<h1>plugwork</h1><p>Open the link with its token, as the server printed it: "
                                 "<code>http://HOST:PORT/?token=…</code></p>", status_code=401)
         return HTMLResponse((STATIC / "index.html").read_text())

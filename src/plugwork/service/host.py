@@ -19,6 +19,7 @@ import time
 import uuid
 from collections import deque
 from concurrent.futures import Future
+from itertools import islice
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -204,7 +205,7 @@ class RobotHost:
                 self.mode, self.reason = "running", ""
                 self._event("drawing_done", id=job.id, **job_errors(job))
         if rt.stats.cycles % 250 == 0 and rt.stats.period_s:
-            recent = np.fromiter((rt.stats.period_s[-k] for k in range(1, min(2000, len(rt.stats.period_s)) + 1)), float)
+            recent = np.fromiter(islice(reversed(rt.stats.period_s), 2000), float)
             self._p99 = float(np.percentile(recent, 99) * 1e6)
 
     def _bind_tips(self) -> None:

@@ -5,7 +5,10 @@ from __future__ import annotations
 import os
 import secrets
 import signal
+import socket
+import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -82,3 +85,29 @@ def serve(host: RobotHost, opts: ServeOptions, token: str) -> None:
             signal.signal(sig, handler)
         host.stop()
         print("plugwork: robot held, loop stopped", flush=True)
+
+
+def launch(token: str, *args: str, timeout: float = 60.0) -> tuple[subprocess.Popen, str, str]:
+    """`plugwork serve ARGS` in a child process on a free loopback port, returned once it
+    answers: (the process, its URL, the line it printed). For benchmarks and tests."""
+    import httpx
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    proc = subprocess.Popen([sys.executable, "-m", "plugwork", "serve", "--port", str(port), *args],
+                            env={**os.environ, ENV_TOKEN: token}, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    line = proc.stdout.readline()  # printed once the robot runs, just before the server listens
+    url = f"http://127.0.0.1:{port}"
+    end = time.monotonic() + timeout
+    while True:
+        try:
+            if httpx.get(url + "/api/v1/health", timeout=2).json().get("ok"):
+                return proc, url, line
+        except httpx.HTTPError:
+            pass
+        if proc.poll() is not None or time.monotonic() > end:
+            proc.kill()
+            raise RuntimeError(f"plugwork serve did not come up: {line}{proc.stderr.read()}")
+        time.sleep(0.05)

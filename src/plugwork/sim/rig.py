@@ -12,12 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..bus.assembly import Assembly, Mounted, inserted, plugged, unplugged
+from ..bus.assembly import Assembly, changed
 from ..bus.backends import read_assembly
 from ..bus.snapshot import BusSnapshot
 from ..bus.virtual import build_virtual_bus
 from ..catalog import Catalog
-from ..errors import AssemblyError
 from ..model import build_robot
 from .plant import JointState, Plant, PlantConfig
 
@@ -122,17 +121,7 @@ class VirtualRig:
         """Build the rig after a change (`plug`, `insert` or `unplug`) without touching the
         running one; returns the function that swaps it in (cheap: call it between two
         cycles). Raises PlugworkError for a change that cannot be made."""
-        if kind == "unplug":
-            assembly = unplugged(self.assembly, label)
-        elif kind in ("plug", "insert"):
-            if not (module and parent and connector):
-                raise AssemblyError(f"{kind} {label}: name the module, the parent and its connector")
-            unit = Mounted.model_construct(name=label, module=module, parent=parent, connector=connector,
-                                           omega_deg=omega_deg, serial=None)
-            assembly = plugged(self.assembly, unit) if kind == "plug" else inserted(self.assembly, unit, "output")
-        else:
-            raise AssemblyError(f"no rig change {kind!r}: plug, insert or unplug")
-        made = self._make(assembly)
+        made = self._make(changed(self.assembly, kind, label, module, parent, connector, omega_deg))
 
         def apply() -> None:
             s = self.plant.state()
