@@ -288,6 +288,8 @@ def test_stream_rate_and_origin_check(client):
                 stamps.append(time.monotonic())
     assert np.median(np.diff(stamps)) < 0.03  # 50 Hz, with margin for a busy machine
     for url, headers in ((f"/api/v1/stream?token={TOKEN}", {"origin": "http://evil.example"}),
+                         (f"/api/v1/stream?token={TOKEN}&hz=nan", {}), (f"/api/v1/stream?token={TOKEN}&hz=fast", {}),
+                         (f"/api/v1/stream?token={TOKEN}&hz=1e6", {}),
                          ("/api/v1/stream", {}), ("/api/v1/stream?token=wrong", {})):
         with pytest.raises(WebSocketDisconnect) as e:
             with client.websocket_connect(url, headers=headers) as ws:

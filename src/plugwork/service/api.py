@@ -198,8 +198,14 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
         if origin is not None and urlsplit(origin).netloc != ws.headers.get("host", ""):
             await ws.close(code=1008, reason=f"origin {origin} is not this server's")
             return
+        try:
+            rate = float(ws.query_params.get("hz", STREAM_HZ))
+        except ValueError:
+            rate = float("nan")
+        if not 1.0 <= rate <= 200.0:  # refuses nan too
+            await ws.close(code=1008, reason="hz: a number of messages per second within 1..200")
+            return
         await ws.accept()
-        rate = min(200.0, max(1.0, float(ws.query_params.get("hz", STREAM_HZ))))
         seq = max((e["seq"] for e in list(host.events)), default=0)
         try:
             while True:
