@@ -459,42 +459,52 @@ def test_huge_buses_give_a_model_or_a_clear_refusal_within_4_gb(tmp_path):
 # --- a model's files change together --------------------------------------------------------
 
 
-def _read_sets(root: str, reads: int, queue) -> None:
-    mixed = missing = 0
-    for _ in range(reads):
+def _read_sets(root: str, started, stop, queue) -> None:
+    """Read the published set until told to stop; count mixed sets, misses and versions seen."""
+    reads = mixed = missing = 0
+    seen: set[str] = set()
+    started.set()
+    while not stop.is_set():
+        reads += 1
         try:
             folder = Path(root, "current").resolve()
             tags = {(folder / name).read_text().split("\n", 1)[0] for name in ("robot.urdf", "robot.srdf", "robot.mjcf.xml", "network.json")}
-        except FileNotFoundError:  # nothing published yet, or a version pruned under the reader
+        except FileNotFoundError:  # a version pruned under the reader
             missing += 1
             continue
         mixed += len(tags) != 1
-    queue.put((mixed, missing))
+        seen |= tags
+    queue.put((reads, mixed, missing, len(seen)))
 
 
 def test_readers_never_see_a_mixed_set_while_versions_switch(tmp_path):
+    """The writer publishes a fixed number of versions while readers read without pause.
+
+    No clock in it: the readers run until the writer is done, however slow either side is."""
     import multiprocessing as mp
 
     from plugwork.documents import publish_files
 
     ctx = mp.get_context("fork")
-    queue = ctx.Queue()
-    readers = [ctx.Process(target=_read_sets, args=(str(tmp_path), 3000, queue)) for _ in range(2)]
+    queue, stop = ctx.Queue(), ctx.Event()
     publish_files(tmp_path, {n: "v0\n" for n in ("robot.urdf", "robot.srdf", "robot.mjcf.xml", "network.json")})
-    for r in readers:
-        r.start()
-    k = 0
-    while any(r.is_alive() for r in readers) and k < 5000:
-        k += 1
+    readers = []
+    for _ in range(2):
+        started = ctx.Event()
+        readers.append(ctx.Process(target=_read_sets, args=(str(tmp_path), started, stop, queue)))
+        readers[-1].start()
+        assert started.wait(timeout=60)
+    for k in range(1, 201):
         body = "x" * (k % 7) * 1000  # files of different sizes, so a write takes a while
         publish_files(tmp_path, {n: f"v{k}\n{body}" for n in ("robot.urdf", "robot.srdf", "robot.mjcf.xml", "network.json")},
                       keep=20)
+    stop.set()
+    results = [queue.get(timeout=60) for _ in readers]
     for r in readers:
         r.join(timeout=60)
-    results = [queue.get(timeout=10) for _ in readers]
-    assert k > 50, "the readers finished before many versions were switched"
-    assert all(mixed == 0 for mixed, _ in results), results
-    assert all(missing < 300 for _, missing in results), results
+    assert all(mixed == 0 for _, mixed, _, _ in results), results
+    assert all(seen >= 2 for *_, seen in results), f"a reader saw the versions switch too seldom: {results}"
+    assert all(missing <= 0.1 * reads for reads, _, missing, _ in results), results
     kept = sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("v"))
     assert len(kept) == 20 and (tmp_path / "current").resolve().name == kept[-1]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], "staging files left behind"
