@@ -89,25 +89,38 @@ def test_runtime_follows_a_hot_plug_through_soem(catalog):
             backend.close()
 
 
-@pytest.mark.slow
-def test_dropped_frames_never_give_a_wrong_tree(catalog):
-    # SOEM does not retry every datagram of config_init: a lost read-back of a station
-    # address can cost it ~30 s of timeouts (seen at 5 % loss). The double scan then
-    # rejects that reading; the test keeps to a short ring to stay quick.
-    example = "arm4_pen"
+def test_discovery_converges_under_frame_loss(catalog):
+    """5 % loss on the 7-DOF arm (11 slaves): the right tree every time, well within the budget."""
+    example = "arm7_gripper"
     truth = _truth(build_virtual_bus(load_example(example), catalog))
     with emulated_link("--example", example, "--drop", "0.05", "--seed", "3") as link:
-        outcomes = []
-        for _ in range(2):
+        for _ in range(5):
+            assert reconstruct(read_soem(link.iface, scan_timeout=30)).edges() == truth
+
+
+@pytest.mark.slow
+def test_heavy_loss_and_late_answers_give_the_right_tree_or_a_clear_error(catalog):
+    """20 % loss plus answers 8 ms late: never a wrong tree; the budget is kept and named."""
+    import time
+
+    example = "arm7_gripper"
+    truth = _truth(build_virtual_bus(load_example(example), catalog))
+    with emulated_link("--example", example, "--drop", "0.2", "--delay", "0.05", "--delay-ms", "8", "--seed", "4") as link:
+        right = 0
+        for _ in range(3):
             try:
-                snapshot = read_soem(link.iface)
+                snapshot = read_soem(link.iface, scan_timeout=30)
             except SoemError as e:  # allowed: a clear error; not allowed: a wrong tree
-                assert "no consistent reading" in str(e)
-                outcomes.append("error")
+                assert "no two consecutive readings of the bus agreed within 30 s" in str(e)
                 continue
             assert reconstruct(snapshot).edges() == truth
-            outcomes.append("ok")
-        assert "ok" in outcomes
+            right += 1
+        assert right >= 1
+        link.send("drop 0.9")  # frames still come back now and then: a budget error, not "no slave"
+        t0 = time.monotonic()
+        with pytest.raises(SoemError, match=r"within 1 s \(.*frames lost; last: .*\); raise --scan-timeout"):
+            read_soem(link.iface, scan_timeout=1)
+        assert time.monotonic() - t0 < 3  # the budget holds (one answer timeout past it at most)
 
 
 def test_late_frames_and_wrong_counters_are_counted_not_believed(catalog):

@@ -34,7 +34,7 @@ def _reading(args, catalog) -> BusReading:
         return read_assembly(load_example(args.example), catalog)
     if getattr(args, "snapshot", None):
         return BusReading(load_snapshot(args.snapshot), {}, Path(args.snapshot).stem)
-    return read_bus(args.bus, catalog)
+    return read_bus(args.bus, catalog, scan_timeout=args.scan_timeout)
 
 
 def _mounts(path: str | None) -> dict[int, float]:
@@ -193,7 +193,7 @@ def cmd_run(args) -> int:
             raise PlugworkError("run --bus takes soem:IFNAME (plug modules on the real or emulated bus, not with --event)")
         from ..bus.soem import SoemBackend
 
-        backend = SoemBackend(ifname)
+        backend = SoemBackend(ifname, scan_timeout=args.scan_timeout)
     else:
         rig_catalog = load_catalog([*(args.catalog or ()), *args.rig_catalog]) if args.rig_catalog else catalog
         assembly = load_example(args.example)
@@ -245,7 +245,7 @@ def cmd_serve(args) -> int:
     token = make_token(args.token)
     if args.out:
         ensure_folder(Path(args.out))
-    opts = ServeOptions(args.host, args.port, token, Path(args.out) if args.out else None, args.rate, args.watch_hz)
+    opts = ServeOptions(args.host, args.port, token, Path(args.out) if args.out else None, args.rate, args.watch_hz, args.scan_timeout)
     host = host_for(args.example, args.bus, _catalog(args), opts, _mounts(args.mounts))
     serve(host, opts, token)
     return 0
@@ -330,7 +330,13 @@ def _bus_source(p: argparse.ArgumentParser, required: bool = True) -> argparse._
     g = p.add_mutually_exclusive_group(required=required)
     g.add_argument("--bus", help="bus to read: virtual:ASSEMBLY.yaml or soem:IFNAME (a real master)")
     g.add_argument("--example", choices=example_names(), metavar="NAME", help="a shipped example assembly")
+    _scan_timeout(p)
     return g
+
+
+def _scan_timeout(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scan-timeout", type=positive(MAX_DURATION_S), default=10.0, metavar="S",
+                   help="soem: seconds to read the bus until two readings agree (default 10)")
 
 
 def _robot_name(text: str) -> str:
@@ -407,6 +413,7 @@ def parser() -> argparse.ArgumentParser:
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--example", choices=example_names(), metavar="NAME", help="a simulated rig of this example")
     g.add_argument("--bus", help="soem:IFNAME: a real master (process data in OP)")
+    _scan_timeout(p)
     p.add_argument("--event", action="append", metavar="T:KIND:…",
                    help="at T seconds: plug:LABEL:MODULE:PARENT.CONNECTOR, insert:… (between parent and its child) or unplug:LABEL")
     p.add_argument("--duration", type=positive(MAX_DURATION_S), default=2.0, help="seconds (at most 3600)")
@@ -425,6 +432,7 @@ def parser() -> argparse.ArgumentParser:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--example", choices=example_names(), metavar="NAME", help="a simulated rig of this example (default arm4_pen)")
     g.add_argument("--bus", help="virtual:ASSEMBLY.yaml (simulated rig) or soem:IFNAME (a real bus)")
+    _scan_timeout(p)
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
     p.add_argument("--port", type=count(1, 65535), default=8321)
     p.add_argument("--token", help="the access token (default: $PLUGWORK_TOKEN, else a random one)")

@@ -23,12 +23,12 @@ def read_assembly(assembly: Assembly, catalog: Catalog) -> BusReading:
     return BusReading(bus.snapshot(), mounts_of(assembly), assembly.name)
 
 
-def read_bus(spec: str, catalog: Catalog) -> BusReading:
+def read_bus(spec: str, catalog: Catalog, *, scan_timeout: float = 10.0) -> BusReading:
     kind, _, target = spec.partition(":")
     if kind == "virtual" and target:
         return read_assembly(load_assembly(target), catalog)
     if kind == "soem" and target:
         from .soem import read_soem
 
-        return BusReading(read_soem(target), {}, target)
+        return BusReading(read_soem(target, scan_timeout=scan_timeout), {}, target)
     raise PlugworkError(f"bus {spec!r}: expected virtual:ASSEMBLY.yaml or soem:IFNAME")

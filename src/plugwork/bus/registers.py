@@ -51,6 +51,7 @@ CAT_END = 0xFFFF
 
 EEPROM_CMD_READ = 0x0100
 EEPROM_BUSY = 0x8000
+EEPROM_ERRORS = 0x2000  # missing acknowledge: the EEPROM did not answer
 
 AL_INIT, AL_PREOP, AL_BOOT, AL_SAFEOP, AL_OP = 1, 2, 3, 4, 8
 AL_ERROR = 0x10

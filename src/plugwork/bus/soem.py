@@ -15,8 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import PlugworkError
+from . import probe
 from . import registers as R
-from .snapshot import BusSnapshot, SlaveRecord
+from .snapshot import BusSnapshot
 
 PYSOEM_VERSION = "1.1.13"
 STATE_NAMES = {1: "INIT", 2: "PRE-OP", 3: "BOOT", 4: "SAFE-OP", 8: "OP"}
@@ -37,94 +38,121 @@ def _pysoem():
     return pysoem
 
 
+def _interface_error(ifname: str) -> SoemError:
+    import os
+    import socket
+
+    if ifname not in [name for _, name in socket.if_nameindex()]:
+        return SoemError(f"{ifname}: no such network interface")
+    if os.geteuid() != 0:
+        return SoemError(f"{ifname}: raw sockets need root or CAP_NET_RAW")
+    return SoemError(f"{ifname}: could not open the interface")
+
+
 def _open(ifname: str):
     pysoem = _pysoem()
     master = pysoem.Master()
     try:
         master.open(ifname)
     except ConnectionError:
-        import os
-        import socket
-
-        if ifname not in [name for _, name in socket.if_nameindex()]:
-            raise SoemError(f"{ifname}: no such network interface") from None
-        if os.geteuid() != 0:
-            raise SoemError(f"{ifname}: raw sockets need root or CAP_NET_RAW") from None
-        raise SoemError(f"{ifname}: SOEM could not open the interface") from None
+        raise _interface_error(ifname) from None
     return master
 
 
-def _retry(pos: int, what: str, read, tries: int = 5):
-    """One register read, again if a frame was lost (pysoem tries each datagram once)."""
-    for _ in range(tries - 1):
-        try:
-            return read()
-        except Exception:  # pysoem raises its own types for a missing working counter
-            pass
-    try:
-        return read()
-    except Exception as e:
-        raise SoemError(f"slave {pos}: reading {what} failed {tries} times: {type(e).__name__} {e}") from None
+#: SOEM's timeouts (µs), shorter than its defaults (made for long rings and slow EEPROMs):
+#: SOEM does not send a lost datagram again, it waits out the timeout, so these decide how
+#: long a lost frame stalls an enumeration
+SOEM_TIMEOUTS = {"ret": 2000, "safe": 5000, "eeprom": 2000, "state": 500_000}
 
 
-def _read_slaves(master) -> BusSnapshot:
-    slaves = []
-    for pos, s in enumerate(master.slaves, start=1):
-        dl = struct.unpack("<H", _retry(pos, "DL status 0x0110", lambda: s._fprd(R.DL_STATUS, 2)))[0]
-        descriptor = _retry(pos, "port descriptor 0x0007", lambda: s._fprd(R.PORT_DESCRIPTOR, 1))[0]
-        serial = struct.unpack("<I", _retry(pos, "SII serial", lambda: s.eeprom_read(R.SII_SERIAL)))[0]
-        slaves.append(SlaveRecord(position=pos, dl_status=dl, port_descriptor=descriptor, vendor_id=s.man,
-                                  product_code=s.id, revision=s.rev, serial=serial))
-    return BusSnapshot(slaves=tuple(slaves))
+def _configure_soem() -> None:
+    """Shorter timeouts, and the GIL released in every SOEM call (the loop thread runs while
+    an enumeration waits for frames)."""
+    settings = _pysoem().settings
+    settings.always_release_gil = True
+    for name, value in SOEM_TIMEOUTS.items():
+        setattr(settings.timeouts, name, value)
 
 
-class _Unsettled(Exception):
-    """This reading of the bus is not to be believed; read it again."""
+def scan(ifname: str, scan_timeout: float = 10.0, progress=None) -> BusSnapshot:
+    """Read every slave until two consecutive complete readings agree and form a tree.
 
-
-def _scan(master, ifname: str) -> BusSnapshot:
-    """Two enumerations that must agree and form a tree; the master stays enumerated."""
+    Each datagram is sent until its answer comes back (bus.probe), so a lossy link costs
+    time, never a wrong tree; when `scan_timeout` seconds run out the error says why the
+    last reading was not believed. `progress(readings, why)` hears of each one that was not."""
     from ..topology import reconstruct
 
-    scans = []
-    for _ in range(2):
-        if master.config_init() <= 0:
-            raise SoemError(f"{ifname}: no slave answers (is anything plugged into the master port?)")
-        try:
-            scans.append(_read_slaves(master))
-        except SoemError as e:
-            raise _Unsettled(str(e)) from None
-    if scans[0] != scans[1]:
-        raise _Unsettled("two scans of the bus disagree")
+    if not scan_timeout > 0:
+        raise SoemError(f"scan timeout {scan_timeout!r}: must be a positive number of seconds")
     try:
-        reconstruct(scans[0])
-    except PlugworkError as e:
-        raise _Unsettled(f"inconsistent ring: {e}") from None
-    return scans[0]
+        port = probe.RawPort(ifname)
+    except OSError:
+        raise _interface_error(ifname) from None
+    deadline = time.monotonic() + scan_timeout
+    previous, readings, last = None, 0, ""
+    try:
+        while True:
+            readings += 1
+            try:
+                snapshot = probe.read_once(port, deadline)
+                reconstruct(snapshot)
+                if snapshot == previous:
+                    return snapshot
+                previous, last = snapshot, "the reading before it disagreed" if previous else "a first reading"
+            except probe.NoAnswer as e:
+                raise SoemError(f"{ifname}: {e}") from None
+            except (probe.Unsettled, PlugworkError) as e:
+                previous, last = None, str(e)
+            if progress is not None:
+                progress(readings, last)
+            if time.monotonic() >= deadline:
+                raise SoemError(f"{ifname}: no two consecutive readings of the bus agreed within {scan_timeout:g} s "
+                                f"({readings} readings, {port.lost} of {port.frames} frames lost; last: {last}); "
+                                "raise --scan-timeout or check the cabling")
+    finally:
+        port.close()
 
 
-def _open_scanned(ifname: str, attempts: int):
-    """An open master whose enumeration gave a snapshot worth believing, and that snapshot."""
-    last = ""
-    for _ in range(attempts):
-        master = _open(ifname)
+def read_soem(ifname: str, *, scan_timeout: float = 10.0) -> BusSnapshot:
+    """The believed snapshot of the bus on `ifname` (see `scan`)."""
+    return scan(ifname, scan_timeout)
+
+
+def _fits(master, snapshot: BusSnapshot) -> str:
+    """Why SOEM's enumeration does not match the believed snapshot ('' if it does): SOEM
+    tries each datagram once, so a lost frame can leave a slave unaddressed or a wrong
+    identity in its table."""
+    if len(master.slaves) != len(snapshot.slaves):
+        return f"SOEM found {len(master.slaves)} slaves, the bus has {len(snapshot.slaves)}"
+    for pos, (s, rec) in enumerate(zip(master.slaves, snapshot.slaves), start=1):
+        if (s.man, s.id, s.rev) != (rec.vendor_id, rec.product_code, rec.revision):
+            return f"slave {pos}: SOEM read a different identity"
         try:
-            return master, _scan(master, ifname)
-        except _Unsettled as e:
-            last = str(e)
-            master.close()
-        except BaseException:
-            master.close()
-            raise
-    raise SoemError(f"{ifname}: no consistent reading of the bus after {attempts} attempts ({last})")
+            station = struct.unpack("<H", s._fprd(R.STATION_ADDRESS, 2))[0]
+        except Exception:
+            return f"slave {pos}: SOEM cannot address it"
+        if station != probe.NODE_OFFSET + pos:
+            return f"slave {pos}: station address 0x{station:04X}"
+    return ""
 
 
-def read_soem(ifname: str, *, attempts: int = 5) -> BusSnapshot:
-    """Enumerate and read every slave; two scans must agree before the snapshot is believed,
-    so lost or damaged frames give a retry or a clear error, never a wrong tree."""
-    master, snapshot = _open_scanned(ifname, attempts)
-    master.close()
-    return snapshot
+def _open_enumerated(ifname: str, scan_timeout: float):
+    """A SOEM master whose enumeration matches a believed snapshot, and that snapshot."""
+    deadline = time.monotonic() + scan_timeout
+    snapshot = scan(ifname, scan_timeout)
+    _configure_soem()
+    master = _open(ifname)
+    try:
+        while True:
+            found = master.config_init()
+            why = _fits(master, snapshot) if found > 0 else "no slave answered SOEM"
+            if not why:
+                return master, snapshot
+            if time.monotonic() >= deadline:
+                raise SoemError(f"{ifname}: SOEM's enumeration did not match the bus within {scan_timeout:g} s ({why})")
+    except BaseException:
+        master.close()
+        raise
 
 
 @dataclass
@@ -138,9 +166,10 @@ class SoemBackend:
     """A runtime backend on SOEM: process data in OP (torque out; position, velocity,
     torque in), the bus watched through each slave's DL status, re-enumerated on a change."""
 
-    def __init__(self, ifname: str, *, cycle_timeout_us: int = 2000) -> None:
+    def __init__(self, ifname: str, *, cycle_timeout_us: int = 2000, scan_timeout: float = 10.0) -> None:
         self.ifname = ifname
         self.timeout = cycle_timeout_us
+        self.scan_timeout = scan_timeout
         self.master = None
         self._start()
 
@@ -148,7 +177,7 @@ class SoemBackend:
         if self.master is not None:
             self.master.close()
         # the snapshot comes from the very enumeration whose process data is mapped below
-        self.master, self._snapshot = _open_scanned(self.ifname, attempts=5)
+        self.master, self._snapshot = _open_enumerated(self.ifname, self.scan_timeout)
         master = self.master
         master.config_map()
         drives = [i for i, s in enumerate(master.slaves) if len(s.output) >= 4 and len(s.input) >= 12]
@@ -161,8 +190,8 @@ class SoemBackend:
         self.expected_wkc = master.expected_wkc
         self.wkc_errors = 0  # frames back with a wrong working counter
         self.lost_frames = 0  # frames not back within the cycle timeout
-        self._dl = [_retry(i, "DL status 0x0110", lambda s=s: s._fprd(R.DL_STATUS, 2))
-                    for i, s in enumerate(master.slaves, start=1)]
+        self._dl = self._dl_status()
+        self._unreadable = 0  # bus polls in a row whose DL status could not be read
         n = len(self.drives)
         self._state = JointIO(np.zeros(n), np.zeros(n), np.zeros(n))
         self.write(np.zeros(n))
@@ -182,14 +211,27 @@ class SoemBackend:
 
     # Backend protocol --------------------------------------------------------------------
     def snapshot(self) -> BusSnapshot:
-        """The last full reading, refreshed when any slave's DL status changed (a link came or went)."""
-        try:
-            now = [s._fprd(R.DL_STATUS, 2) for s in self.master.slaves]
-        except Exception:
-            now = None
-        if now != self._dl:
+        """The last full reading, refreshed when any slave's DL status changed (a link came or
+        went) or could not be read three polls in a row (a slave vanished)."""
+        now = self._dl_status()
+        self._unreadable = self._unreadable + 1 if now is None else 0
+        if (now is not None and now != self._dl) or self._unreadable >= 3:
             self._start()
         return self._snapshot
+
+    def _dl_status(self, tries: int = 3) -> tuple[bytes, ...] | None:
+        """Every slave's DL status, each read again on a lost frame; None if one stays unread."""
+        out = []
+        for s in self.master.slaves:
+            for _ in range(tries):
+                try:
+                    out.append(s._fprd(R.DL_STATUS, 2))
+                    break
+                except Exception:  # pysoem's own types for a missing working counter
+                    pass
+            else:
+                return None
+        return tuple(out)
 
     def read(self) -> JointIO:
         return self._state

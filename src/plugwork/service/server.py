@@ -26,6 +26,7 @@ class ServeOptions:
     out: Path | None = None
     rate_hz: float = 1000.0
     watch_hz: float = 5.0
+    scan_timeout: float = 10.0  # soem: seconds to read the bus until two readings agree
 
 
 def make_token(given: str | None) -> str:
@@ -49,7 +50,7 @@ def host_for(example: str | None, bus: str | None, catalog: Catalog, opts: Serve
     if bus and bus.startswith("soem:"):
         from ..bus.soem import SoemBackend
 
-        backend = SoemBackend(bus.partition(":")[2])
+        backend = SoemBackend(bus.partition(":")[2], scan_timeout=opts.scan_timeout)
         return RobotHost(backend, catalog, out=opts.out, mounts=mounts, rate_hz=opts.rate_hz, watch_hz=opts.watch_hz)
     if bus and not bus.startswith("virtual:"):
         raise PlugworkError(f"--bus {bus!r}: expected virtual:ASSEMBLY.yaml or soem:IFNAME")
