@@ -154,28 +154,25 @@ class _ClonedSerial:
     def read(self):
         return self.rig.read()
 
-    def write(self, tau):
-        self.written.append(np.array(tau, copy=True))
-        self.rig.write(tau)
+    def write(self, tau, hold=None):
+        self.written.append((np.array(tau, copy=True), hold))
+        self.rig.write(tau, hold)
 
     def advance(self):
         self.rig.advance()
 
 
 def test_duplicate_serials_on_the_drives_hold_the_robot(catalog):
-    from plugwork.runtime.loop import UNKNOWN_DAMPING
-
     rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig())
     backend = _ClonedSerial(rig)
     control = ControllerPlugin(PAPER_STACK)
     rt = Runtime(backend, catalog, [control]).start()
     assert rt.holding and f"serial {rig.serials[0]} on drives 0, 1" in rt.hold_reason
+    q0 = rig.read().q.copy()
     for _ in range(300):
-        v = rig.read().v.copy()
         rt.cycle()
-        tau = backend.written[-1]
-        assert np.all(np.isfinite(tau)) and len(tau) == 4
-        # the two drives whose identity is in doubt get damping only, never a model torque
-        np.testing.assert_allclose(tau[:2], -UNKNOWN_DAMPING * v[:2], atol=1e-12)
-        assert np.all(np.abs(tau) <= np.array([j.effort for j in rt.robot.joints]))
+        tau, hold = backend.written[-1]
+        # never a model torque while an identity is in doubt: every drive holds on its own
+        assert np.all(tau == 0) and hold is not None and hold.all() and len(hold) == 4
     assert rt.holding and control.controller is not None
+    assert np.abs(rig.read().q - q0).max() < 2e-3  # and the drives' own loops keep the arm where it was

@@ -3,87 +3,173 @@
 A raw AF_PACKET socket takes every EtherCAT frame that arrives on the interface, the ring
 of ESC models processes it (bus.emulator), and the frame goes back. With a plant, each
 process-data frame is one plant step: the drives' torque references in, their position,
-velocity and measured torque out (a hardware-in-the-loop twin). A Unix datagram socket
-takes hot-plug and fault commands while it runs.
+velocity and measured torque out (a hardware-in-the-loop twin). When process data stops
+(a master re-enumerating, or gone) the plant runs on with the wall clock and the drives
+hold on their own (sim.drives), so the motion during a fault can be measured. A Unix
+datagram socket takes hot-plug and fault commands while it runs.
 """
 
 from __future__ import annotations
 
+import json
 import select
 import socket
 import struct
+import time
 from pathlib import Path
 
 import numpy as np
 
 from ..bus import frames as F
+from ..bus import registers as R
 from ..bus.emulator import EmulatedRing, Faults
+from ..bus.esc import CONTROLWORD_HALT, INPUT_FORMAT
 from ..errors import PlugworkError
 from ..sim.rig import VirtualRig
 
 
 class Emulator:
+    """The ring and, with `plant`, the physical robot behind it: drives that follow the
+    master's torque references while they come and hold on their own when they stop."""
+
     def __init__(self, rig: VirtualRig, faults: Faults | None = None, plant: bool = False) -> None:
         self.rig = rig
         self.plant = plant
         self.ring = EmulatedRing(rig.bus.ring(), faults)
+        self._last_output: dict[int, float] = {}  # unit serial -> when the master last wrote its outputs
+        self._last_step = self._next_free = time.monotonic()
+        self.mark()
         self._index_drives()
 
     def _index_drives(self) -> None:
         drives = {esc.identity.serial: esc for esc in self.ring.ring if esc.identity.process_data}
         self.drives = [drives[s] for s in self.rig.serials]
+        self._rebase_tips()
 
-    def handle(self, frame: bytes) -> bytes | None:
+    def handle(self, frame: bytes, now: float | None = None) -> bytes | None:
         before = self.ring.process_frames
         out = self.ring.handle(frame)
         if self.plant and self.ring.process_frames > before:
-            self._step_plant()
+            now = time.monotonic() if now is None else now
+            self._step_plant(now)
+            self._last_step, self._next_free = now, now + 2 * self.rig.plant.dt
         return out
 
-    def _step_plant(self) -> None:
-        tau = np.array([struct.unpack("<f", esc.outputs())[0] for esc in self.drives])
-        self.rig.write(tau)
+    def free_run(self, now: float) -> None:
+        """Without process data the robot does not stop in time: step the plant with the wall
+        clock (at most 50 steps at once), the drives doing what they do without a master."""
+        dt = self.rig.plant.dt
+        steps = min(int((now - self._last_step) / dt), 50)
+        for _ in range(steps):
+            self._step_plant(now)
+        self._last_step = now if steps == 50 else self._last_step + steps * dt
+        self._next_free = self._last_step + dt
+
+    def _hold_mask(self, now: float) -> np.ndarray:
+        """Which drives hold: below OP, told to (halt bit), never commanded, or watchdog run out."""
+        hold = np.zeros(len(self.drives), dtype=bool)
+        for k, esc in enumerate(self.drives):
+            serial = esc.identity.serial
+            if esc.outputs_written:
+                esc.outputs_written = False
+                self._last_output[serial] = now
+            last, watchdog = self._last_output.get(serial), esc.watchdog_s()
+            hold[k] = (esc.al_state() != R.AL_OP or bool(esc.outputs()[1] & CONTROLWORD_HALT) or last is None
+                       or (watchdog > 0 and now - last > watchdog))
+        return hold
+
+    def _step_plant(self, now: float) -> None:
+        tau = np.array([esc.outputs()[0] for esc in self.drives])
+        self.rig.write(tau, self._hold_mask(now))
         self.rig.advance()
         s = self.rig.read()
         for esc, q, v, t in zip(self.drives, s.q, s.v, s.tau):
-            esc.set_inputs(struct.pack("<fff", q, v, t))
+            esc.set_inputs(struct.pack(INPUT_FORMAT, q, v, t))
+        self._track()
 
+    # how much the robot moved since `mark` (the fault campaign's figures) -------------------
+    def mark(self) -> None:
+        self._q0: dict[int, float] = {}
+        self.joint_motion = self.tip_motion = 0.0
+        self._rebase_tips()
+
+    def _rebase_tips(self) -> None:
+        """Tips are measured from where they are now: a change of the rig moves them by geometry."""
+        plant = self.rig.plant
+        sites = [i for i in range(plant.model.nsite) if plant.model.site(i).name.startswith("ee_")]
+        self._tips = [(i, plant.data.site_xpos[i].copy()) for i in sites]
+
+    def _track(self) -> None:
+        q, _ = self.rig.plant.joints()
+        for serial, qi in zip(self.rig.serials, q):
+            self.joint_motion = max(self.joint_motion, abs(qi - self._q0.setdefault(serial, qi)))
+        data = self.rig.plant.data
+        for sid, p0 in self._tips:
+            self.tip_motion = max(self.tip_motion, float(np.linalg.norm(data.site_xpos[sid] - p0)))
+
+    def motion(self) -> dict:
+        holding = [int(s) for s, h in zip(self.rig.serials, self.rig.drives.holding) if h]
+        return {"joint_mrad": self.joint_motion * 1e3, "tip_mm": self.tip_motion * 1e3, "holding": holding,
+                "dof": len(self.rig.serials)}
+
+    # a person's hands, and faults ------------------------------------------------------------
     def command(self, text: str) -> str:
-        """plug LABEL MODULE PARENT CONNECTOR | insert … | unplug LABEL | load ASSEMBLY.yaml | stuck POS | drop FRACTION"""
+        """plug LABEL MODULE PARENT CONNECTOR | insert … | unplug LABEL | reassemble ASSEMBLY.yaml
+        | load ASSEMBLY.yaml | power-cycle LABEL | stuck POS | drop F | bad-wkc F | delay F | mark | motion"""
         words = text.split()
+        reset: set[str] = set()
         try:
             if words[0] in ("plug", "insert") and len(words) == 5:
                 getattr(self.rig, words[0])(*words[1:])
             elif words[0] == "unplug" and len(words) == 2:
                 self.rig.unplug(words[1])
+            elif words[0] == "reassemble" and len(words) == 2:  # e.g. a pulled cable put back
+                from ..bus.assembly import load_assembly
+
+                self.rig.reassemble(load_assembly(words[1]))
             elif words[0] == "load" and len(words) == 2:
                 from ..bus.assembly import load_assembly
 
                 self.rig = VirtualRig(load_assembly(words[1]), self.rig.catalog, self.rig.config)
                 self.ring.set_ring(self.rig.bus.ring())
+                self._last_output.clear()
                 self._index_drives()
+                self.mark()
                 return "ok"
+            elif words[0] == "power-cycle" and len(words) == 2:
+                if words[1] not in {e.label for e in self.ring.ring}:
+                    return f"error: no unit {words[1]!r} on the bus"
+                reset.add(words[1])
             elif words[0] == "stuck" and len(words) == 2:
                 self.ring.faults.stuck.add(int(words[1]))
-            elif words[0] == "drop" and len(words) == 2:
-                self.ring.faults.drop = float(words[1])
+            elif words[0] in ("drop", "bad-wkc", "delay") and len(words) == 2:
+                setattr(self.ring.faults, words[0].replace("-", "_"), float(words[1]))
+                return "ok"
+            elif words == ["mark"]:
+                self.mark()
+                return "ok"
+            elif words == ["motion"]:
+                return json.dumps(self.motion())
             else:
                 return f"error: unknown command {text!r}"
         except Exception as e:  # a bad command must not stop the bus
             return f"error: {type(e).__name__}: {e}"
-        self._replug()
+        self._replug(reset)
         return "ok"
 
-    def _replug(self) -> None:
+    def _replug(self, reset: set[str] = frozenset()) -> None:
         """Units that stayed where they were keep their registers (address, state, mappings).
-        New units, and units that were unplugged to make room (power comes through the
-        connectors), start again in INIT at station address 0, as real ones would."""
+        New units, units that were unplugged to make room (power comes through the
+        connectors) and units power-cycled (`reset`) start again in INIT at station address
+        0, as real ones would; their drives hold until the master commands them again."""
         old = {_path(esc): esc for esc in self.ring.ring}
         ring = self.rig.bus.ring()
         for esc in ring:
             prev = old.get(_path(esc))
-            if prev is not None and prev.identity == esc.identity:
+            if prev is not None and prev.identity == esc.identity and esc.label not in reset:
                 esc.mem[:] = prev.mem
+            else:
+                self._last_output.pop(esc.identity.serial, None)
         self.ring.set_ring(ring)
         self._index_drives()
 
@@ -104,7 +190,8 @@ class Emulator:
             ready()
         watch = [sock] + ([ctl] if ctl else [])
         while True:
-            readable, _, _ = select.select(watch, [], [])
+            wait = max(0.0, self._next_free - time.monotonic()) if self.plant else None
+            readable, _, _ = select.select(watch, [], [], wait)
             if sock in readable:
                 out = self.handle(sock.recv(4096))
                 if out is not None:
@@ -115,8 +202,14 @@ class Emulator:
                 if text.strip() == "quit":
                     return
                 reply = self.command(text)
+                # building the changed rig takes this process a while; in the world a module
+                # is bolted on in no time, so the plant does not run through that while
+                self._last_step, self._next_free = time.monotonic(), time.monotonic() + 2 * self.rig.plant.dt
                 if peer:
                     ctl.sendto(reply.encode(), peer)
+            now = time.monotonic()
+            if self.plant and now >= self._next_free:
+                self.free_run(now)
 
 
 def _path(esc) -> tuple:

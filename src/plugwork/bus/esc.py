@@ -23,10 +23,13 @@ class SiiIdentity:
     process_data: bool = False  # a joint drive: torque out; position, velocity, torque in
 
 
-#: process image of a drive (REAL = IEEE float, 32 bits): outputs (master -> slave) and inputs
-OUTPUTS = (("torque_reference", 0x6071),)
-INPUTS = (("position", 0x6064), ("velocity", 0x606C), ("torque", 0x6077))
-REAL = 0x0008
+#: process image of a drive, (name, CoE object, data type, bits): outputs (master -> slave)
+#: and inputs. REAL is an IEEE float; the controlword's halt bit asks the drive to hold.
+REAL, UINT16 = 0x0008, 0x0006
+OUTPUTS = (("torque_reference", 0x6071, REAL, 32), ("controlword", 0x6040, UINT16, 16))
+INPUTS = (("position", 0x6064, REAL, 32), ("velocity", 0x606C, REAL, 32), ("torque", 0x6077, REAL, 32))
+OUTPUT_FORMAT, INPUT_FORMAT = "<fH", "<fff"
+CONTROLWORD_HALT = 0x0100  # CiA 402 controlword bit 8
 
 
 def _crc8(data: bytes) -> int:
@@ -47,15 +50,15 @@ def _category(kind: int, payload: bytes) -> bytes:
 
 def _pdo(index: int, sm: int, entries) -> bytes:
     head = struct.pack("<HBBBBH", index, len(entries), sm, 0, 0, 0)
-    return head + b"".join(struct.pack("<HBBBBH", obj, 0, 0, REAL, 32, 0) for _, obj in entries)
+    return head + b"".join(struct.pack("<HBBBBH", obj, 0, 0, kind, bits, 0) for _, obj, kind, bits in entries)
 
 
 def _process_categories() -> bytes:
     sm = b"".join([
         struct.pack("<HHBBBB", 0, 0, 0, 0, 0, 0),  # SM0, SM1: no mailbox
         struct.pack("<HHBBBB", 0, 0, 0, 0, 0, 0),
-        struct.pack("<HHBBBB", R.SM2_OUTPUTS, 4 * len(OUTPUTS), 0x64, 0, 1, 0),  # buffered, write by master
-        struct.pack("<HHBBBB", R.SM3_INPUTS, 4 * len(INPUTS), 0x20, 0, 1, 0),  # buffered, read by master
+        struct.pack("<HHBBBB", R.SM2_OUTPUTS, struct.calcsize(OUTPUT_FORMAT), 0x64, 0, 1, 0),  # buffered, write by master
+        struct.pack("<HHBBBB", R.SM3_INPUTS, struct.calcsize(INPUT_FORMAT), 0x20, 0, 1, 0),  # buffered, read by master
     ])
     return (
         _category(R.CAT_FMMU, bytes([1, 2, 0xFF, 0xFF]))  # FMMU0 outputs, FMMU1 inputs
@@ -103,12 +106,15 @@ class Esc:
         self.upstream: tuple[Esc, int] | None = None
         self.sii = sii_image(identity)
         self.refuse_op = False  # fault injection: stays in SAFE-OP with an error
+        self.outputs_written = False  # set when process data reached the outputs (the watchdog's trigger)
         self.mem = bytearray(R.REGISTER_SPACE)
         descriptor = sum(0b11 << (2 * p) for p in self.implemented)
         self.mem[R.TYPE : R.PORT_DESCRIPTOR + 1] = bytes([0x11, 0x01, 0, 0, 8, 8, 8, descriptor])
         struct.pack_into("<H", self.mem, R.FEATURES, 0x01FC)
         struct.pack_into("<H", self.mem, R.STATION_ALIAS, identity.alias)
         struct.pack_into("<H", self.mem, R.AL_STATUS, R.AL_INIT)
+        struct.pack_into("<H", self.mem, R.WATCHDOG_DIVIDER, 2498)  # 100 us units
+        struct.pack_into("<H", self.mem, R.WATCHDOG_TIME_PD, 1000)  # 100 ms, the ESC default
 
     # wiring -------------------------------------------------------------
     def plug(self, port: int, child: "Esc") -> None:
@@ -188,13 +194,22 @@ class Esc:
                 read = True
             if kind & 2 and cmd in (11, 12):  # write FMMU: outputs come in from the master
                 self.mem[p : p + hi - lo] = data[lo - address : hi - address]
-                wrote = True
+                wrote = self.outputs_written = True
         if cmd == 12:
             return read + 2 * wrote
         return int(read or wrote)
 
-    def outputs(self) -> bytes:
-        return bytes(self.mem[R.SM2_OUTPUTS : R.SM2_OUTPUTS + 4 * len(OUTPUTS)])
+    def outputs(self) -> tuple[float, int]:
+        """(torque reference, controlword) as the master last wrote them."""
+        return struct.unpack_from(OUTPUT_FORMAT, self.mem, R.SM2_OUTPUTS)
+
+    def al_state(self) -> int:
+        return self.mem[R.AL_STATUS] & 0x0F
+
+    def watchdog_s(self) -> float:
+        """The process-data watchdog time the master set (0: off)."""
+        divider, time_pd = struct.unpack_from("<H", self.mem, R.WATCHDOG_DIVIDER)[0], struct.unpack_from("<H", self.mem, R.WATCHDOG_TIME_PD)[0]
+        return (divider + 2) * 40e-9 * time_pd
 
     def set_inputs(self, values: bytes) -> None:
         self.mem[R.SM3_INPUTS : R.SM3_INPUTS + len(values)] = values

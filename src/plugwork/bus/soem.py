@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import PlugworkError
 from . import probe
+from .esc import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT
 from . import registers as R
 from .snapshot import BusSnapshot
 
@@ -160,6 +161,11 @@ class JointIO:
     q: np.ndarray
     v: np.ndarray
     tau: np.ndarray
+    fresh: bool = False  # False when this cycle's frame did not come back whole
+
+
+#: the drives' process-data watchdog: with no outputs for this long a drive holds on its own
+WATCHDOG_MS = 50
 
 
 class SoemBackend:
@@ -180,9 +186,14 @@ class SoemBackend:
         self.master, self._snapshot = _open_enumerated(self.ifname, self.scan_timeout)
         master = self.master
         master.config_map()
-        drives = [i for i, s in enumerate(master.slaves) if len(s.output) >= 4 and len(s.input) >= 12]
+        out_size, in_size = struct.calcsize(OUTPUT_FORMAT), struct.calcsize(INPUT_FORMAT)
+        drives = [i for i, s in enumerate(master.slaves) if len(s.output) >= out_size and len(s.input) >= in_size]
         self.drives = [master.slaves[i] for i in drives]
         self.serials = tuple(self._snapshot.slaves[i].serial for i in drives)
+        for s in self.drives:
+            s.set_watchdog("processdata", WATCHDOG_MS)
+        # the first outputs a drive sees in OP ask it to hold, until a controller takes it
+        self.write(np.zeros(len(self.drives)), np.ones(len(self.drives), dtype=bool))
         self._go(4, "SAFE-OP")
         master.send_processdata()
         master.receive_processdata(self.timeout)
@@ -194,7 +205,6 @@ class SoemBackend:
         self._unreadable = 0  # bus polls in a row whose DL status could not be read
         n = len(self.drives)
         self._state = JointIO(np.zeros(n), np.zeros(n), np.zeros(n))
-        self.write(np.zeros(n))
         for _ in range(3):  # the joints' first reading, before anyone controls them
             self.advance()
 
@@ -236,22 +246,25 @@ class SoemBackend:
     def read(self) -> JointIO:
         return self._state
 
-    def write(self, tau: np.ndarray) -> None:
-        for s, t in zip(self.drives, tau):
-            s.output = struct.pack("<f", float(t))
+    def write(self, tau: np.ndarray, hold: np.ndarray | None = None) -> None:
+        """Torque references; where `hold` is set, the halt bit instead (the drive holds itself)."""
+        for k, (s, t) in enumerate(zip(self.drives, tau)):
+            halt = hold is not None and bool(hold[k])
+            s.output = struct.pack(OUTPUT_FORMAT, 0.0 if halt else float(t), CONTROLWORD_HALT if halt else 0)
 
     def advance(self) -> None:
         """One process-data cycle: send the torques, take the joint states."""
         self.master.send_processdata()
         wkc = self.master.receive_processdata(self.timeout)
-        if wkc != self.expected_wkc:  # keep the last joint states; the controller runs on
+        self._state.fresh = wkc == self.expected_wkc
+        if not self._state.fresh:  # the last joint states stay, marked stale: the runtime holds
             if wkc < 0:
                 self.lost_frames += 1
             else:
                 self.wkc_errors += 1
             return
         for i, s in enumerate(self.drives):
-            self._state.q[i], self._state.v[i], self._state.tau[i] = struct.unpack("<fff", s.input[:12])
+            self._state.q[i], self._state.v[i], self._state.tau[i] = struct.unpack_from(INPUT_FORMAT, s.input)
 
     def close(self) -> None:
         if self.master is not None:

@@ -2,8 +2,8 @@
 
 Every cycle reads the backend, runs the plugins in order (the controller writes the
 torque) and writes it back. A bus watcher polls the bus a few times a second; when the
-slaves change it holds the robot (gravity compensation and damping on the joints that
-still exist), rebuilds the model into a new versioned folder, re-shapes the plugins and
+slaves change it holds the robot (every drive holds its position with its own loop, as
+the paper's joint modules do), rebuilds the model into a new versioned folder, re-shapes the plugins and
 resumes, with no user input. A change that cannot be modelled keeps the robot held and is
 reported; the previous model stays as it was.
 """
@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Protocol, Sequence
 
 import numpy as np
-import pinocchio as pin
 
 from ..bus.snapshot import BusSnapshot
 from ..catalog import Catalog
@@ -32,12 +31,6 @@ from .reconfigure import rebuild
 
 log = logging.getLogger("plugwork.runtime")
 
-#: while holding: damping of a known joint, in units of its inertia (1/s), and of a joint
-#: the model does not know yet (N m s/rad)
-HOLD_DAMPING = 10.0
-UNKNOWN_DAMPING = 2.0
-
-
 class Backend(Protocol):
     """What the runtime needs of a robot: its bus, and joint I/O keyed by unit serial."""
 
@@ -45,9 +38,9 @@ class Backend(Protocol):
 
     def snapshot(self) -> BusSnapshot: ...
 
-    def read(self): ...  # an object with q, v, tau arrays
+    def read(self): ...  # an object with q, v, tau arrays (and `fresh`: False when this cycle's inputs did not come)
 
-    def write(self, tau: np.ndarray) -> None: ...
+    def write(self, tau: np.ndarray, hold: np.ndarray | None = None) -> None: ...  # hold[k]: drive k holds on its own
 
     def advance(self) -> None: ...  # simulation: one physics step; hardware: wait for the next cycle
 
@@ -71,6 +64,7 @@ STATS_KEPT = 600_000
 class LoopStats:
     cycles: int = 0
     overruns: int = 0  # realtime cycles that took longer than the period
+    stale: int = 0  # cycles whose joint states did not come (the drives were told to hold)
     cycle_s: deque = field(default_factory=lambda: deque(maxlen=STATS_KEPT))  # compute time per cycle
     period_s: deque = field(default_factory=lambda: deque(maxlen=STATS_KEPT))  # realtime: start-to-start intervals
 
@@ -153,14 +147,17 @@ class Runtime:
         mismatch = self._read()
         if mismatch:
             self._hold(mismatch)
-        if self.holding:
-            out = self._hold_torque()
+        n = len(self.backend.serials)
+        fresh = bool(getattr(self._state, "fresh", True))
+        if self.holding or not fresh:  # never a torque from stale data or from a model in doubt
+            self.stats.stale += not fresh
+            self.backend.write(np.zeros(n), np.ones(n, dtype=bool))
         else:
             for p in self.plugins:
                 p.run(self, self.time)
-            out = np.zeros(len(self.backend.serials))
+            out = np.zeros(n)
             out[self._index] = self.command  # model order -> backend order (a permutation)
-        self.backend.write(out)
+            self.backend.write(out)
         self.backend.advance()
         self._k += 1
         self.time = self._k * self.period
@@ -248,7 +245,6 @@ class Runtime:
         self.command = np.zeros(robot.dof)
         self._index: np.ndarray | None = None
         self._index_serials: tuple[int, ...] = ()
-        self._hold_data = robot.dynamics.model.createData()
 
     def _read(self) -> str:
         """Copy the backend's joints into the API in model order; says why not if they do
@@ -276,26 +272,6 @@ class Runtime:
         if not self.holding:
             self.holding, self.hold_reason = True, reason
             log.info("holding the robot: %s", reason)
-
-    def _hold_torque(self) -> np.ndarray:
-        """Gravity compensation and damping (old model) on the joints that still exist,
-        damping alone on joints it does not know yet; written in the backend's order."""
-        state = self._state  # read by _read this cycle
-        serials = self.backend.serials
-        model, data = self.robot.dynamics.model, self._hold_data
-        ambiguous = _repeated(serials)  # a drive whose identity is in doubt gets damping only
-        known = {j.serial: i for i, j in enumerate(self.robot.joints) if j.serial not in ambiguous}
-        q = self.api.q.copy()
-        for k, s in enumerate(serials):
-            if s in known:
-                q[known[s]] = state.q[k]
-        g = pin.computeGeneralizedGravity(model, data, q)
-        inertia = np.diag(pin.crba(model, data, q))
-        tau = np.empty(len(serials))
-        for k, s in enumerate(serials):
-            i = known.get(s)
-            tau[k] = (g[i] - HOLD_DAMPING * inertia[i] * state.v[k]) if i is not None else -UNKNOWN_DAMPING * state.v[k]
-        return tau
 
     def _wait_until(self, deadline: float) -> None:
         clock = time.perf_counter

@@ -61,6 +61,15 @@ class Plant:
         self._applied = np.zeros(len(names))
         self._push: tuple[int, np.ndarray] | None = None
         self.saturated_steps = 0  # steps whose commanded torque the motors could not give
+        self._damping = self.model.dof_damping[self.vadr].copy()
+
+    def joints(self) -> tuple[np.ndarray, np.ndarray]:
+        """Position and velocity as the drives' own encoders see them (no sensor noise)."""
+        return self.data.qpos[self.qadr].copy(), self.data.qvel[self.vadr].copy()
+
+    def brake(self, engaged: np.ndarray, damping: float) -> None:
+        """Joint brakes: `engaged` joints get `damping` (N m s/rad), the others their own."""
+        self.model.dof_damping[self.vadr] = np.where(engaged, damping, self._damping)
 
     @property
     def dt(self) -> float:

@@ -18,6 +18,7 @@ from ..bus.snapshot import BusSnapshot
 from ..bus.virtual import build_virtual_bus
 from ..catalog import Catalog
 from ..model import build_robot
+from .drives import Drives
 from .plant import JointState, Plant, PlantConfig
 
 
@@ -41,6 +42,8 @@ class VirtualRig:
         self.config = config
         self.changes = 0
         self._tau = np.zeros(0)
+        self._hold = np.zeros(0, dtype=bool)
+        self.drives = Drives(0)
         self._hand = None
         self._build(assembly, None)
 
@@ -56,8 +59,12 @@ class VirtualRig:
 
     def _install(self, made: tuple, carry: dict[int, tuple[float, float]] | None) -> None:
         assembly, bus, truth, plant = made
+        old = {s: i for i, s in enumerate(getattr(self, "serials", ()))}
         self.assembly, self.bus, self.robot, self.plant = assembly, bus, truth, plant
         self.serials = tuple(j.serial for j in truth.joints)
+        drives = Drives(truth.dof)
+        drives.carry(self.drives, {i: old[s] for i, s in enumerate(self.serials) if s in old})
+        self.drives = drives
         if carry is None:
             q, v = truth.q_home, np.zeros(truth.dof)
         else:
@@ -65,6 +72,8 @@ class VirtualRig:
             v = np.array([carry.get(s, (0.0, 0.0))[1] for s in self.serials])
         self.plant.reset(q, v)
         self._tau = np.zeros(truth.dof)
+        # until a master commands them, the drives hold (a module plugged in powers up holding)
+        self._hold = np.ones(truth.dof, dtype=bool)
         self._hand = None
 
     # what a master and the drives see ------------------------------------------------------
@@ -74,13 +83,19 @@ class VirtualRig:
     def read(self) -> JointState:
         return self.plant.state()
 
-    def write(self, tau: np.ndarray) -> None:
+    def write(self, tau: np.ndarray, hold: np.ndarray | None = None) -> None:
+        """Torque references for the drives; where `hold` is set a drive holds its position
+        with its own loop instead (see sim.drives)."""
         self._tau = tau
+        self._hold = np.zeros(len(tau), dtype=bool) if hold is None else np.asarray(hold, dtype=bool)
 
     def advance(self) -> None:
         if self._hand is not None:
             self._apply_hand()
-        self.plant.step(self._tau)
+        q, v = self.plant.joints()
+        tau = self.drives.torque(self._tau, self._hold, q, v, self.plant.dt)
+        self.plant.brake(self.drives.holding, self.drives.loop.brake)
+        self.plant.step(tau)
 
     # a person's hand on the tool (teaching) ---------------------------------------------------
     def hand(self, target: np.ndarray | None, site: str = "ee_A") -> None:
@@ -123,12 +138,16 @@ class VirtualRig:
         cycles). Raises PlugworkError for a change that cannot be made."""
         made = self._make(changed(self.assembly, kind, label, module, parent, connector, omega_deg))
 
-        def apply() -> None:
-            s = self.plant.state()
-            self._install(made, {serial: (q, v) for serial, q, v in zip(self.serials, s.q, s.v)})
-            self.changes += 1
+        return lambda: self._swap(made)
 
-        return apply
+    def _swap(self, made: tuple) -> None:
+        q, v = self.plant.joints()
+        self._install(made, {serial: (qi, vi) for serial, qi, vi in zip(self.serials, q, v)})
+        self.changes += 1
+
+    def reassemble(self, assembly: Assembly) -> None:
+        """Become `assembly` at once (e.g. a pulled cable put back), joints keeping their state."""
+        self._swap(self._make(assembly))
 
     def plug(self, label: str, module: str, parent: str, connector: str, omega_deg: float = 0.0) -> None:
         self.prepare("plug", label, module, parent, connector, omega_deg)()
