@@ -137,8 +137,8 @@ class Emulator:
                 self.mark()
                 return "ok"
             elif words[0] == "power-cycle" and len(words) == 2:
-                if words[1] not in {e.label for e in self.ring.ring}:
-                    return f"error: no unit {words[1]!r} on the bus"
+                if words[1] not in {_module(e) for e in self.ring.ring}:
+                    return f"error: no module {words[1]!r} on the bus"
                 reset.add(words[1])
             elif words[0] == "stuck" and len(words) == 2:
                 self.ring.faults.stuck.add(int(words[1]))
@@ -166,10 +166,12 @@ class Emulator:
         ring = self.rig.bus.ring()
         for esc in ring:
             prev = old.get(_path(esc))
-            if prev is not None and prev.identity == esc.identity and esc.label not in reset:
+            if _module(esc) in reset:
+                esc.power_up()
+            elif prev is not None and prev.identity == esc.identity:
                 esc.mem[:] = prev.mem
-            else:
-                self._last_output.pop(esc.identity.serial, None)
+                continue
+            self._last_output.pop(esc.identity.serial, None)
         self.ring.set_ring(ring)
         self._index_drives()
 
@@ -210,6 +212,11 @@ class Emulator:
             now = time.monotonic()
             if self.plant and now >= self._next_free:
                 self.free_run(now)
+
+
+def _module(esc) -> str:
+    """The module an ESC belongs to (its label is MODULE/escN)."""
+    return esc.label.split("/")[0]
 
 
 def _path(esc) -> tuple:

@@ -106,7 +106,12 @@ class Esc:
         self.upstream: tuple[Esc, int] | None = None
         self.sii = sii_image(identity)
         self.refuse_op = False  # fault injection: stays in SAFE-OP with an error
+        self.power_up()
+
+    def power_up(self) -> None:
+        """Registers as at power-on: INIT, station address 0, no FMMU or sync manager set."""
         self.outputs_written = False  # set when process data reached the outputs (the watchdog's trigger)
+        identity = self.identity
         self.mem = bytearray(R.REGISTER_SPACE)
         descriptor = sum(0b11 << (2 * p) for p in self.implemented)
         self.mem[R.TYPE : R.PORT_DESCRIPTOR + 1] = bytes([0x11, 0x01, 0, 0, 8, 8, 8, descriptor])
