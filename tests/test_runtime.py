@@ -176,3 +176,40 @@ def test_duplicate_serials_on_the_drives_hold_the_robot(catalog):
         assert np.all(tau == 0) and hold is not None and hold.all() and len(hold) == 4
     assert rt.holding and control.controller is not None
     assert np.abs(rig.read().q - q0).max() < 2e-3  # and the drives' own loops keep the arm where it was
+
+
+def _missed(periods, period):
+    """Cycles that started more than half a period late (a wake-up missed, or a cycle too long)."""
+    return int(np.sum(np.asarray(periods) > 1.5 * period))
+
+
+def test_a_reconfiguration_misses_at_most_one_cycle(catalog):
+    """Paced to the wall clock, the model is built in a worker while the loop keeps its rate."""
+    import threading
+
+    from plugwork.runtime.priority import realtime_thread
+
+    rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig())
+    change = rig.prepare("insert", "extra", "joint_elbow_m", "fore_link", "output")
+    rt = Runtime(rig, catalog, [ControllerPlugin(PAPER_STACK)], realtime=True, watch_hz=20)
+    seen = {}
+
+    def loop():
+        realtime_thread()  # as `plugwork run --realtime` and `plugwork serve` do (SCHED_FIFO where allowed)
+        rt.start()
+        rt.run(0.3)
+        seen["idle"] = list(rt.stats.period_s)[50:]
+        k0, n = len(rt.stats.period_s), len(rt.reconfigurations)
+        change()
+        while len(rt.reconfigurations) == n or rt.holding:
+            rt.cycle()
+        rt.run(0.05)
+        seen["change"] = list(rt.stats.period_s)[k0:]
+
+    t = threading.Thread(target=loop)
+    t.start()
+    t.join(timeout=60)
+    rt.stop()
+    assert rt.robot.dof == 5 and rt.reconfigurations[-1].ok
+    assert rt.reconfigurations[-1].phases_ms["model"] > 2 * 1e3 * rt.period  # the build alone would miss cycles
+    assert _missed(seen["change"], rt.period) <= 1, sorted(seen["change"])[-5:]

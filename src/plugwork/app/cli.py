@@ -173,6 +173,17 @@ def _check_events(assembly, catalog, events) -> None:
             raise PlugworkError(f"{where}: {e}") from None
 
 
+def _prepared(rig, events) -> list:
+    """The rig's change for each event, in order, each built on the one before."""
+    from ..bus.assembly import changed
+
+    assembly, out = rig.assembly, []
+    for _, kind, what in events:
+        assembly = changed(assembly, kind, *what)
+        out.append(rig.prepare_assembly(assembly))
+    return out
+
+
 def cmd_run(args) -> int:
     from ..control import PAPER_STACK, load_stack
     from ..control.controller import warm_up
@@ -206,11 +217,18 @@ def cmd_run(args) -> int:
     warm_up()
     rt = Runtime(backend, catalog, [control], rate_hz=args.rate, watch_hz=args.watch_hz, out=args.out,
                  mounts=mounts, realtime=args.realtime)
+    # the rig after each event is built before the loop starts: a person bolts a module on
+    # in no time, and building it must not stall a loop paced to the wall clock
+    changes = _prepared(backend, events) if events else []
+    if args.realtime:
+        from ..runtime.priority import realtime_thread
+
+        realtime_thread()
     rt.start()
     try:
-        for t, kind, what in events:
+        for (t, _, _), apply in zip(events, changes):
             rt.run(max(0.0, t - rt.time))
-            getattr(backend, kind)(*what)
+            apply()
         rt.run(max(0.0, args.duration - rt.time))
     finally:
         if hasattr(backend, "close"):

@@ -9,6 +9,7 @@ is private API: the pysoem version is pinned and checked.
 from __future__ import annotations
 
 import struct
+import threading
 import time
 from dataclasses import dataclass
 
@@ -170,16 +171,25 @@ WATCHDOG_MS = 50
 
 class SoemBackend:
     """A runtime backend on SOEM: process data in OP (torque out; position, velocity,
-    torque in), the bus watched through each slave's DL status, re-enumerated on a change."""
+    torque in), the bus watched through each slave's DL status, re-enumerated on a change.
+
+    `snapshot()` may run in another thread than the loop (as SOEM's own examples check the
+    bus beside the process data): while it re-enumerates, the loop's cycles find the master
+    busy, send nothing and get states marked stale, and the drives hold on their own."""
 
     def __init__(self, ifname: str, *, cycle_timeout_us: int = 2000, scan_timeout: float = 10.0) -> None:
         self.ifname = ifname
         self.timeout = cycle_timeout_us
         self.scan_timeout = scan_timeout
         self.master = None
+        self._busy = threading.RLock()  # held while the bus is enumerated again
         self._start()
 
     def _start(self) -> None:
+        with self._busy:
+            self._enumerate()
+
+    def _enumerate(self) -> None:
         if self.master is not None:
             self.master.close()
         # the snapshot comes from the very enumeration whose process data is mapped below
@@ -248,12 +258,26 @@ class SoemBackend:
 
     def write(self, tau: np.ndarray, hold: np.ndarray | None = None) -> None:
         """Torque references; where `hold` is set, the halt bit instead (the drive holds itself)."""
-        for k, (s, t) in enumerate(zip(self.drives, tau)):
-            halt = hold is not None and bool(hold[k])
-            s.output = struct.pack(OUTPUT_FORMAT, 0.0 if halt else float(t), CONTROLWORD_HALT if halt else 0)
+        if not self._busy.acquire(blocking=False):
+            return  # being enumerated again: nothing goes out
+        try:
+            for k, (s, t) in enumerate(zip(self.drives, tau)):
+                halt = hold is not None and bool(hold[k])
+                s.output = struct.pack(OUTPUT_FORMAT, 0.0 if halt else float(t), CONTROLWORD_HALT if halt else 0)
+        finally:
+            self._busy.release()
 
     def advance(self) -> None:
         """One process-data cycle: send the torques, take the joint states."""
+        if not self._busy.acquire(blocking=False):
+            self._state.fresh = False
+            return
+        try:
+            self._exchange()
+        finally:
+            self._busy.release()
+
+    def _exchange(self) -> None:
         self.master.send_processdata()
         wkc = self.master.receive_processdata(self.timeout)
         self._state.fresh = wkc == self.expected_wkc
@@ -267,6 +291,10 @@ class SoemBackend:
             self._state.q[i], self._state.v[i], self._state.tau[i] = struct.unpack_from(INPUT_FORMAT, s.input)
 
     def close(self) -> None:
+        with self._busy:
+            self._close()
+
+    def _close(self) -> None:
         if self.master is not None:
             self.master.state = 1
             self.master.write_state()

@@ -85,11 +85,14 @@ class Runtime:
         mounts: dict[int, float] | None = None,
         name: str = "plugwork",
         realtime: bool = False,
-        rebuild_in_worker: bool = False,
+        rebuild_in_worker: bool | None = None,
         spin_s: float = 2e-4,
     ) -> None:
-        """`rebuild_in_worker`: a bus change is modelled in a worker thread while the loop keeps
-        holding the robot at its rate; the new model is swapped in between two cycles.
+        """`rebuild_in_worker` (default: when `realtime`): the bus is polled and a change is
+        modelled in a worker thread while the loop keeps holding the robot at its rate; the
+        new model is swapped in between two cycles. An unpaced simulation (not `realtime`)
+        rebuilds between two cycles instead: its plant waits for the model, so no cycle is
+        missed, and a run is the same every time.
         `spin_s`: realtime pacing sleeps until this close to the next cycle, then spins
         (0: sleep only, which leaves the interpreter to other threads)."""
         self.backend = backend
@@ -110,8 +113,10 @@ class Runtime:
         self.version = next_version_number(self.out) - 1 if self.out is not None else 0  # never overwrite
         self._k = 0
         self._seen: BusSnapshot | None = None
-        self._worker = ThreadPoolExecutor(1, thread_name_prefix="plugwork-rebuild") if rebuild_in_worker else None
-        self._pending: tuple | None = None  # (future, snapshot, t0, t_seen, dof before)
+        in_worker = realtime if rebuild_in_worker is None else rebuild_in_worker
+        self._worker = ThreadPoolExecutor(1, thread_name_prefix="plugwork-rebuild") if in_worker else None
+        self._pending = None  # the worker's poll (and rebuild) in flight
+        self._changed = False  # set by the worker as soon as it sees the bus changed
         self._next_start: float | None = None  # realtime: when the next cycle is due
 
     # life cycle ----------------------------------------------------------------------------
@@ -140,10 +145,15 @@ class Runtime:
             self._wait_until(self._next_start)
             t0 = clock()
             self.stats.period_s.append(t0 - self._last_start)
-        if self._pending is not None and self._pending[0].done():
+        if self._pending is not None and self._pending.done():
             self._swap_in()
+        elif self._changed:
+            self._hold("the bus changed")
         if self._k % self.watch_every == 0 and self._pending is None:
-            self.watch()
+            if self._worker is not None:
+                self._pending = self._worker.submit(self._poll, self._seen, self.robot.dof, self.version + 1)
+            else:
+                self.watch()
         mismatch = self._read()
         if mismatch:
             self._hold(mismatch)
@@ -183,15 +193,27 @@ class Runtime:
         self._seen = snapshot
         self._hold("the bus changed")
         before = self.robot.dof
-        args = (snapshot, self.catalog, self.mounts, self.out, self.version + 1, self.name)
-        if self._worker is not None:
-            self._pending = (self._worker.submit(rebuild, *args), snapshot, t0, t_seen, before)
-            return None
         try:
-            result = rebuild(*args)
+            result = rebuild(snapshot, self.catalog, self.mounts, self.out, self.version + 1, self.name)
         except PlugworkError as e:
             return self._refuse(e, t0, t_seen, before)
         return self._adopt(snapshot, t0, t_seen, before, "reshape", result)
+
+    def _poll(self, seen: BusSnapshot | None, before: int, version: int):
+        """In the worker: poll the bus and, if it changed, build the new model (or the reason
+        it cannot be). Returns None when nothing changed."""
+        clock = time.perf_counter
+        t0 = clock()
+        snapshot = self.backend.snapshot()
+        if snapshot == seen:
+            return None
+        t_seen = clock()
+        self._changed = True
+        try:
+            result = rebuild(snapshot, self.catalog, self.mounts, self.out, version, self.name)
+        except PlugworkError as e:
+            result = e
+        return snapshot, t0, t_seen, before, result
 
     def set_mount(self, serial: int, omega: float) -> None:
         """Ω of one unit (rad), which no bus can see: the model is rebuilt at the next poll."""
@@ -201,12 +223,15 @@ class Runtime:
     # internals -----------------------------------------------------------------------------
     def _swap_in(self) -> None:
         """Between two cycles: install what the worker built (or report why it could not)."""
-        future, snapshot, t0, t_seen, before = self._pending
-        self._pending = None
-        try:
-            result = future.result()
-        except PlugworkError as e:
-            self._refuse(e, t0, t_seen, before)
+        done, self._pending = self._pending.result(), None
+        if done is None:
+            return
+        snapshot, t0, t_seen, before, result = done
+        self._changed = False
+        self._seen = snapshot
+        if isinstance(result, PlugworkError):
+            self._hold("the bus changed")
+            self._refuse(result, t0, t_seen, before)
             return
         self._adopt(snapshot, t0, t_seen, before, "reshape", result)
 
@@ -251,6 +276,9 @@ class Runtime:
         not match the model one to one (then the caller holds)."""
         state = self._state = self.backend.read()
         serials = tuple(self.backend.serials)
+        if len(state.q) != len(serials):  # read while a backend swapped its drives: next cycle
+            self._index = None
+            return "the joints on the bus changed"
         if self._index is None or self._index_serials != serials:
             self._index = None
             repeated = _repeated(serials)

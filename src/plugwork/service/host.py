@@ -11,9 +11,7 @@ waits for them. A bus change is modelled in a worker while the loop holds the ro
 from __future__ import annotations
 
 import logging
-import os
 import queue
-import sys
 import threading
 import time
 import uuid
@@ -36,6 +34,7 @@ from ..errors import PlugworkError
 from ..model.ik import check_line
 from ..model.naming import name_modules
 from ..runtime import ControllerPlugin, Runtime
+from ..runtime.priority import realtime_thread
 from ..spatial import swing, transform
 from .drawings import DrawingJob, job_errors, on_sheet, sheet_json, shrink, svg_strokes
 from .modes import Refused, check_transition
@@ -46,8 +45,6 @@ log = logging.getLogger("plugwork.service")
 #: bounds of what a client may ask (the catalog's limits bound the rest)
 MAX_LINEAR_STIFFNESS, MAX_ANGULAR_STIFFNESS = 5000.0, 100.0
 MAX_HAND_FORCE = 100.0  # N
-#: the loop thread's real-time priority (SCHED_FIFO), where the system grants it
-LOOP_PRIORITY = 20
 #: a drawing starts where it was planned: the tip may have moved this much since (m)
 REPLAN_TOLERANCE = 0.002
 
@@ -105,7 +102,6 @@ class RobotHost:
     def start(self) -> "RobotHost":
         """Discover, start the plugins held, and run the loop thread."""
         warm_up()
-        sys.setswitchinterval(5e-5)  # a thread holding the interpreter gives it back to the loop quickly
         self.rt.start()
         self._enter("held", "")
         self._version = self.rt.version
@@ -149,7 +145,7 @@ class RobotHost:
     # the loop -------------------------------------------------------------------------------------
     def _loop(self) -> None:
         rt = self.rt
-        self.realtime_priority = _realtime_priority()
+        self.realtime_priority = realtime_thread()
         while not self._stop.is_set():
             self._drain()
             n, holding = len(rt.reconfigurations), rt.holding
@@ -561,15 +557,3 @@ class RobotHost:
         modules = [{"label": m.name, "module": m.module, "parent": m.parent, "connector": m.connector,
                     "serial": asm.serial_of(i)} for i, m in enumerate(asm.modules)]
         return {"modules": modules, "free_connectors": free}
-
-
-def _realtime_priority() -> bool:
-    """Run the calling thread (the loop) under SCHED_FIFO, as control loops do, so that the
-    server's threads never delay its wake-up; without the right (root or CAP_SYS_NICE) it
-    runs at normal priority and says so."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(LOOP_PRIORITY))
-        return True
-    except (AttributeError, PermissionError, OSError) as e:
-        log.warning("the loop runs without real-time priority (%s): its period may stretch under load", e)
-        return False

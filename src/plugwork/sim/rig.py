@@ -136,8 +136,11 @@ class VirtualRig:
         """Build the rig after a change (`plug`, `insert` or `unplug`) without touching the
         running one; returns the function that swaps it in (cheap: call it between two
         cycles). Raises PlugworkError for a change that cannot be made."""
-        made = self._make(changed(self.assembly, kind, label, module, parent, connector, omega_deg))
+        return self.prepare_assembly(changed(self.assembly, kind, label, module, parent, connector, omega_deg))
 
+    def prepare_assembly(self, assembly: Assembly):
+        """As `prepare`, for any assembly the rig is to become (e.g. a pulled cable put back)."""
+        made = self._make(assembly)
         return lambda: self._swap(made)
 
     def _swap(self, made: tuple) -> None:
@@ -146,8 +149,8 @@ class VirtualRig:
         self.changes += 1
 
     def reassemble(self, assembly: Assembly) -> None:
-        """Become `assembly` at once (e.g. a pulled cable put back), joints keeping their state."""
-        self._swap(self._make(assembly))
+        """Become `assembly` at once, joints keeping their state."""
+        self.prepare_assembly(assembly)()
 
     def plug(self, label: str, module: str, parent: str, connector: str, omega_deg: float = 0.0) -> None:
         self.prepare("plug", label, module, parent, connector, omega_deg)()

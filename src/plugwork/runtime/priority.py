@@ -1,0 +1,28 @@
+"""What a loop paced to the wall clock asks of the operating system and the interpreter."""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+
+log = logging.getLogger("plugwork.runtime")
+
+#: the loop thread's real-time priority (SCHED_FIFO), where the system grants it
+LOOP_PRIORITY = 20
+#: how soon a thread holding the interpreter hands it over (s); Python's default is 5 ms,
+#: five cycles at 1 kHz, which a model built in a worker thread would otherwise take
+SWITCH_INTERVAL_S = 5e-5
+
+
+def realtime_thread() -> bool:
+    """Run the calling thread (the loop) under SCHED_FIFO, as control loops do, so that other
+    threads and processes never delay its wake-up, and let it take the interpreter back
+    quickly. Without the right (root or CAP_SYS_NICE) it runs at normal priority and says so."""
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(LOOP_PRIORITY))
+        return True
+    except (AttributeError, PermissionError, OSError) as e:
+        log.warning("the loop runs without real-time priority (%s): its period may stretch under load", e)
+        return False
