@@ -508,3 +508,78 @@ def test_readers_never_see_a_mixed_set_while_versions_switch(tmp_path):
     kept = sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("v"))
     assert len(kept) == 20 and (tmp_path / "current").resolve().name == kept[-1]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], "staging files left behind"
+
+
+_WRITER = """
+import sys
+from pathlib import Path
+from plugwork.bus.backends import read_assembly
+from plugwork.catalog import load_catalog
+from plugwork.documents import next_version_number
+from plugwork.examples import load_example
+from plugwork.runtime.reconfigure import rebuild
+out, catalog = Path(sys.argv[1]), load_catalog()
+readings = [read_assembly(load_example(n), catalog) for n in ("arm4_pen", "arm5_pen")]
+print("ready", flush=True)
+k = 0
+while True:  # one reconfiguration after another, as the runtime makes them, until killed
+    r = readings[k % 2]
+    k += 1
+    rebuild(r.snapshot, catalog, r.mounts, out, next_version_number(out), r.label)
+"""
+
+
+def _check_current(root, catalog):
+    """The current version loads in both engines and is one complete version: every file is
+    what its own snapshot gives."""
+    import mujoco
+    import pinocchio as pin
+
+    from plugwork.bus.snapshot import load_snapshot
+    from plugwork.model import build_robot
+
+    folder = (root / "current").resolve()
+    urdf = (folder / "robot.urdf").read_text()
+    pin.buildModelFromXML(urdf)
+    mujoco.MjModel.from_xml_string((folder / "robot.mjcf.xml").read_text())
+    snapshot = load_snapshot(folder / "snapshot.json")
+    expected = build_robot(snapshot, catalog, name=snapshot_name(folder)).files()
+    for name, text in expected.items():
+        assert (folder / name).read_text() == text, f"{folder.name}/{name} is not the version's own"
+
+
+def snapshot_name(folder):
+    import xml.etree.ElementTree as ET
+
+    return ET.parse(folder / "robot.urdf").getroot().get("name")
+
+
+@pytest.mark.slow
+def test_killing_the_writer_at_any_moment_leaves_a_current_version_that_loads(tmp_path, catalog):
+    """50 kills (SIGKILL) at random moments of back-to-back reconfigurations, each followed by
+    a fresh start of the writer in the same folder."""
+    import random
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from plugwork.documents import remove_leftovers
+
+    rng = random.Random(11)
+    leftovers = published = 0
+    for _ in range(50):
+        child = subprocess.Popen([sys.executable, "-c", _WRITER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+        assert child.stdout.readline().strip() == "ready"
+        time.sleep(rng.uniform(0.0, 0.08))
+        child.send_signal(signal.SIGKILL)
+        child.wait()
+        child.stdout.close()
+        if (tmp_path / "current").exists():
+            _check_current(tmp_path, catalog)
+        published = len([p for p in tmp_path.iterdir() if p.name.startswith("v")])
+        leftovers += len(remove_leftovers(tmp_path))
+    print(f"kills 50, versions published {published}, kills mid-write {leftovers}")
+    assert published > 50  # the kills fell among many reconfigurations
+    assert leftovers > 0  # and some in the middle of writing one
+    assert (tmp_path / "current").exists()

@@ -136,11 +136,13 @@ def publish_version(root: Path, name: str, files: dict[str, str]) -> Path:
     final = root / name
     if final.exists():
         raise PlugworkError(f"{final}: a version of that name already exists")
-    staging = Path(tempfile.mkdtemp(prefix=f".{name}.", dir=root))
+    remove_leftovers(root)
+    staging = Path(tempfile.mkdtemp(prefix=f".{name}.{os.getpid()}.", dir=root))
     try:
         os.chmod(staging, 0o777 & ~_umask())
         write_all(staging, files)
         os.rename(staging, final)
+        _fsync_dir(root)  # the version is in place before anything points at it
         link = root / f".{CURRENT}.{os.getpid()}"
         link.unlink(missing_ok=True)
         os.symlink(name, link)
@@ -153,6 +155,34 @@ def publish_version(root: Path, name: str, files: dict[str, str]) -> Path:
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return final
+
+
+def remove_leftovers(root: Path) -> list[Path]:
+    """Staging folders and links of writers that died mid-way (killed, or the power went):
+    never pointed at, so never read, but not to be left lying around."""
+    removed = []
+    for p in Path(root).iterdir():
+        parts = p.name.split(".")
+        # .NAME.PID.RANDOM (a staging folder) or .current.PID (a link about to be switched)
+        pid = parts[2] if len(parts) == 4 and p.is_dir() and not p.is_symlink() else (
+            parts[2] if len(parts) == 3 and parts[1] == CURRENT and p.is_symlink() else None)
+        if p.name.startswith(".") and pid is not None and pid.isdigit() and not _alive(int(pid)):
+            if p.is_symlink():
+                p.unlink(missing_ok=True)
+            else:
+                shutil.rmtree(p, ignore_errors=True)
+            removed.append(p)
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _versions(root: Path) -> dict[int, Path]:
