@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from plugwork.bus.backends import read_assembly
 from plugwork.control import PAPER_STACK
 from plugwork.examples import load_example
 from plugwork.runtime import ControllerPlugin, Plugin, Runtime
@@ -213,3 +214,16 @@ def test_a_reconfiguration_misses_at_most_one_cycle(catalog):
     assert rt.robot.dof == 5 and rt.reconfigurations[-1].ok
     assert rt.reconfigurations[-1].phases_ms["model"] > 2 * 1e3 * rt.period  # the build alone would miss cycles
     assert _missed(seen["change"], rt.period) <= 1, sorted(seen["change"])[-5:]
+
+
+def test_a_change_is_described_by_slave_and_port(catalog):
+    from plugwork.bus.assembly import changed
+    from plugwork.topology.changes import describe_change
+
+    arm = load_example("arm4_pen")
+    before = read_assembly(arm, catalog).snapshot
+    pulled = read_assembly(changed(arm, "unplug", "elbow"), catalog).snapshot  # the elbow and all behind it
+    name = lambda s: catalog.by_code[s.product_code].name  # noqa: E731
+    assert describe_change(before, pulled, name) == "slave 4 (link_straight, serial 1004) port 2: link down, 4 slaves gone"
+    assert describe_change(pulled, before, name) == "slave 4 (link_straight, serial 1004) port 2: link up, 4 slaves more"
+    assert describe_change(before, before) == "the same slaves, changed registers"

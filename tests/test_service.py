@@ -267,10 +267,11 @@ def test_rig_changes_reconfigure_and_the_stream_says_so(client, host):
         ok(client.post("/api/v1/rig/plug", json={"label": "side", "module": "joint_straight_m", "parent": "base",
                                                   "connector": "branch_2"}, headers=AUTH))
         t0 = time.monotonic()
-        while time.monotonic() - t0 < 5:
+        while time.monotonic() - t0 < 5:  # the stream flows on through the reconfiguration
             m = ws.receive_json()
             seen.append(m)
-            if m["type"] == "event" and m["event"] == "reconfigured":
+            done = any(x["type"] == "event" and x["event"] == "reconfigured" for x in seen)
+            if done and sum(x["type"] == "state" for x in seen) >= 3:
                 break
         states = [m for m in seen if m["type"] == "state"]
         assert any(m["type"] == "event" and m["event"] == "reconfigured" and m["dof"] == 5 for m in seen), [m.get("event") for m in seen]

@@ -115,7 +115,7 @@ class Emulator:
     # a person's hands, and faults ------------------------------------------------------------
     def command(self, text: str) -> str:
         """plug LABEL MODULE PARENT CONNECTOR | insert … | unplug LABEL | reassemble ASSEMBLY.yaml
-        | load ASSEMBLY.yaml | power-cycle LABEL | stuck POS | drop F | bad-wkc F | delay F | mark | motion"""
+        | load ASSEMBLY.yaml | power-cycle LABEL | stuck POS | unstuck POS | drop F | bad-wkc F | delay F | mark | motion"""
         words = text.split()
         reset: set[str] = set()
         try:
@@ -140,8 +140,10 @@ class Emulator:
                 if words[1] not in {_module(e) for e in self.ring.ring}:
                     return f"error: no module {words[1]!r} on the bus"
                 reset.add(words[1])
-            elif words[0] == "stuck" and len(words) == 2:
+            elif words[0] == "stuck" and len(words) == 2:  # ring position that refuses OP from now on
                 self.ring.faults.stuck.add(int(words[1]))
+            elif words[0] == "unstuck" and len(words) == 2:
+                self.ring.faults.stuck.discard(int(words[1]))
             elif words[0] in ("drop", "bad-wkc", "delay") and len(words) == 2:
                 setattr(self.ring.faults, words[0].replace("-", "_"), float(words[1]))
                 return "ok"

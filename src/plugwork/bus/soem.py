@@ -183,6 +183,7 @@ class SoemBackend:
         self.scan_timeout = scan_timeout
         self.master = None
         self._busy = threading.RLock()  # held while the bus is enumerated again
+        self._failed = False
         self._start()
 
     def _start(self) -> None:
@@ -192,6 +193,7 @@ class SoemBackend:
     def _enumerate(self) -> None:
         if self.master is not None:
             self.master.close()
+            self.master, self.drives = None, []
         # the snapshot comes from the very enumeration whose process data is mapped below
         self.master, self._snapshot = _open_enumerated(self.ifname, self.scan_timeout)
         master = self.master
@@ -233,11 +235,19 @@ class SoemBackend:
     def snapshot(self) -> BusSnapshot:
         """The last full reading, refreshed when any slave's DL status changed (a link came or
         went) or could not be read three polls in a row (a slave vanished)."""
+        if self._failed:  # the last enumeration did not get the bus to OP: try again
+            self._restart()
+            return self._snapshot
         now = self._dl_status()
         self._unreadable = self._unreadable + 1 if now is None else 0
         if (now is not None and now != self._dl) or self._unreadable >= 3:
-            self._start()
+            self._restart()
         return self._snapshot
+
+    def _restart(self) -> None:
+        self._failed = True
+        self._start()
+        self._failed = False
 
     def _dl_status(self, tries: int = 3) -> tuple[bytes, ...] | None:
         """Every slave's DL status, each read again on a lost frame; None if one stays unread."""
@@ -278,6 +288,9 @@ class SoemBackend:
             self._busy.release()
 
     def _exchange(self) -> None:
+        if self.master is None:  # the last enumeration failed: no process data until one works
+            self._state.fresh = False
+            return
         self.master.send_processdata()
         wkc = self.master.receive_processdata(self.timeout)
         self._state.fresh = wkc == self.expected_wkc

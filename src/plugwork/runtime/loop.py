@@ -25,6 +25,7 @@ from ..catalog import Catalog
 from ..documents import next_version_number
 from ..errors import PlugworkError
 from ..model import RobotModel
+from ..topology.changes import describe_change
 from .api import RobotAPI
 from .plugins import Plugin
 from .reconfigure import rebuild
@@ -54,6 +55,7 @@ class Reconfiguration:
     phases_ms: dict[str, float]
     folder: Path | None = None
     reason: str = ""
+    change: str = ""  # what changed on the bus, by slave and port
 
 
 #: cycles of timing kept (10 minutes at 1 kHz): a long-running loop must not grow
@@ -112,7 +114,9 @@ class Runtime:
         self.hold_reason = ""
         self.version = next_version_number(self.out) - 1 if self.out is not None else 0  # never overwrite
         self._k = 0
-        self._seen: BusSnapshot | None = None
+        self._seen: BusSnapshot | None = None  # the last reading of the bus
+        self._modelled: BusSnapshot | None = None  # the reading the current model is of
+        self._bus_fault = ""  # why the bus could not be read at the last poll
         in_worker = realtime if rebuild_in_worker is None else rebuild_in_worker
         self._worker = ThreadPoolExecutor(1, thread_name_prefix="plugwork-rebuild") if in_worker else None
         self._pending = None  # the worker's poll (and rebuild) in flight
@@ -186,7 +190,11 @@ class Runtime:
         """Poll the bus; on a change, rebuild everything above it. Returns what happened."""
         clock = time.perf_counter
         t0 = clock()
-        snapshot = self.backend.snapshot()
+        try:
+            snapshot = self.backend.snapshot()
+        except PlugworkError as e:
+            self._cannot_read(e)
+            return None
         if snapshot == self._seen:
             return None
         t_seen = clock()
@@ -204,7 +212,10 @@ class Runtime:
         it cannot be). Returns None when nothing changed."""
         clock = time.perf_counter
         t0 = clock()
-        snapshot = self.backend.snapshot()
+        try:
+            snapshot = self.backend.snapshot()
+        except PlugworkError as e:
+            return e
         if snapshot == seen:
             return None
         t_seen = clock()
@@ -224,6 +235,9 @@ class Runtime:
     def _swap_in(self) -> None:
         """Between two cycles: install what the worker built (or report why it could not)."""
         done, self._pending = self._pending.result(), None
+        if isinstance(done, PlugworkError):
+            self._cannot_read(done)
+            return
         if done is None:
             return
         snapshot, t0, t_seen, before, result = done
@@ -235,9 +249,29 @@ class Runtime:
             return
         self._adopt(snapshot, t0, t_seen, before, "reshape", result)
 
+    def _cannot_read(self, e: PlugworkError) -> None:
+        """The bus could not be read (a slave stuck below OP, a master that cannot enumerate):
+        hold, say why once, and try again at the next poll."""
+        self._hold(f"the bus cannot be read: {e}")
+        self.hold_reason = f"the bus cannot be read: {e}"
+        if str(e) != self._bus_fault:
+            self._bus_fault = str(e)
+            log.warning("holding: %s", self.hold_reason)
+            self.reconfigurations.append(Reconfiguration(self.time, False, self.robot.dof, self.robot.dof, {}, None,
+                                                         self.hold_reason))
+        self._seen = None  # whatever the bus is once it reads again, it is modelled afresh
+
+    def _describe(self, snapshot: BusSnapshot) -> str:
+        def name(slave) -> str:
+            desc = self.catalog.by_code.get(slave.product_code)
+            return desc.name if desc is not None else f"unknown product 0x{slave.product_code:08X}"
+
+        return describe_change(self._modelled, snapshot, name)
+
     def _refuse(self, e: PlugworkError, t0: float, t_seen: float, before: int) -> Reconfiguration:
-        rec = Reconfiguration(self.time, False, before, before, {"read": (t_seen - t0) * 1e3}, None, str(e))
-        self.hold_reason = f"cannot model the new bus: {e}"
+        change = self._describe(self._seen) if self._seen is not None else ""
+        rec = Reconfiguration(self.time, False, before, before, {"read": (t_seen - t0) * 1e3}, None, str(e), change)
+        self.hold_reason = f"{change}: cannot model the new bus: {e}" if change else f"cannot model the new bus: {e}"
         log.warning("holding: %s", self.hold_reason)
         self.reconfigurations.append(rec)
         return rec
@@ -248,7 +282,9 @@ class Runtime:
         if result is None:
             result = rebuild(snapshot, self.catalog, self.mounts, self.out, self.version + 1, self.name)
         self.version += 1
-        self._seen = snapshot
+        change = self._describe(snapshot)
+        self._seen = self._modelled = snapshot
+        self._bus_fault = ""
         self._install(result.robot)
         mismatch = self._read()
         t_plugins = clock()
@@ -259,9 +295,10 @@ class Runtime:
         self.holding, self.hold_reason = bool(mismatch), mismatch
         if mismatch:
             log.warning("holding: %s", mismatch)
-        rec = Reconfiguration(self.time, True, before, self.robot.dof, phases, result.folder)
+        rec = Reconfiguration(self.time, True, before, self.robot.dof, phases, result.folder, change=change)
         self.reconfigurations.append(rec)
-        log.info("%s %d -> %d DOF: %s", "reconfigured" if before else "started with", before, self.robot.dof, _fmt(phases))
+        log.info("%s %d -> %d DOF (%s): %s", "reconfigured" if before else "started with", before, self.robot.dof,
+                 change, _fmt(phases))
         return rec
 
     def _install(self, robot: RobotModel) -> None:
