@@ -529,31 +529,6 @@ while True:  # one reconfiguration after another, as the runtime makes them, unt
 """
 
 
-def _check_current(root, catalog):
-    """The current version loads in both engines and is one complete version: every file is
-    what its own snapshot gives."""
-    import mujoco
-    import pinocchio as pin
-
-    from plugwork.bus.snapshot import load_snapshot
-    from plugwork.model import build_robot
-
-    folder = (root / "current").resolve()
-    urdf = (folder / "robot.urdf").read_text()
-    pin.buildModelFromXML(urdf)
-    mujoco.MjModel.from_xml_string((folder / "robot.mjcf.xml").read_text())
-    snapshot = load_snapshot(folder / "snapshot.json")
-    expected = build_robot(snapshot, catalog, name=snapshot_name(folder)).files()
-    for name, text in expected.items():
-        assert (folder / name).read_text() == text, f"{folder.name}/{name} is not the version's own"
-
-
-def snapshot_name(folder):
-    import xml.etree.ElementTree as ET
-
-    return ET.parse(folder / "robot.urdf").getroot().get("name")
-
-
 @pytest.mark.slow
 def test_killing_the_writer_at_any_moment_leaves_a_current_version_that_loads(tmp_path, catalog):
     """50 kills (SIGKILL) at random moments of back-to-back reconfigurations, each followed by
@@ -565,6 +540,7 @@ def test_killing_the_writer_at_any_moment_leaves_a_current_version_that_loads(tm
     import time
 
     from plugwork.documents import remove_leftovers
+    from plugwork.model.versions import check_version
 
     rng = random.Random(11)
     leftovers = published = 0
@@ -576,7 +552,7 @@ def test_killing_the_writer_at_any_moment_leaves_a_current_version_that_loads(tm
         child.wait()
         child.stdout.close()
         if (tmp_path / "current").exists():
-            _check_current(tmp_path, catalog)
+            check_version(tmp_path / "current", catalog)
         published = len([p for p in tmp_path.iterdir() if p.name.startswith("v")])
         leftovers += len(remove_leftovers(tmp_path))
     print(f"kills 50, versions published {published}, kills mid-write {leftovers}")

@@ -340,7 +340,8 @@ def cmd_bench(args) -> int:
         print(json.dumps({k: v for k, (v, _) in figures.items()}))
     else:
         for key, (value, unit) in figures.items():
-            print(f"{key}: {value:.6g} {unit}")
+            shown = value if isinstance(value, str) else f"{value:.6g}"
+            print(f"{key}: {shown} {unit}".rstrip())
     return 0
 
 
@@ -491,6 +492,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("name", choices=sorted(BENCHMARKS))
     p.add_argument("--json", action="store_true", help="one JSON object instead of key: value lines")
     p.add_argument("--repeat", type=count(0, 10_000), default=0, help="repetitions (0: the benchmark's default)")
+    p.add_argument("--case", help="faults: one case only (loss, hotplug, cable, power, frames, changes, unknown)")
     p.set_defaults(func=cmd_bench)
     return top
 

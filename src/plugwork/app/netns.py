@@ -49,8 +49,9 @@ class Link:
 
 
 @contextmanager
-def emulated_link(*emulator_args: str):
-    """Yields a Link; the emulator runs `plugwork emulate --iface <peer> <args>` in the namespace."""
+def emulated_link(*emulator_args: str, catalog: tuple[str, ...] = ()):
+    """Yields a Link; the emulator runs `plugwork [--catalog DIR…] emulate --iface <peer> <args>`
+    in the namespace (`catalog`: module folders the physical rig has, beyond the default)."""
     tag = f"{os.getpid() % 10000}{int(time.time() * 1000) % 1000}"
     ns, mine, peer = f"pw{tag}", f"pwm{tag}", f"pwe{tag}"
     tmp = Path(tempfile.mkdtemp(prefix="plugwork-emu-"))
@@ -63,7 +64,8 @@ def emulated_link(*emulator_args: str):
         _ip("link", "set", mine, "up")
         _ip("netns", "exec", ns, "ip", "link", "set", peer, "up")
         process = subprocess.Popen(
-            ["ip", "netns", "exec", ns, sys.executable, "-m", "plugwork", "emulate", "--iface", peer,
+            ["ip", "netns", "exec", ns, sys.executable, "-m", "plugwork",
+             *(a for folder in catalog for a in ("--catalog", str(folder))), "emulate", "--iface", peer,
              "--control", str(control), *emulator_args],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         )

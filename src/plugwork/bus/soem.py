@@ -239,8 +239,12 @@ class SoemBackend:
             self._restart()
             return self._snapshot
         now = self._dl_status()
-        self._unreadable = self._unreadable + 1 if now is None else 0
-        if (now is not None and now != self._dl) or self._unreadable >= 3:
+        changed = any(a is not None and a != b for a, b in zip(now, self._dl))
+        self._unreadable = self._unreadable + 1 if None in now else 0
+        # a slave that does not answer while the process data is short of it has lost its
+        # address (power-cycled, or reset by a unit inserted before it): read the bus again now;
+        # one that does not answer while the process data is whole: after three polls
+        if changed or (self._unreadable and not self._state.fresh) or self._unreadable >= 3:
             self._restart()
         return self._snapshot
 
@@ -249,10 +253,11 @@ class SoemBackend:
         self._start()
         self._failed = False
 
-    def _dl_status(self, tries: int = 3) -> tuple[bytes, ...] | None:
-        """Every slave's DL status, each read again on a lost frame; None if one stays unread."""
+    def _dl_status(self, tries: int = 3) -> tuple[bytes | None, ...]:
+        """Every slave's DL status, each read again on a lost frame (None: it did not answer,
+        e.g. a unit that lost its station address when it was power-cycled)."""
         out = []
-        for s in self.master.slaves:
+        for s in self.master.slaves if self.master is not None else ():
             for _ in range(tries):
                 try:
                     out.append(s._fprd(R.DL_STATUS, 2))
@@ -260,7 +265,7 @@ class SoemBackend:
                 except Exception:  # pysoem's own types for a missing working counter
                     pass
             else:
-                return None
+                out.append(None)
         return tuple(out)
 
     def read(self) -> JointIO:

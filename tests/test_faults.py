@@ -1,0 +1,69 @@
+"""The fault campaign's cases (`plugwork bench faults`), each with bounds that have margin:
+through SOEM and the emulator on a veth pair (CI runs as root)."""
+
+import pytest
+
+from plugwork.app.netns import skip_reason
+from plugwork.bench import faults
+
+pytestmark = [pytest.mark.skipif(skip_reason() is not None, reason=skip_reason() or ""), pytest.mark.slow]
+
+
+def _v(figures, key):
+    return figures[key][0]
+
+
+def test_frame_loss_never_gives_a_wrong_tree(catalog):
+    f = faults.case_loss(catalog, 5)
+    for loss in (1, 5, 10, 20):
+        assert _v(f, f"loss{loss}_wrong") == 0
+    assert _v(f, "loss5_right") == "5/5" and _v(f, "loss5_median_s") < 3  # target 1 s; measured ~0.2 s
+    assert _v(f, "loss20_right") in ("4/5", "5/5")  # right or a clear error; measured 20/20
+
+
+def test_hot_plug_through_soem_moves_the_arm_by_a_fraction_of_the_target(catalog):
+    f = faults.case_hotplug(catalog)
+    for name in ("insert", "unplug"):
+        assert _v(f, f"hotplug_{name}_state") == "recovered"
+        assert _v(f, f"hotplug_{name}_joint_mrad") < 1.0  # target 2; measured ~0.1
+        assert _v(f, f"hotplug_{name}_tip_mm") < 0.7  # target 1; measured ~0.2
+    assert _v(f, "hotplug_files") == "whole"
+
+
+def test_a_pulled_cable_holds_names_the_port_and_recovers_when_put_back(catalog):
+    f = faults.case_cable(catalog)
+    assert _v(f, "cable_pull_message") == "slave 4 (link_straight, serial 1004) port 2: link down, 4 slaves gone"
+    assert _v(f, "cable_pull_joint_mrad") < 1.0  # target 2; measured ~0.2
+    assert _v(f, "cable_back_state") == "recovered" and _v(f, "cable_back_recovery_s") < 3  # target 1; measured ~0.3
+    assert _v(f, "cable_files") == "whole"
+
+
+def test_power_cycle_and_a_slave_stuck_below_op(catalog):
+    f = faults.case_power_and_stuck(catalog)
+    assert _v(f, "power_cycle_state") == "recovered" and _v(f, "power_cycle_stale_cycles") > 0
+    assert _v(f, "power_cycle_joint_mrad") < 1.0
+    assert "slave 5 (joint_elbow_m) in SAFE-OP, AL status code 0x001B" in _v(f, "stuck_message")
+    assert _v(f, "stuck_held_joint_mrad") < 1.0 and _v(f, "stuck_after_state") == "recovered"
+    assert _v(f, "power_files") == "whole"
+
+
+def test_wrong_counters_and_late_frames_are_held_for(catalog):
+    f = faults.case_frames(catalog)
+    assert 10 < _v(f, "bad_wkc_2_stale_cycles") < 150  # ~2 % of ~2000 cycles
+    for name in ("bad_wkc_2", "late_2"):
+        assert _v(f, f"{name}_state") == "recovered" and _v(f, f"{name}_joint_mrad") < 1.0
+
+
+def test_changes_in_quick_succession_end_in_the_model_of_the_final_bus(catalog):
+    f = faults.case_changes(catalog)
+    assert _v(f, "two_changes_model_matches_bus") == "yes"
+    assert _v(f, "change_during_rediscovery_model_matches_bus") == "yes"
+    assert _v(f, "changes_files") == "whole"
+
+
+def test_an_unknown_module_plugged_in_live_is_held_for_and_named(catalog):
+    f = faults.case_unknown(catalog)
+    assert _v(f, "unknown_state") == "held" and _v(f, "unknown_old_model_current") == "yes"
+    assert "port 2: link up, 1 slave more" in _v(f, "unknown_message")
+    assert "unknown module joint id=9" in _v(f, "unknown_message")
+    assert _v(f, "unknown_held_joint_mrad") < 1.0 and _v(f, "unknown_files") == "whole"
