@@ -61,9 +61,13 @@ def test_changes_in_quick_succession_end_in_the_model_of_the_final_bus(catalog):
     assert _v(f, "changes_files") == "whole"
 
 
-def test_an_unknown_module_plugged_in_live_is_held_for_and_named(catalog):
+def test_an_unknown_module_live_then_its_description_broken_then_fixed(catalog):
     f = faults.case_unknown(catalog)
     assert _v(f, "unknown_state") == "held" and _v(f, "unknown_old_model_current") == "yes"
     assert "port 2: link up, 1 slave more" in _v(f, "unknown_message")
     assert "unknown module joint id=9" in _v(f, "unknown_message")
-    assert _v(f, "unknown_held_joint_mrad") < 1.0 and _v(f, "unknown_files") == "whole"
+    assert _v(f, "unknown_held_joint_mrad") < 1.0
+    # a catalog file that fails validation: held, the file and field named, the old model kept
+    assert "mystery_joint.yaml: joint.gear_ratio: Input should be greater than 0" in _v(f, "catalog_invalid_message")
+    assert _v(f, "catalog_invalid_old_model_current") == "yes"
+    assert _v(f, "catalog_fixed_recovery_s") < 3 and _v(f, "unknown_files") == "whole"

@@ -185,6 +185,7 @@ def _prepared(rig, events) -> list:
 
 
 def cmd_run(args) -> int:
+    from ..catalog import LiveCatalog
     from ..control import PAPER_STACK, load_stack
     from ..control.controller import warm_up
     from ..runtime import ControllerPlugin, Runtime
@@ -215,8 +216,9 @@ def cmd_run(args) -> int:
         raise PlugworkError(f"--watch-hz {args.watch_hz:g}: the bus cannot be polled faster than the loop runs (--rate {args.rate:g})")
     control = ControllerPlugin(load_stack(args.stack) if args.stack else PAPER_STACK)
     warm_up()
-    rt = Runtime(backend, catalog, [control], rate_hz=args.rate, watch_hz=args.watch_hz, out=args.out,
-                 mounts=mounts, realtime=args.realtime)
+    # the catalog folders are followed: a module description added or fixed while it runs is used
+    rt = Runtime(backend, LiveCatalog.following(catalog), [control], rate_hz=args.rate, watch_hz=args.watch_hz,
+                 out=args.out, mounts=mounts, realtime=args.realtime)
     # the rig after each event is built before the loop starts: a person bolts a module on
     # in no time, and building it must not stall a loop paced to the wall clock
     changes = _prepared(backend, events) if events else []

@@ -23,7 +23,7 @@ from ..app.netns import emulated_link, skip_reason
 from ..bus.assembly import Assembly, changed
 from ..bus.backends import read_assembly
 from ..bus.soem import SoemBackend, SoemError, read_soem
-from ..catalog import Catalog, load_catalog
+from ..catalog import Catalog, LiveCatalog, load_catalog
 from ..control import PAPER_STACK
 from ..errors import PlugworkError
 from ..examples import load_example
@@ -45,32 +45,41 @@ class Robot:
     """The emulated robot and the runtime over it, the loop in its own real-time thread;
     `do` runs a function between two cycles and waits for its result."""
 
-    def __init__(self, link, catalog: Catalog, out: Path) -> None:
+    def __init__(self, link, catalog: Catalog | LiveCatalog, out: Path) -> None:
         self.link = link
         self.backend = SoemBackend(link.iface, cycle_timeout_us=CYCLE_TIMEOUT_US)
         self.rt = Runtime(self.backend, catalog, [ControllerPlugin(PAPER_STACK)], realtime=True, out=out)
         self._jobs: list = []
         self._stop = False
+        self.failure: BaseException | None = None
         started = threading.Event()
         self._thread = threading.Thread(target=self._loop, args=(started,), daemon=True)
         self._thread.start()
         started.wait(60)
+        if self.failure is not None:
+            raise PlugworkError(f"the robot did not start: {self.failure}")
 
     def _loop(self, started) -> None:
         realtime_thread()
-        self.rt.start()
-        started.set()
-        while not self._stop:
-            self.rt.cycle()
-            while self._jobs:
-                fn, box, done = self._jobs.pop(0)
-                box.append(fn())
-                done.set()
+        try:
+            self.rt.start()
+            started.set()
+            while not self._stop:
+                self.rt.cycle()
+                while self._jobs:
+                    fn, box, done = self._jobs.pop(0)
+                    box.append(fn())
+                    done.set()
+        except BaseException as e:  # a defect: the case reports it instead of waiting forever
+            self.failure = e
+            started.set()
 
     def do(self, fn):
         box, done = [], threading.Event()
         self._jobs.append((fn, box, done))
-        done.wait(30)
+        while not done.wait(0.1):
+            if self.failure is not None or not self._thread.is_alive():
+                raise PlugworkError(f"the loop stopped: {type(self.failure).__name__}: {self.failure}")
         return box[0]
 
     def send(self, command: str) -> str:
@@ -99,7 +108,7 @@ class Robot:
 
 
 @contextmanager
-def _robot(example: str, catalog: Catalog, *emulator_args: str, rig_catalog: tuple[str, ...] = ()):
+def _robot(example: str, catalog: Catalog | LiveCatalog, *emulator_args: str, rig_catalog: tuple[str, ...] = ()):
     with tempfile.TemporaryDirectory() as tmp, \
             emulated_link("--example", example, "--plant", "mujoco", *emulator_args, catalog=rig_catalog) as link:
         robot = Robot(link, catalog, Path(tmp) / "models")
@@ -305,13 +314,16 @@ def _matches(robot: Robot, assembly: Assembly, catalog: Catalog) -> str:
 
 
 def case_unknown(catalog: Catalog) -> Figures:
+    """An unknown module plugged in live; then its description put into the runtime's catalog
+    folder while it runs: first one that fails validation, then a good one."""
     out: Figures = {}
-    with tempfile.TemporaryDirectory() as extra:
+    with tempfile.TemporaryDirectory() as rig_dir, tempfile.TemporaryDirectory() as live_dir:
         src = Path(__file__).resolve().parents[1] / "catalog" / "modules" / "joint_straight_m.yaml"
         desc = yaml.safe_load(src.read_text())
         desc["name"], desc["identifier"]["id"] = "mystery_joint", 9
-        (Path(extra) / "mystery_joint.yaml").write_text(yaml.safe_dump(desc))
-        with _robot("arm4_pen", catalog, rig_catalog=(extra,)) as robot:
+        (Path(rig_dir) / "mystery_joint.yaml").write_text(yaml.safe_dump(desc))
+        live = LiveCatalog([live_dir])
+        with _robot("arm4_pen", live, rig_catalog=(rig_dir,)) as robot:
             robot.until(_settled(4))
             before = (robot.rt.out / "current").resolve()
             robot.send("mark")
@@ -322,9 +334,19 @@ def case_unknown(catalog: Catalog) -> Figures:
             out["unknown_message"] = (robot.rt.hold_reason, "")
             out["unknown_held_joint_mrad"] = (robot.motion()["joint_mrad"], "mrad")
             out["unknown_old_model_current"] = ("yes" if (robot.rt.out / "current").resolve() == before else "NO", "")
-            out["unknown_unplugged_recovery_s"] = (_change(robot, "unplug x", 4), "s")
-            out["unknown_files"] = (_files(robot, catalog), "")
-            _say(f"unknown module: {out['unknown_message'][0][:100]}")
+            # its description arrives while the robot runs, first with a mistake in it
+            broken = {**desc, "joint": {**desc["joint"], "gear_ratio": -5}}
+            (Path(live_dir) / "mystery_joint.yaml").write_text(yaml.safe_dump(broken))
+            robot.until(lambda rt: rt.holding and "gear_ratio" in rt.hold_reason)
+            out["catalog_invalid_state"] = ("held", "")
+            out["catalog_invalid_message"] = (robot.rt.hold_reason, "")
+            out["catalog_invalid_old_model_current"] = (
+                "yes" if (robot.rt.out / "current").resolve() == before else "NO", "")
+            (Path(live_dir) / "mystery_joint.yaml").write_text(yaml.safe_dump(desc))
+            out["catalog_fixed_recovery_s"] = (robot.until(_settled(5)), "s to the robot with the new module, no restart")
+            out["unknown_files"] = (_files(robot, live.catalog), "")
+            _say(f"unknown module: {out['unknown_message'][0][:90]}; a broken description: "
+                 f"{out['catalog_invalid_message'][0][:90]}")
     return out
 
 

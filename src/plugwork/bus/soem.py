@@ -40,6 +40,16 @@ def _pysoem():
     return pysoem
 
 
+def _again(call, tries: int = 5):
+    """A register access through SOEM, sent again if its frame was lost or late."""
+    for _ in range(tries - 1):
+        try:
+            return call()
+        except Exception:  # pysoem raises its own types for a missing working counter
+            pass
+    return call()
+
+
 def _interface_error(ifname: str) -> SoemError:
     import os
     import socket
@@ -130,7 +140,7 @@ def _fits(master, snapshot: BusSnapshot) -> str:
         if (s.man, s.id, s.rev) != (rec.vendor_id, rec.product_code, rec.revision):
             return f"slave {pos}: SOEM read a different identity"
         try:
-            station = struct.unpack("<H", s._fprd(R.STATION_ADDRESS, 2))[0]
+            station = struct.unpack("<H", _again(lambda: s._fprd(R.STATION_ADDRESS, 2)))[0]
         except Exception:
             return f"slave {pos}: SOEM cannot address it"
         if station != probe.NODE_OFFSET + pos:
@@ -188,7 +198,12 @@ class SoemBackend:
 
     def _start(self) -> None:
         with self._busy:
-            self._enumerate()
+            try:
+                self._enumerate()
+            except SoemError:
+                raise
+            except Exception as e:  # pysoem's own types (a frame lost or late): the runtime holds and tries again
+                raise SoemError(f"{self.ifname}: enumeration failed: {type(e).__name__} {e}".rstrip()) from None
 
     def _enumerate(self) -> None:
         if self.master is not None:
@@ -203,7 +218,7 @@ class SoemBackend:
         self.drives = [master.slaves[i] for i in drives]
         self.serials = tuple(self._snapshot.slaves[i].serial for i in drives)
         for s in self.drives:
-            s.set_watchdog("processdata", WATCHDOG_MS)
+            _again(lambda: s.set_watchdog("processdata", WATCHDOG_MS))
         # the first outputs a drive sees in OP ask it to hold, until a controller takes it
         self.write(np.zeros(len(self.drives)), np.ones(len(self.drives), dtype=bool))
         self._go(4, "SAFE-OP")
@@ -258,13 +273,9 @@ class SoemBackend:
         e.g. a unit that lost its station address when it was power-cycled)."""
         out = []
         for s in self.master.slaves if self.master is not None else ():
-            for _ in range(tries):
-                try:
-                    out.append(s._fprd(R.DL_STATUS, 2))
-                    break
-                except Exception:  # pysoem's own types for a missing working counter
-                    pass
-            else:
+            try:
+                out.append(_again(lambda: s._fprd(R.DL_STATUS, 2), tries))
+            except Exception:  # pysoem's own types for a missing working counter
                 out.append(None)
         return tuple(out)
 

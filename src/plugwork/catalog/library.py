@@ -93,3 +93,55 @@ def load_catalog(folders: Iterable[Path | str] = (), *, include_default: bool = 
             clash = [str(sources[c]) for c, d in by_code.items() if d.name == name]
             raise CatalogError(f"module name {name!r} is used by several identifiers: {', '.join(clash)}")
     return Catalog(by_code=by_code, sources=sources, folders=tuple(chain))
+
+
+class LiveCatalog:
+    """The catalog as its folders say now: read again when a file in them changed, so a
+    module description added or fixed while the robot runs is used at the next change,
+    and one that fails validation is reported (with its file and field) without a restart."""
+
+    def __init__(self, folders: Iterable[Path | str] = (), *, include_default: bool = True) -> None:
+        self.folders = tuple(Path(f) for f in folders)
+        self.include_default = include_default
+        self.catalog = load_catalog(self.folders, include_default=include_default)
+        self.error: CatalogError | None = None
+        self._tried = self._stamp()
+
+    @classmethod
+    def following(cls, catalog: Catalog) -> "LiveCatalog":
+        """A live view of the folders `catalog` was read from, starting from it."""
+        live = cls.__new__(cls)
+        live.folders, live.include_default = catalog.folders, False
+        live.catalog, live.error = catalog, None
+        live._tried = live._stamp()
+        return live
+
+    def _stamp(self) -> tuple:
+        chain = ([DEFAULT_DIR] if self.include_default else []) + list(self.folders)
+        out = []
+        for folder in chain:
+            for path in sorted(folder.glob("*.yaml")) if folder.is_dir() else ():
+                try:
+                    st = path.stat()
+                except FileNotFoundError:  # removed between the listing and the look
+                    continue
+                out.append((str(path), st.st_mtime_ns, st.st_size))
+        return tuple(out)
+
+    def changed(self) -> bool:
+        """A file was added, changed or removed since the catalog was last read."""
+        return self._stamp() != self._tried
+
+    def current(self) -> Catalog:
+        """The catalog, read again if a file changed; raises CatalogError (naming the file)
+        while a file fails validation (read again only once a file changes again)."""
+        stamp = self._stamp()
+        if stamp != self._tried:
+            self._tried = stamp
+            try:
+                self.catalog, self.error = load_catalog(self.folders, include_default=self.include_default), None
+            except CatalogError as e:
+                self.error = e
+        if self.error is not None:
+            raise self.error
+        return self.catalog

@@ -21,7 +21,7 @@ from typing import Protocol, Sequence
 import numpy as np
 
 from ..bus.snapshot import BusSnapshot
-from ..catalog import Catalog
+from ..catalog import Catalog, LiveCatalog
 from ..documents import next_version_number
 from ..errors import PlugworkError
 from ..model import RobotModel
@@ -78,7 +78,7 @@ class Runtime:
     def __init__(
         self,
         backend: Backend,
-        catalog: Catalog,
+        catalog: Catalog | LiveCatalog,
         plugins: Sequence[Plugin],
         *,
         rate_hz: float = 1000.0,
@@ -98,7 +98,9 @@ class Runtime:
         `spin_s`: realtime pacing sleeps until this close to the next cycle, then spins
         (0: sleep only, which leaves the interpreter to other threads)."""
         self.backend = backend
-        self.catalog = catalog
+        # a LiveCatalog is read again when its files change (and the robot remodelled)
+        self._live = catalog if isinstance(catalog, LiveCatalog) else None
+        self.catalog = catalog.catalog if self._live is not None else catalog
         self.plugins = list(plugins)
         self.period = 1.0 / rate_hz
         self.watch_every = max(1, int(round(rate_hz / watch_hz)))
@@ -195,17 +197,25 @@ class Runtime:
         except PlugworkError as e:
             self._cannot_read(e)
             return None
-        if snapshot == self._seen:
+        if snapshot == self._seen and not self._catalog_changed():
             return None
         t_seen = clock()
         self._seen = snapshot
         self._hold("the bus changed")
         before = self.robot.dof
         try:
-            result = rebuild(snapshot, self.catalog, self.mounts, self.out, self.version + 1, self.name)
+            catalog = self._catalog_now()
+            result = rebuild(snapshot, catalog, self.mounts, self.out, self.version + 1, self.name)
         except PlugworkError as e:
             return self._refuse(e, t0, t_seen, before)
+        self.catalog = catalog
         return self._adopt(snapshot, t0, t_seen, before, "reshape", result)
+
+    def _catalog_changed(self) -> bool:
+        return self._live is not None and self._live.changed()
+
+    def _catalog_now(self) -> Catalog:
+        return self._live.current() if self._live is not None else self.catalog
 
     def _poll(self, seen: BusSnapshot | None, before: int, version: int):
         """In the worker: poll the bus and, if it changed, build the new model (or the reason
@@ -216,12 +226,13 @@ class Runtime:
             snapshot = self.backend.snapshot()
         except PlugworkError as e:
             return e
-        if snapshot == seen:
+        if snapshot == seen and not self._catalog_changed():
             return None
         t_seen = clock()
         self._changed = True
         try:
-            result = rebuild(snapshot, self.catalog, self.mounts, self.out, version, self.name)
+            catalog = self._catalog_now()
+            result = rebuild(snapshot, catalog, self.mounts, self.out, version, self.name), catalog
         except PlugworkError as e:
             result = e
         return snapshot, t0, t_seen, before, result
@@ -247,6 +258,7 @@ class Runtime:
             self._hold("the bus changed")
             self._refuse(result, t0, t_seen, before)
             return
+        result, self.catalog = result
         self._adopt(snapshot, t0, t_seen, before, "reshape", result)
 
     def _cannot_read(self, e: PlugworkError) -> None:
@@ -266,6 +278,8 @@ class Runtime:
             desc = self.catalog.by_code.get(slave.product_code)
             return desc.name if desc is not None else f"unknown product 0x{slave.product_code:08X}"
 
+        if snapshot == self._modelled:
+            return "the catalog changed"
         return describe_change(self._modelled, snapshot, name)
 
     def _refuse(self, e: PlugworkError, t0: float, t_seen: float, before: int) -> Reconfiguration:
@@ -280,6 +294,7 @@ class Runtime:
         """Install the model of `snapshot` and start or re-shape the plugins, timing each phase."""
         clock = time.perf_counter
         if result is None:
+            self.catalog = self._catalog_now()
             result = rebuild(snapshot, self.catalog, self.mounts, self.out, self.version + 1, self.name)
         self.version += 1
         change = self._describe(snapshot)

@@ -25,7 +25,7 @@ from typing import Any, Callable
 import numpy as np
 import pinocchio as pin
 
-from ..catalog import Catalog
+from ..catalog import Catalog, LiveCatalog
 from ..control import PAPER_STACK, StackSpec
 from ..control.controller import warm_up
 from ..drawing import DrawPlugin, Sheet, TeachPlugin, Unreachable, check_reach, fit, load_drawing, plan_drawing
@@ -78,7 +78,7 @@ class RobotHost:
         self.teach = TeachPlugin(self.control)
         self.draw = DrawPlugin(self.control)
         self.motion = MotionPlugin(self.control)
-        self.rt = Runtime(backend, catalog, [self.teach, self.draw, self.motion, self.control], rate_hz=rate_hz,
+        self.rt = Runtime(backend, LiveCatalog.following(catalog), [self.teach, self.draw, self.motion, self.control], rate_hz=rate_hz,
                           watch_hz=watch_hz, out=out, mounts=mounts, name=name, realtime=True,
                           rebuild_in_worker=True, spin_s=1e-4)
         self.catalog = catalog
