@@ -32,10 +32,11 @@ def bench_ethercat(args) -> dict[str, tuple[float, str]]:
             samples = []
             for _ in range(repeat):
                 t0 = time.perf_counter()
-                snapshot = read_soem(link.iface)  # two config_init scans that must agree, plus the registers
-                samples.append((time.perf_counter() - t0) / 2)
-                assert len(snapshot.slaves) == n
-            out[f"config_init_ms_{n}"] = (statistics.median(samples) * 1e3, "ms")
+                snapshot = read_soem(link.iface)  # two complete readings that agree
+                samples.append(time.perf_counter() - t0)
+                if len(snapshot.slaves) != n:
+                    raise PlugworkError(f"bench ethercat: {len(snapshot.slaves)} slaves read, {n} on the bus")
+            out[f"discovery_ms_{n}"] = (statistics.median(samples) * 1e3, "ms (two readings that agree)")
         link.send("load " + str(Path(tmp) / "tree4.yaml"))
     for plant, suffix in ((False, ""), (True, "_plant")):
         with emulated_link("--example", "arm7_gripper", *(["--plant", "mujoco"] if plant else [])) as link:

@@ -133,22 +133,20 @@ class Reader:
     def sii(self, position: int, word: int) -> int:
         """Two SII words through the EEPROM interface: address and read command, wait while
         busy, then the data (a command whose answer was lost is simply sent again)."""
-        for _ in range(100):
-            status = struct.unpack("<H", self.register(position, R.EEPROM_CONTROL, 2))[0]
-            if not status & R.EEPROM_BUSY:
-                break
-        else:
-            raise Unsettled(f"slave {position}: EEPROM busy")
+        self._eeprom_idle(position)
         self.write(position, R.EEPROM_CONTROL, struct.pack("<HI", R.EEPROM_CMD_READ, word))
-        for _ in range(100):
-            status = struct.unpack("<H", self.register(position, R.EEPROM_CONTROL, 2))[0]
-            if not status & R.EEPROM_BUSY:
-                break
-        else:
-            raise Unsettled(f"slave {position}: EEPROM busy")
+        status = self._eeprom_idle(position)
         if status & R.EEPROM_ERRORS:
             raise Unsettled(f"slave {position}: EEPROM error 0x{status:04X} reading word 0x{word:02X}")
         return struct.unpack("<I", self.register(position, R.EEPROM_DATA, 4))[0]
+
+    def _eeprom_idle(self, position: int) -> int:
+        """The EEPROM status once it is not busy (an EEPROM takes some 100 µs per read)."""
+        for _ in range(100):
+            status = struct.unpack("<H", self.register(position, R.EEPROM_CONTROL, 2))[0]
+            if not status & R.EEPROM_BUSY:
+                return status
+        raise Unsettled(f"slave {position}: EEPROM busy")
 
 
 def read_once(port: RawPort, deadline: float) -> BusSnapshot:
