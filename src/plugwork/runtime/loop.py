@@ -189,27 +189,8 @@ class Runtime:
             self._next_start = nxt if nxt > clock() - self.period else t0 + self.period
 
     def watch(self) -> Reconfiguration | None:
-        """Poll the bus; on a change, rebuild everything above it. Returns what happened."""
-        clock = time.perf_counter
-        t0 = clock()
-        try:
-            snapshot = self.backend.snapshot()
-        except PlugworkError as e:
-            self._cannot_read(e)
-            return None
-        if snapshot == self._seen and not self._catalog_changed():
-            return None
-        t_seen = clock()
-        self._seen = snapshot
-        self._hold("the bus changed")
-        before = self.robot.dof
-        try:
-            catalog = self._catalog_now()
-            result = rebuild(snapshot, catalog, self.mounts, self.out, self.version + 1, self.name)
-        except PlugworkError as e:
-            return self._refuse(e, t0, t_seen, before)
-        self.catalog = catalog
-        return self._adopt(snapshot, t0, t_seen, before, "reshape", result)
+        """Poll the bus now; on a change, rebuild everything above it. Returns what happened."""
+        return self._settle(self._poll(self._seen, self.robot.dof, self.version + 1))
 
     def _catalog_changed(self) -> bool:
         return self._live is not None and self._live.changed()
@@ -218,8 +199,8 @@ class Runtime:
         return self._live.current() if self._live is not None else self.catalog
 
     def _poll(self, seen: BusSnapshot | None, before: int, version: int):
-        """In the worker: poll the bus and, if it changed, build the new model (or the reason
-        it cannot be). Returns None when nothing changed."""
+        """Poll the bus and, if it changed, build the new model (or the reason it cannot be);
+        in the worker when there is one. Returns None when nothing changed."""
         clock = time.perf_counter
         t0 = clock()
         try:
@@ -246,20 +227,24 @@ class Runtime:
     def _swap_in(self) -> None:
         """Between two cycles: install what the worker built (or report why it could not)."""
         done, self._pending = self._pending.result(), None
+        self._settle(done)
+
+    def _settle(self, done) -> Reconfiguration | None:
+        """Act on what a poll found: nothing, a bus that cannot be read, or a change with its
+        new model (or the reason there is none)."""
         if isinstance(done, PlugworkError):
             self._cannot_read(done)
-            return
+            return None
         if done is None:
-            return
+            return None
         snapshot, t0, t_seen, before, result = done
         self._changed = False
         self._seen = snapshot
+        self._hold("the bus changed")
         if isinstance(result, PlugworkError):
-            self._hold("the bus changed")
-            self._refuse(result, t0, t_seen, before)
-            return
+            return self._refuse(result, t0, t_seen, before)
         result, self.catalog = result
-        self._adopt(snapshot, t0, t_seen, before, "reshape", result)
+        return self._adopt(snapshot, t0, t_seen, before, "reshape", result)
 
     def _cannot_read(self, e: PlugworkError) -> None:
         """The bus could not be read (a slave stuck below OP, a master that cannot enumerate):
