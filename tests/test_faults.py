@@ -52,6 +52,7 @@ def test_wrong_counters_and_late_frames_are_held_for(catalog):
     assert 10 < _v(f, "bad_wkc_2_stale_cycles") < 150  # ~2 % of ~2000 cycles
     for name in ("bad_wkc_2", "late_2"):
         assert _v(f, f"{name}_state") == "recovered" and _v(f, f"{name}_joint_mrad") < 1.0
+    assert _v(f, "frames_files") == "whole"
 
 
 def test_changes_in_quick_succession_end_in_the_model_of_the_final_bus(catalog):

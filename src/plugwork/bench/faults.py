@@ -278,6 +278,7 @@ def case_frames(catalog: Catalog) -> Figures:
             out[f"{name}_joint_mrad"] = (m["joint_mrad"], "mrad over 2 s")
             out[f"{name}_state"] = (_state(robot.rt, 4), "")
             _say(f"{name}: {stale} of {cycles} cycles held, {m['joint_mrad']:.2f} mrad")
+        out["frames_files"] = (_files(robot, catalog), "")
     return out
 
 
