@@ -216,7 +216,7 @@ class Runtime:
             result = rebuild(snapshot, catalog, self.mounts, self.out, version, self.name), catalog
         except PlugworkError as e:
             result = e
-        return snapshot, t0, t_seen, before, result
+        return snapshot, t0, t_seen, before, result, self._describe(snapshot)  # words, off the loop too
 
     def set_mount(self, serial: int, omega: float) -> None:
         """Ω of one unit (rad), which no bus can see: the model is rebuilt at the next poll."""
@@ -237,14 +237,14 @@ class Runtime:
             return None
         if done is None:
             return None
-        snapshot, t0, t_seen, before, result = done
+        snapshot, t0, t_seen, before, result, change = done
         self._changed = False
         self._seen = snapshot
         self._hold("the bus changed")
         if isinstance(result, PlugworkError):
-            return self._refuse(result, t0, t_seen, before)
+            return self._refuse(result, t0, t_seen, before, change)
         result, self.catalog = result
-        return self._adopt(snapshot, t0, t_seen, before, "reshape", result)
+        return self._adopt(snapshot, t0, t_seen, before, "reshape", result, change)
 
     def _cannot_read(self, e: PlugworkError) -> None:
         """The bus could not be read (a slave stuck below OP, a master that cannot enumerate):
@@ -267,22 +267,22 @@ class Runtime:
             return "the catalog changed"
         return describe_change(self._modelled, snapshot, name)
 
-    def _refuse(self, e: PlugworkError, t0: float, t_seen: float, before: int) -> Reconfiguration:
-        change = self._describe(self._seen) if self._seen is not None else ""
+    def _refuse(self, e: PlugworkError, t0: float, t_seen: float, before: int, change: str) -> Reconfiguration:
         rec = Reconfiguration(self.time, False, before, before, {"read": (t_seen - t0) * 1e3}, None, str(e), change)
         self.hold_reason = f"{change}: cannot model the new bus: {e}" if change else f"cannot model the new bus: {e}"
         log.warning("holding: %s", self.hold_reason)
         self.reconfigurations.append(rec)
         return rec
 
-    def _adopt(self, snapshot, t0: float, t_read: float, before: int, hook: str, result=None) -> Reconfiguration:
+    def _adopt(self, snapshot, t0: float, t_read: float, before: int, hook: str, result=None,
+               change: str | None = None) -> Reconfiguration:
         """Install the model of `snapshot` and start or re-shape the plugins, timing each phase."""
         clock = time.perf_counter
         if result is None:
             self.catalog = self._catalog_now()
             result = rebuild(snapshot, self.catalog, self.mounts, self.out, self.version + 1, self.name)
         self.version += 1
-        change = self._describe(snapshot)
+        change = self._describe(snapshot) if change is None else change
         self._seen = self._modelled = snapshot
         self._bus_fault = ""
         self._install(result.robot)
