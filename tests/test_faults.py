@@ -33,7 +33,7 @@ def test_hot_plug_through_soem_moves_the_arm_by_a_fraction_of_the_target(catalog
 def test_a_pulled_cable_holds_names_the_port_and_recovers_when_put_back(catalog):
     f = faults.case_cable(catalog)
     assert _v(f, "cable_pull_message") == "slave 4 (link_straight, serial 1004) port 2: link down, 4 slaves gone"
-    assert _v(f, "cable_pull_joint_mrad") < 1.0  # target 2; measured ~0.2
+    assert _v(f, "cable_pull_joint_mrad") < 2.0  # the target; measured 0.2 (1.0 once, with both cores busy)
     assert _v(f, "cable_back_state") == "recovered" and _v(f, "cable_back_recovery_s") < 3  # target 1; measured ~0.3
     assert _v(f, "cable_files") == "whole"
 

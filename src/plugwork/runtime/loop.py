@@ -28,6 +28,7 @@ from ..model import RobotModel
 from ..topology.changes import describe_change
 from .api import RobotAPI
 from .plugins import Plugin
+from .priority import worker_thread
 from .reconfigure import rebuild
 
 log = logging.getLogger("plugwork.runtime")
@@ -120,7 +121,8 @@ class Runtime:
         self._modelled: BusSnapshot | None = None  # the reading the current model is of
         self._bus_fault = ""  # why the bus could not be read at the last poll
         in_worker = realtime if rebuild_in_worker is None else rebuild_in_worker
-        self._worker = ThreadPoolExecutor(1, thread_name_prefix="plugwork-rebuild") if in_worker else None
+        self._worker = ThreadPoolExecutor(1, thread_name_prefix="plugwork-rebuild",
+                                          initializer=worker_thread if realtime else None) if in_worker else None
         self._pending = None  # the worker's poll (and rebuild) in flight
         self._changed = False  # set by the worker as soon as it sees the bus changed
         self._next_start: float | None = None  # realtime: when the next cycle is due
