@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -123,11 +124,16 @@ def build_robot(
     return model_robot(network, group_modules(network, catalog, mounts), name)
 
 
-def model_robot(network: NetworkTree, modules: ModuleTree, name: str = "plugwork") -> RobotModel:
-    """Modules -> φ -> URDF/SRDF -> Pinocchio (the second half of build_robot)."""
+def model_robot(network: NetworkTree, modules: ModuleTree, name: str = "plugwork",
+                before_native: Callable[[], None] | None = None) -> RobotModel:
+    """Modules -> φ -> URDF/SRDF -> Pinocchio (the second half of build_robot).
+    `before_native` is called just before Pinocchio parses the model, one call that holds the
+    interpreter (~1 ms for 5 DOF): a worker beside a control loop waits there for a quiet moment."""
     bodies = build_body_tree(modules)
     urdf = write_urdf(bodies, name)
     srdf = write_srdf(bodies, name)
+    if before_native is not None:
+        before_native()
     dynamics = Dynamics.from_urdf(urdf)
     by_name = {e.name: e for e in bodies.actuated}
     joints = []

@@ -11,6 +11,7 @@ reported; the previous model stays as it was.
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
@@ -125,6 +126,7 @@ class Runtime:
                                           initializer=worker_thread if realtime else None) if in_worker else None
         self._pending = None  # the worker's poll (and rebuild) in flight
         self._changed = False  # set by the worker as soon as it sees the bus changed
+        self._cycle_ended = threading.Event()
         self._next_start: float | None = None  # realtime: when the next cycle is due
 
     # life cycle ----------------------------------------------------------------------------
@@ -182,6 +184,7 @@ class Runtime:
         self.stats.cycles += 1
         spent = clock() - t0
         self.stats.cycle_s.append(spent)
+        self._cycle_ended.set()
         if self.realtime:
             self.stats.overruns += spent > self.period
             # an absolute schedule: a late wake-up is made up by the next cycle, not carried on;
@@ -215,10 +218,17 @@ class Runtime:
         self._changed = True
         try:
             catalog = self._catalog_now()
-            result = rebuild(snapshot, catalog, self.mounts, self.out, version, self.name), catalog
+            quiet = self._quiet_moment if self._worker is not None else None
+            result = rebuild(snapshot, catalog, self.mounts, self.out, version, self.name, quiet), catalog
         except PlugworkError as e:
             result = e
         return snapshot, t0, t_seen, before, result, self._describe(snapshot)  # words, off the loop too
+
+    def _quiet_moment(self) -> None:
+        """In the worker: wait until the loop has just ended a cycle, so that a native call
+        that holds the interpreter runs while the loop sleeps, not when it is due."""
+        self._cycle_ended.clear()
+        self._cycle_ended.wait(timeout=5 * self.period)
 
     def set_mount(self, serial: int, omega: float) -> None:
         """Ω of one unit (rad), which no bus can see: the model is rebuilt at the next poll."""
