@@ -1,6 +1,7 @@
 """SOEM, a real EtherCAT master, against emulated modules over a veth pair (CI runs as root)."""
 
 import random
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -84,66 +85,62 @@ def _until(rt, done, limit_s=5.0):
     raise AssertionError("the runtime did not get there in time")
 
 
-def test_runtime_follows_a_hot_plug_through_soem_and_the_arm_stays_put(catalog):
+@contextmanager
+def _arm_over_soem(catalog):
+    """The runtime with the paper's controller over SOEM, on the emulated 4-DOF arm and its
+    MuJoCo twin, after half a second of holding its pose: (link, backend, runtime, controller)."""
     with emulated_link("--example", "arm4_pen", "--plant", "mujoco") as link:
         backend = SoemBackend(link.iface, cycle_timeout_us=SLOW_PEER_US)
         try:
             control = ControllerPlugin(PAPER_STACK)
             rt = Runtime(backend, catalog, [control]).start()
             rt.run(0.5)
-            assert rt.robot.dof == 4 and link.send("mark") == "ok"
-            assert link.send("insert extra joint_elbow_m fore_link output") == "ok"
-            _until(rt, lambda: rt.robot.dof == 5 and not rt.holding)
-            moved = _motion(link)
-            # the drives held through the change and the re-enumeration (measured ~0.1 mrad, ~0.2 mm)
-            assert moved["joint_mrad"] < 1.0 and moved["tip_mm"] < 1.0, moved
-            assert control.controller.model.nv == 5 and rt.reconfigurations[-1].ok
-            assert rt.stats.stale > 0  # the units reset by the insertion were seen, and held for
-            rt.run(0.5)
-            assert moved["holding"] == [] and _motion(link)["holding"] == []
-            assert backend.wkc_errors <= 3 and backend.lost_frames <= 3
-            assert control.controller.status.fallbacks == 0
+            yield link, backend, rt, control
         finally:
             backend.close()
+
+
+def test_runtime_follows_a_hot_plug_through_soem_and_the_arm_stays_put(catalog):
+    with _arm_over_soem(catalog) as (link, backend, rt, control):
+        assert rt.robot.dof == 4 and link.send("mark") == "ok"
+        assert link.send("insert extra joint_elbow_m fore_link output") == "ok"
+        _until(rt, lambda: rt.robot.dof == 5 and not rt.holding)
+        moved = _motion(link)
+        # the drives held through the change and the re-enumeration (measured ~0.1 mrad, ~0.2 mm)
+        assert moved["joint_mrad"] < 1.0 and moved["tip_mm"] < 1.0, moved
+        assert control.controller.model.nv == 5 and rt.reconfigurations[-1].ok
+        assert rt.stats.stale > 0  # the units reset by the insertion were seen, and held for
+        rt.run(0.5)
+        assert moved["holding"] == [] and _motion(link)["holding"] == []
+        assert backend.wkc_errors <= 3 and backend.lost_frames <= 3
+        assert control.controller.status.fallbacks == 0
 
 
 def test_drives_hold_when_the_master_stalls_and_follow_again(catalog):
     """The process-data watchdog: with no references for longer than it, every drive holds."""
     import time
 
-    with emulated_link("--example", "arm4_pen", "--plant", "mujoco") as link:
-        backend = SoemBackend(link.iface, cycle_timeout_us=SLOW_PEER_US)
-        try:
-            rt = Runtime(backend, catalog, [ControllerPlugin(PAPER_STACK)]).start()
-            rt.run(0.5)
-            assert link.send("mark") == "ok" and _motion(link)["holding"] == []
-            time.sleep(0.6)  # the master stops: no frame for 12 watchdog times
-            stalled = _motion(link)
-            assert stalled["holding"] == list(backend.serials), stalled
-            assert stalled["joint_mrad"] < 2.0, stalled
-            rt.run(0.3)
-            assert _motion(link)["holding"] == []  # references again: the drives follow them
-        finally:
-            backend.close()
+    with _arm_over_soem(catalog) as (link, backend, rt, _):
+        assert link.send("mark") == "ok" and _motion(link)["holding"] == []
+        time.sleep(0.6)  # the master stops: no frame for 12 watchdog times
+        stalled = _motion(link)
+        assert stalled["holding"] == list(backend.serials), stalled
+        assert stalled["joint_mrad"] < 2.0, stalled
+        rt.run(0.3)
+        assert _motion(link)["holding"] == []  # references again: the drives follow them
 
 
 @pytest.mark.slow
 def test_a_power_cycled_module_is_held_for_and_recovered(catalog):
-    with emulated_link("--example", "arm4_pen", "--plant", "mujoco") as link:
-        backend = SoemBackend(link.iface, cycle_timeout_us=SLOW_PEER_US)
-        try:
-            rt = Runtime(backend, catalog, [ControllerPlugin(PAPER_STACK)]).start()
-            rt.run(0.5)
-            n = len(rt.reconfigurations)
-            assert link.send("mark") == "ok" and link.send("power-cycle elbow") == "ok"
-            rt.run(0.1)
-            assert rt.stats.stale > 50  # its counter is missing: no torque from those cycles' data
-            _until(rt, lambda: backend.read().fresh and _motion(link)["holding"] == [])
-            moved = _motion(link)
-            assert moved["joint_mrad"] < 2.0, moved
-            assert len(rt.reconfigurations) == n  # the same bus: re-enumerated, not remodelled
-        finally:
-            backend.close()
+    with _arm_over_soem(catalog) as (link, backend, rt, _):
+        n = len(rt.reconfigurations)
+        assert link.send("mark") == "ok" and link.send("power-cycle elbow") == "ok"
+        rt.run(0.1)
+        assert rt.stats.stale > 50  # its counter is missing: no torque from those cycles' data
+        _until(rt, lambda: backend.read().fresh and _motion(link)["holding"] == [])
+        moved = _motion(link)
+        assert moved["joint_mrad"] < 2.0, moved
+        assert len(rt.reconfigurations) == n  # the same bus: re-enumerated, not remodelled
 
 
 def test_discovery_converges_under_frame_loss(catalog):

@@ -46,11 +46,11 @@ class Emulator:
         self.drives = [drives[s] for s in self.rig.serials]
         self._rebase_tips()
 
-    def handle(self, frame: bytes, now: float | None = None) -> bytes | None:
+    def handle(self, frame: bytes) -> bytes | None:
         before = self.ring.process_frames
         out = self.ring.handle(frame)
         if self.plant and self.ring.process_frames > before:
-            now = time.monotonic() if now is None else now
+            now = time.monotonic()
             self._step_plant(now)
             self._last_step, self._next_free = now, now + 2 * self.rig.plant.dt
         return out

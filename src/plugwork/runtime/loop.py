@@ -261,8 +261,7 @@ class Runtime:
     def _cannot_read(self, e: PlugworkError) -> None:
         """The bus could not be read (a slave stuck below OP, a master that cannot enumerate):
         hold, say why once, and try again at the next poll."""
-        self._hold(f"the bus cannot be read: {e}")
-        self.hold_reason = f"the bus cannot be read: {e}"
+        self.holding, self.hold_reason = True, f"the bus cannot be read: {e}"
         if str(e) != self._bus_fault:
             self._bus_fault = str(e)
             log.warning("holding: %s", self.hold_reason)
