@@ -313,3 +313,20 @@ def test_ee_star_binds_every_chain(robots):
     assert controller.frames == ["ee_A", "ee_B"]
     controller.reshape(robots["arm4_pen"])
     assert controller.frames == ["ee_A"]
+
+
+def test_torques_equal_the_recording_made_before_identification_existed(robots):
+    """With no identified unit (and so no friction feedforward) the controller is the one of
+    before: its torques on recorded states (tests/data/controller_torques.npz, made with the
+    implementation preceding identification) are equal to 1e-9."""
+    from conftest import DATA
+
+    rec = np.load(DATA / "controller_torques.npz")
+    for name, robot in robots.items():
+        c = Controller(robot, PAPER_STACK)
+        for q, v, off, tau, g in zip(*(rec[f"{name}__{k}"] for k in ("q", "v", "offset", "tau", "gravity"))):
+            c.hold(robot.q_home)
+            for f in c.frames:
+                c.track(f, c.reference(f).pose[:3, 3] + off, np.zeros(3), np.zeros(3))
+            np.testing.assert_allclose(c.step(q, v), tau, rtol=0, atol=1e-9, err_msg=name)
+            np.testing.assert_allclose(c.gravity_compensation(q, v, 2.0), g, rtol=0, atol=1e-9, err_msg=name)

@@ -12,13 +12,20 @@ def test_quick_demo_replays_the_paper(tmp_path, capsys):
     assert main(["demo", "--quick", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     lines = out.splitlines()
-    assert lines[0].split()[:2] == ["configuration", "DOF"]
+    assert lines[0].split()[:3] == ["configuration", "model", "DOF"]
     assert lines[2].startswith("4-DOF arm, sheet 1") and lines[3].startswith("5-DOF arm, sheet 2")
-    assert lines[4].startswith("refused: 4-DOF arm on sheet 2: the 4-DOF robot cannot reach")
+    assert lines[6].startswith("refused: 4-DOF arm on sheet 2: the 4-DOF robot cannot reach")
     report = json.loads((tmp_path / "report.json").read_text())
-    assert [r["dof"] for r in report["runs"]] == [4, 5]
-    assert set(report["runs"][0]) == {"config", "dof", "discovery_ms", "model_ms", "reshape_ms",
+    assert [(r["dof"], r["identified"]) for r in report["runs"]] == [(4, False), (5, False), (4, True), (5, True)]
+    assert set(report["runs"][0]) == {"config", "identified", "dof", "discovery_ms", "model_ms", "reshape_ms",
                                       "max_xy_error_mm", "rms_xy_error_mm", "plot"}
+    # the identified model draws better on both sheets (friction compensated, inertias right)
+    nominal, identified = report["runs"][:2], report["runs"][2:]
+    for a, b in zip(nominal, identified):
+        assert b["max_xy_error_mm"] < 0.7 * a["max_xy_error_mm"], (a, b)
+    ident = report["identification"]
+    assert all(a * 3 <= b for a, b in zip(ident["rms_after_nm"], ident["rms_before_nm"]))
+    assert (tmp_path / ident["store"]).is_file()
     for r in report["runs"]:
         assert 0 < r["rms_xy_error_mm"] <= r["max_xy_error_mm"] < 5.0
         assert r["discovery_ms"] + r["model_ms"] + r["reshape_ms"] < 50

@@ -1,5 +1,7 @@
 """The joint modules' own controllers: follow the master, hold without one, take over bumplessly."""
 
+import math
+
 import numpy as np
 
 from plugwork.examples import load_example
@@ -57,3 +59,51 @@ def test_drives_that_stay_keep_their_hold_across_a_change(catalog):
     assert all(after[s] == before[s] for s in before)
     # the new module powers up holding where it is; the arm barely moves while it is built up
     assert _steps(rig, 1000, np.ones(5, dtype=bool)) < 1e-3
+
+
+def _track(catalog, drive_loop: bool):
+    """The base joint of the 5-DOF arm tracks a sine with the model's computed torque and weak
+    joint gains: whatever friction the drive leaves shows as tracking error."""
+    from plugwork.sim.plant import Plant
+
+    rig = VirtualRig(load_example("arm5_pen"), catalog, PlantConfig(drive_loop=drive_loop))
+    robot, plant = rig.robot, Plant(rig.robot, PlantConfig(drive_loop=drive_loop))
+    q0 = robot.q_home
+    v0 = np.zeros(robot.dof)
+    v0[0] = 1.0  # on the trajectory from the start
+    state = plant.reset(q0, v0)
+    dyn = robot.dynamics
+    worst, sensed, sent = 0.0, [], []
+    for k in range(3000):
+        t = k * plant.dt
+        qd = q0.copy()
+        qd[0] += 0.5 * math.sin(2 * t)
+        vd = np.zeros(robot.dof)
+        vd[0] = math.cos(2 * t)
+        ad = np.zeros(robot.dof)
+        ad[0] = -2 * math.sin(2 * t)
+        tau = dyn.rnea(state.q, state.v, ad + 25.0 * (qd - state.q) + 10.0 * (vd - state.v))
+        state = plant.step(tau)
+        sent.append(tau)
+        sensed.append(state.tau)
+        if k > 500:
+            worst = max(worst, abs(state.q[0] - qd[0]))
+    return worst, np.array(sent), np.array(sensed)
+
+
+def test_the_drives_torque_loop_compensates_friction_down_to_a_residual(catalog):
+    without, _, _ = _track(catalog, False)
+    with_loop, sent, sensed = _track(catalog, True)
+    assert without > 0.01  # friction alone makes the weak loop lag by centiradians
+    assert with_loop * 5 < without, (with_loop, without)
+    # the measured (link) torque comes back in the joint state: the reference, with the sensor's noise
+    err = sensed[1:] - sent[:-1]
+    assert 0.005 < np.std(err) < 0.1 and abs(np.mean(err)) < 0.02
+
+
+def test_the_torque_loop_is_off_by_default_and_changes_nothing_then(catalog):
+    rig = VirtualRig(load_example("arm4_pen"), catalog)
+    assert rig.plant.loops is None
+    rig.write(np.full(4, 3.0))
+    rig.advance()
+    np.testing.assert_array_equal(rig.read().tau, np.full(4, 3.0))  # measured = applied, as before

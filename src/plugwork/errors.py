@@ -23,3 +23,11 @@ class AssemblyError(PlugworkError):
 
 class ModelError(PlugworkError):
     """The discovered modules cannot be turned into a body tree."""
+
+
+class IdentificationError(PlugworkError):
+    """The recorded motion cannot identify what was asked (too short, joints not moving)."""
+
+
+class StoreError(PlugworkError):
+    """The module store cannot be opened, read or written; the message names the file."""

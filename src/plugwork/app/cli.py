@@ -110,7 +110,8 @@ def cmd_sim(args) -> int:
     robot = build_robot(reading.snapshot, catalog, mounts={**reading.mounts, **_mounts(args.mounts)})
     spec = load_stack(args.stack) if args.stack else PAPER_STACK
     error = ModelErrorSpec(mass=args.model_error, inertia=args.model_error, com=args.model_error * 0.1, seed=args.seed)
-    config = PlantConfig(rate_hz=args.rate, friction=not args.no_friction, model_error=error, seed=args.seed)
+    config = PlantConfig(rate_hz=args.rate, friction=not args.no_friction, model_error=error, seed=args.seed,
+                         drive_loop=args.drive_loop)
     result = simulate(robot, spec, config, args.duration, target=target, offset=offset, frame=args.frame)
     if plot_path:
         plot(result, plot_path)
@@ -127,14 +128,18 @@ def cmd_demo(args) -> int:
     from .demo import Progress, run_demo
 
     out = Path(args.out)
-    report = run_demo(_catalog(args), out, quick=args.quick, drawing=args.drawing, progress=Progress(enabled=not args.json))
+    report = run_demo(_catalog(args), out, quick=args.quick, drawing=args.drawing, progress=Progress(enabled=not args.json),
+                      drive_loop=args.drive_loop)
     if args.json:
         print(json.dumps(report.to_json()))
     else:
         print(report.table())
         print(f"model error of the plant: {report.model_error}")
-        print(f"wrote {out / 'report.json'}, plots {', '.join(str(out / r.plot) for r in report.runs)}, "
-              f"models {', '.join(report.folders)}")
+        ident = report.identification
+        print(f"identification: {ident['samples']} samples, condition number {ident['condition_number']:.0f}; "
+              f"parameters kept by serial in {out / ident['store']}")
+        plots = dict.fromkeys(str(out / r.plot) for r in report.runs)
+        print(f"wrote {out / 'report.json'}, plots {', '.join(plots)}, models {', '.join(report.folders)}")
     return 0
 
 
@@ -210,7 +215,7 @@ def cmd_run(args) -> int:
         rig_catalog = load_catalog([*(args.catalog or ()), *args.rig_catalog]) if args.rig_catalog else catalog
         assembly = load_example(args.example)
         _check_events(assembly, rig_catalog, events)
-        backend = VirtualRig(assembly, rig_catalog, PlantConfig(rate_hz=args.rate))
+        backend = VirtualRig(assembly, rig_catalog, PlantConfig(rate_hz=args.rate, drive_loop=args.drive_loop))
         mounts = {**mounts_of(assembly), **mounts}  # the rig's own file knows Ω; --mounts overrides
     if args.watch_hz > args.rate:
         raise PlugworkError(f"--watch-hz {args.watch_hz:g}: the bus cannot be polled faster than the loop runs (--rate {args.rate:g})")
@@ -279,7 +284,7 @@ def cmd_emulate(args) -> int:
     from .emulate import Emulator
 
     assembly = load_assembly(args.assembly) if args.assembly else load_example(args.example)
-    rig = VirtualRig(assembly, _catalog(args), PlantConfig())
+    rig = VirtualRig(assembly, _catalog(args), PlantConfig(drive_loop=args.drive_loop))
     faults = Faults(drop=args.drop, delay=args.delay, delay_ms=args.delay_ms, bad_wkc=args.bad_wkc,
                     stuck=set(args.stuck or ()), seed=args.seed)
     emulator = Emulator(rig, faults, plant=args.plant == "mujoco")
@@ -360,6 +365,12 @@ def _scan_timeout(p: argparse.ArgumentParser) -> None:
                    help="soem: seconds to read the bus until two readings agree (default 10)")
 
 
+def _drive_loop(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--drive-loop", action="store_true",
+                   help="simulated drives run their own link-torque loop (the catalog's drive section), "
+                        "which compensates joint friction down to a residual")
+
+
 def _robot_name(text: str) -> str:
     if not re.fullmatch(r"[A-Za-z0-9_.\-]{1,64}", text):
         raise argparse.ArgumentTypeError(f"1 to 64 letters, digits, '_', '.' or '-', got {text!r}")
@@ -417,6 +428,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=bounded(MIN_RATE_HZ, MAX_RATE_HZ), default=1000.0, help="control and plant rate (Hz, 10 to 10000)")
     p.add_argument("--model-error", type=bounded(0.0, 0.5), default=0.0, help="relative error of the plant's masses and inertias (0 to 0.5)")
     p.add_argument("--no-friction", action="store_true", help="plant without joint friction")
+    _drive_loop(p)
     p.add_argument("--mounts", help="YAML mapping of unit serial to mount rotation omega in degrees")
     p.add_argument("--seed", type=count(0, 2**32 - 1), default=0)
     p.add_argument("--plot", help="write reference vs actual per axis to this PNG")
@@ -428,6 +440,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="a shorter drawing on half-size sheets (for CI)")
     p.add_argument("--drawing", help="a built-in drawing name or an SVG file")
     p.add_argument("--json", action="store_true", help="print the report as JSON instead of the table")
+    _drive_loop(p)
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("run", help="the runtime on a simulated rig (or a SOEM bus), following modules plugged in and out")
@@ -446,6 +459,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--rig-catalog", action="append", default=[], metavar="DIR",
                    help="modules that exist physically but that plugwork's catalog may lack")
     p.add_argument("--realtime", action="store_true", help="pace the loop to the wall clock")
+    _drive_loop(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_run)
 
@@ -476,6 +490,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--bad-wkc", type=bounded(0.0, 0.99), default=0.0, help="fraction of frames with a wrong working counter")
     p.add_argument("--stuck", type=count(1, 65535), action="append", help="ring position of a slave that never reaches OP")
     p.add_argument("--seed", type=count(0, 2**32 - 1), default=0)
+    _drive_loop(p)
     p.set_defaults(func=cmd_emulate)
 
     p = sub.add_parser("drawing", help="read a drawing (built-in name or SVG file) and say what it holds")
@@ -489,6 +504,10 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("catalog", help="list the modules of the catalog")
     p.set_defaults(func=cmd_catalog)
+
+    from .module_commands import add_parsers
+
+    add_parsers(sub, _scan_timeout, _drive_loop)
 
     p = sub.add_parser("bench", help="run a benchmark and print its figures")
     p.add_argument("name", choices=sorted(BENCHMARKS))

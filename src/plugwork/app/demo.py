@@ -3,6 +3,9 @@
 Build the 4-DOF pen arm on the virtual bus -> automatic discovery -> teach sheet 1 by hand
 and draw on it -> try sheet 2, farther away: refused before anything moves -> plug in one
 more joint module -> automatic rediscovery and reshape, no user input -> draw on sheet 2.
+Then the part the paper leaves to future work: identify every module on the 5-DOF arm (its
+parameters go to the module store, by serial), draw sheet 2 again, take the extra module
+out, and draw sheet 1 again with the 4-DOF arm, whose units bring their parameters along.
 The plant runs with a stated, seeded model error, so that the errors are honest.
 """
 
@@ -23,13 +26,17 @@ from ..documents import ensure_folder, write_all
 from ..drawing import DrawPlugin, Sheet, TeachPlugin, Unreachable, check_reach, fit, guide, load_drawing, plan_drawing
 from ..errors import PlugworkError
 from ..examples import load_example
-from ..runtime import ControllerPlugin, Runtime
+from ..identify import ExcitePlugin, identify_running
+from ..runtime import ControllerPlugin, HistoryPlugin, Reconfiguration, Runtime
 from ..sim import ModelErrorSpec, PlantConfig
 from ..sim.rig import VirtualRig
+from ..store import ModuleStore
 
-#: the plant's bodies differ from the catalog by this much (seeded): masses and inertias
-#: ±5 %, centres of mass ±2 mm per axis; joint friction is on and not compensated
-MODEL_ERROR = ModelErrorSpec(mass=0.05, inertia=0.05, com=0.002, seed=7)
+#: the plant's bodies differ from the catalog by this much (seeded, per unit): masses and
+#: inertias ±5 %, centres of mass ±2 mm per axis, joint friction ±20 % (on, and compensated
+#: only once identified)
+MODEL_ERROR = ModelErrorSpec(mass=0.05, inertia=0.05, com=0.002, friction=0.2, seed=7)
+IDENTIFY_S, QUICK_IDENTIFY_S = 20.0, 10.0  # excitation length (simulated seconds)
 SHEET_1 = ([0.45, -0.09, 0.10], 0.20, 0.18)  # corner (base frame, m), width, height: within the 4-DOF reach
 SHEET_2 = ([0.74, -0.09, 0.10], 0.18, 0.18)  # farther: only the 5-DOF arm reaches it
 NEW_JOINT = ("extra", "joint_elbow_m", "fore_link", "output")  # label, module, parent, connector
@@ -45,6 +52,7 @@ class DrawingRun:
     max_xy_error_mm: float = float("nan")
     rms_xy_error_mm: float = float("nan")
     plot: str = ""
+    identified: bool = False  # the model uses the units' identified parameters
     reference_xy: np.ndarray = field(default=None, repr=False)
     actual_xy: np.ndarray = field(default=None, repr=False)
 
@@ -55,25 +63,29 @@ class DemoReport:
     refusals: list[dict]
     model_error: dict
     folders: list[str]
+    identification: dict = field(default_factory=dict)
 
     def table(self) -> str:
-        head = f"{'configuration':<26}{'DOF':>4}{'discovery ms':>14}{'model ms':>10}{'reshape ms':>12}{'max xy mm':>11}{'RMS xy mm':>11}"
+        head = (f"{'configuration':<26}{'model':>11}{'DOF':>4}{'discovery ms':>14}{'model ms':>10}{'reshape ms':>12}"
+                f"{'max xy mm':>11}{'RMS xy mm':>11}")
         rows = [head, "-" * len(head)]
         for r in self.runs:
             rows.append(
-                f"{r.config:<26}{r.dof:>4}{r.discovery_ms:>14.2f}{r.model_ms:>10.2f}{r.reshape_ms:>12.2f}"
-                f"{r.max_xy_error_mm:>11.2f}{r.rms_xy_error_mm:>11.2f}"
+                f"{r.config:<26}{'identified' if r.identified else 'catalog':>11}{r.dof:>4}{r.discovery_ms:>14.2f}"
+                f"{r.model_ms:>10.2f}{r.reshape_ms:>12.2f}{r.max_xy_error_mm:>11.2f}{r.rms_xy_error_mm:>11.2f}"
             )
         for f in self.refusals:
             rows.append(f"refused: {f['config']} on {f['sheet']}: {f['reason']}")
         return "\n".join(rows)
 
     def to_json(self) -> dict:
-        keys = ("config", "dof", "discovery_ms", "model_ms", "reshape_ms", "max_xy_error_mm", "rms_xy_error_mm", "plot")
+        keys = ("config", "identified", "dof", "discovery_ms", "model_ms", "reshape_ms", "max_xy_error_mm",
+                "rms_xy_error_mm", "plot")
         return {
             "runs": [{k: getattr(r, k) for k in keys} for r in self.runs],
             "refusals": self.refusals,
             "model_error": self.model_error,
+            "identification": self.identification,
             "models": self.folders,
         }
 
@@ -144,21 +156,48 @@ def _draw(rt: Runtime, draw: DrawPlugin, sheet: Sheet, strokes, progress: Progre
     return ref, act, float(err.max() * 1e3), float(np.sqrt(np.mean(err**2)) * 1e3)
 
 
+def _run(config: str, rt: Runtime, rec, sheet: Sheet, draw: DrawPlugin, strokes, progress: Progress, label: str,
+         identified: bool) -> DrawingRun:
+    ref, act, emax, erms = _draw(rt, draw, sheet, strokes, progress, label)
+    return DrawingRun(config, rt.robot.dof, rec.phases_ms["read"] + rec.phases_ms["discover"], rec.phases_ms["model"],
+                      rec.phases_ms["reshape"], emax, erms, "", identified, ref, act)
+
+
+def _reconfigured(rt: Runtime, what: str) -> Reconfiguration:
+    """Run until the runtime has rebuilt the model and resumed (nobody tells it to)."""
+    n_before = len(rt.reconfigurations)
+    _wait(rt, lambda: len(rt.reconfigurations) > n_before and not rt.holding, 5.0, what)
+    rec = rt.reconfigurations[-1]
+    if not rec.ok:
+        raise PlugworkError(f"demo: {what} failed: {rec.reason}")
+    return rec
+
+
 def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str | None = None,
-             model_error: ModelErrorSpec = MODEL_ERROR, progress: Progress | None = None) -> DemoReport:
+             model_error: ModelErrorSpec = MODEL_ERROR, progress: Progress | None = None,
+             identify_s: float | None = None, drive_loop: bool = False) -> DemoReport:
+    """`drive_loop`: the drives compensate their friction with their own torque loops."""
+    identify_s = identify_s or (QUICK_IDENTIFY_S if quick else IDENTIFY_S)
     progress = progress or Progress(enabled=False)
     strokes = load_drawing(drawing or ("square" if quick else "star_in_circle"))
     if quick:
         strokes = [0.5 * s for s in strokes]  # fit() rescales; the half-size sheet below keeps it small
     ensure_folder(out)
+    store_path = out / "modules.sqlite"
+    for leftover in out.glob("modules.sqlite*"):  # every demo starts from modules nobody identified
+        leftover.unlink()
+    store = ModuleStore(store_path)
     warm_up()  # load the compiled controller once, so that no phase below is timed with it
 
     progress.phase("bolting together the 4-DOF pen arm on the virtual bus")
-    rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig(model_error=model_error))
+    arm4 = load_example("arm4_pen")
+    rig = VirtualRig(arm4, catalog, PlantConfig(model_error=model_error, drive_loop=drive_loop))
     control = ControllerPlugin(PAPER_STACK)
     teach = TeachPlugin(control)
     draw = DrawPlugin(control)
-    rt = Runtime(rig, catalog, [teach, draw, control], out=out / "models", name="plugwork")
+    excite_plugin = ExcitePlugin(control)
+    rt = Runtime(rig, catalog, [teach, draw, control, excite_plugin, HistoryPlugin(store)], out=out / "models",
+                 name="plugwork", store=store)
     rt.start()
     first = rt.reconfigurations[0]
     progress.phase(f"discovered {rt.robot.dof} DOF in {first.phases_ms['total']:.1f} ms -> {first.folder}")
@@ -170,9 +209,7 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
     progress.phase("teaching sheet 1 by hand (gravity compensation only)")
     sheet1 = _teach(rt, rig, teach, [c, c + [w, 0, 0], c + [0, h, 0]])
     progress.phase("drawing on sheet 1")
-    ref, act, emax, erms = _draw(rt, draw, sheet1, strokes, progress, "sheet 1")
-    runs = [DrawingRun("4-DOF arm, sheet 1", rt.robot.dof, first.phases_ms["read"] + first.phases_ms["discover"],
-                       first.phases_ms["model"], first.phases_ms["reshape"], emax, erms, "", ref, act)]
+    runs = [_run("4-DOF arm, sheet 1", rt, first, sheet1, draw, strokes, progress, "sheet 1", False)]
 
     corner2, w2, h2 = SHEET_2
     if quick:  # half size, same far edge
@@ -195,45 +232,75 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
     label, module, parent, connector = NEW_JOINT
     progress.phase(f"plugging in one more joint module ({module}) between {parent} and the wrist")
     rig.insert(label, module, parent, connector)
-    n_before = len(rt.reconfigurations)
-    _wait(rt, lambda: len(rt.reconfigurations) > n_before and not rt.holding, 5.0, "rediscovery")
-    second = rt.reconfigurations[-1]
-    if not second.ok:
-        raise PlugworkError(f"demo: rediscovery failed: {second.reason}")
+    second = _reconfigured(rt, "rediscovery")
     progress.phase(f"rediscovered {rt.robot.dof} DOF and reshaped in {second.phases_ms['total']:.1f} ms -> {second.folder}")
     rt.run(0.5)
     progress.phase("teaching sheet 2 by hand (the 5-DOF arm reaches it)")
     sheet2 = _teach(rt, rig, teach, corners2)
     progress.phase("drawing on sheet 2")
-    ref, act, emax, erms = _draw(rt, draw, sheet2, strokes, progress, "sheet 2")
-    runs.append(DrawingRun("5-DOF arm, sheet 2", rt.robot.dof, second.phases_ms["read"] + second.phases_ms["discover"],
-                           second.phases_ms["model"], second.phases_ms["reshape"], emax, erms, "", ref, act))
+    runs.append(_run("5-DOF arm, sheet 2", rt, second, sheet2, draw, strokes, progress, "sheet 2", False))
 
-    for r, sheet, name in zip(runs, (sheet1, sheet2), ("arm4_sheet1.png", "arm5_sheet2.png")):
-        r.plot = name
-        _plot(r, sheet, out / name)
-    report = DemoReport(runs, refusals, {**model_error.model_dump(), "friction": True},
-                        [str(x.folder) for x in rt.reconfigurations if x.folder])
+    progress.phase(f"identifying every module of the 5-DOF arm ({identify_s:.0f} s excitation about its home pose)")
+    result = identify_running(rt, excite_plugin, identify_s, progress=lambda x: progress.fraction("excitation", x))
+    store.identified(second.folder.name if second.folder else "v002", "full", result.units.values(), result.summary())
+    rt.remodel(f"identified parameters of {len(result.units)} units")
+    third = _reconfigured(rt, "remodelling with the identified parameters")
+    progress.phase(f"residual torque RMS on held-out data {_rms(result.rms_before)} -> {_rms(result.rms_after)} N m; "
+                   f"{third.folder} uses {len(rt.robot.identified)} identified units")
+
+    progress.phase("taking the extra joint module out again: the 4-DOF arm's units bring what was identified")
+    rig.reassemble(arm4)
+    fourth = _reconfigured(rt, "rediscovery")
+    if set(rt.robot.identified) != {j.serial for j in rt.robot.joints} | set(rt.robot.identified):
+        raise PlugworkError("demo: the 4-DOF model does not use every joint's identified parameters")
+    rt.run(0.5)
+    progress.phase("drawing on sheet 1 again (identified parameters)")
+    runs.append(_run("4-DOF arm, sheet 1", rt, fourth, sheet1, draw, strokes, progress, "sheet 1", True))
+
+    progress.phase("plugging the extra joint module in again")
+    rig.insert(label, module, parent, connector)
+    fifth = _reconfigured(rt, "rediscovery")
+    rt.run(0.5)
+    progress.phase("drawing on sheet 2 again (identified parameters)")
+    runs.append(_run("5-DOF arm, sheet 2", rt, fifth, sheet2, draw, strokes, progress, "sheet 2", True))
+    rt.stop()
+
+    for sheet, name, pair in ((sheet1, "arm4_sheet1.png", (runs[0], runs[2])), (sheet2, "arm5_sheet2.png", (runs[1], runs[3]))):
+        for r in pair:
+            r.plot = name
+        _plot(pair, sheet, out / name)
+    report = DemoReport(runs, refusals, {**model_error.model_dump(), "friction_on": True, "drive_loop": drive_loop},
+                        [str(x.folder) for x in rt.reconfigurations if x.folder],
+                        {"store": store_path.name, "excitation_s": identify_s, **result.summary()})
     write_all(out, {"report.json": json.dumps(report.to_json(), indent=2) + "\n"})
     return report
 
 
-def _plot(run: DrawingRun, sheet: Sheet, path: Path) -> None:
+def _rms(values) -> str:
+    return "[" + ", ".join(f"{v:.3f}" for v in values) + "]"
+
+
+def _plot(runs: tuple[DrawingRun, ...], sheet: Sheet, path: Path) -> None:
+    """The reference and each run's pen trace on one sheet: the catalog's model and the identified one."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 6 * sheet.height / sheet.width + 0.6))
-    ax.plot(run.reference_xy[:, 0] * 1e3, run.reference_xy[:, 1] * 1e3, "--", lw=1.2, label="reference")
-    ax.plot(run.actual_xy[:, 0] * 1e3, run.actual_xy[:, 1] * 1e3, lw=1.0, label="actual")
+    fig, ax = plt.subplots(figsize=(6.4, 6.4 * sheet.height / sheet.width + 0.9))
+    ref = runs[0].reference_xy * 1e3
+    ax.plot(ref[:, 0], ref[:, 1], "--", color="0.35", lw=1.2, label="reference")
+    for r, color in zip(runs, ("tab:orange", "tab:blue")):
+        what = "identified model" if r.identified else "catalog model"
+        ax.plot(r.actual_xy[:, 0] * 1e3, r.actual_xy[:, 1] * 1e3, lw=1.0, color=color,
+                label=f"{what}: max {r.max_xy_error_mm:.2f} mm, RMS {r.rms_xy_error_mm:.2f} mm")
     ax.set_xlim(0, sheet.width * 1e3)
     ax.set_ylim(0, sheet.height * 1e3)
     ax.set_aspect("equal")
     ax.set_xlabel("x on the sheet [mm]")
     ax.set_ylabel("y on the sheet [mm]")
-    ax.set_title(f"{run.config}: max {run.max_xy_error_mm:.2f} mm, RMS {run.rms_xy_error_mm:.2f} mm (x-y)")
-    ax.legend(loc="upper right")
+    ax.set_title(f"{runs[0].config}: pen trace (x-y error)")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=8, ncol=1, frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

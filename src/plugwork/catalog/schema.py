@@ -200,6 +200,18 @@ class Friction(_Strict):
     coulomb: float = Field(0.0, ge=0, le=1e4, description="N m at the output")
 
 
+class Drive(_Strict):
+    """The joint module's own torque loop (paper Sec. V-A): a link-side torque sensor and a
+    loop faster than the master that drives the measured torque to the master's reference,
+    compensating the motor-side friction (the joint's `friction`) down to a residual."""
+
+    loop_hz: float = Field(5000.0, ge=1000, le=50000, description="rate of the drive's torque loop")
+    gain: float = Field(1.0, ge=0, le=100, description="proportional gain on the link torque error")
+    integral: float = Field(4000.0, ge=0, le=1e5, description="integral gain (1/s)")
+    sensor_bandwidth_hz: float = Field(1000.0, gt=0, le=1e5, description="first-order bandwidth of the torque sensor")
+    sensor_noise: float = Field(0.02, ge=0, le=100, description="std of the torque sensor's noise per sample (N m)")
+
+
 class Joint(_Strict):
     type: Literal["revolute", "prismatic"]
     parent: str = "proximal"
@@ -209,6 +221,7 @@ class Joint(_Strict):
     gear_ratio: float = Field(1.0, gt=0, le=1e4)
     rotor_inertia: float = Field(0.0, ge=0, le=1.0, description="kg m² on the motor side")
     friction: Friction = Friction()
+    drive: Drive = Drive()
     home: float = Field(0.0, description="value in the SRDF home state; within the limits")
 
     @model_validator(mode="after")

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from ..catalog.units import friction_torque
 from ..model.robot import RobotModel
 from .limits import JointLimits
 from .qp import solve_levels
@@ -52,6 +53,10 @@ class Controller:
         self.model = model
         self.data = model.createData()
         self.limits = JointLimits.of(robot, self.spec)
+        # friction feedforward for the joints whose friction was identified on their unit
+        known = np.array([j.friction_identified for j in robot.joints], dtype=bool)
+        self._friction = (np.where(known, [j.viscous for j in robot.joints], 0.0),
+                          np.where(known, [j.coulomb for j in robot.joints], 0.0)) if known.any() else None
         self._effort_check = self.limits.effort * (1 + 1e-9)
         self.levels: list[list] = []
         tips = [c.tip for c in robot.chains]
@@ -170,7 +175,7 @@ class Controller:
         pin.updateFramePlacements(model, data)
         M = data.M
         Minv = pin.computeMinverse(model, data, q)
-        n = data.nle
+        n = data.nle if self._friction is None else data.nle + self.friction(v)
         rows = []
         for level in self.levels:
             if len(level) == 1:
@@ -188,6 +193,12 @@ class Controller:
             return None, sol.reason
         return sol.x + p.nle, ""
 
+    def friction(self, v: np.ndarray) -> np.ndarray:
+        """The identified joint friction at speed v (smooth near zero speed; zero where not identified)."""
+        if self._friction is None:
+            return np.zeros_like(v)
+        return friction_torque(*self._friction, v)
+
     def fallback(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Gravity compensation plus joint damping scaled by each joint's inertia."""
         return self.gravity_compensation(q, v, self.spec.fallback_damping)
@@ -197,6 +208,8 @@ class Controller:
         g = pin.computeGeneralizedGravity(self.model, self.data, q)
         M = pin.crba(self.model, self.data, q)
         tau = g - damping * np.diag(M) * v
+        if self._friction is not None:
+            tau = tau + self.friction(v)
         return np.clip(np.nan_to_num(tau), -self.limits.effort, self.limits.effort)
 
 

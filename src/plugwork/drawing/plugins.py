@@ -133,9 +133,14 @@ def guide(rt: Runtime, hand: Callable[[np.ndarray | None], None], teach: TeachPl
     there, then let go. The teach plugin sees only the measured joints."""
     hand(np.asarray(target, float))
     start, still = rt.time, None
+    last = teach.tip(rt)
     while True:
         rt.cycle()
-        near = np.linalg.norm(teach.tip(rt) - target) < tolerance and np.abs(rt.api.v).max() < 0.02
+        tip = teach.tip(rt)
+        speed = float(np.linalg.norm(tip - last)) / rt.period
+        last = tip
+        # the tip rests (the arm may still drift slowly in its null space, where no hand holds it)
+        near = np.linalg.norm(tip - target) < tolerance and speed < 0.005
         still = (still if still is not None else rt.time) if near else None
         if still is not None and rt.time - still >= settle:
             break

@@ -28,6 +28,8 @@ class Body:
     inertia: np.ndarray  # about the CoM, body axes
     visual: tuple[Geometry, ...]
     collision: tuple[Geometry, ...]
+    serial: int = 0  # the unit (SII serial) the body belongs to: its identified parameters follow it
+    part: str = ""  # the body's name in its module's description (proximal, distal, ...)
 
 
 @dataclass(frozen=True)
@@ -92,7 +94,8 @@ def build_body_tree(tree: ModuleTree) -> BodyTree:
             full = "base_link" if (m.parent is None and len(d.bodies) == 1) else f"{mname}_{b.name}"
             body_name[(m.index, b.name)] = full
             bodies.append(
-                Body(full, mname, b.mass, np.asarray(b.com, float), b.inertia.matrix(), tuple(b.visual), tuple(b.collision))
+                Body(full, mname, b.mass, np.asarray(b.com, float), b.inertia.matrix(), tuple(b.visual),
+                     tuple(b.collision), m.serial, b.name)
             )
         root_body = body_name[(m.index, d.joint.parent if d.joint else d.bodies[0].name)]
         if m.parent is not None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -12,7 +12,9 @@ from ..bus.snapshot import BusSnapshot
 from ..catalog import Catalog, Identifier, ModuleTree, group_modules
 from ..topology import NetworkTree, reconstruct
 from .bodies import BodyTree, Chain, build_body_tree
+from ..catalog.units import UnitParameters
 from .dynamics import Dynamics
+from .identified import apply_units
 from .naming import name_modules
 from .srdf import write_srdf
 from .urdf import write_urdf
@@ -32,6 +34,7 @@ class JointInfo:
     viscous: float
     coulomb: float
     serial: int  # the joint module's unit serial
+    friction_identified: bool = False  # viscous and coulomb were identified on this unit (not the catalog's)
 
 
 @dataclass(frozen=True)
@@ -44,6 +47,7 @@ class RobotModel:
     srdf: str
     dynamics: Dynamics
     joints: tuple[JointInfo, ...]  # in the order of q
+    identified: tuple[int, ...] = ()  # serials of the units whose identified parameters the model uses
 
     @property
     def dof(self) -> int:
@@ -74,7 +78,8 @@ class RobotModel:
         for m in self.modules.modules:
             where = "master" if m.parent is None else f"{names[m.parent]}.{m.connector}"
             slaves = ",".join(str(s) for s in m.slaves)
-            lines.append(f"  slave {slaves:<6} {names[m.index]:<8} {m.description.name:<18} on {where}  serial {m.serial}")
+            mark = "  (identified parameters)" if m.serial in self.identified else ""
+            lines.append(f"  slave {slaves:<6} {names[m.index]:<8} {m.description.name:<18} on {where}  serial {m.serial}{mark}")
         return "\n".join(lines)
 
     def files(self) -> dict[str, str]:
@@ -111,25 +116,35 @@ class RobotModel:
                     "module_type": m.description.name,
                     "esc": k,
                     "connector": m.connector if k == 0 else None,
+                    "identified": m.serial in self.identified,
                 }
             )
         return {"robot": self.name, "slaves": slaves}
 
 
 def build_robot(
-    snapshot: BusSnapshot, catalog: Catalog, *, mounts: dict[int, float] | None = None, name: str = "plugwork"
+    snapshot: BusSnapshot, catalog: Catalog, *, mounts: dict[int, float] | None = None, name: str = "plugwork",
+    units: Mapping[int, UnitParameters] | None = None,
 ) -> RobotModel:
     """The whole pure part of the pipeline: snapshot -> χ -> modules -> φ -> URDF/SRDF -> dynamics."""
     network = reconstruct(snapshot)
-    return model_robot(network, group_modules(network, catalog, mounts), name)
+    return model_robot(network, group_modules(network, catalog, mounts), name, units=units)
 
 
 def model_robot(network: NetworkTree, modules: ModuleTree, name: str = "plugwork",
-                before_native: Callable[[], None] | None = None) -> RobotModel:
+                before_native: Callable[[], None] | None = None,
+                units: Mapping[int, UnitParameters] | None = None) -> RobotModel:
     """Modules -> φ -> URDF/SRDF -> Pinocchio (the second half of build_robot).
-    `before_native` is called just before Pinocchio parses the model, one call that holds the
-    interpreter (~1 ms for 5 DOF): a worker beside a control loop waits there for a quiet moment."""
+    `units`: identified parameters by unit serial; a record is used only on a module of the
+    type it was identified on. `before_native` is called just before Pinocchio parses the
+    model, one call that holds the interpreter (~1 ms for 5 DOF): a worker beside a control
+    loop waits there for a quiet moment."""
     bodies = build_body_tree(modules)
+    identified: tuple[int, ...] = ()
+    if units:
+        mine = {m.serial: m.description.identifier.product_code for m in modules.modules}
+        usable = {s: u for s, u in units.items() if mine.get(s) == u.product_code}
+        bodies, identified = apply_units(bodies, usable)
     urdf = write_urdf(bodies, name)
     srdf = write_srdf(bodies, name)
     if before_native is not None:
@@ -142,8 +157,9 @@ def model_robot(network: NetworkTree, modules: ModuleTree, name: str = "plugwork
         j, lim = edge.joint, edge.joint.limits
         joints.append(
             JointInfo(jname, j.type, lim.lower, lim.upper, lim.velocity, lim.acceleration, lim.effort, j.home,
-                      j.armature, j.friction.viscous, j.friction.coulomb, edge.serial)
+                      j.armature, j.friction.viscous, j.friction.coulomb, edge.serial,
+                      edge.serial in identified and units[edge.serial].friction is not None)
         )
     # URDF has no rotor inertia: carry the catalog's reflected rotor inertia alongside
     dynamics.model.armature = np.array([j.armature for j in joints])
-    return RobotModel(name, network, modules, bodies, urdf, srdf, dynamics, tuple(joints))
+    return RobotModel(name, network, modules, bodies, urdf, srdf, dynamics, tuple(joints), identified)

@@ -17,7 +17,7 @@ from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol, Sequence
+from typing import TYPE_CHECKING, Protocol, Sequence
 
 import numpy as np
 
@@ -31,6 +31,9 @@ from .api import RobotAPI
 from .plugins import Plugin
 from .priority import worker_thread
 from .reconfigure import rebuild
+
+if TYPE_CHECKING:
+    from ..store import ModuleStore
 
 log = logging.getLogger("plugwork.runtime")
 
@@ -91,6 +94,7 @@ class Runtime:
         realtime: bool = False,
         rebuild_in_worker: bool | None = None,
         spin_s: float = 2e-4,
+        store: "ModuleStore | None" = None,
     ) -> None:
         """`rebuild_in_worker` (default: when `realtime`): the bus is polled and a change is
         modelled in a worker thread while the loop keeps holding the robot at its rate; the
@@ -98,7 +102,9 @@ class Runtime:
         rebuilds between two cycles instead: its plant waits for the model, so no cycle is
         missed, and a run is the same every time.
         `spin_s`: realtime pacing sleeps until this close to the next cycle, then spins
-        (0: sleep only, which leaves the interpreter to other threads)."""
+        (0: sleep only, which leaves the interpreter to other threads).
+        `store`: a module store whose identified parameters the models use, by unit serial
+        (a store that cannot be read is reported once; the catalog's values are used)."""
         self.backend = backend
         # a LiveCatalog is read again when its files change (and the robot remodelled)
         self._live = catalog if isinstance(catalog, LiveCatalog) else None
@@ -128,6 +134,10 @@ class Runtime:
         self._changed = False  # set by the worker as soon as it sees the bus changed
         self._cycle_ended = threading.Event()
         self._next_start: float | None = None  # realtime: when the next cycle is due
+        self.store = store
+        self._store_fault = ""
+        self._remodel = ""  # why the model is to be rebuilt though the bus did not change
+        self._remodels = [0, 0]  # remodels asked for, and how many of them a rebuild has served
 
     # life cycle ----------------------------------------------------------------------------
     def start(self) -> "Runtime":
@@ -212,17 +222,18 @@ class Runtime:
             snapshot = self.backend.snapshot()
         except PlugworkError as e:
             return e
-        if snapshot == seen and not self._catalog_changed():
+        asked = self._remodels[0]
+        if snapshot == seen and not self._catalog_changed() and asked == self._remodels[1]:
             return None
         t_seen = clock()
         self._changed = True
         try:
             catalog = self._catalog_now()
             quiet = self._quiet_moment if self._worker is not None else None
-            result = rebuild(snapshot, catalog, self.mounts, self.out, version, self.name, quiet), catalog
+            result = rebuild(snapshot, catalog, self.mounts, self.out, version, self.name, quiet, self._units()), catalog
         except PlugworkError as e:
             result = e
-        return snapshot, t0, t_seen, before, result, self._describe(snapshot)  # words, off the loop too
+        return snapshot, t0, t_seen, before, result, self._describe(snapshot), asked  # words, off the loop too
 
     def _quiet_moment(self) -> None:
         """In the worker: wait until the loop has just ended a cycle, so that a native call
@@ -233,7 +244,29 @@ class Runtime:
     def set_mount(self, serial: int, omega: float) -> None:
         """Ω of one unit (rad), which no bus can see: the model is rebuilt at the next poll."""
         self.mounts = {**self.mounts, serial: omega}
-        self._seen = None
+        self.remodel(f"the mount rotation of serial {serial} changed")
+
+    def remodel(self, reason: str) -> None:
+        """Rebuild the model at the next poll though the bus did not change (new identified
+        parameters in the store, a mount rotation)."""
+        self._remodel = reason
+        self._remodels[0] += 1
+
+    def _units(self) -> dict:
+        """Identified parameters from the store; on a store fault, none (the catalog's), said once."""
+        if self.store is None:
+            return {}
+        from ..errors import StoreError
+
+        try:
+            units = self.store.parameters()
+        except StoreError as e:
+            if str(e) != self._store_fault:
+                self._store_fault = str(e)
+                log.warning("using the catalog's parameters: %s", e)
+            return {}
+        self._store_fault = ""
+        return units
 
     # internals -----------------------------------------------------------------------------
     def _swap_in(self) -> None:
@@ -249,8 +282,9 @@ class Runtime:
             return None
         if done is None:
             return None
-        snapshot, t0, t_seen, before, result, change = done
+        snapshot, t0, t_seen, before, result, change, asked = done
         self._changed = False
+        self._remodels[1] = asked  # one asked for while this rebuild ran gets the next poll
         self._seen = snapshot
         self._hold("the bus changed")
         if isinstance(result, PlugworkError):
@@ -275,7 +309,7 @@ class Runtime:
             return desc.name if desc is not None else f"unknown product 0x{slave.product_code:08X}"
 
         if snapshot == self._modelled:
-            return "the catalog changed"
+            return self._remodel or "the catalog changed"
         return describe_change(self._modelled, snapshot, name)
 
     def _refuse(self, e: PlugworkError, t0: float, t_seen: float, before: int, change: str) -> Reconfiguration:
@@ -291,7 +325,7 @@ class Runtime:
         clock = time.perf_counter
         if result is None:
             self.catalog = self._catalog_now()
-            result = rebuild(snapshot, self.catalog, self.mounts, self.out, self.version + 1, self.name)
+            result = rebuild(snapshot, self.catalog, self.mounts, self.out, self.version + 1, self.name, units=self._units())
         self.version += 1
         change = self._describe(snapshot) if change is None else change
         self._seen = self._modelled = snapshot

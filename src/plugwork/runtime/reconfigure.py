@@ -22,7 +22,7 @@ class Rebuild:
 
 def rebuild(
     snapshot: BusSnapshot, catalog: Catalog, mounts: dict[int, float], out: Path | None, version: int, name: str,
-    before_native=None,
+    before_native=None, units=None,
 ) -> Rebuild:
     """Raises PlugworkError when the bus holds something that cannot be modelled; then no
     file is written and nothing of an earlier version is touched."""
@@ -33,7 +33,7 @@ def rebuild(
     modules = group_modules(network, catalog, mounts)
     t1 = clock()
     phases["discover"] = (t1 - t0) * 1e3
-    robot = model_robot(network, modules, name, before_native)
+    robot = model_robot(network, modules, name, before_native, units)
     files = robot.files()
     t2 = clock()
     phases["model"] = (t2 - t1) * 1e3

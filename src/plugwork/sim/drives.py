@@ -62,3 +62,48 @@ class Drives:
             self.target[new] = old.target[prev]
             self.integral[new] = old.integral[prev]
             self.applied[new] = old.applied[prev]
+
+
+class TorqueLoops:
+    """Every drive's link-torque loop, run `substeps` times per master period with the joint
+    state of the period's start (the joint moves little in a millisecond; friction does not
+    change sign within it but at a reversal, which is where a residual remains).
+
+    The link torque is the motor torque plus the friction acting on the joint (negative
+    against the motion); the sensor measures it with noise, through a first-order filter.
+    """
+
+    def __init__(self, drives, effort: np.ndarray, period: float, rng: np.random.Generator) -> None:
+        hz = max(d.loop_hz for d in drives)
+        self.substeps = max(1, int(round(hz * period)))
+        dt = period / self.substeps
+        self.dt = dt
+        self.gain = np.array([d.gain for d in drives])
+        self.integral_gain = np.array([d.integral for d in drives])
+        self.alpha = np.array([1 - np.exp(-2 * np.pi * d.sensor_bandwidth_hz * dt) for d in drives])
+        self.noise = np.array([d.sensor_noise for d in drives])
+        self.effort = effort
+        self.rng = rng
+        n = len(drives)
+        self.sensed = np.zeros(n)  # the filtered link-torque measurement
+        self.integrator = np.zeros(n)
+
+    def motor(self, reference: np.ndarray, friction: np.ndarray, direct: np.ndarray) -> np.ndarray:
+        """The motor torque over this period (the mean of the substeps). `direct` joints (a
+        drive holding on its brake) apply the reference as it is, loop reset."""
+        total = np.zeros_like(reference)
+        m = reference + self.integrator
+        noise = self.rng.normal(0.0, 1.0, (self.substeps, len(reference))) * self.noise
+        for k in range(self.substeps):
+            link = m + friction
+            self.sensed += self.alpha * (link + noise[k] - self.sensed)
+            e = reference - self.sensed
+            self.integrator += self.integral_gain * e * self.dt
+            m = np.minimum(np.maximum(reference + self.gain * e + self.integrator, -self.effort), self.effort)
+            total += m
+        out = total / self.substeps
+        if direct.any():
+            out[direct] = reference[direct]
+            self.integrator[direct] = 0.0
+            self.sensed[direct] = reference[direct] + friction[direct]
+        return out

@@ -15,7 +15,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ..model.mjcf import write_mjcf
 from ..model.robot import RobotModel
-from .perturb import ModelErrorSpec, perturb
+from .drives import TorqueLoops
+from .perturb import ModelErrorSpec, Payload, add_payload, perturb
 
 
 class PlantConfig(BaseModel):
@@ -23,11 +24,15 @@ class PlantConfig(BaseModel):
 
     rate_hz: float = Field(1000.0, gt=0)
     friction: bool = Field(True, description="joint damping and Coulomb friction from the catalog")
+    drive_loop: bool = Field(False, description="each drive's own link-torque loop (the catalog's `drive`): it "
+                                                "compensates the joint friction down to a residual; off, the drive "
+                                                "applies the reference as it is and the friction acts on the link")
     contacts: bool = Field(False, description="collisions with environment geoms (none by default; costs time)")
     noise_q: float = Field(0.0, ge=0, description="std of position noise (rad)")
     noise_v: float = Field(0.0, ge=0, description="std of velocity noise (rad/s)")
     noise_tau: float = Field(0.0, ge=0, description="std of torque-sensor noise (N m)")
     model_error: ModelErrorSpec = ModelErrorSpec()
+    payload: Payload | None = Field(None, description="a load the tool holds (not in the controller's model)")
     seed: int = 0
 
 
@@ -43,7 +48,7 @@ class Plant:
     def __init__(self, robot: RobotModel, config: PlantConfig = PlantConfig()) -> None:
         self.config = config
         self.robot = robot
-        self.mjcf = write_mjcf(perturb(robot.bodies, config.model_error), robot.name, 1.0 / config.rate_hz)
+        self.mjcf = write_mjcf(add_payload(perturb(robot.bodies, config.model_error), config.payload), robot.name, 1.0 / config.rate_hz)
         self.model = mujoco.MjModel.from_xml_string(self.mjcf)
         if not config.friction:
             self.model.dof_damping[:] = 0
@@ -62,6 +67,11 @@ class Plant:
         self._push: tuple[int, np.ndarray] | None = None
         self.saturated_steps = 0  # steps whose commanded torque the motors could not give
         self._damping = self.model.dof_damping[self.vadr].copy()
+        self._braked = np.zeros(len(names), dtype=bool)
+        drives = {e.name: e.joint.drive for e in robot.bodies.actuated}
+        self.loops = (TorqueLoops([drives[n] for n in names], self.effort, self.dt, np.random.default_rng([config.seed, 402]))
+                      if config.drive_loop else None)
+
 
     def joints(self) -> tuple[np.ndarray, np.ndarray]:
         """Position and velocity as the drives' own encoders see them (no sensor noise)."""
@@ -70,6 +80,18 @@ class Plant:
     def brake(self, engaged: np.ndarray, damping: float) -> None:
         """Joint brakes: `engaged` joints get `damping` (N m s/rad), the others their own."""
         self.model.dof_damping[self.vadr] = np.where(engaged, damping, self._damping)
+        self._braked = np.asarray(engaged, dtype=bool).copy()
+
+    def friction(self) -> np.ndarray:
+        """The friction torque acting on each joint now (damping and friction loss; brakes excluded)."""
+        d = self.data
+        f = -self._damping * d.qvel[self.vadr]
+        rows = d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF
+        if rows.any():
+            loss = np.zeros(self.model.nv)
+            np.add.at(loss, d.efc_id[:d.nefc][rows], d.efc_force[:d.nefc][rows])
+            f = f + loss[self.vadr]
+        return f
 
     @property
     def dt(self) -> float:
@@ -82,13 +104,16 @@ class Plant:
             self.data.qvel[self.vadr] = v
         mujoco.mj_forward(self.model, self.data)
         self._applied[:] = 0
+        if self.loops is not None:
+            self.loops.sensed[:] = 0
+            self.loops.integrator[:] = 0
         return self.state()
 
     def state(self) -> JointState:
         c = self.config
         q = self.data.qpos[self.qadr].copy()
         v = self.data.qvel[self.vadr].copy()
-        tau = self._applied.copy()
+        tau = self._applied.copy() if self.loops is None else self.loops.sensed.copy()
         if not self._noisy:
             return JointState(q, v, tau, float(self.data.time))
         if c.noise_q:
@@ -105,7 +130,10 @@ class Plant:
         if (np.abs(tau) > self.effort * (1 + 1e-9)).any():
             self.saturated_steps += 1
         self._applied = applied
-        self.data.ctrl[self.act] = applied
+        if self.loops is None:
+            self.data.ctrl[self.act] = applied
+        else:
+            self.data.ctrl[self.act] = self.loops.motor(applied, self.friction(), self._braked)
         if self._push is not None:
             self._apply_push()
         mujoco.mj_step(self.model, self.data)

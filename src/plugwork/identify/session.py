@@ -1,0 +1,123 @@
+"""Identification on a running robot: the excitation as a runtime plugin, then the estimate.
+
+While it excites, the plugin tracks the trajectory with the robot's own model (computed
+torque with stiff joint gains) and records the measured joints and the torque sent; when
+the trajectory ends the controller takes over again where the robot stopped.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import IdentificationError
+from ..runtime import ControllerPlugin, Plugin, Runtime
+from ..catalog.units import friction_torque
+from .estimate import Dataset, Identification, identify, identify_payload
+from .excitation import Excitation, Workspace, design_excitation
+
+TRACKING_LIMIT = 0.3  # rad: the excitation stops (and the controller holds) beyond this error
+
+
+class ExcitePlugin(Plugin):
+    """Runs after the controller plugin; while active, its torque replaces the controller's."""
+
+    STIFFNESS, DAMPING = 900.0, 60.0  # 1/s², 1/s: joint gains, times the mass matrix
+
+    def __init__(self, control: ControllerPlugin) -> None:
+        self.control = control
+        self.excitation: Excitation | None = None
+        self.aborted = ""
+
+    APPROACH_S = 3.0  # to the excitation's start pose, not recorded
+
+    @property
+    def active(self) -> bool:
+        return self.excitation is not None and not self.aborted and self._i < len(self.q)
+
+    def begin(self, rt: Runtime, excitation: Excitation) -> None:
+        """Move from where the robot is to the excitation's start (smoothly, in APPROACH_S), then excite."""
+        self.excitation, self.aborted = excitation, ""
+        self._from = rt.api.q.copy()
+        self.start = rt.time + self.APPROACH_S
+        self._i = 0
+        steps = int(round(excitation.duration / rt.period))
+        # the whole trajectory at the loop's rate, so that a cycle only indexes it
+        self._ref = excitation.sample(np.arange(steps) * rt.period)
+        n = rt.robot.dof
+        self.q, self.v, self.tau = np.zeros((steps, n)), np.zeros((steps, n)), np.zeros((steps, n))
+        self.model = rt.robot.dynamics.model
+        self.data = self.model.createData()
+        self.effort = np.array([j.effort for j in rt.robot.joints])
+        known = [j.friction_identified for j in rt.robot.joints]
+        self.viscous = np.array([j.viscous if k else 0.0 for j, k in zip(rt.robot.joints, known)])
+        self.coulomb = np.array([j.coulomb if k else 0.0 for j, k in zip(rt.robot.joints, known)])
+
+    def reshape(self, rt: Runtime) -> None:
+        if self.active:
+            self.aborted = "the robot changed during the excitation"
+
+    def run(self, rt: Runtime, t: float) -> None:
+        if not self.active:
+            return
+        if t < self.start:
+            q_d, v_d, a_d = self._approach(t - self.start + self.APPROACH_S)
+        else:
+            k = min(self._i, len(self.q) - 1)
+            q_d, v_d, a_d = self._ref[0][k], self._ref[1][k], self._ref[2][k]
+        q, v = rt.api.q, rt.api.v
+        e = q_d - q
+        if np.abs(e).max() > TRACKING_LIMIT:
+            k = int(np.argmax(np.abs(e)))
+            self.aborted = f"joint {rt.robot.joints[k].name} left its trajectory by {e[k]:.2f} rad"
+            self.control.resume(rt)
+            return
+        a = a_d + self.STIFFNESS * e + self.DAMPING * (v_d - v)
+        tau = pin.rnea(self.model, self.data, q, v, a) + friction_torque(self.viscous, self.coulomb, v)
+        tau = np.clip(tau, -self.effort, self.effort)
+        rt.command[:] = tau
+        if t < self.start:
+            return
+        i = self._i
+        self.q[i], self.v[i], self.tau[i] = q, v, tau
+        self._i += 1
+        if self._i == len(self.q):
+            self.control.resume(rt)
+
+    def _approach(self, t: float):
+        x = min(max(t / self.APPROACH_S, 0.0), 1.0)
+        s, ds, dds = 10 * x**3 - 15 * x**4 + 6 * x**5, 30 * x**2 - 60 * x**3 + 30 * x**4, 60 * x - 180 * x**2 + 120 * x**3
+        d = self.excitation.q0 - self._from
+        return self._from + s * d, ds / self.APPROACH_S * d, dds / self.APPROACH_S**2 * d
+
+    def dataset(self, period: float) -> Dataset:
+        return Dataset.from_log(self.q[:self._i], self.v[:self._i], self.tau[:self._i], period)
+
+
+def excite(rt: Runtime, plugin: ExcitePlugin, duration: float, *, seed: int = 0, workspace: Workspace = Workspace(),
+           start: np.ndarray | None = None, progress: Callable[[float], None] | None = None) -> Dataset:
+    """Design an excitation about `start` (default: the robot's home pose), go there, run it
+    on `rt` and return what it recorded."""
+    q0 = rt.robot.q_home if start is None else np.asarray(start, float)
+    ex = design_excitation(rt.robot, q0, duration, seed=seed, workspace=workspace)
+    plugin.begin(rt, ex)
+    steps = len(plugin.q)
+    while plugin.active:
+        if rt.holding and rt.time - plugin.start > 1.0:
+            raise IdentificationError(f"the robot is held ({rt.hold_reason}): identification stopped")
+        rt.cycle()
+        if progress is not None and plugin._i % 1000 == 0:
+            progress(plugin._i / steps)
+    if plugin.aborted:
+        raise IdentificationError(f"identification stopped: {plugin.aborted}")
+    rt.run(0.2)
+    return plugin.dataset(rt.period)
+
+
+def identify_running(rt: Runtime, plugin: ExcitePlugin, duration: float, *, payload: bool = False, seed: int = 0,
+                     workspace: Workspace = Workspace(), start: np.ndarray | None = None,
+                     progress: Callable[[float], None] | None = None) -> Identification:
+    data = excite(rt, plugin, duration, seed=seed, workspace=workspace, start=start, progress=progress)
+    return identify_payload(rt.robot, data) if payload else identify(rt.robot, data)

@@ -1,0 +1,95 @@
+"""The module history as a runtime plugin: which units form each robot, their time in
+operation, their peak torque against their limit and the faults they saw, written to the
+module store on a thread of its own so that the control loop never waits for a disk."""
+
+from __future__ import annotations
+
+import logging
+from concurrent.futures import ThreadPoolExecutor
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import StoreError
+from .plugins import Plugin
+
+if TYPE_CHECKING:
+    from ..store import ModuleStore
+    from .loop import Runtime
+
+log = logging.getLogger("plugwork.history")
+
+
+class HistoryPlugin(Plugin):
+    FLUSH_S = 10.0  # seconds of operation between two writes
+
+    def __init__(self, store: "ModuleStore") -> None:
+        self.store = store
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="plugwork-history")
+        self._fault = ""
+        self._faults_seen = 0
+        self._stale = 0
+
+    def start(self, rt: "Runtime") -> None:
+        self._bind(rt)
+
+    def reshape(self, rt: "Runtime") -> None:
+        self._flush(rt)
+        self._bind(rt)
+
+    def stop(self, rt: "Runtime") -> None:
+        self._flush(rt)
+        self._pool.shutdown(wait=True)
+
+    def run(self, rt: "Runtime", t: float) -> None:
+        np.maximum(self._peak, np.abs(rt.command) / self._effort, out=self._peak)
+        self._cycles += 1
+        if self._cycles * rt.period >= self.FLUSH_S:
+            self._flush(rt)
+
+    def _bind(self, rt: "Runtime") -> None:
+        from ..store import Seen
+
+        robot = rt.robot
+        self._joint_serials = [j.serial for j in robot.joints]
+        self._effort = np.array([j.effort for j in robot.joints])
+        self._peak = np.zeros(robot.dof)
+        self._cycles = 0
+        self._serials = [m.serial for m in robot.modules.modules]
+        rec = rt.reconfigurations[-1] if rt.reconfigurations else None
+        label = rec.folder.name if rec is not None and rec.folder is not None else f"{rt.name} v{rt.version:03d}"
+        units = [Seen(m.serial, m.description.identifier.product_code, m.description.name) for m in robot.modules.modules]
+        self._submit(self.store.saw, label, units)
+        self._faults(rt)
+
+    def _faults(self, rt: "Runtime") -> None:
+        for rec in rt.reconfigurations[self._faults_seen:]:
+            if not rec.ok:
+                self._submit(self.store.fault, self._serials, rec.reason)
+        self._faults_seen = len(rt.reconfigurations)
+        stale = rt.stats.stale - self._stale
+        if stale:
+            self._submit(self.store.fault, self._serials, f"{stale} cycle(s) without fresh joint data (drives held)")
+            self._stale = rt.stats.stale
+
+    def _flush(self, rt: "Runtime") -> None:
+        peaks = {s: 0.0 for s in self._serials}
+        for s, p in zip(self._joint_serials, self._peak):
+            peaks[s] = max(peaks[s], float(p))
+        self._submit(self.store.operated, self._cycles * rt.period, peaks)
+        self._peak[:] = 0
+        self._cycles = 0
+        self._faults(rt)
+
+    def _submit(self, fn, *args) -> None:
+        self._pool.submit(self._guard, fn, args)
+
+    def _guard(self, fn, args) -> None:
+        try:
+            fn(*args)
+        except StoreError as e:  # the robot runs on; say it once
+            if str(e) != self._fault:
+                self._fault = str(e)
+                log.warning("module history not recorded: %s", e)
+        else:
+            self._fault = ""
