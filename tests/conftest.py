@@ -13,6 +13,20 @@ DATA = Path(__file__).parent / "data"
 EXAMPLES = example_names()
 
 
+@pytest.fixture(scope="session", autouse=True)
+def own_module_store(tmp_path_factory):
+    """No test reads or writes the user's module store: the default one is a fresh file."""
+    import os
+
+    saved = os.environ.get("PLUGWORK_STORE")
+    os.environ["PLUGWORK_STORE"] = str(tmp_path_factory.mktemp("store") / "modules.sqlite")
+    yield
+    if saved is None:
+        os.environ.pop("PLUGWORK_STORE", None)
+    else:
+        os.environ["PLUGWORK_STORE"] = saved
+
+
 @pytest.fixture(scope="session")
 def catalog():
     return load_catalog()

@@ -204,3 +204,25 @@ def test_a_locked_store_times_out_with_a_clear_error_and_the_loop_never_waits(ca
         holder.execute("ROLLBACK")
         holder.close()
     assert "locked" in caplog.text and str(path) in caplog.text
+
+
+def test_discover_uses_the_store_and_says_so(catalog, tmp_path, capsys):
+    path = tmp_path / "modules.sqlite"
+    rig = VirtualRig(load_example("arm4_pen"), catalog)
+    ModuleStore(path).identified("v001", "full", [_record(rig)], {})
+    assert main(["discover", "--example", "arm4_pen", "--out", str(tmp_path / "plain"),
+                 "--store", str(tmp_path / "none.sqlite")]) == 0
+    assert "(identified parameters)" not in capsys.readouterr().out
+    assert main(["discover", "--example", "arm4_pen", "--out", str(tmp_path / "ident"), "--store", str(path)]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if f"serial {WRIST}" in x)
+    assert line.endswith("(identified parameters)") and out.count("(identified parameters)") == 1
+    plain = (tmp_path / "plain" / "current" / "robot.urdf").read_text()
+    ident = (tmp_path / "ident" / "current" / "robot.urdf").read_text()
+    assert plain != ident  # the wrist's bodies are heavier in the written model
+    (tmp_path / "bad.sqlite").write_bytes(b"garbage" * 300)
+    assert main(["discover", "--example", "arm4_pen", "--out", str(tmp_path / "bad"),
+                 "--store", str(tmp_path / "bad.sqlite")]) == 0
+    captured = capsys.readouterr()
+    assert "using the catalog's parameters" in captured.err and "bad.sqlite" in captured.err
+    assert (tmp_path / "bad" / "current" / "robot.urdf").read_text() == plain

@@ -22,6 +22,7 @@ from ..examples import example_names, load_example
 from ..limits import ENV_MAX_MODEL_MB
 from ..topology import reconstruct
 from ..documents import ensure_folder, publish_files
+from .module_commands import store_of, store_option, units_of
 from .options import bounded, check_plot_path, count, finite_floats, positive
 
 
@@ -81,7 +82,7 @@ def cmd_discover(args) -> int:
     catalog = _catalog(args)
     reading = _reading(args, catalog)
     mounts = {**reading.mounts, **_mounts(args.mounts)}
-    robot = build_robot(reading.snapshot, catalog, mounts=mounts, name=args.name)
+    robot = build_robot(reading.snapshot, catalog, mounts=mounts, name=args.name, units=units_of(store_of(args)))
     files = robot.files()
     folder = publish_files(Path(args.out), files)
     print(robot.summary())
@@ -193,7 +194,7 @@ def cmd_run(args) -> int:
     from ..catalog import LiveCatalog
     from ..control import PAPER_STACK, load_stack
     from ..control.controller import warm_up
-    from ..runtime import ControllerPlugin, Runtime
+    from ..runtime import ControllerPlugin, HistoryPlugin, Runtime
     from ..sim import PlantConfig
     from ..bus.virtual import mounts_of
     from ..sim.rig import VirtualRig
@@ -221,9 +222,10 @@ def cmd_run(args) -> int:
         raise PlugworkError(f"--watch-hz {args.watch_hz:g}: the bus cannot be polled faster than the loop runs (--rate {args.rate:g})")
     control = ControllerPlugin(load_stack(args.stack) if args.stack else PAPER_STACK)
     warm_up()
+    store = store_of(args)
     # the catalog folders are followed: a module description added or fixed while it runs is used
-    rt = Runtime(backend, LiveCatalog.following(catalog), [control], rate_hz=args.rate, watch_hz=args.watch_hz,
-                 out=args.out, mounts=mounts, realtime=args.realtime)
+    rt = Runtime(backend, LiveCatalog.following(catalog), [control, HistoryPlugin(store)], rate_hz=args.rate,
+                 watch_hz=args.watch_hz, out=args.out, mounts=mounts, realtime=args.realtime, store=store)
     # the rig after each event is built before the loop starts: a person bolts a module on
     # in no time, and building it must not stall a loop paced to the wall clock
     changes = _prepared(backend, events) if events else []
@@ -238,6 +240,7 @@ def cmd_run(args) -> int:
             apply()
         rt.run(max(0.0, args.duration - rt.time))
     finally:
+        rt.stop()
         if hasattr(backend, "close"):
             backend.close()
     rows = [
@@ -270,7 +273,8 @@ def cmd_serve(args) -> int:
     token = make_token(args.token)
     if args.out:
         ensure_folder(Path(args.out))
-    opts = ServeOptions(args.host, args.port, token, Path(args.out) if args.out else None, args.rate, args.watch_hz, args.scan_timeout)
+    opts = ServeOptions(args.host, args.port, token, Path(args.out) if args.out else None, args.rate, args.watch_hz,
+                        args.scan_timeout, store_of(args).path)
     host = host_for(args.example, args.bus, _catalog(args), opts, _mounts(args.mounts))
     serve(host, opts, token)
     return 0
@@ -414,6 +418,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--mounts", help="YAML mapping of unit serial to mount rotation omega in degrees")
     p.add_argument("--name", type=_robot_name, default="plugwork", help="robot name in the URDF/SRDF (letters, digits, _ . -)")
+    store_option(p)
     p.set_defaults(func=cmd_discover)
 
     p = sub.add_parser("sim", help="closed-loop simulation: the stack of tasks on the MuJoCo plant")
@@ -460,6 +465,7 @@ def parser() -> argparse.ArgumentParser:
                    help="modules that exist physically but that plugwork's catalog may lack")
     p.add_argument("--realtime", action="store_true", help="pace the loop to the wall clock")
     _drive_loop(p)
+    store_option(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_run)
 
@@ -475,6 +481,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--mounts", help="YAML mapping of unit serial to mount rotation omega in degrees")
     p.add_argument("--rate", type=bounded(MIN_RATE_HZ, MAX_RATE_HZ), default=1000.0, help="loop rate (Hz)")
     p.add_argument("--watch-hz", type=bounded(0.01, MAX_RATE_HZ), default=5.0, help="bus polling rate (Hz)")
+    store_option(p)
     p.set_defaults(func=cmd_serve)
 
     p = sub.add_parser("emulate", help="serve a simulated robot's EtherCAT ring on a network interface")

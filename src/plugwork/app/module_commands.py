@@ -16,10 +16,28 @@ from .options import bounded, count
 MAX_EXCITATION_S = 600.0
 
 
-def _store(args):
+def store_of(args):
+    """The module store `--store` names, else the default one."""
     from ..store import ModuleStore, default_store
 
-    return ModuleStore(Path(args.store) if args.store else default_store())
+    return ModuleStore(Path(args.store) if getattr(args, "store", None) else default_store())
+
+
+def units_of(store) -> dict:
+    """Identified parameters for a model; a store that cannot be read is said once, and the
+    catalog's values are used (a model is never refused for its store)."""
+    from ..errors import StoreError
+
+    try:
+        return store.parameters()
+    except StoreError as e:
+        print(f"plugwork: warning: using the catalog's parameters: {e}", file=sys.stderr)
+        return {}
+
+
+def store_option(p) -> None:
+    p.add_argument("--store", help="module store of identified parameters and history "
+                                   "(default: $PLUGWORK_STORE, else ~/.local/share/plugwork/modules.sqlite)")
 
 
 def _progress(enabled: bool):
@@ -73,7 +91,7 @@ def cmd_identify(args) -> int:
     catalog = load_catalog(args.catalog or ())
     out = Path(args.out)
     ensure_folder(out)
-    store = _store(args)
+    store = store_of(args)
     store.check_writable()  # refused before anything moves
     backend, mounts, realtime = _rig(args, catalog)
     control = ControllerPlugin(PAPER_STACK)
@@ -131,7 +149,7 @@ def _plot_fit(result, joints: tuple[str, ...], path: Path) -> None:
 
 
 def cmd_modules(args) -> int:
-    store = _store(args)
+    store = store_of(args)
     if args.forget is not None:
         n = store.forget(args.forget)
         print(f"serial {args.forget}: {n} identification(s) forgotten; its models use the catalog again")
@@ -185,7 +203,7 @@ def add_parsers(sub, scan_timeout, drive_loop) -> None:
                    help="excitation length in seconds (6 to 600, default 20)")
     p.add_argument("--payload", action="store_true", help="identify only a load held by the tool, everything else as modelled")
     p.add_argument("--out", required=True, help="folder for identification.json and fit.png")
-    p.add_argument("--store", help="module store file (default: $PLUGWORK_STORE, else ~/.local/share/plugwork/modules.sqlite)")
+    store_option(p)
     p.add_argument("--model-error", type=bounded(0.0, 0.2), default=0.0,
                    help="simulated rig: masses and inertias off by up to this fraction, CoMs by 0.04 m times it, "
                         "friction by 4 times it (per unit, seeded)")
@@ -197,7 +215,7 @@ def add_parsers(sub, scan_timeout, drive_loop) -> None:
 
     p = sub.add_parser("modules", help="the units the module store knows: history and identified parameters, by serial")
     p.add_argument("serial", nargs="?", type=count(0, 2**32 - 1), help="one unit in detail")
-    p.add_argument("--store", help="module store file (default: $PLUGWORK_STORE, else ~/.local/share/plugwork/modules.sqlite)")
+    store_option(p)
     p.add_argument("--forget", type=count(0, 2**32 - 1), metavar="SERIAL", help="drop a unit's identifications")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_modules)

@@ -73,14 +73,24 @@ class Published:
 class RobotHost:
     def __init__(self, backend, catalog: Catalog, *, rig=None, out: Path | None = None,
                  mounts: dict[int, float] | None = None, rate_hz: float = 1000.0, watch_hz: float = 5.0,
-                 stack: StackSpec = PAPER_STACK, name: str = "plugwork") -> None:
+                 stack: StackSpec = PAPER_STACK, name: str = "plugwork", store: Path | None = None) -> None:
+        """`store`: the module store whose identified parameters the models use and where the
+        units' history is kept."""
         self.control = ControllerPlugin(stack)
         self.teach = TeachPlugin(self.control)
         self.draw = DrawPlugin(self.control)
         self.motion = MotionPlugin(self.control)
-        self.rt = Runtime(backend, LiveCatalog.following(catalog), [self.teach, self.draw, self.motion, self.control], rate_hz=rate_hz,
+        plugins = [self.teach, self.draw, self.motion, self.control]
+        module_store = None
+        if store is not None:
+            from ..runtime import HistoryPlugin
+            from ..store import ModuleStore
+
+            module_store = ModuleStore(store)
+            plugins.append(HistoryPlugin(module_store))
+        self.rt = Runtime(backend, LiveCatalog.following(catalog), plugins, rate_hz=rate_hz,
                           watch_hz=watch_hz, out=out, mounts=mounts, name=name, realtime=True,
-                          rebuild_in_worker=True, spin_s=1e-4)
+                          rebuild_in_worker=True, spin_s=1e-4, store=module_store)
         self.catalog = catalog
         self.rig = rig
         self.mode, self.reason = "held", ""

@@ -27,6 +27,7 @@ class ServeOptions:
     rate_hz: float = 1000.0
     watch_hz: float = 5.0
     scan_timeout: float = 10.0  # soem: seconds to read the bus until two readings agree
+    store: Path | None = None  # the module store (identified parameters, history); None: none
 
 
 def make_token(given: str | None) -> str:
@@ -51,13 +52,14 @@ def host_for(example: str | None, bus: str | None, catalog: Catalog, opts: Serve
         from ..bus.soem import SoemBackend
 
         backend = SoemBackend(bus.partition(":")[2], scan_timeout=opts.scan_timeout)
-        return RobotHost(backend, catalog, out=opts.out, mounts=mounts, rate_hz=opts.rate_hz, watch_hz=opts.watch_hz)
+        return RobotHost(backend, catalog, out=opts.out, mounts=mounts, rate_hz=opts.rate_hz, watch_hz=opts.watch_hz,
+                         store=opts.store)
     if bus and not bus.startswith("virtual:"):
         raise PlugworkError(f"--bus {bus!r}: expected virtual:ASSEMBLY.yaml or soem:IFNAME")
     assembly = load_assembly(bus.partition(":")[2]) if bus else load_example(example or "arm4_pen")
     rig = VirtualRig(assembly, catalog, PlantConfig(rate_hz=opts.rate_hz))
     return RobotHost(rig, catalog, rig=rig, out=opts.out, mounts={**mounts_of(assembly), **mounts},
-                     rate_hz=opts.rate_hz, watch_hz=opts.watch_hz)
+                     rate_hz=opts.rate_hz, watch_hz=opts.watch_hz, store=opts.store)
 
 
 def serve(host: RobotHost, opts: ServeOptions, token: str) -> None:
