@@ -254,19 +254,22 @@ def test_serve_over_soem(catalog):
 def test_identify_through_soem_on_drives_with_their_own_torque_loop(catalog, tmp_path, capsys):
     """`plugwork identify --bus soem:IF` on the emulated arm whose drives compensate their own
     friction: the fit holds on held-out data, and the friction left for the master to
-    compensate is a small part of the catalog's (the drives took the rest)."""
+    compensate is a small part of the catalog's (the drives took the rest). The emulator runs
+    at real-time priority, as hardware answers; with two busy loops on both cores the master's
+    late cycles are left out of the data (measured: residual 0.01-0.04 N m, 1.1-1.8 before)."""
     import json
 
     from plugwork.app.cli import main
     from plugwork.store import ModuleStore
 
     store = tmp_path / "modules.sqlite"
-    with emulated_link("--example", "arm4_pen", "--plant", "mujoco", "--drive-loop") as link:
+    with emulated_link("--example", "arm4_pen", "--plant", "mujoco", "--drive-loop", "--realtime") as link:
         code = main(["identify", "--bus", f"soem:{link.iface}", "--duration", "8", "--store", str(store),
                      "--out", str(tmp_path / "id"), "--json"])
     assert code == 0, capsys.readouterr().err
     report = json.loads(capsys.readouterr().out)
-    assert all(a * 3 <= b for a, b in zip(report["rms_after_nm"], report["rms_before_nm"])), report
+    assert all(a * 3 <= b for a, b in zip(report["rms_after_nm"], report["rms_before_nm"])), (
+        report["rms_before_nm"], report["rms_after_nm"], report["samples"])
     reading = read_assembly(load_example("arm4_pen"), catalog)
     catalog_friction = {j.name: j.coulomb for j in build_robot(reading.snapshot, catalog, mounts=reading.mounts).joints}
     for joint, f in report["friction"].items():

@@ -227,3 +227,30 @@ def test_identify_and_modules_commands(tmp_path, capsys):
     # a second identification starts from the first (the store is its prior) and says so
     assert main([*args, "--out", str(tmp_path / "id2")]) == 0
     assert "with identified parameters already" in capsys.readouterr().err
+
+
+def test_samples_around_lost_or_late_cycles_are_left_out():
+    """Cycles 10 and 11 did not come (the drives held), cycle 30 was 0.6 ms late: the
+    samples around them are not used, the others are, with a = dv / period."""
+    n, period = 60, 1e-3
+    cycles = np.array([k for k in range(n + 2) if k not in (10, 11)])
+    stamps = cycles * period
+    stamps[cycles >= 30] += 0.6e-3
+    v = np.cumsum(np.full((len(cycles), 1), 0.01), axis=0)
+    q = np.zeros_like(v)
+    data = Dataset.from_log(q, v, q.copy(), stamps, cycles, period, every=1)
+    kept = np.flatnonzero(np.isin(v[:, 0], data.v[:, 0]))
+    kept_cycles = set(cycles[kept].tolist())
+    assert not kept_cycles & {8, 9, 12, 13, 28, 29, 30, 31}
+    assert {5, 20, 40} <= kept_cycles
+    np.testing.assert_allclose(data.a, 10.0)
+
+
+def test_a_fit_worse_than_the_model_is_not_kept(identified):
+    from plugwork.identify.estimate import check_fit
+
+    *_, result = identified
+    check_fit(result)  # the real one is better on every joint
+    worse = dataclasses.replace(result, rms_after=result.rms_before * 1.5)
+    with pytest.raises(IdentificationError, match="worse than the model's own on joint"):
+        check_fit(worse)

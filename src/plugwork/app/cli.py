@@ -293,6 +293,10 @@ def cmd_emulate(args) -> int:
                     stuck=set(args.stuck or ()), seed=args.seed)
     emulator = Emulator(rig, faults, plant=args.plant == "mujoco")
     control = Path(args.control) if args.control else None
+    if args.realtime:  # modules answer in hardware: a busy machine must not delay them
+        from ..runtime.priority import realtime_thread
+
+        realtime_thread()
     print(f"emulating {assembly.name} ({len(rig.bus.ring())} slaves) on {args.iface}", flush=True)
     emulator.serve(args.iface, control)
     return 0
@@ -498,6 +502,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--stuck", type=count(1, 65535), action="append", help="ring position of a slave that never reaches OP")
     p.add_argument("--seed", type=count(0, 2**32 - 1), default=0)
     _drive_loop(p)
+    p.add_argument("--realtime", action="store_true",
+                   help="serve under real-time priority where allowed, as hardware answers: a busy machine does not delay it")
     p.set_defaults(func=cmd_emulate)
 
     p = sub.add_parser("drawing", help="read a drawing (built-in name or SVG file) and say what it holds")

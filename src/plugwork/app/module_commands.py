@@ -99,6 +99,10 @@ def cmd_identify(args) -> int:
     warm_up()
     rt = Runtime(backend, catalog, [control, excite, HistoryPlugin(store)], mounts=mounts, realtime=realtime,
                  store=store, name="plugwork")
+    if realtime:  # a real bus: the loop paced to the wall clock, as `plugwork run --realtime`
+        from ..runtime.priority import realtime_thread
+
+        realtime_thread()
     try:
         rt.start()
         used = len(rt.robot.identified)

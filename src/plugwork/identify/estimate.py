@@ -40,11 +40,21 @@ class Dataset:
     tau: np.ndarray
 
     @classmethod
-    def from_log(cls, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float, every: int = 5) -> "Dataset":
-        """Accelerations from consecutive velocities (the plant's own integration step), then
-        one sample in `every`."""
-        a = np.diff(v, axis=0) / dt
-        return cls(q[:-1:every], v[:-1:every], a[::every], tau[:-1:every])
+    def from_log(cls, q: np.ndarray, v: np.ndarray, tau: np.ndarray, stamps: np.ndarray, cycles: np.ndarray,
+                 period: float, every: int = 5) -> "Dataset":
+        """Accelerations from consecutive velocities (one period apart: the drives sample on
+        their own clock), then one sample in `every`. A sample is used only when the cycles
+        before and after it were recorded and on time: around a cycle whose data did not come
+        (the drives held) the torque sent is not the torque applied, and around a late one
+        the robot moved longer under it."""
+        steps, gaps = np.diff(cycles), np.diff(stamps)
+        good = (steps == 1) & (np.abs(gaps - period) < 0.15 * period)
+        # two good intervals on each side: a late cycle disturbs the next one's timing too
+        ok = np.zeros(len(q), dtype=bool)
+        ok[2:-2] = good[:-3] & good[1:-2] & good[2:-1] & good[3:]
+        idx = np.flatnonzero(ok)[::every]
+        a = (v[idx + 1] - v[idx]) / period
+        return cls(q[idx], v[idx], a, tau[idx])
 
     def __len__(self) -> int:
         return len(self.q)
@@ -290,6 +300,17 @@ def _nearest_consistent(theta: np.ndarray) -> np.ndarray:
 
     w, V = np.linalg.eigh(pseudo_inertia(theta))
     return from_pseudo((V * np.maximum(w, 1e-6 * max(w.max(), 1e-9))) @ V.T)
+
+
+def check_fit(result: Identification) -> None:
+    """Refuse a result that would make the model worse on held-out data (bad data: a bus
+    that lost many cycles, a robot pushed during the excitation)."""
+    worse = [k for k, (b, a) in enumerate(zip(result.rms_before, result.rms_after)) if a > b]
+    if worse:
+        raise IdentificationError(
+            "the identified parameters fit the held-out data worse than the model's own on joint(s) "
+            + ", ".join(str(k + 1) for k in worse) + f" (RMS {np.round(result.rms_after[worse], 3).tolist()} against "
+            f"{np.round(result.rms_before[worse], 3).tolist()} N m): nothing was stored; excite again")
 
 
 def identify_payload(robot: RobotModel, data: Dataset) -> Identification:

@@ -9,13 +9,15 @@ from __future__ import annotations
 
 from typing import Callable
 
+import time
+
 import numpy as np
 import pinocchio as pin
 
 from ..errors import IdentificationError
 from ..runtime import ControllerPlugin, Plugin, Runtime
 from ..catalog.units import friction_torque
-from .estimate import Dataset, Identification, identify, identify_payload
+from .estimate import Dataset, Identification, check_fit, identify, identify_payload
 from .excitation import Excitation, Workspace, design_excitation
 
 TRACKING_LIMIT = 0.3  # rad: the excitation stops (and the controller holds) beyond this error
@@ -48,6 +50,10 @@ class ExcitePlugin(Plugin):
         self._ref = excitation.sample(np.arange(steps) * rt.period)
         n = rt.robot.dof
         self.q, self.v, self.tau = np.zeros((steps, n)), np.zeros((steps, n)), np.zeros((steps, n))
+        self.cycles, self.stamps = np.zeros(steps, dtype=np.int64), np.zeros(steps)
+        # a paced loop's samples are as far apart as the wall clock says; an unpaced one's, a period
+        self._clock = time.perf_counter if rt.realtime else (lambda: rt.time)
+        self._period = rt.period
         self.model = rt.robot.dynamics.model
         self.data = self.model.createData()
         self.effort = np.array([j.effort for j in rt.robot.joints])
@@ -82,6 +88,7 @@ class ExcitePlugin(Plugin):
             return
         i = self._i
         self.q[i], self.v[i], self.tau[i] = q, v, tau
+        self.cycles[i], self.stamps[i] = rt.stats.cycles, self._clock()
         self._i += 1
         if self._i == len(self.q):
             self.control.resume(rt)
@@ -92,8 +99,13 @@ class ExcitePlugin(Plugin):
         d = self.excitation.q0 - self._from
         return self._from + s * d, ds / self.APPROACH_S * d, dds / self.APPROACH_S**2 * d
 
-    def dataset(self, period: float) -> Dataset:
-        return Dataset.from_log(self.q[:self._i], self.v[:self._i], self.tau[:self._i], period)
+    @property
+    def progress(self) -> float:
+        return self._i / len(self.q) if self.excitation is not None else 0.0
+
+    def dataset(self) -> Dataset:
+        k = self._i
+        return Dataset.from_log(self.q[:k], self.v[:k], self.tau[:k], self.stamps[:k], self.cycles[:k], self._period)
 
 
 def excite(rt: Runtime, plugin: ExcitePlugin, duration: float, *, seed: int = 0, workspace: Workspace = Workspace(),
@@ -103,21 +115,22 @@ def excite(rt: Runtime, plugin: ExcitePlugin, duration: float, *, seed: int = 0,
     q0 = rt.robot.q_home if start is None else np.asarray(start, float)
     ex = design_excitation(rt.robot, q0, duration, seed=seed, workspace=workspace)
     plugin.begin(rt, ex)
-    steps = len(plugin.q)
     while plugin.active:
         if rt.holding and rt.time - plugin.start > 1.0:
             raise IdentificationError(f"the robot is held ({rt.hold_reason}): identification stopped")
         rt.cycle()
-        if progress is not None and plugin._i % 1000 == 0:
-            progress(plugin._i / steps)
+        if progress is not None and rt.stats.cycles % 1000 == 0:
+            progress(plugin.progress)
     if plugin.aborted:
         raise IdentificationError(f"identification stopped: {plugin.aborted}")
     rt.run(0.2)
-    return plugin.dataset(rt.period)
+    return plugin.dataset()
 
 
 def identify_running(rt: Runtime, plugin: ExcitePlugin, duration: float, *, payload: bool = False, seed: int = 0,
                      workspace: Workspace = Workspace(), start: np.ndarray | None = None,
                      progress: Callable[[float], None] | None = None) -> Identification:
     data = excite(rt, plugin, duration, seed=seed, workspace=workspace, start=start, progress=progress)
-    return identify_payload(rt.robot, data) if payload else identify(rt.robot, data)
+    result = identify_payload(rt.robot, data) if payload else identify(rt.robot, data)
+    check_fit(result)
+    return result
