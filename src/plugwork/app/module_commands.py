@@ -138,7 +138,7 @@ def _plot_fit(result, joints: tuple[str, ...], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     x = np.arange(len(joints))
-    fig, ax = plt.subplots(figsize=(1.2 * len(joints) + 2.5, 3.6))
+    fig, ax = plt.subplots(figsize=(1.2 * len(joints) + 2.5, 4.2))
     ax.bar(x - 0.2, result.rms_before, 0.4, label="model before (catalog or earlier identification)", color="tab:orange")
     ax.bar(x + 0.2, result.rms_after, 0.4, label="identified", color="tab:blue")
     ax.set_xticks(x, joints, rotation=20, fontsize=8)
@@ -146,7 +146,7 @@ def _plot_fit(result, joints: tuple[str, ...], path: Path) -> None:
     ax.set_yscale("log")
     ax.set_title(f"held-out data: {result.rank} parameter directions determined, condition number {result.condition:.0f}",
                  fontsize=9)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -314,25 +314,26 @@ def check_fit(result: Identification) -> None:
 
 
 def identify_payload(robot: RobotModel, data: Dataset) -> Identification:
-    """A load held by the tool, everything else as the model has it (a tool picked up or changed)."""
+    """A load held by the tool, everything else as the model has it (a tool picked up or
+    changed): its bodies, and its joints' friction (identified, else the catalog's; identify
+    the units first on drives that compensate their own friction)."""
     _check_motion(data)
     tool = next((c.tool for c in robot.chains if c.tool), None)
     if tool is None:
         raise IdentificationError("this robot has no end effector to hold a payload")
-    cols = {bodies.name: c for bodies, c in ((robot.bodies.bodies[c.body], c) for c in _columns(robot))}
-    col = cols[tool]
+    col = next(c for c in _columns(robot) if robot.bodies.bodies[c.body].name == tool)
     fit, test = data.split()
     model = robot.dynamics.model
     d = model.createData()
-    viscous = np.array([j.viscous if j.friction_identified else 0.0 for j in robot.joints])
-    coulomb = np.array([j.coulomb if j.friction_identified else 0.0 for j in robot.joints])
+    viscous = np.array([j.viscous for j in robot.joints])
+    coulomb = np.array([j.coulomb for j in robot.joints])
 
     def design(ds: Dataset):
         Yj = _regressor(robot, ds)
         A = Yj[:, 10 * (col.joint - 1):10 * col.joint] @ col.move
         known = np.array([pin.rnea(model, d, ds.q[k], ds.v[k], ds.a[k]) for k in range(len(ds))])
         y = (ds.tau - known - friction_torque(viscous, coulomb, ds.v)).ravel()
-        keep = (np.abs(ds.v) > MIN_SPEED).ravel() if coulomb.any() else np.ones(len(y), bool)
+        keep = (np.abs(ds.v) > MIN_SPEED).ravel()
         return A[keep], y[keep], np.tile(np.arange(model.nv), len(ds))[keep]
 
     A, y, _ = design(fit)
