@@ -267,6 +267,9 @@ def test_identify_through_soem_on_drives_with_their_own_torque_loop(catalog, tmp
         code = main(["identify", "--bus", f"soem:{link.iface}", "--duration", "8", "--store", str(store),
                      "--out", str(tmp_path / "id"), "--json"])
     assert code == 0, capsys.readouterr().err
+    import os
+
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the command left its caller as it found it
     report = json.loads(capsys.readouterr().out)
     assert all(a * 3 <= b for a, b in zip(report["rms_after_nm"], report["rms_before_nm"])), (
         report["rms_before_nm"], report["rms_after_nm"], report["samples"])

@@ -227,3 +227,19 @@ def test_a_change_is_described_by_slave_and_port(catalog):
     assert describe_change(before, pulled, name) == "slave 4 (link_straight, serial 1004) port 2: link down, 4 slaves gone"
     assert describe_change(pulled, before, name) == "slave 4 (link_straight, serial 1004) port 2: link up, 4 slaves more"
     assert describe_change(before, before) == "the same slaves, changed registers"
+
+
+def test_a_realtime_block_leaves_the_thread_as_it_found_it():
+    """Commands run in-process (tests, notebooks) must not leave their caller real-time."""
+    import os
+    import sys
+
+    from plugwork.runtime.priority import realtime
+
+    policy, interval = os.sched_getscheduler(0), sys.getswitchinterval()
+    with realtime() as granted:
+        assert os.sched_getscheduler(0) == (os.SCHED_FIFO if granted else policy)
+        assert sys.getswitchinterval() < interval
+    assert os.sched_getscheduler(0) == policy and sys.getswitchinterval() == interval
+    with realtime(False) as granted:
+        assert not granted and os.sched_getscheduler(0) == policy

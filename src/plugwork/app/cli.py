@@ -229,16 +229,15 @@ def cmd_run(args) -> int:
     # the rig after each event is built before the loop starts: a person bolts a module on
     # in no time, and building it must not stall a loop paced to the wall clock
     changes = _prepared(backend, events) if events else []
-    if args.realtime:
-        from ..runtime.priority import realtime_thread
+    from ..runtime.priority import realtime
 
-        realtime_thread()
-    rt.start()
     try:
-        for (t, _, _), apply in zip(events, changes):
-            rt.run(max(0.0, t - rt.time))
-            apply()
-        rt.run(max(0.0, args.duration - rt.time))
+        with realtime(args.realtime):
+            rt.start()
+            for (t, _, _), apply in zip(events, changes):
+                rt.run(max(0.0, t - rt.time))
+                apply()
+            rt.run(max(0.0, args.duration - rt.time))
     finally:
         rt.stop()
         if hasattr(backend, "close"):

@@ -86,6 +86,7 @@ def cmd_identify(args) -> int:
     from ..documents import ensure_folder, write_all
     from ..identify import ExcitePlugin, identify_running
     from ..runtime import ControllerPlugin, HistoryPlugin, Runtime
+    from ..runtime.priority import realtime as realtime_priority
 
     phase, fraction = _progress(not args.json)
     catalog = load_catalog(args.catalog or ())
@@ -99,19 +100,18 @@ def cmd_identify(args) -> int:
     warm_up()
     rt = Runtime(backend, catalog, [control, excite, HistoryPlugin(store)], mounts=mounts, realtime=realtime,
                  store=store, name="plugwork")
-    if realtime:  # a real bus: the loop paced to the wall clock, as `plugwork run --realtime`
-        from ..runtime.priority import realtime_thread
-
-        realtime_thread()
     try:
-        rt.start()
-        used = len(rt.robot.identified)
-        phase(f"{rt.robot.dof}-DOF robot, {len(rt.robot.modules.modules)} units"
-              + (f" ({used} with identified parameters already: the prior)" if used else ""))
-        what = "the payload" if args.payload else "every unit's friction and inertias"
-        phase(f"exciting for {args.duration:g} s about the home pose to identify {what}")
-        rt.run(0.2)
-        result = identify_running(rt, excite, args.duration, payload=args.payload, seed=args.seed, progress=fraction)
+        # a real bus: the loop paced to the wall clock at real-time priority, as `run --realtime`
+        with realtime_priority(realtime):
+            rt.start()
+            used = len(rt.robot.identified)
+            phase(f"{rt.robot.dof}-DOF robot, {len(rt.robot.modules.modules)} units"
+                  + (f" ({used} with identified parameters already: the prior)" if used else ""))
+            what = "the payload" if args.payload else "every unit's friction and inertias"
+            phase(f"exciting for {args.duration:g} s about the home pose to identify {what}")
+            rt.run(0.2)
+            result = identify_running(rt, excite, args.duration, payload=args.payload, seed=args.seed,
+                                      progress=fraction)
         label = rt.reconfigurations[-1].folder.name if rt.reconfigurations[-1].folder else f"plugwork v{rt.version:03d}"
         store.identified(label, "payload" if args.payload else "full", result.units.values(), result.summary())
     finally:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import logging
 import os
 import sys
+from contextlib import contextmanager
+from typing import Iterator
 
 log = logging.getLogger("plugwork.runtime")
 
@@ -28,6 +30,31 @@ def realtime_thread() -> bool:
     except (AttributeError, PermissionError, OSError) as e:
         log.warning("the loop runs without real-time priority (%s): its period may stretch under load", e)
         return False
+
+
+@contextmanager
+def realtime(enabled: bool = True) -> Iterator[bool]:
+    """`realtime_thread()` for a block, then the calling thread's scheduling and the switch
+    interval as they were: a command run in-process (from tests, a notebook) must not leave
+    its caller real-time, whose children would then starve the kernel's own threads (fsync
+    that waits for writeback that never runs)."""
+    if not enabled:
+        yield False
+        return
+    interval = sys.getswitchinterval()
+    try:
+        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    except (AttributeError, OSError):
+        policy = param = None
+    try:
+        yield realtime_thread()
+    finally:
+        sys.setswitchinterval(interval)
+        if policy is not None:
+            try:
+                os.sched_setscheduler(0, policy, param)
+            except (PermissionError, OSError):
+                pass
 
 
 def worker_thread() -> None:
