@@ -234,12 +234,12 @@ def test_a_realtime_block_leaves_the_thread_as_it_found_it():
     import os
     import sys
 
-    from plugwork.runtime.priority import realtime
+    from plugwork.runtime.priority import SWITCH_INTERVAL_S, realtime
 
     policy, interval = os.sched_getscheduler(0), sys.getswitchinterval()
     with realtime() as granted:
         assert os.sched_getscheduler(0) == (os.SCHED_FIFO if granted else policy)
-        assert sys.getswitchinterval() < interval
+        assert sys.getswitchinterval() == SWITCH_INTERVAL_S
     assert os.sched_getscheduler(0) == policy and sys.getswitchinterval() == interval
     with realtime(False) as granted:
         assert not granted and os.sched_getscheduler(0) == policy
