@@ -239,7 +239,7 @@ def test_a_realtime_block_leaves_the_thread_as_it_found_it():
     policy, interval = os.sched_getscheduler(0), sys.getswitchinterval()
     with realtime() as granted:
         assert os.sched_getscheduler(0) == (os.SCHED_FIFO if granted else policy)
-        assert sys.getswitchinterval() == SWITCH_INTERVAL_S
+        assert sys.getswitchinterval() == pytest.approx(SWITCH_INTERVAL_S)
     assert os.sched_getscheduler(0) == policy and sys.getswitchinterval() == interval
     with realtime(False) as granted:
         assert not granted and os.sched_getscheduler(0) == policy
