@@ -239,7 +239,8 @@ def test_a_realtime_block_leaves_the_thread_as_it_found_it():
     policy, interval = os.sched_getscheduler(0), sys.getswitchinterval()
     with realtime() as granted:
         assert os.sched_getscheduler(0) == (os.SCHED_FIFO if granted else policy)
-        assert sys.getswitchinterval() == pytest.approx(SWITCH_INTERVAL_S)
-    assert os.sched_getscheduler(0) == policy and sys.getswitchinterval() == interval
+        assert sys.getswitchinterval() == pytest.approx(SWITCH_INTERVAL_S, abs=2e-6)
+    # (the interpreter keeps the interval in whole microseconds)
+    assert os.sched_getscheduler(0) == policy and sys.getswitchinterval() == pytest.approx(interval, abs=2e-6)
     with realtime(False) as granted:
         assert not granted and os.sched_getscheduler(0) == policy
