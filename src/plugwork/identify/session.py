@@ -7,16 +7,15 @@ the trajectory ends the controller takes over again where the robot stopped.
 
 from __future__ import annotations
 
-from typing import Callable
-
 import time
+from typing import Callable
 
 import numpy as np
 import pinocchio as pin
 
+from ..catalog.units import friction_torque
 from ..errors import IdentificationError
 from ..runtime import ControllerPlugin, Plugin, Runtime
-from ..catalog.units import friction_torque
 from .estimate import Dataset, Identification, check_fit, identify, identify_payload
 from .excitation import Excitation, Workspace, design_excitation
 
@@ -27,13 +26,12 @@ class ExcitePlugin(Plugin):
     """Runs after the controller plugin; while active, its torque replaces the controller's."""
 
     STIFFNESS, DAMPING = 900.0, 60.0  # 1/s², 1/s: joint gains, times the mass matrix
+    APPROACH_S = 3.0  # to the excitation's start pose, not recorded
 
     def __init__(self, control: ControllerPlugin) -> None:
         self.control = control
         self.excitation: Excitation | None = None
         self.aborted = ""
-
-    APPROACH_S = 3.0  # to the excitation's start pose, not recorded
 
     @property
     def active(self) -> bool:

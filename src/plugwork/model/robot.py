@@ -10,9 +10,9 @@ import numpy as np
 
 from ..bus.snapshot import BusSnapshot
 from ..catalog import Catalog, Identifier, ModuleTree, group_modules
+from ..catalog.units import UnitParameters
 from ..topology import NetworkTree, reconstruct
 from .bodies import BodyTree, Chain, build_body_tree
-from ..catalog.units import UnitParameters
 from .dynamics import Dynamics
 from .identified import apply_units
 from .naming import name_modules
