@@ -103,3 +103,17 @@ def test_sim_prints_figures_and_plots(capsys, tmp_path):
 def test_sim_rejects_a_malformed_target(capsys):
     code, _, err = run(capsys, "sim", "--example", "arm4_pen", "--target", "1,2", "--duration", "0.1")
     assert code == 2 and "--target: expected 3 or 6 comma-separated numbers" in err
+
+
+def test_discover_imports_neither_numba_nor_mujoco(tmp_path):
+    """A command imports what it needs: listing the benchmarks' names in the parser must not
+    import what they measure (the controller's numba kernels, MuJoCo, matplotlib)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from plugwork.app.cli import main; "
+            "assert main(['discover', '--example', 'arm5_pen', '--out', sys.argv[1]]) == 0; "
+            "print(sorted(m for m in ('numba', 'mujoco', 'matplotlib', 'plugwork.control') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"
+    assert (tmp_path / "current" / "robot.urdf").is_file()

@@ -282,16 +282,22 @@ def test_infeasible_limits_fall_back_to_gravity_compensation(robots):
 
 
 def test_solver_failure_and_bad_state_never_escape(robots, monkeypatch):
-    import plugwork.control.qp as qp
+    import ctypes
+
+    import plugwork.control.core as core
 
     robot = robots["arm5_pen"]
     controller = Controller(robot)
-    real = qp.daqp.solve
-    monkeypatch.setattr(qp.daqp, "solve", lambda *a, **k: (np.zeros(5), 0.0, -3, {}))
-    tau = controller.step(robot.q_home, np.zeros(5))
-    assert controller.status.mode == "fallback" and "exit flag -3" in controller.status.reason
+
+    @ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p)
+    def failing_daqp(result, problem, settings):  # DAQP's entry, as if it gave up: exit flag -3
+        ctypes.c_int.from_address(result + 4 * core.EXITFLAG_INT).value = -3
+
+    with monkeypatch.context() as m:
+        m.setattr(core, "QUADPROG", ctypes.cast(failing_daqp, ctypes.c_void_p).value)
+        tau = controller.step(robot.q_home, np.zeros(5))
+    assert controller.status.mode == "fallback" and controller.status.reason == "level 1: QP failed (DAQP exit flag -3)"
     np.testing.assert_allclose(tau, robot.dynamics.gravity(robot.q_home))
-    monkeypatch.setattr(qp.daqp, "solve", real)
     tau = controller.step(np.full(5, np.nan), np.zeros(5))
     assert controller.status.mode == "fallback" and np.all(np.isfinite(tau))
     controller.step(robot.q_home, np.zeros(5))
@@ -330,3 +336,47 @@ def test_torques_equal_the_recording_made_before_identification_existed(robots):
                 c.track(f, c.reference(f).pose[:3, 3] + off, np.zeros(3), np.zeros(3))
             np.testing.assert_allclose(c.step(q, v), tau, rtol=0, atol=1e-9, err_msg=name)
             np.testing.assert_allclose(c.gravity_compensation(q, v, 2.0), g, rtol=0, atol=1e-9, err_msg=name)
+
+
+def _stacks():
+    from plugwork.control import Posture
+
+    cart = PAPER_STACK.levels[0][0]
+    posture = PAPER_STACK.levels[1][0]
+    return {
+        "paper": PAPER_STACK,
+        "cartesian only": StackSpec(levels=PAPER_STACK.levels[:1]),
+        "two tasks on one level": StackSpec(levels=((cart, posture.model_copy(update={"stiffness": 5.0})),)),
+        "fixed desired mass, full pose": StackSpec(levels=(
+            (cart.model_copy(update={"desired_mass": (3.0,) * 3 + (0.1,) * 3, "stiffness": (800.0,) * 3 + (10.0,) * 3}),),
+            (posture,))),
+        "three levels, torque limits only": StackSpec(
+            levels=((cart.model_copy(update={"stiffness": (1000.0, 1000.0, 1000.0, 0, 0, 0)}),),
+                    (cart.model_copy(update={"stiffness": (0, 0, 0, 30.0, 30.0, 0)}),), (Posture(task="posture"),)),
+            constraints=("joint_torque",)),
+    }
+
+
+@pytest.mark.parametrize("stack", list(_stacks()))
+def test_the_compiled_step_computes_what_the_python_one_says(robots, stack):
+    """control.core's one compiled call against Controller.problem + qp.solve_levels (the
+    readable statement of the same step), on random states of every example: equal to 1e-9."""
+    spec = _stacks()[stack]
+    rng = np.random.default_rng(3)
+    compared = 0
+    for name, robot in robots.items():
+        c = Controller(robot, spec)
+        lower, upper = np.array([j.lower for j in robot.joints]), np.array([j.upper for j in robot.joints])
+        for _ in range(15):
+            q = rng.uniform(0.7 * lower, 0.7 * upper)
+            v = rng.uniform(-0.5, 0.5, robot.dof)
+            for f in c.frames:
+                c.track(f, c.reference(f).pose[:3, 3] + rng.uniform(-0.02, 0.02, 3), rng.uniform(-0.1, 0.1, 3),
+                        rng.uniform(-1, 1, 3))
+            compiled, why = c._solve(q, v)
+            python, why_python = c.solve_in_python(q, v)
+            assert (compiled is None) == (python is None) and why == why_python, (name, why, why_python)
+            if python is not None:
+                np.testing.assert_allclose(compiled, python, rtol=0, atol=1e-9, err_msg=name)
+                compared += 1
+    assert compared >= 60

@@ -517,7 +517,7 @@ from plugwork.bus.backends import read_assembly
 from plugwork.catalog import load_catalog
 from plugwork.documents import next_version_number
 from plugwork.examples import load_example
-from plugwork.runtime.reconfigure import rebuild
+from plugwork.runtime.reconfigure import publish, rebuild
 out, catalog = Path(sys.argv[1]), load_catalog()
 readings = [read_assembly(load_example(n), catalog) for n in ("arm4_pen", "arm5_pen")]
 print("ready", flush=True)
@@ -525,7 +525,7 @@ k = 0
 while True:  # one reconfiguration after another, as the runtime makes them, until killed
     r = readings[k % 2]
     k += 1
-    rebuild(r.snapshot, catalog, r.mounts, out, next_version_number(out), r.label)
+    publish(rebuild(r.snapshot, catalog, r.mounts, r.label), out, next_version_number(out))
 """
 
 

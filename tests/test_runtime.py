@@ -244,3 +244,29 @@ def test_a_realtime_block_leaves_the_thread_as_it_found_it():
     assert os.sched_getscheduler(0) == policy and sys.getswitchinterval() == pytest.approx(interval, abs=2e-6)
     with realtime(False) as granted:
         assert not granted and os.sched_getscheduler(0) == policy
+
+
+def test_a_hot_plug_creates_one_pinocchio_data(catalog, tmp_path, monkeypatch):
+    """The controller and every loop-thread plugin share the model's one Data: a Data grows
+    as DOF³, and a hot-plug must not hold several of them."""
+    import pinocchio as pin
+
+    from plugwork.drawing import TeachPlugin
+    from plugwork.service.motion import MotionPlugin
+
+    created = []
+    real = pin.Model.createData
+    monkeypatch.setattr(pin.Model, "createData", lambda model: created.append(model) or real(model))
+    control = ControllerPlugin(PAPER_STACK)
+    teach, motion = TeachPlugin(control), MotionPlugin(control)
+    rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig())
+    rt = Runtime(rig, catalog, [teach, motion, control], out=tmp_path).start()
+    teach.begin(rt)
+    first = rt.robot.dynamics.model
+    rig.insert("extra", "joint_elbow_m", "fore_link", "output")  # the rig makes its own (true) model too
+    until_reconfigured(rt, 1)
+    teach.begin(rt)
+    rt.run(0.05)
+    assert rt.robot.dof == 5
+    assert [sum(m is mine for m in created) for mine in (first, rt.robot.dynamics.model)] == [1, 1]
+    assert control.controller.data is rt.robot.dynamics.data is teach.data is motion.data

@@ -347,9 +347,9 @@ def cmd_catalog(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from ..bench import BENCHMARKS
+    from ..bench import run
 
-    figures = BENCHMARKS[args.name](args)
+    figures = run(args.name, args)
     if args.json:
         print(json.dumps({k: v for k, (v, _) in figures.items()}))
     else:
@@ -398,7 +398,7 @@ MIN_RATE_HZ, MAX_RATE_HZ = 10.0, 10_000.0
 
 
 def parser() -> argparse.ArgumentParser:
-    from ..bench import BENCHMARKS
+    from ..bench import NAMES
 
     top = _Parser(prog="plugwork", description="Plug-and-work modular robots without ROS.")
     top.add_argument("--catalog", action="append", metavar="DIR", help="catalog folder layered over the default (repeatable)")
@@ -522,7 +522,7 @@ def parser() -> argparse.ArgumentParser:
     add_parsers(sub, _scan_timeout, _drive_loop)
 
     p = sub.add_parser("bench", help="run a benchmark and print its figures")
-    p.add_argument("name", choices=sorted(BENCHMARKS))
+    p.add_argument("name", choices=NAMES)
     p.add_argument("--json", action="store_true", help="one JSON object instead of key: value lines")
     p.add_argument("--repeat", type=count(0, 10_000), default=0, help="repetitions (0: the benchmark's default)")
     p.add_argument("--case", help="faults: one case only (loss, hotplug, cable, power, frames, changes, unknown)")

@@ -1,12 +1,15 @@
-"""Benchmarks behind `plugwork bench NAME`: each returns {key: (value, unit)}."""
+"""Benchmarks behind `plugwork bench NAME`: each returns {key: (value, unit)}.
 
-from .app import bench_app
-from .control import bench_control
-from .ethercat import bench_ethercat
-from .faults import bench_faults
-from .identify import bench_identify
-from .model import bench_model
-from .reconfigure import bench_reconfigure
+Imported only when one runs: the command line lists their names without importing what
+they measure (the controller, numba, MuJoCo), which would cost every command ~0.2 s.
+"""
 
-BENCHMARKS = {"app": bench_app, "model": bench_model, "control": bench_control, "reconfigure": bench_reconfigure, "ethercat": bench_ethercat,
-              "faults": bench_faults, "identify": bench_identify}
+from __future__ import annotations
+
+from importlib import import_module
+
+NAMES = ("app", "control", "ethercat", "faults", "identify", "model", "reconfigure")
+
+
+def run(name: str, args) -> dict[str, tuple[float, str]]:
+    return getattr(import_module(f".{name}", __name__), f"bench_{name}")(args)

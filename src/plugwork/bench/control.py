@@ -21,7 +21,8 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def _raw_pinocchio(controller: Controller, q, v) -> float:
-    """The Pinocchio calls one controller step makes, without anything around them."""
+    """The Pinocchio calls one controller step makes (each frame's Jacobian, acceleration and
+    pose read out), without anything around them."""
     model, data = controller.model, controller.data
     frames = [t.frame_id for t in controller.cartesian_tasks]
 
@@ -31,13 +32,15 @@ def _raw_pinocchio(controller: Controller, q, v) -> float:
         pin.computeMinverse(model, data, q)
         for fid in frames:
             pin.getFrameJacobian(model, data, fid, _LWA)
-            pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
+            pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+            data.oMf[fid].homogeneous
 
     return per_call_seconds(calls, 2000)
 
 
 def _qp_only(controller: Controller, q, v) -> float:
-    """The DAQP levels alone, on the problem of this state."""
+    """The DAQP levels alone, on the problem of this state (through DAQP's Python entry:
+    what a step without plugwork's own work around the solver would pay)."""
     p = controller.problem(q, v)
     tol = controller.spec.priority_tolerance
     return per_call_seconds(lambda: solve_levels(p.rows, p.accel_rows, p.lower, p.upper, tol), 2000)
@@ -60,7 +63,10 @@ def bench_control(args) -> dict[str, tuple[float, str]]:
         out[f"step_us_median_{key}"] = (float(np.median(log.step_s) * 1e6), "us")
         out[f"step_us_p99_{key}"] = (float(np.percentile(log.step_s, 99) * 1e6), "us")
         out[f"real_time_factor_{key}"] = (log.real_time_factor, "x")
-        out[f"pinocchio_us_{key}"] = (_raw_pinocchio(controller, q, v) * 1e6, "us")
-        out[f"qp_us_{key}"] = (_qp_only(controller, q, v) * 1e6, "us")
+        pinocchio, qp = _raw_pinocchio(controller, q, v) * 1e6, _qp_only(controller, q, v) * 1e6
+        out[f"pinocchio_us_{key}"] = (pinocchio, "us")
+        out[f"qp_us_{key}"] = (qp, "us")
+        out[f"floor_us_{key}"] = (pinocchio + qp, "us (the step's Pinocchio calls and DAQP solves, made alone)")
+        out[f"step_over_floor_{key}"] = (out[f"step_us_median_{key}"][0] / (pinocchio + qp), "x")
         out[f"fallbacks_{key}"] = (float(log.fallback.sum()), "steps")
     return out

@@ -12,7 +12,7 @@ import yaml
 
 from ..app.netns import emulated_link, skip_reason
 from ..bus.random_assembly import random_assembly_of_size
-from ..bus.soem import SoemBackend, measure_roundtrip, read_soem
+from ..bus.soem import SoemBackend, measure_config_init, measure_roundtrip, read_soem
 from ..catalog import load_catalog
 from ..errors import PlugworkError
 
@@ -37,6 +37,8 @@ def bench_ethercat(args) -> dict[str, tuple[float, str]]:
                 if len(snapshot.slaves) != n:
                     raise PlugworkError(f"bench ethercat: {len(snapshot.slaves)} slaves read, {n} on the bus")
             out[f"discovery_ms_{n}"] = (statistics.median(samples) * 1e3, "ms (two readings that agree)")
+            out[f"config_init_ms_{n}"] = (float(np.median(measure_config_init(link.iface, repeat))) * 1e3,
+                                          "ms (SOEM's enumeration alone)")
         link.send("load " + str(Path(tmp) / "tree4.yaml"))
     for plant, suffix in ((False, ""), (True, "_plant")):
         with emulated_link("--example", "arm7_gripper", *(["--plant", "mujoco"] if plant else [])) as link:

@@ -121,6 +121,7 @@ def _robot(example: str, catalog: Catalog | LiveCatalog, *emulator_args: str, ri
 
 def _files(robot: Robot, catalog: Catalog) -> str:
     """'whole' when every model version written during the case loads and is its own."""
+    robot.rt.files_written()
     out = robot.rt.out
     for folder in sorted(p for p in out.iterdir() if p.name.startswith("v")):
         try:
@@ -307,6 +308,7 @@ def case_changes(catalog: Catalog) -> Figures:
 
 
 def _matches(robot: Robot, assembly: Assembly, catalog: Catalog) -> str:
+    robot.rt.files_written()
     current = (robot.rt.out / "current" / "snapshot.json").read_text()
     from ..bus.snapshot import BusSnapshot
 

@@ -15,7 +15,7 @@ from ..bus.virtual import build_virtual_bus
 from ..catalog import load_catalog
 from ..examples import load_example
 from ..model import build_robot
-from .timing import median_seconds, per_call_seconds
+from .timing import interleaved_ratio, median_seconds
 
 
 def bench_model(args) -> dict[str, tuple[float, str]]:
@@ -41,12 +41,11 @@ def bench_model(args) -> dict[str, tuple[float, str]]:
     q, v, a = (rng.uniform(-1, 1, dyn.nv) for _ in range(3))
     model, data = dyn.model, dyn.data
     rnea = pin.rnea
-    raw = per_call_seconds(lambda: rnea(model, data, q, v, a), 20000)
-    facade = per_call_seconds(lambda: dyn.rnea(q, v, a), 20000)
+    facade, raw = interleaved_ratio(lambda: dyn.rnea(q, v, a), lambda: rnea(model, data, q, v, a), 5000)
     return {
         "model_ms_arm5_warm": (arm5_s * 1e3, "ms"),
         "model_ms_tree100_warm": (tree_s * 1e3, "ms"),
         "discover_cold_s": (sorted(cold)[1], "s"),
-        "rnea_ratio_to_pinocchio": (facade / raw, "x"),
+        "rnea_ratio_to_pinocchio": (facade / raw, "x (rounds interleaved)"),
         "rnea_us_pinocchio": (raw * 1e6, "us"),
     }

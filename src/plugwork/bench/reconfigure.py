@@ -7,33 +7,61 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
-from ..bus.assembly import Mounted, plugged, unplugged
-from ..catalog import load_catalog
+from ..bus.assembly import Assembly, Mounted, plugged, unplugged
+from ..bus.random_assembly import random_assembly_of_size
+from ..bus.virtual import build_virtual_bus
+from ..catalog import Catalog, load_catalog
 from ..control import PAPER_STACK
 from ..control.controller import warm_up
 from ..examples import load_example
+from ..model import build_robot
 from ..runtime import ControllerPlugin, Runtime
 from ..sim.rig import VirtualRig
+from .timing import median_seconds
 
 PHASES = ("read", "discover", "model", "write", "reshape", "total")
 
 
-def _reconfigure(catalog, assembly, insert, out: Path, repeat: int) -> dict[str, float]:
-    """Median phase times of `repeat` hot-plug insertions into a running robot."""
-    samples: dict[str, list[float]] = {k: [] for k in PHASES}
-    for i in range(repeat):
-        rig = VirtualRig(assembly, catalog)
-        rt = Runtime(rig, catalog, [ControllerPlugin(PAPER_STACK)], out=out / f"run{i}").start()
-        rt.run(0.05)
-        rig.insert(*insert)
-        while len(rt.reconfigurations) < 2:
-            rt.cycle()
-        rec = rt.reconfigurations[-1]
-        assert rec.ok, rec.reason
-        for k in PHASES:
-            samples[k].append(rec.phases_ms[k])
+def _reconfigure(catalog, assembly, change, out: Path, repeat: int, how: str = "insert") -> dict[str, float]:
+    """Median phase times of `repeat` hot-plugs (insertions or plugs) into a running robot,
+    and how many Pinocchio Data each made for the runtime's model."""
+    samples: dict[str, list[float]] = {k: [] for k in (*PHASES, "data")}
+    real = pin.Model.createData
+    made: list = []
+    pin.Model.createData = lambda model: made.append(model) or real(model)
+    try:
+        for i in range(repeat):
+            rig = VirtualRig(assembly, catalog)
+            rt = Runtime(rig, catalog, [ControllerPlugin(PAPER_STACK)], out=out / f"run{i}").start()
+            rt.run(0.05)
+            getattr(rig, how)(*change)
+            while len(rt.reconfigurations) < 2:
+                rt.cycle()
+            rec = rt.reconfigurations[-1]
+            assert rec.ok, rec.reason
+            for k in PHASES:
+                samples[k].append(rec.phases_ms[k])
+            samples["data"].append(sum(m is rt.robot.dynamics.model for m in made))
+            made.clear()
+    finally:
+        pin.Model.createData = real
     return {k: statistics.median(v) for k, v in samples.items()}
+
+
+def _free_joint_connector(catalog: Catalog, assembly: Assembly, module: str) -> tuple[str, str]:
+    """A free output connector of the assembly that `module` mates with (the last one found)."""
+    desc = catalog.by_name(module)
+    used = {(m.parent, m.connector) for m in assembly.modules}
+    found = None
+    for m in assembly.modules:
+        for c in catalog.by_name(m.module).outputs:
+            if (m.name, c.name) not in used and c.mates_with(desc.input):
+                found = (m.name, c.name)
+    if found is None:
+        raise RuntimeError(f"no free connector for {module} on {assembly.name}")
+    return found
 
 
 def _jitter(catalog, seconds: float) -> tuple[float, float, int]:
@@ -60,6 +88,16 @@ def bench_reconfigure(args) -> dict[str, tuple[float, str]]:
     for k in PHASES[:-1]:
         out[f"reconfigure_ms_4to5_{k}"] = (arm4[k], "ms")
     out["reconfigure_ms_arm7"] = (arm7["total"], "ms")
+    out["data_per_hotplug"] = (max(arm4["data"], arm7["data"]), "Pinocchio Data made for the new model")
+    tree100 = random_assembly_of_size(catalog, 100)
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = _reconfigure(catalog, tree100, ("extra", "joint_elbow_m", *_free_joint_connector(catalog, tree100, "joint_elbow_m")),
+                            Path(tmp), max(3, repeat // 3), how="plug")
+    snapshot = build_virtual_bus(tree100, catalog).snapshot()
+    model_ms = median_seconds(lambda: build_robot(snapshot, catalog), max(5, repeat)) * 1e3
+    out["reconfigure_ms_tree100"] = (tree["total"], "ms (a joint plugged into a 100-slave tree)")
+    out["model_ms_tree100_warm"] = (model_ms, "ms (snapshot -> model, the same tree before the plug)")
+    out["reconfigure_over_model_tree100"] = (tree["total"] / model_ms, "x")
     out["watch_period_ms"] = (1000.0 / 5.0, "ms")
     p99, median, overruns = _jitter(catalog, 2.0)
     out["loop_jitter_us_p99"] = (p99, "us")

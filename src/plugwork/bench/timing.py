@@ -28,3 +28,19 @@ def per_call_seconds(fn: Callable[[], object], calls: int, rounds: int = 7) -> f
             fn()
         samples.append((time.perf_counter() - t0) / calls)
     return statistics.median(samples)
+
+
+def interleaved_ratio(fn: Callable[[], object], base: Callable[[], object], calls: int,
+                      rounds: int = 15) -> tuple[float, float]:
+    """Per-call seconds of `fn` and of `base`, their rounds alternating so that a machine that
+    speeds up or slows down during the run affects both alike (one after the other, the
+    slower could measure faster)."""
+    fn(), base()
+    a, b = [], []
+    for _ in range(rounds):
+        for f, out in ((fn, a), (base, b)):
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                f()
+            out.append((time.perf_counter() - t0) / calls)
+    return statistics.median(a), statistics.median(b)

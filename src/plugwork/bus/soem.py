@@ -340,3 +340,21 @@ def measure_roundtrip(backend: SoemBackend, cycles: int) -> np.ndarray:
         backend.advance()
         out[k] = clock() - t0
     return out
+
+
+def measure_config_init(ifname: str, times: int) -> np.ndarray:
+    """Seconds of SOEM's enumeration (`config_init`) alone, `times` times on one open master:
+    the master's opening and plugwork's own register reads are not in it."""
+    _configure_soem()
+    master = _open(ifname)
+    out = np.empty(times)
+    try:
+        for k in range(times):
+            t0 = time.perf_counter()
+            found = master.config_init()
+            out[k] = time.perf_counter() - t0
+            if found <= 0:
+                raise SoemError(f"{ifname}: no slave answered SOEM's enumeration")
+    finally:
+        master.close()
+    return out

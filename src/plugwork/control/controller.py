@@ -9,8 +9,9 @@ import pinocchio as pin
 
 from ..catalog.units import friction_torque
 from ..model.robot import RobotModel
+from . import core
 from .limits import JointLimits
-from .qp import solve_levels
+from .qp import level_failure, solve_levels
 from .stack import PAPER_STACK, CartesianImpedance, ControlError, StackSpec
 from .tasks import CartesianTask, PostureTask, Reference
 
@@ -31,8 +32,14 @@ class Problem:
     nle: np.ndarray  # n(q, q̇): τ = δτ + n
 
 
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
 class Controller:
-    """Bind a stack spec to a robot model; `reshape` rebinds it to a new one, gains untouched."""
+    """Bind a stack spec to a robot model; `reshape` rebinds it to a new one, gains untouched.
+
+    A step is Pinocchio's calls and one compiled call (control.core); `problem` and
+    qp.solve_levels say the same in plain Python, for reading and for tests."""
 
     def __init__(self, robot: RobotModel, spec: StackSpec = PAPER_STACK, *, period: float = 0.001) -> None:
         self.spec = spec
@@ -51,38 +58,81 @@ class Controller:
         start = robot.q_home if q is None else q
         self.robot = robot
         self.model = model
-        self.data = model.createData()
+        self.data = robot.dynamics.data  # the loop thread's one Data of this model
         self.limits = JointLimits.of(robot, self.spec)
         # friction feedforward for the joints whose friction was identified on their unit
         known = np.array([j.friction_identified for j in robot.joints], dtype=bool)
         self._friction = (np.where(known, [j.viscous for j in robot.joints], 0.0),
                           np.where(known, [j.coulomb for j in robot.joints], 0.0)) if known.any() else None
         self._effort_check = self.limits.effort * (1 + 1e-9)
-        self.levels: list[list] = []
         tips = [c.tip for c in robot.chains]
+        self.levels: list[list] = []
         for i, level in enumerate(self.spec.levels, start=1):
             bound = []
             for task in level:
                 if isinstance(task, CartesianImpedance):
-                    frames = tips if task.frame == "ee_*" else [task.frame]
-                    for f in frames:
+                    for f in (tips if task.frame == "ee_*" else [task.frame]):
                         if not model.existFrame(f):
                             raise ControlError(f"level {i}: no frame {f!r} on this robot; chain tips are {tips}")
                         bound.append(CartesianTask(task, f, model.getFrameId(f)))
                 else:
                     bound.append(PostureTask(task, start))
             self.levels.append(bound)
-        self._tasks_by_frame: dict[str, list[CartesianTask]] = {}
-        for t in self.cartesian_tasks:
-            self._tasks_by_frame.setdefault(t.frame, []).append(t)
+        # the references live in two stacked arrays that the compiled step reads; each task's
+        # Reference is a view of its rows, so every change of a reference is made in place
+        n_cart = len(self.cartesian_tasks)
+        self._ref_pose, self._ref_motion = np.zeros((n_cart, 4, 4)), np.zeros((n_cart, 2, 6))
+        for k, t in enumerate(self.cartesian_tasks):
+            t.reference = Reference(self._ref_pose[k], self._ref_motion[k, 0], self._ref_motion[k, 1])
+        self._buffers = core.Buffers.of(n_cart, model.nv)
+        self._pack()
         self.hold(start)
-        self._solve(start, np.zeros(model.nv))  # compiles (or loads) the kernels before the loop runs
+        if not core.step.signatures:  # compiles (or loads) the step once per process, before a loop runs
+            self._solve(start, np.zeros(model.nv))
+
+    def _pack(self) -> None:
+        """The stack's constants as the compiled step reads them (again after a change of gains)."""
+        tasks = self.cartesian_tasks
+        self._tasks_by_frame: dict[str, list[CartesianTask]] = {}
+        for t in tasks:
+            self._tasks_by_frame.setdefault(t.frame, []).append(t)
+        self._frame_ids = [t.frame_id for t in tasks]
+        cart_f, cart_i = np.zeros((len(tasks), 3, 6)), np.zeros((len(tasks), 9), np.int64)
+        for k, t in enumerate(tasks):
+            m = len(t.select)
+            cart_f[k, 0, :m], cart_f[k, 1, :m], cart_f[k, 2, :m] = t.k, t.gain_d, t.gain_k
+            cart_i[k, :m], cart_i[k, 6:] = t.select, (m, t.free_twist, t.task_mass)
+        postures = [t for level in self.levels for t in level if isinstance(t, PostureTask)]
+        targets = np.array([t.target for t in postures], float).reshape(len(postures), len(self.robot.joints))
+        for k, t in enumerate(postures):
+            t.target = targets[k]  # a view: set_posture writes in place
+        kinds, index, offsets = [], [], [0]
+        for level in self.levels:
+            for t in level:
+                kinds.append(core.CARTESIAN if isinstance(t, CartesianTask) else core.POSTURE)
+                index.append(tasks.index(t) if isinstance(t, CartesianTask) else postures.index(t))
+            offsets.append(len(kinds))
+        lim, j = self.limits, self.robot.joints
+        viscous, coulomb = self._friction if self._friction is not None else (np.zeros(len(j)), np.zeros(len(j)))
+        self._constants = (
+            cart_f, cart_i, np.array([t.spec.damping_ratio for t in tasks], float),
+            self._ref_pose, self._ref_motion,
+            targets,
+            np.array([(t.spec.stiffness, t.spec.damping_ratio) for t in postures], float).reshape(len(postures), 2),
+            np.array([len(self.levels), *offsets, *kinds, *index], np.int64),
+            np.array([lim.effort, lim.lower, lim.upper, lim.velocity, lim.acceleration, viscous, coulomb]),
+            np.array([lim.use_position, lim.use_velocity, lim.use_acceleration, lim.use_torque,
+                      self._friction is not None], np.int64),
+        )
 
     def hold(self, q: np.ndarray) -> None:
         """Cartesian references to the poses the frames have at q, at rest."""
         pin.framesForwardKinematics(self.model, self.data, q)
         for task in self.cartesian_tasks:
-            task.reference = Reference(task.pose(self.data))
+            ref = task.reference
+            ref.pose[:] = task.pose(self.data)
+            ref.velocity[:] = 0.0
+            ref.acceleration[:] = 0.0
 
     @property
     def cartesian_tasks(self) -> list[CartesianTask]:
@@ -98,11 +148,10 @@ class Controller:
         if not tasks:
             raise ControlError(f"no Cartesian task on frame {frame!r}; tasks act on {self.frames}")
         for t in tasks:
-            t.reference = Reference(
-                np.array(pose, dtype=float),
-                np.zeros(6) if velocity is None else np.array(velocity, dtype=float),
-                np.zeros(6) if acceleration is None else np.array(acceleration, dtype=float),
-            )
+            ref = t.reference
+            ref.pose[:] = pose
+            ref.velocity[:] = 0.0 if velocity is None else velocity
+            ref.acceleration[:] = 0.0 if acceleration is None else acceleration
 
     def track(self, frame: str, position, velocity, acceleration, rotation=None,
               angular_velocity=None, angular_acceleration=None) -> None:
@@ -132,9 +181,7 @@ class Controller:
                     new = CartesianTask(spec, t.frame, t.frame_id)
                     new.reference = t.reference
                     level[i] = new
-        self._tasks_by_frame = {}
-        for t in self.cartesian_tasks:
-            self._tasks_by_frame.setdefault(t.frame, []).append(t)
+        self._pack()
 
     def gains(self) -> tuple[tuple[float, ...], float]:
         """Stiffness and damping ratio of the first Cartesian task."""
@@ -148,7 +195,7 @@ class Controller:
         for level in self.levels:
             for t in level:
                 if isinstance(t, PostureTask):
-                    t.target = np.array(q, dtype=float)
+                    t.target[:] = q
 
     def reference(self, frame: str) -> Reference:
         return self._tasks_by_frame[frame][0].reference
@@ -160,11 +207,11 @@ class Controller:
             tau, reason = self._solve(q, v)
         except (np.linalg.LinAlgError, ValueError, FloatingPointError) as e:
             tau, reason = None, f"numerical failure: {e}"
-        if tau is not None and (np.abs(tau) <= self._effort_check).all():  # False on NaN too
+        if tau is not None:
             self.status.mode, self.status.reason = "qp", ""
             return tau
         self.status.mode = "fallback"
-        self.status.reason = reason or "torque out of range"
+        self.status.reason = reason
         self.status.fallbacks += 1
         return self.fallback(q, v)
 
@@ -187,11 +234,31 @@ class Controller:
         return Problem(rows, Minv, lower, upper, n)
 
     def _solve(self, q: np.ndarray, v: np.ndarray):
+        """(τ, "") or (None, why): Pinocchio's calls, then one call of the compiled step."""
+        model, data, buf = self.model, self.data, self._buffers
+        pin.computeAllTerms(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        Minv = pin.computeMinverse(model, data, q)
+        for k, fid in enumerate(self._frame_ids):
+            buf.J[k] = pin.getFrameJacobian(model, data, fid, _LWA)
+            buf.acc[k] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+            buf.pose[k] = data.oMf[fid].homogeneous
+        tau, level, flag = core.step(q, v, data.M, Minv, data.nle, buf.J, buf.acc, buf.pose, *self._constants,
+                                     self.period, self.spec.priority_tolerance, core.QUADPROG, buf.problem, buf.result)
+        if level:
+            return None, "torque out of range" if level == -1 else level_failure(level, flag)
+        return tau, ""
+
+    def solve_in_python(self, q: np.ndarray, v: np.ndarray):
+        """What `_solve` computes, as `problem` and qp.solve_levels say it in plain Python."""
         p = self.problem(q, v)
         sol = solve_levels(p.rows, p.accel_rows, p.lower, p.upper, self.spec.priority_tolerance)
         if not sol.ok:
             return None, sol.reason
-        return sol.x + p.nle, ""
+        tau = sol.x + p.nle
+        if not (np.abs(tau) <= self._effort_check).all():  # False on NaN too
+            return None, "torque out of range"
+        return tau, ""
 
     def friction(self, v: np.ndarray) -> np.ndarray:
         """The identified joint friction at speed v (smooth near zero speed; zero where not identified)."""
@@ -224,3 +291,4 @@ def warm_up() -> None:
     catalog = load_catalog()
     reading = read_assembly(load_example("arm4_pen"), catalog)
     Controller(build_robot(reading.snapshot, catalog))
+

@@ -35,6 +35,10 @@ def _sense(m: int) -> np.ndarray:
     return s
 
 
+def level_failure(level: int, flag: int) -> str:
+    return f"level {level}: QP {'infeasible' if flag == -1 else 'failed'} (DAQP exit flag {flag})"
+
+
 def solve_levels(levels, G: np.ndarray, lower: np.ndarray, upper: np.ndarray, tolerance: float) -> Solution:
     """levels: (A, b) per priority; lower ≤ [x; G x] ≤ upper (DAQP: simple bounds first).
 
@@ -46,7 +50,7 @@ def solve_levels(levels, G: np.ndarray, lower: np.ndarray, upper: np.ndarray, to
         H, f = least_squares_terms(A, b, REGULARISATION)
         x, _, flag, _ = daqp.solve(H, f, G, upper, lower, _sense(upper.shape[0]))
         if flag < 1:
-            return Solution(None, False, f"level {k}: QP {'infeasible' if flag == -1 else 'failed'} (DAQP exit flag {flag})")
+            return Solution(None, False, level_failure(k, flag))
         if k < last:
             G, lower, upper = add_priority(G, lower, upper, A, x, tolerance)
     return Solution(x, True)

@@ -32,7 +32,7 @@ class DrawPlugin(Plugin):
 
     def _bind(self, rt: Runtime) -> None:
         self.model = rt.robot.dynamics.model
-        self.data = self.model.createData()
+        self.data = rt.robot.dynamics.data
         self.frame_id = rt.robot.dynamics.frame_id(self.frame)
 
     @property
@@ -88,7 +88,7 @@ class TeachPlugin(Plugin):
 
     def _bind(self, rt: Runtime) -> None:
         self.model = rt.robot.dynamics.model
-        self.data = self.model.createData()
+        self.data = rt.robot.dynamics.data
         self.frame_id = rt.robot.dynamics.frame_id(self.frame)
 
     def tip(self, rt: Runtime) -> np.ndarray:

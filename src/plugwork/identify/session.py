@@ -53,7 +53,7 @@ class ExcitePlugin(Plugin):
         self._clock = time.perf_counter if rt.realtime else (lambda: rt.time)
         self._period = rt.period
         self.model = rt.robot.dynamics.model
-        self.data = self.model.createData()
+        self.data = rt.robot.dynamics.data
         self.effort = np.array([j.effort for j in rt.robot.joints])
         known = [j.friction_identified for j in rt.robot.joints]
         self.viscous = np.array([j.viscous if k else 0.0 for j, k in zip(rt.robot.joints, known)])

@@ -2,6 +2,10 @@
 
 Each method is one Pinocchio call on a pre-allocated Data, so it runs at Pinocchio speed.
 Frame names are checked once (Pinocchio's getFrameId does not raise on unknown names).
+
+`data` is the model's one Data, for the loop thread: the controller and every plugin work in
+it (a Data grows as DOF³ — gigabytes for hundreds of DOF — and each use computes what it
+reads). Another thread makes its own (`model.createData()`): Data is not thread-safe.
 """
 
 from __future__ import annotations
@@ -16,17 +20,15 @@ _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 class Dynamics:
     def __init__(self, model: pin.Model) -> None:
-        for i in range(1, model.njoints):
-            inertia = model.inertias[i]
-            if inertia.mass <= 0 or np.linalg.eigvalsh(inertia.inertia)[0] <= 0:
-                raise ModelError(f"joint {model.names[i]} moves a body without positive mass and inertia")
+        inertias = [model.inertias[i] for i in range(1, model.njoints)]
+        if inertias:
+            smallest = np.linalg.eigvalsh(np.array([Y.inertia for Y in inertias]))[:, 0]  # one call for all
+            for i, (Y, low) in enumerate(zip(inertias, smallest), start=1):
+                if Y.mass <= 0 or low <= 0:
+                    raise ModelError(f"joint {model.names[i]} moves a body without positive mass and inertia")
         self.model = model
         self.data = model.createData()
         self.joint_names = tuple(model.names[1:])
-
-    @classmethod
-    def from_urdf(cls, urdf: str) -> "Dynamics":
-        return cls(pin.buildModelFromXML(urdf))
 
     @property
     def nq(self) -> int:

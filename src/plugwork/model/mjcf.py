@@ -9,11 +9,10 @@ with each other; visual geoms never collide.
 
 from __future__ import annotations
 
-from xml.sax.saxutils import quoteattr
-
 from ..catalog.schema import Geometry
 from ..spatial import fmt, quat_wxyz, transform
 from .bodies import BodyTree
+from .urdf import quoteattr
 
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Callable, Mapping
 
 import numpy as np
@@ -16,6 +17,7 @@ from .bodies import BodyTree, Chain, build_body_tree
 from .dynamics import Dynamics
 from .identified import apply_units
 from .naming import name_modules
+from .native import build_model
 from .srdf import write_srdf
 from .urdf import write_urdf
 
@@ -43,11 +45,19 @@ class RobotModel:
     network: NetworkTree
     modules: ModuleTree
     bodies: BodyTree
-    urdf: str
-    srdf: str
     dynamics: Dynamics
     joints: tuple[JointInfo, ...]  # in the order of q
     identified: tuple[int, ...] = ()  # serials of the units whose identified parameters the model uses
+
+    @cached_property
+    def urdf(self) -> str:
+        """Written when first asked for (the dynamics are built without it): on a hot-plug,
+        after control has resumed."""
+        return write_urdf(self.bodies, self.name)
+
+    @cached_property
+    def srdf(self) -> str:
+        return write_srdf(self.bodies, self.name)
 
     @property
     def dof(self) -> int:
@@ -134,22 +144,20 @@ def build_robot(
 def model_robot(network: NetworkTree, modules: ModuleTree, name: str = "plugwork",
                 before_native: Callable[[], None] | None = None,
                 units: Mapping[int, UnitParameters] | None = None) -> RobotModel:
-    """Modules -> φ -> URDF/SRDF -> Pinocchio (the second half of build_robot).
+    """Modules -> φ -> Pinocchio (the second half of build_robot); the files follow on demand.
     `units`: identified parameters by unit serial; a record is used only on a module of the
-    type it was identified on. `before_native` is called just before Pinocchio parses the
-    model, one call that holds the interpreter (~1 ms for 5 DOF): a worker beside a control
-    loop waits there for a quiet moment."""
+    type it was identified on. `before_native` is called just before Pinocchio builds the
+    model and its Data, native calls that hold the interpreter (~0.3 ms for 5 DOF, seconds
+    for hundreds): a worker beside a control loop waits there for a quiet moment."""
     bodies = build_body_tree(modules)
     identified: tuple[int, ...] = ()
     if units:
         mine = {m.serial: m.description.identifier.product_code for m in modules.modules}
         usable = {s: u for s, u in units.items() if mine.get(s) == u.product_code}
         bodies, identified = apply_units(bodies, usable)
-    urdf = write_urdf(bodies, name)
-    srdf = write_srdf(bodies, name)
     if before_native is not None:
         before_native()
-    dynamics = Dynamics.from_urdf(urdf)
+    dynamics = Dynamics(build_model(bodies, name))
     by_name = {e.name: e for e in bodies.actuated}
     joints = []
     for jname in dynamics.joint_names:
@@ -160,6 +168,6 @@ def model_robot(network: NetworkTree, modules: ModuleTree, name: str = "plugwork
                       j.armature, j.friction.viscous, j.friction.coulomb, edge.serial,
                       edge.serial in identified and units[edge.serial].friction is not None)
         )
-    # URDF has no rotor inertia: carry the catalog's reflected rotor inertia alongside
+    # as the URDF has no rotor inertia, neither has its model: the catalog's reflected rotor inertia
     dynamics.model.armature = np.array([j.armature for j in joints])
-    return RobotModel(name, network, modules, bodies, urdf, srdf, dynamics, tuple(joints), identified)
+    return RobotModel(name, network, modules, bodies, dynamics, tuple(joints), identified)

@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
-from xml.sax.saxutils import quoteattr
+from html import escape
 
 from ..catalog.schema import Geometry
 from ..spatial import fmt, xyz_rpy
 from .bodies import BodyTree
+
+
+def quoteattr(value: str) -> str:
+    """An XML attribute value, quoted and escaped (html.escape's entities are XML's; xml.sax's
+    quoteattr would import urllib.request, a tenth of discovery's cold start)."""
+    return f'"{escape(value, quote=True)}"'
 
 
 def _origin(T, indent: str) -> str:

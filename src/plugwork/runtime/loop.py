@@ -30,7 +30,7 @@ from ..topology.changes import describe_change
 from .api import RobotAPI
 from .plugins import Plugin
 from .priority import worker_thread
-from .reconfigure import rebuild
+from .reconfigure import Rebuild, publish, rebuild, version_folder
 
 if TYPE_CHECKING:
     from ..store import ModuleStore
@@ -131,6 +131,7 @@ class Runtime:
         self._worker = ThreadPoolExecutor(1, thread_name_prefix="plugwork-rebuild",
                                           initializer=worker_thread if realtime else None) if in_worker else None
         self._pending = None  # the worker's poll (and rebuild) in flight
+        self._writing = None  # the worker's writing of the last version's files
         self._changed = False  # set by the worker as soon as it sees the bus changed
         self._cycle_ended = threading.Event()
         self._next_start: float | None = None  # realtime: when the next cycle is due
@@ -150,8 +151,16 @@ class Runtime:
     def stop(self) -> None:
         for p in self.plugins:
             p.stop(self)
+        self.files_written(None)
         if self._worker is not None:
             self._worker.shutdown(wait=True, cancel_futures=True)
+
+    def files_written(self, timeout: float | None = 10.0) -> None:
+        """Wait until the files of the model version last installed are written: after a
+        hot-plug the worker writes them once control has resumed. Callable from any thread."""
+        writing = self._writing
+        if writing is not None:
+            writing.result(timeout)
 
     def run(self, duration: float) -> None:
         for _ in range(int(round(duration / self.period))):
@@ -171,7 +180,7 @@ class Runtime:
             self._hold("the bus changed")
         if self._k % self.watch_every == 0 and self._pending is None:
             if self._worker is not None:
-                self._pending = self._worker.submit(self._poll, self._seen, self.robot.dof, self.version + 1)
+                self._pending = self._worker.submit(self._poll, self._seen, self.robot.dof)
             else:
                 self.watch()
         mismatch = self._read()
@@ -205,7 +214,7 @@ class Runtime:
 
     def watch(self) -> Reconfiguration | None:
         """Poll the bus now; on a change, rebuild everything above it. Returns what happened."""
-        return self._settle(self._poll(self._seen, self.robot.dof, self.version + 1))
+        return self._settle(self._poll(self._seen, self.robot.dof))
 
     def _catalog_changed(self) -> bool:
         return self._live is not None and self._live.changed()
@@ -213,7 +222,7 @@ class Runtime:
     def _catalog_now(self) -> Catalog:
         return self._live.current() if self._live is not None else self.catalog
 
-    def _poll(self, seen: BusSnapshot | None, before: int, version: int):
+    def _poll(self, seen: BusSnapshot | None, before: int):
         """Poll the bus and, if it changed, build the new model (or the reason it cannot be);
         in the worker when there is one. Returns None when nothing changed."""
         clock = time.perf_counter
@@ -230,10 +239,11 @@ class Runtime:
         try:
             catalog = self._catalog_now()
             quiet = self._quiet_moment if self._worker is not None else None
-            result = rebuild(snapshot, catalog, self.mounts, self.out, version, self.name, quiet, self._units()), catalog
+            result = rebuild(snapshot, catalog, self.mounts, self.name, quiet, self._units()), catalog
         except PlugworkError as e:
             result = e
-        return snapshot, t0, t_seen, before, result, self._describe(snapshot), asked  # words, off the loop too
+        new = result[0].robot.network if isinstance(result, tuple) else None
+        return snapshot, t0, t_seen, before, result, self._describe(snapshot, new), asked  # words, off the loop too
 
     def _quiet_moment(self) -> None:
         """In the worker: wait until the loop has just ended a cycle, so that a native call
@@ -303,14 +313,16 @@ class Runtime:
                                                          self.hold_reason))
         self._seen = None  # whatever the bus is once it reads again, it is modelled afresh
 
-    def _describe(self, snapshot: BusSnapshot) -> str:
+    def _describe(self, snapshot: BusSnapshot, network=None) -> str:
+        """What changed since the model's snapshot (`network`: the new snapshot's tree, if built)."""
         def name(slave) -> str:
             desc = self.catalog.by_code.get(slave.product_code)
             return desc.name if desc is not None else f"unknown product 0x{slave.product_code:08X}"
 
         if snapshot == self._modelled:
             return self._remodel or "the catalog changed"
-        return describe_change(self._modelled, snapshot, name)
+        old = self.robot.network if self._modelled is not None else None
+        return describe_change(self._modelled, snapshot, name, (old, network))
 
     def _refuse(self, e: PlugworkError, t0: float, t_seen: float, before: int, change: str) -> Reconfiguration:
         rec = Reconfiguration(self.time, False, before, before, {"read": (t_seen - t0) * 1e3}, None, str(e), change)
@@ -321,13 +333,18 @@ class Runtime:
 
     def _adopt(self, snapshot, t0: float, t_read: float, before: int, hook: str, result=None,
                change: str | None = None) -> Reconfiguration:
-        """Install the model of `snapshot` and start or re-shape the plugins, timing each phase."""
+        """Install the model of `snapshot` and start or re-shape the plugins, timing each phase.
+        Its files are written before a start (a folder that cannot be written stops it) and
+        after a re-shape, once control has resumed."""
         clock = time.perf_counter
         if result is None:
             self.catalog = self._catalog_now()
-            result = rebuild(snapshot, self.catalog, self.mounts, self.out, self.version + 1, self.name, units=self._units())
+            result = rebuild(snapshot, self.catalog, self.mounts, self.name, units=self._units())
+        folder, phases = None, {"read": (t_read - t0) * 1e3, **result.phases_ms}
+        if self.out is not None and hook == "start":
+            folder, phases["write"] = publish(result, self.out, self.version + 1)
         self.version += 1
-        change = self._describe(snapshot) if change is None else change
+        change = self._describe(snapshot, result.robot.network) if change is None else change
         self._seen = self._modelled = snapshot
         self._bus_fault = ""
         self._install(result.robot)
@@ -335,16 +352,37 @@ class Runtime:
         t_plugins = clock()
         for p in self.plugins:
             getattr(p, hook)(self)
-        phases = {"read": (t_read - t0) * 1e3, **result.phases_ms, "reshape": (clock() - t_plugins) * 1e3}
+        phases["reshape"] = (clock() - t_plugins) * 1e3
         phases["total"] = (clock() - t0) * 1e3
         self.holding, self.hold_reason = bool(mismatch), mismatch
         if mismatch:
             log.warning("holding: %s", mismatch)
-        rec = Reconfiguration(self.time, True, before, self.robot.dof, phases, result.folder, change=change)
+        rec = Reconfiguration(self.time, True, before, self.robot.dof, phases, folder, change=change)
         self.reconfigurations.append(rec)
+        if self.out is not None and hook != "start":
+            self._write_later(result, rec)
         log.info("%s %d -> %d DOF (%s): %s", "reconfigured" if before else "started with", before, self.robot.dof,
                  change, _fmt(phases))
         return rec
+
+    def _write_later(self, result: Rebuild, rec: Reconfiguration) -> None:
+        """The files of the version just installed: in the worker when there is one (the loop
+        runs on meanwhile), else now. A folder that cannot be written leaves the robot running
+        on its new model, said once, with no folder on its record."""
+        version = self.version
+        rec.folder = version_folder(self.out, version, result.robot)
+
+        def write() -> None:
+            try:
+                rec.phases_ms["write"] = publish(result, self.out, version)[1]
+            except PlugworkError as e:
+                rec.folder = None
+                log.warning("model version %d runs but was not written: %s", version, e)
+
+        if self._worker is not None:
+            self._writing = self._worker.submit(write)
+        else:
+            write()
 
     def _install(self, robot: RobotModel) -> None:
         self.robot = robot

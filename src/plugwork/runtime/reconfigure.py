@@ -1,4 +1,8 @@
-"""From a new bus snapshot to a new robot model, phase by phase, into a new versioned folder."""
+"""From a new bus snapshot to a new robot model, phase by phase; then its versioned folder.
+
+The two are separate steps: on a hot-plug the runtime re-shapes the controller with the new
+model first and writes the files once control has resumed (the files are the record of
+what runs, not something the loop needs)."""
 
 from __future__ import annotations
 
@@ -6,9 +10,9 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..documents import publish_version
 from ..bus.snapshot import BusSnapshot
 from ..catalog import Catalog, group_modules
+from ..documents import publish_version
 from ..model import RobotModel, model_robot
 from ..topology import reconstruct
 
@@ -16,29 +20,32 @@ from ..topology import reconstruct
 @dataclass
 class Rebuild:
     robot: RobotModel
-    folder: Path | None
+    snapshot: BusSnapshot
     phases_ms: dict[str, float] = field(default_factory=dict)
 
 
 def rebuild(
-    snapshot: BusSnapshot, catalog: Catalog, mounts: dict[int, float], out: Path | None, version: int, name: str,
-    before_native=None, units=None,
+    snapshot: BusSnapshot, catalog: Catalog, mounts: dict[int, float], name: str, before_native=None, units=None,
 ) -> Rebuild:
-    """Raises PlugworkError when the bus holds something that cannot be modelled; then no
-    file is written and nothing of an earlier version is touched."""
-    phases: dict[str, float] = {}
+    """The model of `snapshot`, nothing written. Raises PlugworkError when the bus holds
+    something that cannot be modelled."""
     clock = time.perf_counter
     t0 = clock()
     network = reconstruct(snapshot)
     modules = group_modules(network, catalog, mounts)
     t1 = clock()
-    phases["discover"] = (t1 - t0) * 1e3
     robot = model_robot(network, modules, name, before_native, units)
-    files = robot.files()
-    t2 = clock()
-    phases["model"] = (t2 - t1) * 1e3
-    folder = None
-    if out is not None:
-        folder = publish_version(out, f"v{version:03d}_{robot.dof}dof", {**files, "snapshot.json": snapshot.to_json()})
-        phases["write"] = (clock() - t2) * 1e3
-    return Rebuild(robot, folder, phases)
+    return Rebuild(robot, snapshot, {"discover": (t1 - t0) * 1e3, "model": (clock() - t1) * 1e3})
+
+
+def version_folder(out: Path, version: int, robot: RobotModel) -> Path:
+    return Path(out) / f"v{version:03d}_{robot.dof}dof"
+
+
+def publish(result: Rebuild, out: Path, version: int) -> tuple[Path, float]:
+    """Write the model's files, and the snapshot they are of, as version `version` of `out`
+    (whole or not at all). Returns the folder and the milliseconds it took."""
+    t0 = time.perf_counter()
+    folder = version_folder(out, version, result.robot)
+    publish_version(out, folder.name, {**result.robot.files(), "snapshot.json": result.snapshot.to_json()})
+    return folder, (time.perf_counter() - t0) * 1e3

@@ -217,7 +217,7 @@ class RobotHost:
     def _bind_tips(self) -> None:
         robot = self.rt.robot
         self._model = robot.dynamics.model
-        self._data = self._model.createData()
+        self._data = robot.dynamics.data  # _publish runs in the loop thread
         self._tip_ids = {c.tip: robot.dynamics.frame_id(c.tip) for c in robot.chains}
 
     def _publish(self) -> None:

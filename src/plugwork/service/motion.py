@@ -93,7 +93,7 @@ class MotionPlugin(Plugin):
 
     def _bind(self, rt: Runtime) -> None:
         self.model = rt.robot.dynamics.model
-        self.data = self.model.createData()
+        self.data = rt.robot.dynamics.data
 
     # requests (called in the loop thread, between cycles) ----------------------------------
     def move_joints(self, rt: Runtime, q1: np.ndarray, duration: float) -> None:

@@ -22,13 +22,16 @@ def _keys(tree: NetworkTree) -> list[tuple]:
 
 
 def describe_change(before: BusSnapshot | None, after: BusSnapshot,
-                    name: Callable[[SlaveRecord], str] = lambda s: "") -> str:
+                    name: Callable[[SlaveRecord], str] = lambda s: "",
+                    trees: tuple[NetworkTree | None, NetworkTree | None] = (None, None)) -> str:
     """E.g. 'slave 3 (joint_elbow_l, serial 1003) port 1: link down, 5 slaves gone'.
-    `name` gives a slave's module name where the caller knows it."""
+    `name` gives a slave's module name where the caller knows it; `trees`, the snapshots'
+    reconstructions where the caller has them (half a millisecond each at 100 slaves)."""
     if before is None:
         return f"{len(after.slaves)} slaves found"
     try:
-        old, new = reconstruct(before), reconstruct(after)
+        old = trees[0] if trees[0] is not None else reconstruct(before)
+        new = trees[1] if trees[1] is not None else reconstruct(after)
     except Exception:  # a snapshot that is not a tree is reported where it is modelled
         return f"the bus changed ({len(before.slaves)} -> {len(after.slaves)} slaves)"
     old_keys, new_keys = _keys(old), _keys(new)
