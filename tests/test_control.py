@@ -380,3 +380,21 @@ def test_the_compiled_step_computes_what_the_python_one_says(robots, stack):
                 np.testing.assert_allclose(compiled, python, rtol=0, atol=1e-9, err_msg=name)
                 compared += 1
     assert compared >= 60
+
+
+def test_daqp_is_reached_through_its_c_entry_with_its_own_struct_layout(monkeypatch):
+    """control.core fills DAQP 0.11's structs by hand; before the first step it checks that
+    the C entry gives what DAQP's Python entry gives, and refuses a DAQP that does not."""
+    import ctypes
+
+    import plugwork.control.core as core
+
+    core.check_daqp()  # the installed DAQP: the same answer through both entries
+
+    @ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p)
+    def other_layout(result, problem, settings):  # "solves", but reads x's address from the wrong word
+        ctypes.c_int.from_address(result + 4 * core.EXITFLAG_INT).value = 1
+
+    monkeypatch.setattr(core, "QUADPROG", ctypes.cast(other_layout, ctypes.c_void_p).value)
+    with pytest.raises(ControlError, match=r"install daqp 0.11"):
+        core.check_daqp()

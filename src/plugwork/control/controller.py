@@ -87,7 +87,8 @@ class Controller:
         self._buffers = core.Buffers.of(n_cart, model.nv)
         self._pack()
         self.hold(start)
-        if not core.step.signatures:  # compiles (or loads) the step once per process, before a loop runs
+        if not core.step.signatures:  # once per process, before a loop runs: compile (or load) the step
+            core.check_daqp()
             self._solve(start, np.zeros(model.nv))
 
     def _pack(self) -> None:

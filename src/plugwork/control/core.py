@@ -140,6 +140,24 @@ def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_m
     return tau, 0, 0
 
 
+def check_daqp() -> None:
+    """One small QP through DAQP's C entry and through its Python one: the same answer, or
+    the installed DAQP's structs are not the ones `quadprog` fills (raises ControlError)."""
+    from .stack import ControlError
+
+    H, f = np.array([[2.0, 0.5], [0.5, 1.0]]), np.array([-1.0, 0.3])
+    A, upper = np.array([[1.0, 1.0]]), np.array([0.4, 0.4, 0.5])
+    lower = -upper
+    sense = np.zeros(3, np.int32)
+    x = np.full(2, np.nan)  # what a solver that does not write it leaves
+    flag = quadprog(QUADPROG, H, f, A, upper, lower, sense, x, np.empty(3), np.zeros(PROBLEM_WORDS, np.int64),
+                    np.zeros(RESULT_WORDS, np.int64))
+    ref, _, ref_flag, _ = daqp.solve(H, f, A, upper, lower, sense)
+    if flag != ref_flag or not np.allclose(x, ref, rtol=0, atol=1e-12):
+        raise ControlError(f"DAQP {getattr(daqp, '__version__', '')} lays out its problem differently from 0.11: "
+                           "install daqp 0.11 (pip install 'daqp>=0.11,<0.12')")
+
+
 @dataclass
 class Buffers:
     """What `step` reads besides the state, laid out once per robot shape."""
