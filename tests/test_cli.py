@@ -117,3 +117,32 @@ def test_discover_imports_neither_numba_nor_mujoco(tmp_path):
     out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]"
     assert (tmp_path / "current" / "robot.urdf").is_file()
+
+
+def test_version_and_json_on_every_command_that_prints_data(capsys, tmp_path):
+    import plugwork
+
+    code, out, _ = run(capsys, "--version")
+    assert code == 0 and out.strip() == f"plugwork {plugwork.__version__}"
+    code, out, _ = run(capsys, "examples", "--json")
+    assert code == 0 and json.loads(out) == EXAMPLES
+    code, out, _ = run(capsys, "catalog", "--json")
+    modules = json.loads(out)
+    assert code == 0 and len(modules) == 11 and {"base_single", "pen_tool", "hub"} <= {m["name"] for m in modules}
+    assert all(isinstance(m["product_code"], int) and m["source"] for m in modules)
+    code, out, _ = run(capsys, "discover", "--example", "two_arms", "--out", str(tmp_path), "--json")
+    robot = json.loads(out)
+    assert code == 0 and robot["dof"] == 8 and [c["name"] for c in robot["chains"]] == ["A", "B"]
+    assert robot["joints"] == json.loads((tmp_path / "current" / "network.json").read_text())["joints"]
+
+
+def test_network_json_maps_every_joint_to_its_unit(capsys, tmp_path):
+    """A joint's name follows its depth in the tree; network.json says which physical unit
+    (serial) each name is now, so a name never silently moves to another module."""
+    code, _, _ = run(capsys, "discover", "--example", "arm5_pen", "--out", str(tmp_path))
+    net = json.loads((tmp_path / "current" / "network.json").read_text())
+    joints = net["joints"]
+    assert code == 0 and [j["name"] for j in joints] == ["A_m1_joint", "A_m2_joint", "A_m4_joint", "A_m6_joint", "A_m7_joint"]
+    serial_of_slave = {s["module"]: s["serial"] for s in net["slaves"]}
+    assert all(j["serial"] == serial_of_slave[j["module"]] for j in joints)
+    assert len({j["serial"] for j in joints}) == len(joints)

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
 from ..bus.backends import BusReading, read_assembly, read_bus
 from ..bus.snapshot import load_snapshot
 from ..catalog import load_catalog
@@ -85,8 +86,15 @@ def cmd_discover(args) -> int:
     robot = build_robot(reading.snapshot, catalog, mounts=mounts, name=args.name, units=units_of(store_of(args)))
     files = robot.files()
     folder = publish_files(Path(args.out), files)
-    print(robot.summary())
     current = Path(args.out) / "current"
+    if args.json:
+        print(json.dumps({"robot": robot.name, "dof": robot.dof, "mass_kg": robot.mass, "folder": str(folder),
+                          "current": str(current), "files": sorted(files),
+                          "chains": [{"name": c.name, "tip": c.tip, "joints": list(c.joints), "tool": c.tool_kind}
+                                     for c in robot.chains],
+                          **robot.network_json()}))
+        return 0
+    print(robot.summary())
     print(f"wrote {', '.join(files)} into {folder} (now {current} -> {folder.name})")
     return 0
 
@@ -335,13 +343,19 @@ def cmd_drawing(args) -> int:
 
 
 def cmd_examples(args) -> int:
-    print("\n".join(example_names()))
+    print(json.dumps(example_names()) if args.json else "\n".join(example_names()))
     return 0
 
 
 def cmd_catalog(args) -> int:
     catalog = _catalog(args)
-    for code, d in sorted(catalog.by_code.items(), key=lambda kv: kv[1].name):
+    modules = sorted(catalog.by_code.items(), key=lambda kv: kv[1].name)
+    if args.json:
+        print(json.dumps([{"name": d.name, "product_code": code, "kind": d.kind, "summary": d.summary,
+                           "identifier": d.identifier.model_dump(), "source": str(catalog.sources[code])}
+                          for code, d in modules]))
+        return 0
+    for code, d in modules:
         print(f"{d.name:<18} 0x{code:08X}  {d.kind:<8} {d.summary}  [{catalog.sources[code]}]")
     return 0
 
@@ -401,6 +415,7 @@ def parser() -> argparse.ArgumentParser:
     from ..bench import NAMES
 
     top = _Parser(prog="plugwork", description="Plug-and-work modular robots without ROS.")
+    top.add_argument("--version", action="version", version=f"plugwork {__version__}")
     top.add_argument("--catalog", action="append", metavar="DIR", help="catalog folder layered over the default (repeatable)")
     top.add_argument("--max-model-mb", type=positive(1e9), metavar="MIB",
                      help="refuse robots whose dynamics would need more memory (default 1024; env PLUGWORK_MAX_MODEL_MB)")
@@ -422,6 +437,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--mounts", help="YAML mapping of unit serial to mount rotation omega in degrees")
     p.add_argument("--name", type=_robot_name, default="plugwork", help="robot name in the URDF/SRDF (letters, digits, _ . -)")
     store_option(p)
+    p.add_argument("--json", action="store_true", help="print the robot, its chains, slaves and joints as one JSON object")
     p.set_defaults(func=cmd_discover)
 
     p = sub.add_parser("sim", help="closed-loop simulation: the stack of tasks on the MuJoCo plant")
@@ -512,9 +528,11 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_drawing)
 
     p = sub.add_parser("examples", help="list the shipped example assemblies")
+    p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_examples)
 
     p = sub.add_parser("catalog", help="list the modules of the catalog")
+    p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_catalog)
 
     from .module_commands import add_parsers

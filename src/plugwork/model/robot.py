@@ -104,9 +104,12 @@ class RobotModel:
         }
 
     def network_json(self) -> dict:
-        """χ with module identities: what the bus said and what each slave turned out to be."""
+        """χ with module identities: what the bus said and what each slave turned out to be;
+        and every joint (in the order of q) with the serial of the unit it is, so that a
+        joint's name is never silently taken for another physical module."""
         names = name_modules(self.modules).module
         owner = {pos: (m, k) for m in self.modules.modules for k, pos in enumerate(m.slaves)}
+        by_serial = {m.serial: m for m in self.modules.modules}
         slaves = []
         for n in self.network.nodes:
             m, k = owner[n.position]
@@ -129,7 +132,10 @@ class RobotModel:
                     "identified": m.serial in self.identified,
                 }
             )
-        return {"robot": self.name, "slaves": slaves}
+        joints = [{"name": j.name, "serial": j.serial, "module": names[by_serial[j.serial].index],
+                   "module_type": by_serial[j.serial].description.name, "identified": j.serial in self.identified}
+                  for j in self.joints]
+        return {"robot": self.name, "slaves": slaves, "joints": joints}
 
 
 def build_robot(

@@ -1,0 +1,123 @@
+"""The written files read right in the tools people load them in: urdfdom's check_urdf,
+yourdfpy, PyBullet, MuJoCo and Pinocchio (with the SRDF's rotor parameters), names with
+markup and non-ASCII letters included."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pybullet
+import pytest
+import yourdfpy
+
+from conftest import EXAMPLES, snapshot_of
+from plugwork.model import build_robot
+
+STRANGE = 'r&d <"ünïcode"> \'arm\''
+
+
+def _written(robot, folder):
+    for name, text in robot.files().items():
+        (folder / name).write_text(text, encoding="utf-8")
+    return folder / "robot.urdf", folder / "robot.srdf", folder / "robot.mjcf.xml"
+
+
+def _check_urdf() -> str:
+    """urdfdom's checker: installed with Pinocchio (cmeel-urdfdom) beside this Python, or Debian's."""
+    beside = Path(sys.executable).parent / "check_urdf"
+    found = str(beside) if beside.is_file() else shutil.which("check_urdf")
+    assert found, "urdfdom's check_urdf is missing (pip install pin, or apt install liburdfdom-tools)"
+    return found
+
+
+def _pinocchio(urdf, srdf):
+    """What a Pinocchio user gets from the two files: the URDF, then the SRDF's rotors."""
+    model = pin.buildModelFromUrdf(str(urdf))
+    assert pin.loadRotorParameters(model, str(srdf), False)
+    return model
+
+
+def _poses(robot, count, seed):
+    rng = np.random.default_rng(seed)
+    lower, upper = np.array([j.lower for j in robot.joints]), np.array([j.upper for j in robot.joints])
+    return [rng.uniform(lower, upper) for _ in range(count)]
+
+
+@pytest.fixture(scope="module")
+def bullet():
+    client = pybullet.connect(pybullet.DIRECT)
+    pybullet.setGravity(0, 0, -9.81, physicsClientId=client)
+    yield client
+    pybullet.disconnect(client)
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_every_tool_loads_the_files_and_gets_pinocchios_dynamics(catalog, tmp_path, bullet, name):
+    robot = build_robot(snapshot_of(name, catalog), catalog, name=STRANGE)
+    urdf, srdf, mjcf = _written(robot, tmp_path)
+    joints = [j.name for j in robot.joints]
+    model = _pinocchio(urdf, srdf)
+    assert model.name == STRANGE and list(model.names[1:]) == joints
+    np.testing.assert_allclose(model.armature, [j.armature for j in robot.joints], rtol=1e-12)  # through the SRDF
+    data = model.createData()
+
+    out = subprocess.run([_check_urdf(), str(urdf)], capture_output=True, text=True)
+    assert out.returncode == 0 and f"robot name is: {STRANGE}" in out.stdout, out.stdout + out.stderr
+    assert yourdfpy.URDF.load(str(urdf), load_meshes=False).validate()
+
+    body = pybullet.loadURDF(str(urdf), useFixedBase=True, flags=pybullet.URDF_USE_INERTIA_FROM_FILE,
+                             physicsClientId=bullet)
+    infos = [pybullet.getJointInfo(body, i, physicsClientId=bullet) for i in range(pybullet.getNumJoints(body, bullet))]
+    moving = [info[1].decode() for info in infos if info[2] != pybullet.JOINT_FIXED]
+    assert sorted(moving) == sorted(joints)
+    to_bullet = [joints.index(n) for n in moving]
+
+    mj = mujoco.MjModel.from_xml_path(str(mjcf))
+    mj_data = mujoco.MjData(mj)
+    qadr = [mj.jnt_qposadr[mj.joint(n).id] for n in joints]
+    vadr = [mj.jnt_dofadr[mj.joint(n).id] for n in joints]
+
+    for q in _poses(robot, 4, 11):
+        g = pin.computeGeneralizedGravity(model, data, q)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T  # armature included
+        qb = [float(q[i]) for i in to_bullet]
+        zeros = [0.0] * len(qb)
+        tau_b = np.array(pybullet.calculateInverseDynamics(body, qb, zeros, zeros, physicsClientId=bullet))
+        np.testing.assert_allclose(tau_b, g[to_bullet], rtol=0, atol=1e-6, err_msg="PyBullet gravity")
+        M_b = np.array(pybullet.calculateMassMatrix(body, qb, physicsClientId=bullet))  # URDF: no rotor inertia
+        np.testing.assert_allclose(M_b + np.diag(model.armature[to_bullet]), M[np.ix_(to_bullet, to_bullet)],
+                                   rtol=0, atol=1e-6, err_msg="PyBullet mass matrix")
+        mj_data.qpos[:] = 0
+        mj_data.qpos[qadr] = q
+        mj_data.qvel[:] = 0
+        mujoco.mj_forward(mj, mj_data)
+        np.testing.assert_allclose(mj_data.qfrc_bias[vadr], g, rtol=0, atol=1e-6, err_msg="MuJoCo gravity")
+        M_mj = np.zeros((mj.nv, mj.nv))
+        mujoco.mj_fullM(mj, mj_data, M_mj)
+        np.testing.assert_allclose(M_mj[np.ix_(vadr, vadr)], M, rtol=0, atol=1e-6, err_msg="MuJoCo mass matrix")
+
+
+def test_mujoco_opens_the_robot_lit_on_a_floor_at_home(robots):
+    for name, robot in robots.items():
+        m = mujoco.MjModel.from_xml_string(robot.files()["robot.mjcf.xml"])
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+        q = [d.qpos[m.jnt_qposadr[m.joint(j.name).id]] for j in robot.joints]
+        np.testing.assert_allclose(q, robot.q_home, err_msg=name)
+        assert m.nlight >= 1 and m.vis.headlight.ambient.sum() > 0
+        floor = m.geom("floor")
+        assert m.geom_type[floor.id] == mujoco.mjtGeom.mjGEOM_PLANE
+        assert m.geom_contype[floor.id] == 0 and m.geom_conaffinity[floor.id] == 0  # drawn, never touched
+
+
+def test_the_files_are_the_same_bytes_for_the_same_robot(catalog):
+    for name in EXAMPLES:
+        a = build_robot(snapshot_of(name, catalog), catalog, name=STRANGE).files()
+        b = build_robot(snapshot_of(name, catalog), catalog, name=STRANGE).files()
+        assert a == b
+        assert "&amp;" in a["robot.urdf"] and "&lt;" in a["robot.srdf"] and "ünïcode" in a["robot.mjcf.xml"]
