@@ -1,5 +1,8 @@
 """The drawing application: sheets, shapes, trajectories within limits, reachability, drawing."""
 
+import shutil
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -105,3 +108,65 @@ def test_unreachable_sheet_is_refused_before_any_motion(catalog):
         check_reach(rt.robot, "ee_A", tl, rt.api.q, far)
     assert rt.time == t and not draw.active
     np.testing.assert_array_equal(rig.plant.state().q, q)
+
+
+NESTED = """<svg xmlns="http://www.w3.org/2000/svg" width="300" height="300" viewBox="0 0 300 300">
+  <g transform="translate(100,10)">
+    <g transform="scale(2) rotate(90)">
+      <path d="M 0 0 L 10 0 L 10 5"/>
+      <path d="M 0 0 L 20 0" transform="translate(0,-30)"/>
+    </g>
+  </g>
+  <rect x="5" y="5" width="10" height="20" transform="translate(200,200) rotate(-30)"/>
+  <path d="M 150 150 L 170 150"/>
+</svg>"""
+
+
+def _corners(strokes):
+    return sorted({(round(float(x), 6), round(float(-y), 6)) for s in strokes for x, y in s})  # back to SVG's y down
+
+
+def test_svg_group_and_element_transforms_are_applied(tmp_path):
+    """Nested group transforms and an element's own transform put a shape where SVG says
+    (svg2paths dropped them: translated shapes landed on top of each other)."""
+    path = tmp_path / "nested.svg"
+    path.write_text(NESTED)
+    points = _corners(from_svg(path))
+    # translate(100,10) scale(2) rotate(90): (x, y) -> (100 - 2y, 10 + 2x)
+    for p in [(100, 10), (100, 30), (90, 30), (160, 10), (160, 50), (150, 150), (170, 150)]:
+        assert any(abs(p[0] - x) < 1e-6 and abs(p[1] - y) < 1e-6 for x, y in points), (p, points)
+    c, s = np.cos(np.radians(-30)), np.sin(np.radians(-30))
+    for x, y in [(5, 5), (15, 5), (15, 25), (5, 25)]:
+        want = (200 + c * x - s * y, 200 + s * x + c * y)
+        assert any(abs(want[0] - a) < 1e-6 and abs(want[1] - b) < 1e-6 for a, b in points), (want, points)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path(shutil.which("chromium") or "/usr/bin/chromium").exists(), reason="Debian's chromium is not installed")
+def test_svg_strokes_land_where_the_browser_draws_them(tmp_path):
+    """Chromium's own geometry (each shape's points through its screen transform) against ours."""
+    from playwright.sync_api import sync_playwright
+
+    path = tmp_path / "nested.svg"
+    path.write_text(NESTED)
+    ours = _corners(from_svg(path))
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=shutil.which("chromium") or "/usr/bin/chromium", args=["--no-sandbox"])
+        page = browser.new_page(viewport={"width": 300, "height": 300})
+        page.set_content(f"<html><body style='margin:0'>{NESTED}</body></html>")
+        theirs = page.evaluate("""() => {
+            const out = [];
+            for (const el of document.querySelectorAll('path, rect')) {
+                const m = el.getCTM();
+                const n = Math.round(el.getTotalLength());
+                const pts = el.tagName === 'rect'
+                    ? [[0, 0], [1, 0], [1, 1], [0, 1]].map(([u, v]) => [el.x.baseVal.value + u * el.width.baseVal.value,
+                                                                      el.y.baseVal.value + v * el.height.baseVal.value])
+                    : [0, n].map(l => { const p = el.getPointAtLength(l); return [p.x, p.y]; });
+                for (const [x, y] of pts) out.push([m.a * x + m.c * y + m.e, m.b * x + m.d * y + m.f]);
+            }
+            return out;
+        }""")
+        browser.close()
+    for x, y in theirs:  # every end point the browser draws is one of ours
+        assert any(abs(x - a) < 1e-3 and abs(y - b) < 1e-3 for a, b in ours), ((x, y), ours)

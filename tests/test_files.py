@@ -121,3 +121,53 @@ def test_the_files_are_the_same_bytes_for_the_same_robot(catalog):
         b = build_robot(snapshot_of(name, catalog), catalog, name=STRANGE).files()
         assert a == b
         assert "&amp;" in a["robot.urdf"] and "&lt;" in a["robot.srdf"] and "ünïcode" in a["robot.mjcf.xml"]
+
+
+def test_ros2_control_block_and_moveit_limits_name_exactly_the_joints(capsys, tmp_path):
+    import xml.etree.ElementTree as ET
+
+    import yaml
+
+    from plugwork.app.cli import main
+
+    assert main(["discover", "--example", "two_arms", "--out", str(tmp_path), "--ros2-control",
+                 "--hardware-plugin", "my_pkg/MySystem"]) == 0
+    folder = tmp_path / "current"
+    urdf = folder / "robot.urdf"
+    model = pin.buildModelFromUrdf(str(urdf))  # urdfdom and Pinocchio read past the block
+    joints = list(model.names[1:])
+    block = ET.parse(urdf).getroot().find("ros2_control")
+    assert block.find("hardware/plugin").text == "my_pkg/MySystem"
+    assert [j.get("name") for j in block.findall("joint")] == joints
+    for j in block.findall("joint"):
+        assert [c.get("name") for c in j.findall("command_interface")] == ["effort"]
+        assert [s.get("name") for s in j.findall("state_interface")] == ["position", "velocity", "effort"]
+        limit = float(j.find("command_interface/param[@name='max']").text)
+        assert limit == model.effortLimit[model.joints[model.getJointId(j.get("name"))].idx_v]
+    limits = yaml.safe_load((folder / "joint_limits.yaml").read_text())["joint_limits"]
+    assert list(limits) == joints
+    for name, lim in limits.items():
+        jid = model.getJointId(name)
+        assert (lim["min_position"], lim["max_position"]) == (model.lowerPositionLimit[jid - 1], model.upperPositionLimit[jid - 1])
+        assert lim["has_velocity_limits"] and lim["max_velocity"] == model.velocityLimit[jid - 1]
+    assert subprocess.run([_check_urdf(), str(urdf)], capture_output=True).returncode == 0
+
+
+def test_serial_joint_names_follow_the_unit(catalog):
+    """With joint_names="serial" a joint is named by its unit: the same unit moved to another
+    place in the tree keeps its name (the depth-based default renames it)."""
+    from plugwork.bus.assembly import changed
+
+    from plugwork.bus.backends import read_assembly
+    from plugwork.examples import load_example
+
+    arm = load_example("arm4_pen")
+    moved = changed(changed(arm, "insert", "extra", "joint_elbow_m", "fore_link", "output"),
+                    "plug", "side", "joint_straight_m", "base", "branch_2")
+    before = build_robot(read_assembly(arm, catalog).snapshot, catalog, joint_names="serial")
+    after = build_robot(read_assembly(moved, catalog).snapshot, catalog, joint_names="serial")
+    assert all(j.name == f"joint_{j.serial}" for j in after.joints)
+    kept = {j.serial: j.name for j in before.joints}
+    assert {j.serial: j.name for j in after.joints if j.serial in kept} == kept
+    depth = build_robot(read_assembly(moved, catalog).snapshot, catalog)
+    assert [j.serial for j in depth.joints] == [j.serial for j in after.joints]

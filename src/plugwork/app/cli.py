@@ -21,6 +21,8 @@ from ..catalog import load_catalog
 from ..errors import PlugworkError
 from ..examples import example_names, load_example
 from ..limits import ENV_MAX_MODEL_MB
+from ..model.bodies import JOINT_NAMES
+from ..model.ros2 import DEFAULT_PLUGIN
 from ..topology import reconstruct
 from ..documents import ensure_folder, publish_files
 from .module_commands import store_of, store_option, units_of
@@ -83,8 +85,9 @@ def cmd_discover(args) -> int:
     catalog = _catalog(args)
     reading = _reading(args, catalog)
     mounts = {**reading.mounts, **_mounts(args.mounts)}
-    robot = build_robot(reading.snapshot, catalog, mounts=mounts, name=args.name, units=units_of(store_of(args)))
-    files = robot.files()
+    robot = build_robot(reading.snapshot, catalog, mounts=mounts, name=args.name, units=units_of(store_of(args)),
+                        joint_names=args.joint_names)
+    files = robot.files(args.hardware_plugin if args.ros2_control else None)
     folder = publish_files(Path(args.out), files)
     current = Path(args.out) / "current"
     if args.json:
@@ -438,6 +441,14 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--name", type=_robot_name, default="plugwork", help="robot name in the URDF/SRDF (letters, digits, _ . -)")
     store_option(p)
     p.add_argument("--json", action="store_true", help="print the robot, its chains, slaves and joints as one JSON object")
+    p.add_argument("--ros2-control", action="store_true",
+                   help="add a <ros2_control> block to the URDF (effort commands; position, velocity, effort states) "
+                        "and write MoveIt's joint_limits.yaml")
+    p.add_argument("--hardware-plugin", default=DEFAULT_PLUGIN, metavar="PLUGIN",
+                   help=f"the ros2_control hardware plugin the block names (default {DEFAULT_PLUGIN})")
+    p.add_argument("--joint-names", choices=JOINT_NAMES, default="depth",
+                   help="depth: A_m2_joint, by the module's place in the tree (default); serial: joint_1003, by "
+                        "the unit, so that a name follows the physical module wherever it is plugged")
     p.set_defaults(func=cmd_discover)
 
     p = sub.add_parser("sim", help="closed-loop simulation: the stack of tasks on the MuJoCo plant")

@@ -48,12 +48,13 @@ MAX_POINTS_PER_CURVE = 64
 
 
 def from_svg(path: Path | str) -> Strokes:
-    """Every continuous run of segments of every <path> (lines, arcs, Béziers); lines keep
+    """Every continuous run of segments of every shape (paths, lines, polylines, polygons,
+    rectangles, circles, ellipses), where the group and element transforms put them; lines keep
     their end points, curves are sampled at 1/1000 of the drawing's extent; y is flipped
     (SVG y points down, the sheet's y up). Linear in the number of segments."""
     from xml.parsers.expat import ExpatError
 
-    from svgpathtools import Line, svg2paths
+    from svgpathtools import Document, Line
 
     path = Path(path)
     try:
@@ -63,7 +64,7 @@ def from_svg(path: Path | str) -> Strokes:
     if size > MAX_SVG_BYTES:
         raise PlugworkError(f"{path}: {size / 2**20:.1f} MiB; an SVG drawing may be at most {MAX_SVG_BYTES // 2**20} MiB")
     try:
-        paths, _ = svg2paths(str(path))
+        paths = Document(str(path)).paths()  # group and element transforms applied, as a browser draws them
     except (OSError, ValueError, KeyError, IndexError, TypeError, AttributeError, ExpatError, SyntaxError) as e:
         raise PlugworkError(f"{path}: cannot read the SVG: {e or type(e).__name__}") from None
     if len(paths) > MAX_SVG_PATHS:

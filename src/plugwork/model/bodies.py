@@ -82,7 +82,14 @@ def _pose(p: Pose) -> Transform:
     return transform(p.xyz, p.rpy)
 
 
-def build_body_tree(tree: ModuleTree) -> BodyTree:
+JOINT_NAMES = ("depth", "serial")
+
+
+def build_body_tree(tree: ModuleTree, joint_names: str = "depth") -> BodyTree:
+    """`joint_names`: "depth" names a joint by its module's place (A_m2_joint), "serial" by
+    its unit (joint_1003)."""
+    if joint_names not in JOINT_NAMES:
+        raise ValueError(f"joint names {joint_names!r}: one of {', '.join(JOINT_NAMES)}")
     names = name_modules(tree)
     bodies: list[Body] = []
     edges: list[Edge] = []
@@ -109,7 +116,7 @@ def build_body_tree(tree: ModuleTree) -> BodyTree:
         if d.joint is not None:
             j = d.joint
             edges.append(
-                Edge(f"{mname}_joint", j.type, body_name[(m.index, j.parent)], body_name[(m.index, j.child)],
+                Edge(f"{mname}_joint" if joint_names == "depth" else f"joint_{m.serial}", j.type, body_name[(m.index, j.parent)], body_name[(m.index, j.child)],
                      _pose(j.origin), j, m.serial)
             )
     depth = {bodies[0].name: 0}

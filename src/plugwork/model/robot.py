@@ -92,16 +92,24 @@ class RobotModel:
             lines.append(f"  slave {slaves:<6} {names[m.index]:<8} {m.description.name:<18} on {where}  serial {m.serial}{mark}")
         return "\n".join(lines)
 
-    def files(self) -> dict[str, str]:
-        """Everything discovery writes, by file name."""
+    def files(self, ros2_plugin: str | None = None) -> dict[str, str]:
+        """Everything discovery writes, by file name. With `ros2_plugin` (a ros2_control
+        hardware plugin) the URDF carries a `<ros2_control>` block naming it, and MoveIt's
+        joint_limits.yaml comes along."""
         from .mjcf import write_mjcf
 
-        return {
+        files = {
             "robot.urdf": self.urdf,
             "robot.srdf": self.srdf,
             "robot.mjcf.xml": write_mjcf(self.bodies, self.name),
             "network.json": json.dumps(self.network_json(), indent=2) + "\n",
         }
+        if ros2_plugin is not None:
+            from .ros2 import joint_limits_yaml, ros2_control
+
+            files["robot.urdf"] = write_urdf(self.bodies, self.name, ros2_control(self.bodies, self.name, ros2_plugin))
+            files["joint_limits.yaml"] = joint_limits_yaml(self.bodies)
+        return files
 
     def network_json(self) -> dict:
         """χ with module identities: what the bus said and what each slave turned out to be;
@@ -140,22 +148,24 @@ class RobotModel:
 
 def build_robot(
     snapshot: BusSnapshot, catalog: Catalog, *, mounts: dict[int, float] | None = None, name: str = "plugwork",
-    units: Mapping[int, UnitParameters] | None = None,
+    units: Mapping[int, UnitParameters] | None = None, joint_names: str = "depth",
 ) -> RobotModel:
-    """The whole pure part of the pipeline: snapshot -> χ -> modules -> φ -> URDF/SRDF -> dynamics."""
+    """The whole pure part of the pipeline: snapshot -> χ -> modules -> φ -> URDF/SRDF -> dynamics.
+    `joint_names`: "depth" (A_m2_joint: chain and depth, stable when a module is swapped for
+    another of its kind) or "serial" (joint_1003: follows the physical unit wherever it goes)."""
     network = reconstruct(snapshot)
-    return model_robot(network, group_modules(network, catalog, mounts), name, units=units)
+    return model_robot(network, group_modules(network, catalog, mounts), name, units=units, joint_names=joint_names)
 
 
 def model_robot(network: NetworkTree, modules: ModuleTree, name: str = "plugwork",
                 before_native: Callable[[], None] | None = None,
-                units: Mapping[int, UnitParameters] | None = None) -> RobotModel:
+                units: Mapping[int, UnitParameters] | None = None, joint_names: str = "depth") -> RobotModel:
     """Modules -> φ -> Pinocchio (the second half of build_robot); the files follow on demand.
     `units`: identified parameters by unit serial; a record is used only on a module of the
     type it was identified on. `before_native` is called just before Pinocchio builds the
     model and its Data, native calls that hold the interpreter (~0.3 ms for 5 DOF, seconds
     for hundreds): a worker beside a control loop waits there for a quiet moment."""
-    bodies = build_body_tree(modules)
+    bodies = build_body_tree(modules, joint_names)
     identified: tuple[int, ...] = ()
     if units:
         mine = {m.serial: m.description.identifier.product_code for m in modules.modules}

@@ -47,7 +47,8 @@ def _inertial(link: ET.Element, mass: float, com, I) -> None:
 _ZERO = ((0.0,) * 3,) * 3
 
 
-def write_urdf(tree: BodyTree, name: str = "plugwork") -> str:
+def write_urdf(tree: BodyTree, name: str = "plugwork", extra: ET.Element | None = None) -> str:
+    """`extra`: an element appended to the robot (a `<ros2_control>` block)."""
     robot = element(None, "robot", name=name)
     for b in tree.bodies:
         link = element(robot, "link", name=b.name)
@@ -73,4 +74,6 @@ def write_urdf(tree: BodyTree, name: str = "plugwork") -> str:
         element(joint, "parent", link=f.parent)
         element(joint, "child", link=f.name)
         _origin(joint, f.pose)
+    if extra is not None:
+        robot.append(extra)
     return document(robot, GENERATED)
