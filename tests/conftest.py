@@ -14,17 +14,19 @@ EXAMPLES = example_names()
 
 
 @pytest.fixture(scope="session", autouse=True)
-def own_module_store(tmp_path_factory):
-    """No test reads or writes the user's module store: the default one is a fresh file."""
+def own_module_store_and_cache(tmp_path_factory):
+    """No test reads or writes the user's module store or cache: fresh ones for the session."""
     import os
 
-    saved = os.environ.get("PLUGWORK_STORE")
+    saved = {k: os.environ.get(k) for k in ("PLUGWORK_STORE", "PLUGWORK_CACHE")}
     os.environ["PLUGWORK_STORE"] = str(tmp_path_factory.mktemp("store") / "modules.sqlite")
+    os.environ["PLUGWORK_CACHE"] = str(tmp_path_factory.mktemp("cache"))
     yield
-    if saved is None:
-        os.environ.pop("PLUGWORK_STORE", None)
-    else:
-        os.environ["PLUGWORK_STORE"] = saved
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
 
 
 @pytest.fixture(scope="session")

@@ -171,3 +171,51 @@ def test_serial_joint_names_follow_the_unit(catalog):
     assert {j.serial: j.name for j in after.joints if j.serial in kept} == kept
     depth = build_robot(read_assembly(moved, catalog).snapshot, catalog)
     assert [j.serial for j in depth.joints] == [j.serial for j in after.joints]
+
+
+def _never_pairs(robot, cache):
+    from plugwork.model.collisions import collision_matrix
+
+    return collision_matrix(robot.bodies, robot.q_home, cache=cache)
+
+
+@pytest.mark.parametrize("name", ["arm7_gripper", "two_arms"])
+def test_never_colliding_pairs_do_not_collide_on_fresh_poses(robots, tmp_path, name):
+    """What the sampled matrix says never collides does not, on 500 other random poses."""
+    robot = robots[name]
+    matrix = _never_pairs(robot, tmp_path)
+    never = {frozenset(p[:2]) for p in matrix if p[2] == "Never"}
+    adjacent = {frozenset((e.parent, e.child)) for e in robot.bodies.edges}
+    assert len(never) >= 29 and {frozenset(p[:2]) for p in matrix if p[2] == "Adjacent"} == adjacent
+    model = pin.buildModelFromXML(robot.urdf)
+    geometry = pin.buildGeomFromUrdfString(model, robot.urdf, pin.GeometryType.COLLISION)
+    link = [model.frames[g.parentFrame].name for g in geometry.geometryObjects]
+    for i in range(geometry.ngeoms):
+        for j in range(i + 1, geometry.ngeoms):
+            if frozenset((link[i], link[j])) in never:
+                geometry.addCollisionPair(pin.CollisionPair(i, j))
+    data, gdata = model.createData(), pin.GeometryData(geometry)
+    for q in _poses(robot, 500, 12345):
+        pin.computeCollisions(model, data, geometry, gdata, q, False)
+        hit = [k for k, r in enumerate(gdata.collisionResults) if r.isCollision()]
+        assert not hit, [(link[geometry.collisionPairs[k].first], link[geometry.collisionPairs[k].second]) for k in hit]
+
+
+def test_the_matrix_is_deterministic_and_cached_by_configuration(robots, tmp_path, monkeypatch):
+    import plugwork.model.collisions as collisions
+
+    robot = robots["arm5_pen"]
+    first = _never_pairs(robot, tmp_path / "a")
+    assert _pairs_of(robot.srdf) == set(first)  # what the SRDF carries
+    assert _never_pairs(robot, tmp_path / "b") == first  # sampled again, elsewhere: the same pairs
+    monkeypatch.setattr(collisions, "_sampled", lambda *a: pytest.fail("sampled a configuration seen before"))
+    assert _never_pairs(robot, tmp_path / "a") == first
+    other = robots["arm4_pen"]
+    with pytest.raises(pytest.fail.Exception):
+        _never_pairs(other, tmp_path / "a")  # a new configuration is sampled
+
+
+def _pairs_of(srdf):
+    import xml.etree.ElementTree as ET
+
+    return {(d.get("link1"), d.get("link2"), d.get("reason")) for d in ET.fromstring(srdf).findall("disable_collisions")}

@@ -520,6 +520,8 @@ from plugwork.examples import load_example
 from plugwork.runtime.reconfigure import publish, rebuild
 out, catalog = Path(sys.argv[1]), load_catalog()
 readings = [read_assembly(load_example(n), catalog) for n in ("arm4_pen", "arm5_pen")]
+for r in readings:  # their collision matrices into the cache: each version is then written in milliseconds
+    rebuild(r.snapshot, catalog, r.mounts, r.label).robot.disabled_collisions()
 print("ready", flush=True)
 k = 0
 while True:  # one reconfiguration after another, as the runtime makes them, until killed

@@ -42,15 +42,16 @@ def test_urdf_and_srdf_load_in_pinocchio_and_mujoco(robots, name, tmp_path):
     np.testing.assert_array_equal(model.referenceConfigurations["home"], robot.q_home)
     geom = pin.buildGeomFromUrdfString(model, robot.urdf, pin.GeometryType.COLLISION)
     geom.addAllCollisionPairs()
+    link_of = lambda i: model.frames[geom.geometryObjects[i].parentFrame].name
+    pair_of = lambda p: frozenset((link_of(p.first), link_of(p.second)))
+    disabled = {frozenset((d.get("link1"), d.get("link2"))) for d in ET.fromstring(robot.srdf).findall("disable_collisions")}
+    expected = sum(pair_of(p) in disabled for p in geom.collisionPairs)
     before = len(geom.collisionPairs)
     pin.removeCollisionPairs(model, geom, str(srdf), False)
-    removed = before - len(geom.collisionPairs)
-    # Pinocchio pairs geometries on different joints only, so the adjacent pairs it holds are
-    # those across an actuated joint: all of them must go, and no other pair
-    assert removed == robot.dof > 0
-    link_of = lambda i: model.frames[geom.geometryObjects[i].parentFrame].name
-    adjacent = {frozenset((e.parent, e.child)) for e in robot.bodies.edges}
-    assert not any(frozenset((link_of(p.first), link_of(p.second))) in adjacent for p in geom.collisionPairs)
+    # Pinocchio pairs geometries on different joints only: every such pair the matrix
+    # disables (adjacent across an actuated joint, or never colliding) must go, and no other
+    assert before - len(geom.collisionPairs) == expected >= robot.dof > 0
+    assert not any(pair_of(p) in disabled for p in geom.collisionPairs)
     m = load_urdf(robot.urdf)
     assert m.nv == robot.dof and m.nbody == len(robot.bodies.bodies) + len(robot.bodies.frames) + 1
 

@@ -74,13 +74,15 @@ def test_toggling_one_port_is_always_reported(extra_catalog, seed, n, data):
 @CORRUPTIONS
 @given(seed=seeds, n=sizes, data=st.data())
 def test_bit_flips_give_an_error_or_the_same_tree(extra_catalog, seed, n, data):
+    """One flipped bit in a slave's DL status or port descriptor. (Two can close one port and
+    open another of the same slave: a valid tree of another cabling that no single reading
+    can tell from a re-cabling; the scan's two readings that must agree catch those.)"""
     snapshot = build_virtual_bus(random_assembly(extra_catalog, n, random.Random(seed)), extra_catalog).snapshot()
     records = _records(snapshot)
     truth = _result(records, extra_catalog)
-    for _ in range(data.draw(st.integers(1, 3))):
-        i = data.draw(st.integers(0, len(records) - 1))
-        field, bits = data.draw(st.sampled_from([("dl_status", 16), ("port_descriptor", 8)]))
-        records[i][field] ^= 1 << data.draw(st.integers(0, bits - 1))
+    i = data.draw(st.integers(0, len(records) - 1))
+    field, bits = data.draw(st.sampled_from([("dl_status", 16), ("port_descriptor", 8)]))
+    records[i][field] ^= 1 << data.draw(st.integers(0, bits - 1))
     try:
         got = _result(records, extra_catalog)
     except PlugworkError:

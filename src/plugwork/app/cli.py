@@ -22,6 +22,7 @@ from ..errors import PlugworkError
 from ..examples import example_names, load_example
 from ..limits import ENV_MAX_MODEL_MB
 from ..model.bodies import JOINT_NAMES
+from ..model.collisions import SAMPLES as COLLISION_SAMPLES
 from ..model.ros2 import DEFAULT_PLUGIN
 from ..topology import reconstruct
 from ..documents import ensure_folder, publish_files
@@ -87,6 +88,7 @@ def cmd_discover(args) -> int:
     mounts = {**reading.mounts, **_mounts(args.mounts)}
     robot = build_robot(reading.snapshot, catalog, mounts=mounts, name=args.name, units=units_of(store_of(args)),
                         joint_names=args.joint_names)
+    robot.disabled_collisions(samples=args.collision_samples)
     files = robot.files(args.hardware_plugin if args.ros2_control else None)
     folder = publish_files(Path(args.out), files)
     current = Path(args.out) / "current"
@@ -446,6 +448,9 @@ def parser() -> argparse.ArgumentParser:
                         "and write MoveIt's joint_limits.yaml")
     p.add_argument("--hardware-plugin", default=DEFAULT_PLUGIN, metavar="PLUGIN",
                    help=f"the ros2_control hardware plugin the block names (default {DEFAULT_PLUGIN})")
+    p.add_argument("--collision-samples", type=count(0, 1_000_000), default=COLLISION_SAMPLES, metavar="N",
+                   help=f"random poses for the SRDF's collision matrix (default {COLLISION_SAMPLES}, as MoveIt's Setup "
+                        "Assistant; cached by configuration; 0: adjacent links only)")
     p.add_argument("--joint-names", choices=JOINT_NAMES, default="depth",
                    help="depth: A_m2_joint, by the module's place in the tree (default); serial: joint_1003, by "
                         "the unit, so that a name follows the physical module wherever it is plugged")

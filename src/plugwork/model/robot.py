@@ -57,7 +57,19 @@ class RobotModel:
 
     @cached_property
     def srdf(self) -> str:
-        return write_srdf(self.bodies, self.name)
+        """With the sampled collision matrix (model.collisions)."""
+        return write_srdf(self.bodies, self.name, self.disabled_collisions())
+
+    def disabled_collisions(self, pace: Callable[[], None] | None = None, samples: int | None = None) -> list:
+        """The collision matrix, made once per model: sampled the first time a configuration
+        is seen (1–2 s for the examples), then read from the cache. `pace`: see
+        collisions.collision_matrix; `samples` (default collisions.SAMPLES; 0: adjacent only)."""
+        if "_collisions" not in self.__dict__:
+            from .collisions import SAMPLES, collision_matrix
+
+            self.__dict__["_collisions"] = collision_matrix(self.bodies, self.q_home, pace=pace,
+                                                            samples=SAMPLES if samples is None else samples)
+        return self.__dict__["_collisions"]
 
     @property
     def dof(self) -> int:

@@ -1,17 +1,20 @@
 """Body tree φ -> SRDF: a group per chain, a group with every chain, end-effectors, the
-home state, collisions between adjacent bodies disabled, and each joint's rotor (the URDF
-has no place for it): Pinocchio's `loadRotorParameters` reads it and sets the armature."""
+home state, the collision matrix (model.collisions: adjacent, default, always and never
+colliding pairs, with MoveIt's reasons), and each joint's rotor (the URDF has no place for
+it): Pinocchio's `loadRotorParameters` reads it and sets the armature."""
 
 from __future__ import annotations
 
 from .bodies import BodyTree
+from .collisions import Pair, adjacent_pairs
 from .urdf import GENERATED
 from .xml import document, element
 
 ALL_GROUP = "robot"
 
 
-def write_srdf(tree: BodyTree, name: str = "plugwork") -> str:
+def write_srdf(tree: BodyTree, name: str = "plugwork", disabled: list[Pair] | None = None) -> str:
+    """`disabled`: the collision matrix (default: adjacent links only)."""
     robot = element(None, "robot", name=name)
     for c in tree.chains:
         element(element(robot, "group", name=f"chain_{c.name}"), "chain", base_link=tree.root, tip_link=c.tip)
@@ -29,8 +32,8 @@ def write_srdf(tree: BodyTree, name: str = "plugwork") -> str:
         if c.tool is not None:
             element(robot, "end_effector", name=f"ee_{c.name}", parent_link=parent_of.get(c.tool, tree.root),
                     group=f"tool_{c.name}", parent_group=f"chain_{c.name}")
-    for e in tree.edges:
-        element(robot, "disable_collisions", link1=e.parent, link2=e.child, reason="Adjacent")
+    for link1, link2, reason in (adjacent_pairs(tree) if disabled is None else disabled):
+        element(robot, "disable_collisions", link1=link1, link2=link2, reason=reason)
     rotors = element(robot, "rotor_params")
     for e in tree.actuated:  # Pinocchio's names: mass is the rotor's inertia (kg m²)
         element(rotors, "joint", name=e.name, mass=e.joint.rotor_inertia, gear_ratio=e.joint.gear_ratio)

@@ -130,6 +130,10 @@ class Runtime:
         in_worker = realtime if rebuild_in_worker is None else rebuild_in_worker
         self._worker = ThreadPoolExecutor(1, thread_name_prefix="plugwork-rebuild",
                                           initializer=worker_thread if realtime else None) if in_worker else None
+        # the files (and the collision matrix, seconds for a new configuration) on a thread of
+        # their own: the next change on the bus is not queued behind them
+        self._writer = ThreadPoolExecutor(1, thread_name_prefix="plugwork-write",
+                                          initializer=worker_thread if realtime else None) if in_worker else None
         self._pending = None  # the worker's poll (and rebuild) in flight
         self._writing = None  # the worker's writing of the last version's files
         self._changed = False  # set by the worker as soon as it sees the bus changed
@@ -152,6 +156,8 @@ class Runtime:
         for p in self.plugins:
             p.stop(self)
         self.files_written(None)
+        if self._writer is not None:
+            self._writer.shutdown(wait=True)
         if self._worker is not None:
             self._worker.shutdown(wait=True, cancel_futures=True)
 
@@ -366,21 +372,23 @@ class Runtime:
         return rec
 
     def _write_later(self, result: Rebuild, rec: Reconfiguration) -> None:
-        """The files of the version just installed: in the worker when there is one (the loop
-        runs on meanwhile), else now. A folder that cannot be written leaves the robot running
+        """The files of the version just installed: on the writer thread when there is one
+        (the loop runs on meanwhile, and the rebuild worker is free for the next change), else now. A folder that cannot be written leaves the robot running
         on its new model, said once, with no folder on its record."""
         version = self.version
         rec.folder = version_folder(self.out, version, result.robot)
 
         def write() -> None:
             try:
+                if self._writer is not None:  # the collision matrix's sampling, in the loop's quiet moments
+                    result.robot.disabled_collisions(pace=self._quiet_moment)
                 rec.phases_ms["write"] = publish(result, self.out, version)[1]
             except PlugworkError as e:
                 rec.folder = None
                 log.warning("model version %d runs but was not written: %s", version, e)
 
-        if self._worker is not None:
-            self._writing = self._worker.submit(write)
+        if self._writer is not None:
+            self._writing = self._writer.submit(write)
         else:
             write()
 
