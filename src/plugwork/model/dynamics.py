@@ -19,6 +19,9 @@ _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class Dynamics:
+    """The robot's Pinocchio model with its one Data; refuses a moving body without positive
+    mass and inertia (a catalog mistake would otherwise give NaN dynamics later)."""
+
     def __init__(self, model: pin.Model) -> None:
         inertias = [model.inertias[i] for i in range(1, model.njoints)]
         if inertias:
@@ -32,13 +35,16 @@ class Dynamics:
 
     @property
     def nq(self) -> int:
+        """Configuration size (every joint is one revolute or prismatic: nq == nv)."""
         return self.model.nq
 
     @property
     def nv(self) -> int:
+        """Velocity size."""
         return self.model.nv
 
     def frame_id(self, name: str) -> int:
+        """A frame's id; a clear ModelError for an unknown name."""
         if not self.model.existFrame(name):
             raise ModelError(f"no frame named {name!r} in the model")
         return self.model.getFrameId(name)
@@ -57,9 +63,11 @@ class Dynamics:
         return pin.computeFrameJacobian(self.model, self.data, q, frame, _WORLD_ALIGNED)
 
     def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Inverse dynamics τ(q, q̇, q̈), rotor inertia included."""
         return pin.rnea(self.model, self.data, q, v, a)
 
     def aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Forward dynamics q̈(q, q̇, τ)."""
         return pin.aba(self.model, self.data, q, v, tau)
 
     def crba(self, q: np.ndarray) -> np.ndarray:
@@ -72,4 +80,5 @@ class Dynamics:
         return pin.nonLinearEffects(self.model, self.data, q, v)
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
+        """g(q): the torques that hold the robot still at q."""
         return pin.computeGeneralizedGravity(self.model, self.data, q)

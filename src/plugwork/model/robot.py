@@ -24,6 +24,9 @@ from .urdf import write_urdf
 
 @dataclass(frozen=True)
 class JointInfo:
+    """One actuated joint as the controller and the robot API need it: the catalog's limits,
+    rotor and friction (or the unit's identified friction), in the order of q."""
+
     name: str
     kind: str
     lower: float
@@ -41,6 +44,9 @@ class JointInfo:
 
 @dataclass(frozen=True)
 class RobotModel:
+    """Everything the pipeline made of one bus reading: χ, the module tree, φ, the dynamics and
+    the joints; the files are written from it on demand (`files`)."""
+
     name: str
     network: NetworkTree
     modules: ModuleTree
@@ -73,21 +79,26 @@ class RobotModel:
 
     @property
     def dof(self) -> int:
+        """Degrees of freedom: actuated joints."""
         return len(self.joints)
 
     @property
     def chains(self) -> tuple[Chain, ...]:
+        """One chain per leaf module (a tool or an open output), named A, B, … by branch."""
         return self.bodies.chains
 
     @property
     def mass(self) -> float:
+        """Every body's mass (kg), the base's included."""
         return float(sum(b.mass for b in self.bodies.bodies))
 
     @property
     def q_home(self) -> np.ndarray:
+        """The catalog's home position of every joint (the SRDF's `home` state)."""
         return np.array([j.home for j in self.joints])
 
     def summary(self) -> str:
+        """A few lines for a person: modules by slave, chains, identified units."""
         names = name_modules(self.modules).module
         n_slaves = len(self.network.nodes)
         lines = [
