@@ -353,6 +353,8 @@ def cmd_examples(args) -> int:
 
 
 def cmd_catalog(args) -> int:
+    if getattr(args, "action", None) == "import":
+        return _catalog_import(args)
     catalog = _catalog(args)
     modules = sorted(catalog.by_code.items(), key=lambda kv: kv[1].name)
     if args.json:
@@ -362,6 +364,20 @@ def cmd_catalog(args) -> int:
         return 0
     for code, d in modules:
         print(f"{d.name:<18} 0x{code:08X}  {d.kind:<8} {d.summary}  [{catalog.sources[code]}]")
+    return 0
+
+
+def _catalog_import(args) -> int:
+    from ..catalog.importing import Mapping, import_modules, write_catalog
+
+    modules, notes = import_modules(args.format, [Path(f) for f in args.files], Mapping.load(args.mapping))
+    written = write_catalog(modules, Path(args.out))
+    if args.json:
+        print(json.dumps({"written": [str(p) for p in written], "notes": notes}))
+        return 0
+    for note in notes:
+        print(f"note: {note}")
+    print(f"wrote {len(written)} module description(s) into {args.out}: {', '.join(p.name for p in written)}")
     return 0
 
 
@@ -547,9 +563,18 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_examples)
 
-    p = sub.add_parser("catalog", help="list the modules of the catalog")
+    p = sub.add_parser("catalog", help="list the modules of the catalog, or import module descriptions of other tools")
     p.add_argument("--json", action="store_true")
-    p.set_defaults(func=cmd_catalog)
+    p.set_defaults(func=cmd_catalog, action=None)
+    actions = p.add_subparsers(dest="action", parser_class=_Parser)
+    imp = actions.add_parser("import", help="convert CONCERT (modular_hhcm YAML) or Timor (JSON) modules into catalog files")
+    imp.add_argument("--format", required=True, choices=("concert", "timor"))
+    imp.add_argument("files", nargs="+", metavar="FILE")
+    imp.add_argument("--mapping", help="YAML: per source module its identifier and ESC wiring (escs: chain for one ESC "
+                                       "in a chain), optional name, acceleration limit, home; connector sizes and types")
+    imp.add_argument("--out", required=True, help="folder for the catalog files (use it with --catalog DIR)")
+    imp.add_argument("--json", action="store_true")
+    imp.set_defaults(func=cmd_catalog, action="import")
 
     from .module_commands import add_parsers
 
