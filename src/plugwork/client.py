@@ -20,12 +20,16 @@ import httpx
 
 
 class Refused(Exception):
+    """The service said no: the HTTP status and its reason, as the API gave them."""
+
     def __init__(self, status: int, detail: str, mode: str | None = None) -> None:
         super().__init__(f"{status}: {detail}")
         self.status, self.detail, self.mode = status, detail, mode
 
 
 class Client:
+    """The network API from another process: one method per route, JSON in and out, errors as Refused."""
+
     def __init__(self, url: str, token: str, *, timeout: float = 30.0) -> None:
         self.url = url.rstrip("/")
         self.token = token
@@ -33,6 +37,7 @@ class Client:
                                  timeout=timeout)
 
     def close(self) -> None:
+        """Close the HTTP connection pool."""
         self.http.close()
 
     def __enter__(self) -> "Client":
@@ -54,9 +59,11 @@ class Client:
 
     # the robot ----------------------------------------------------------------------------------
     def health(self) -> dict:
+        """GET /api/v1/health: whether the service and its loop run."""
         return httpx.get(self.url + "/api/v1/health", timeout=10).json()
 
     def robot(self) -> dict:
+        """The current robot: chains, joints, modules, slaves and bodies."""
         return self._do("GET", "/robot")
 
     def file(self, kind: str) -> str:
@@ -64,15 +71,19 @@ class Client:
         return self._do("GET", f"/robot/{kind}")
 
     def state(self) -> dict:
+        """The latest published state: mode, joints, tips, controller and loop figures."""
         return self._do("GET", "/state")
 
     def mode(self, mode: str) -> dict:
+        """Ask for a mode (held, running, teaching, ...); the state machine may refuse it."""
         return self._do("POST", "/mode", {"mode": mode})
 
     def gains(self, stiffness: Sequence[float], damping_ratio: float) -> dict:
+        """New Cartesian stiffness and damping ratio for every Cartesian task."""
         return self._do("PUT", "/controller/gains", {"stiffness": list(stiffness), "damping_ratio": damping_ratio})
 
     def pose(self, q: Sequence[float] | None = None, *, home: bool = False, duration: float | None = None) -> dict:
+        """Move a frame to a pose (position, optionally rotation) in `duration` seconds, reach checked first."""
         return self._do("POST", "/pose", {"q": None if q is None else list(q), "home": home, "duration": duration})
 
     def reference(self, frame: str, position: Sequence[float], rpy: Sequence[float] | None = None,
@@ -84,36 +95,46 @@ class Client:
 
     # teaching -------------------------------------------------------------------------------------
     def record(self) -> dict:
+        """Teaching: record where the tip is now."""
         return self._do("POST", "/teach/record")
 
     def points(self) -> dict:
+        """The recorded teaching points."""
         return self._do("GET", "/teach")
 
     def sheet(self) -> dict:
+        """Make a sheet of the three recorded points (origin, +x, +y)."""
         return self._do("POST", "/teach/sheet")
 
     def clear_points(self) -> dict:
+        """Forget the recorded teaching points."""
         return self._do("DELETE", "/teach")
 
     # drawing ----------------------------------------------------------------------------------------
     def drawing(self, shape: str | None = None, *, svg: str | None = None, size_mm: float | None = None) -> dict:
+        """Plan a drawing (a built-in shape or an SVG) on the sheet and check that the robot reaches it."""
         return self._do("POST", "/drawing", {"shape": shape, "svg": svg, "size_mm": size_mm})
 
     def run_drawing(self, drawing_id: str) -> dict:
+        """Draw a planned drawing."""
         return self._do("POST", f"/drawing/{drawing_id}/run")
 
     def drawing_progress(self, drawing_id: str) -> dict:
+        """A drawing's progress and, once done, its errors."""
         return self._do("GET", f"/drawing/{drawing_id}")
 
     # the simulated rig ----------------------------------------------------------------------------
     def plug(self, label: str, module: str, parent: str, connector: str, omega_deg: float = 0.0) -> dict:
+        """Simulated rig: plug a module onto a free connector."""
         return self._do("POST", "/rig/plug", {"label": label, "module": module, "parent": parent,
                                               "connector": connector, "omega_deg": omega_deg})
 
     def insert(self, label: str, module: str, parent: str, connector: str) -> dict:
+        """Simulated rig: insert a module between a connector and what hangs there."""
         return self._do("POST", "/rig/insert", {"label": label, "module": module, "parent": parent, "connector": connector})
 
     def unplug(self, label: str) -> dict:
+        """Simulated rig: take a module (and everything below it) off."""
         return self._do("POST", "/rig/unplug", {"label": label})
 
     def push(self, force: Sequence[float], frame: str = "ee_A") -> dict:

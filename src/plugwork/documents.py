@@ -34,6 +34,7 @@ CURRENT = "current"
 
 
 def field_path(loc: tuple) -> str:
+    """A pydantic error's location as the dotted path a person finds in the file (levels.0.stiffness)."""
     return ".".join(str(p) for p in loc) or "(top level)"
 
 

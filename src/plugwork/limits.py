@@ -36,6 +36,7 @@ def data_bytes(nv: int) -> int:
 
 
 def max_model_bytes() -> int:
+    """The memory a robot's dynamics may take (--max-model-mb or PLUGWORK_MAX_MODEL_MB, default 1 GiB): a Pinocchio Data grows as DOF³."""
     text = os.environ.get(ENV_MAX_MODEL_MB, "")
     try:
         mb = float(text) if text else DEFAULT_MAX_MODEL_MB
@@ -47,6 +48,7 @@ def max_model_bytes() -> int:
 
 
 def check_dof(nv: int) -> None:
+    """Refuse a robot whose dynamics would not fit in max_model_bytes, before anything is allocated."""
     need, limit = data_bytes(nv), max_model_bytes()
     if need > limit:
         raise ModelError(
@@ -56,6 +58,7 @@ def check_dof(nv: int) -> None:
 
 
 def check_depth(depth: int, body: str) -> None:
+    """Refuse a tree deeper than the model can be built for, naming the body where it happens."""
     if depth > MAX_BODY_DEPTH:
         raise ModelError(
             f"body {body} is {depth} bodies deep below the base; plugwork builds trees up to {MAX_BODY_DEPTH} "

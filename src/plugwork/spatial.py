@@ -12,6 +12,7 @@ _EPS = 1e-15
 
 
 def transform(xyz, rpy) -> Transform:
+    """4×4 homogeneous transform of a translation and URDF roll-pitch-yaw angles."""
     T = np.eye(4)
     T[:3, :3] = _rpy.rpyToMatrix(np.asarray(rpy, dtype=float))
     T[:3, 3] = xyz
@@ -19,6 +20,7 @@ def transform(xyz, rpy) -> Transform:
 
 
 def rot_z(angle: float) -> Transform:
+    """4×4 rotation about Z: a mount rotation Ω."""
     c, s = np.cos(angle), np.sin(angle)
     T = np.eye(4)
     T[:2, :2] = [[c, -s], [s, c]]

@@ -64,11 +64,13 @@ def _mounts(path: str | None) -> dict[int, float]:
 
 
 def cmd_snapshot(args) -> int:
+    """`plugwork snapshot`: print the bus snapshot."""
     sys.stdout.write(_reading(args, _catalog(args)).snapshot.to_json())
     return 0
 
 
 def cmd_topology(args) -> int:
+    """`plugwork topology`: parent and port of every slave of a snapshot."""
     tree = reconstruct(load_snapshot(args.snapshot))
     if args.json:
         rows = [{"position": p, "parent": q, "parent_port": k} for p, q, k in tree.edges()]
@@ -81,6 +83,7 @@ def cmd_topology(args) -> int:
 
 
 def cmd_discover(args) -> int:
+    """`plugwork discover`: the model files of what is on the bus, as a new version."""
     from ..model import build_robot
 
     catalog = _catalog(args)
@@ -110,6 +113,7 @@ def _one_cycle_at_least(args) -> None:
 
 
 def cmd_sim(args) -> int:
+    """`plugwork sim`: a closed-loop move on the MuJoCo plant."""
     from ..control import PAPER_STACK, load_stack
     from ..model import build_robot
     from ..sim import ModelErrorSpec, PlantConfig
@@ -139,6 +143,7 @@ def cmd_sim(args) -> int:
 
 
 def cmd_demo(args) -> int:
+    """`plugwork demo`: the paper's experiment, then identified."""
     from .demo import Progress, run_demo
 
     out = Path(args.out)
@@ -204,6 +209,7 @@ def _prepared(rig, events) -> list:
 
 
 def cmd_run(args) -> int:
+    """`plugwork run`: the runtime, with modules plugged and unplugged as the events say."""
     from ..catalog import LiveCatalog
     from ..control import PAPER_STACK, load_stack
     from ..control.controller import warm_up
@@ -280,6 +286,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_serve(args) -> int:
+    """`plugwork serve`: the robot with its web app and API."""
     from ..service.server import ServeOptions, host_for, make_token, serve
 
     token = make_token(args.token)
@@ -293,6 +300,7 @@ def cmd_serve(args) -> int:
 
 
 def cmd_emulate(args) -> int:
+    """`plugwork emulate`: a simulated robot's EtherCAT ring on a network interface."""
     from ..bus.assembly import load_assembly
     from ..bus.emulator import Faults
     from ..sim import PlantConfig
@@ -348,11 +356,13 @@ def cmd_drawing(args) -> int:
 
 
 def cmd_examples(args) -> int:
+    """`plugwork examples`: the shipped assemblies."""
     print(json.dumps(example_names()) if args.json else "\n".join(example_names()))
     return 0
 
 
 def cmd_catalog(args) -> int:
+    """`plugwork catalog`: list the modules, or import those of other tools."""
     if getattr(args, "action", None) == "import":
         return _catalog_import(args)
     catalog = _catalog(args)
@@ -382,6 +392,7 @@ def _catalog_import(args) -> int:
 
 
 def cmd_bench(args) -> int:
+    """`plugwork bench NAME`: run a benchmark and print its figures."""
     from ..bench import run
 
     figures = run(args.name, args)
@@ -433,6 +444,7 @@ MIN_RATE_HZ, MAX_RATE_HZ = 10.0, 10_000.0
 
 
 def parser() -> argparse.ArgumentParser:
+    """The command line (every command, its options and their bounds)."""
     from ..bench import NAMES
 
     top = _Parser(prog="plugwork", description="Plug-and-work modular robots without ROS.")

@@ -44,6 +44,8 @@ NEW_JOINT = ("extra", "joint_elbow_m", "fore_link", "output")  # label, module, 
 
 @dataclass
 class DrawingRun:
+    """One drawing of the demo: its configuration, timings and errors."""
+
     config: str
     dof: int
     discovery_ms: float
@@ -59,6 +61,8 @@ class DrawingRun:
 
 @dataclass
 class DemoReport:
+    """The demo's runs, refusal and identification (report.json)."""
+
     runs: list[DrawingRun]
     refusals: list[dict]
     model_error: dict
@@ -66,6 +70,7 @@ class DemoReport:
     identification: dict = field(default_factory=dict)
 
     def table(self) -> str:
+        """The runs as the table the demo prints."""
         head = (f"{'configuration':<26}{'model':>11}{'DOF':>4}{'discovery ms':>14}{'model ms':>10}{'reshape ms':>12}"
                 f"{'max xy mm':>11}{'RMS xy mm':>11}")
         rows = [head, "-" * len(head)]
@@ -79,6 +84,7 @@ class DemoReport:
         return "\n".join(rows)
 
     def to_json(self) -> dict:
+        """report.json's content."""
         keys = ("config", "identified", "dof", "discovery_ms", "model_ms", "reshape_ms", "max_xy_error_mm",
                 "rms_xy_error_mm", "plot")
         return {
@@ -98,11 +104,13 @@ class Progress:
         self.tty = enabled and stream.isatty()
 
     def phase(self, text: str) -> None:
+        """Say which phase starts."""
         if self.enabled:
             self.stream.write(f"[plugwork demo] {text}\n")
             self.stream.flush()
 
     def fraction(self, label: str, x: float) -> None:
+        """Say how far a long phase is."""
         if self.tty:
             self.stream.write(f"\r  {label} {100 * x:5.1f} %")
             if x >= 1:

@@ -47,6 +47,7 @@ class Emulator:
         self._rebase_tips()
 
     def handle(self, frame: bytes) -> bytes | None:
+        """One command of the control socket (plug, insert, unplug, load, stuck, drop, quit)."""
         before = self.ring.process_frames
         out = self.ring.handle(frame)
         if self.plant and self.ring.process_frames > before:
@@ -89,6 +90,7 @@ class Emulator:
 
     # how much the robot moved since `mark` (the fault campaign's figures) -------------------
     def mark(self) -> None:
+        """Remember where the tips are now, for `motion`."""
         self._q0: dict[int, float] = {}
         self.joint_motion = self.tip_motion = 0.0
         self._rebase_tips()
@@ -108,6 +110,7 @@ class Emulator:
             self.tip_motion = max(self.tip_motion, float(np.linalg.norm(data.site_xpos[sid] - p0)))
 
     def motion(self) -> dict:
+        """How far the joints and tips moved since `mark`."""
         holding = [int(s) for s, h in zip(self.rig.serials, self.rig.drives.holding) if h]
         return {"joint_mrad": self.joint_motion * 1e3, "tip_mm": self.tip_motion * 1e3, "holding": holding,
                 "dof": len(self.rig.serials)}
@@ -178,6 +181,7 @@ class Emulator:
         self._index_drives()
 
     def serve(self, iface: str, control: Path | None = None, ready=None) -> None:
+        """Answer EtherCAT frames on the interface until stopped."""
         try:
             sock = socket.socket(socket.AF_PACKET, socket.SOCK_RAW, socket.htons(F.ETHERTYPE))
             sock.bind((iface, F.ETHERTYPE))

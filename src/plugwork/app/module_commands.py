@@ -36,6 +36,7 @@ def units_of(store) -> dict:
 
 
 def store_option(p) -> None:
+    """Add --store (the module store's file) to a command."""
     p.add_argument("--store", help="module store of identified parameters and history "
                                    "(default: $PLUGWORK_STORE, else ~/.local/share/plugwork/modules.sqlite)")
 
@@ -80,6 +81,7 @@ def _rig(args, catalog):
 
 
 def cmd_identify(args) -> int:
+    """`plugwork identify`: excite the robot, identify its units, keep the results by serial."""
     from ..catalog import load_catalog
     from ..control import PAPER_STACK
     from ..control.controller import warm_up
@@ -153,6 +155,7 @@ def _plot_fit(result, joints: tuple[str, ...], path: Path) -> None:
 
 
 def cmd_modules(args) -> int:
+    """`plugwork modules`: the units the store knows."""
     store = store_of(args)
     if args.forget is not None:
         n = store.forget(args.forget)
@@ -198,6 +201,7 @@ def cmd_modules(args) -> int:
 
 
 def add_parsers(sub, scan_timeout, drive_loop) -> None:
+    """The identify and modules commands."""
     p = sub.add_parser("identify", help="excite the robot and identify each unit's friction and inertias (or a payload), kept by serial")
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--example", choices=example_names(), metavar="NAME", help="a simulated rig of this example")

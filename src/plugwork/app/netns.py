@@ -33,10 +33,13 @@ def _ip(*args: str) -> None:
 
 
 class Link:
+    """An emulator on the far end of a veth pair, and its control socket."""
+
     def __init__(self, master_if: str, control: Path, process: subprocess.Popen) -> None:
         self.iface, self.control, self.process = master_if, control, process
 
     def send(self, command: str, timeout: float = 10.0) -> str:
+        """A command to the emulator; its answer."""
         with tempfile.TemporaryDirectory() as tmp:
             me = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
             me.bind(str(Path(tmp) / "client"))

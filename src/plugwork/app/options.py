@@ -45,6 +45,7 @@ def positive(high: float):
 
 
 def count(low: int, high: int):
+    """An argparse type: an integer within [low, high], with a clear error."""
     def check(text: str) -> int:
         try:
             value = int(text)

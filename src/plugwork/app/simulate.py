@@ -22,6 +22,8 @@ MOVE_SPEED, MOVE_ACCEL = 0.25, 1.0
 
 @dataclass
 class SimResult:
+    """A `plugwork sim` run: the log, the move and the figures."""
+
     robot: RobotModel
     frame: str
     target: np.ndarray
@@ -31,6 +33,7 @@ class SimResult:
 
     @property
     def simulated_s(self) -> float:
+        """Seconds simulated."""
         return float(self.log.time[-1] + self.log.time[1])
 
     @property
@@ -39,6 +42,7 @@ class SimResult:
         return self.simulated_s + 1e-9 >= self.move_s
 
     def figures(self) -> dict:
+        """The figures as plain data (`--json`)."""
         err = self.log.error(self.frame)
         end = float(np.linalg.norm(self.log.actual[self.frame][-1] - self.target))
         return {
@@ -59,6 +63,7 @@ class SimResult:
         }
 
     def summary(self) -> str:
+        """The figures for a person."""
         f = self.figures()
         if self.completed:
             end = f"final error {f['error_at_end_m'] * 1e3:.3f} mm"
@@ -110,6 +115,7 @@ def simulate(
 
 
 def plot(result: SimResult, path: Path) -> None:
+    """Reference against actual, per axis, into an image file."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -12,4 +12,5 @@ NAMES = ("app", "control", "ethercat", "faults", "identify", "model", "reconfigu
 
 
 def run(name: str, args) -> dict[str, tuple[float, str]]:
+    """Run the benchmark `name` (imported only now) and return its figures."""
     return getattr(import_module(f".{name}", __name__), f"bench_{name}")(args)

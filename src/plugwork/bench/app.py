@@ -18,6 +18,7 @@ import numpy as np
 
 
 def bench_app(args) -> dict[str, tuple[float, str]]:
+    """`plugwork bench app`: the service measured from another process."""
     from websockets.sync.client import connect
 
     from ..client import Client

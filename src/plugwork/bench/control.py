@@ -47,6 +47,7 @@ def _qp_only(controller: Controller, q, v) -> float:
 
 
 def bench_control(args) -> dict[str, tuple[float, str]]:
+    """`plugwork bench control`: the step in a closed loop per robot, and its floor."""
     duration = (args.repeat or 3) * 1.0
     catalog = load_catalog()
     out: dict[str, tuple[float, str]] = {}

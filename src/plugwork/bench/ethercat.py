@@ -18,6 +18,7 @@ from ..errors import PlugworkError
 
 
 def bench_ethercat(args) -> dict[str, tuple[float, str]]:
+    """`plugwork bench ethercat`: discovery, SOEM's enumeration and process data against the emulator."""
     reason = skip_reason()
     if reason:
         raise PlugworkError(f"bench ethercat: {reason}")

@@ -75,6 +75,7 @@ class Robot:
             started.set()
 
     def do(self, fn):
+        """Run `fn` in the loop thread between two cycles."""
         box, done = [], threading.Event()
         self._jobs.append((fn, box, done))
         while not done.wait(0.1):
@@ -83,12 +84,14 @@ class Robot:
         return box[0]
 
     def send(self, command: str) -> str:
+        """A command to the emulator."""
         reply = self.link.send(command)
         if reply.startswith("error"):
             raise PlugworkError(f"emulator: {command}: {reply}")
         return reply
 
     def motion(self) -> dict:
+        """How far the emulated robot moved since its mark."""
         return json.loads(self.send("motion"))
 
     def until(self, done, limit_s: float = 10.0) -> float:
@@ -101,6 +104,7 @@ class Robot:
         raise PlugworkError(f"the robot did not settle within {limit_s:g} s (holding: {self.rt.hold_reason})")
 
     def close(self) -> None:
+        """Stop the loop and the runtime."""
         self._stop = True
         self._thread.join(10)
         self.rt.stop()
@@ -158,6 +162,7 @@ def _yaml(folder: Path, assembly: Assembly) -> Path:
 
 # the cases ------------------------------------------------------------------------------------
 def case_loss(catalog: Catalog, scans: int) -> Figures:
+    """Frame loss at several rates: every scan right or refused, and how long it took."""
     example = "arm7_gripper"
     truth = read_assembly(load_example(example), catalog).snapshot
     out: Figures = {}
@@ -188,6 +193,7 @@ def case_loss(catalog: Catalog, scans: int) -> Figures:
 
 
 def case_hotplug(catalog: Catalog) -> Figures:
+    """A module inserted and unplugged through SOEM while the robot holds its pose."""
     out: Figures = {}
     with _robot("arm4_pen", catalog) as robot:
         robot.until(_settled(4))
@@ -208,6 +214,7 @@ def case_hotplug(catalog: Catalog) -> Figures:
 
 
 def case_cable(catalog: Catalog) -> Figures:
+    """A cable pulled, then put back."""
     out: Figures = {}
     arm = load_example("arm4_pen")
     with _robot("arm4_pen", catalog) as robot:
@@ -229,6 +236,7 @@ def case_cable(catalog: Catalog) -> Figures:
 
 
 def case_power_and_stuck(catalog: Catalog) -> Figures:
+    """A module power-cycled; a slave stuck below OP."""
     out: Figures = {}
     with _robot("arm4_pen", catalog) as robot:
         robot.until(_settled(4))
@@ -261,6 +269,7 @@ def case_power_and_stuck(catalog: Catalog) -> Figures:
 
 
 def case_frames(catalog: Catalog) -> Figures:
+    """Wrong working counters and late frames."""
     out: Figures = {}
     with _robot("arm4_pen", catalog) as robot:
         robot.until(_settled(4))
@@ -358,6 +367,7 @@ CASES = {"loss": case_loss, "hotplug": case_hotplug, "cable": case_cable, "power
 
 
 def bench_faults(args) -> Figures:
+    """`plugwork bench faults`: the fault campaign, every case or one."""
     reason = skip_reason()
     if reason:
         raise PlugworkError(f"bench faults: {reason}")

@@ -43,6 +43,7 @@ def true_friction(rig: VirtualRig, spec: ModelErrorSpec) -> dict[str, tuple[floa
 
 
 def bench_identify(args) -> dict[str, tuple[float, str]]:
+    """`plugwork bench identify`: identification on the demo's plant against its known truth."""
     warm_up()
     rig, rt, plugin = identification_rig()
     t0 = time.perf_counter()

@@ -19,6 +19,7 @@ from .timing import interleaved_ratio, median_seconds
 
 
 def bench_model(args) -> dict[str, tuple[float, str]]:
+    """`plugwork bench model`: snapshot → model, warm and cold, and the façade's cost."""
     repeat = args.repeat or 100
     catalog = load_catalog()
     arm5 = build_virtual_bus(load_example("arm5_pen"), catalog).snapshot()

@@ -73,6 +73,7 @@ def _jitter(catalog, seconds: float) -> tuple[float, float, int]:
 
 
 def bench_reconfigure(args) -> dict[str, tuple[float, str]]:
+    """`plugwork bench reconfigure`: hot-plugs into running robots, phase by phase."""
     repeat = args.repeat or 10
     warm_up()
     catalog = load_catalog()

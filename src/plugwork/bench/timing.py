@@ -8,6 +8,7 @@ from typing import Callable
 
 
 def median_seconds(fn: Callable[[], object], repeat: int, warmup: int = 3) -> float:
+    """The median of `repeat` timed calls, after `warmup` untimed ones."""
     for _ in range(warmup):
         fn()
     samples = []

@@ -12,6 +12,8 @@ from ..limits import MAX_SLAVES  # every module has an ESC at least
 
 
 class Mounted(BaseModel):
+    """A module of an assembly: its label, module type, parent and connector, Ω and serial."""
+
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     name: str = Field(pattern=r"^[A-Za-z0-9_\-]+$", description="label of this unit in the file")
@@ -23,6 +25,8 @@ class Mounted(BaseModel):
 
 
 class Assembly(BaseModel):
+    """How modules are bolted together: what the virtual bus and the simulated rig are made of."""
+
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     name: str = Field(min_length=1, max_length=200)
@@ -65,10 +69,12 @@ class Assembly(BaseModel):
         return self
 
     def serial_of(self, index: int) -> int:
+        """The unit serial of a module label (given or assigned in order)."""
         serial = self.modules[index].serial
         return serial if serial is not None else 1001 + index
 
     def children(self, name: str) -> list[Mounted]:
+        """Labels of the modules mounted on `label`."""
         return [m for m in self.modules if m.parent == name]
 
 
@@ -140,8 +146,10 @@ def _frozen_serial(assembly: Assembly, index: int) -> Mounted:
 
 
 def parse_assembly(data: object, source: str = "assembly") -> Assembly:
+    """An assembly from parsed YAML; errors name the module and the field."""
     return validate(Assembly, data, source, AssemblyError)
 
 
 def load_assembly(path: Path | str) -> Assembly:
+    """An assembly file; errors name the file, the module and the field."""
     return parse_assembly(read_document(path, AssemblyError), str(path))

@@ -20,6 +20,8 @@ from .esc import Esc
 
 @dataclass
 class Faults:
+    """What the emulator does wrong on purpose: dropped, late and corrupted frames."""
+
     drop: float = 0.0  # fraction of frames never answered
     delay: float = 0.0  # fraction of frames answered late
     delay_ms: float = 5.0  # by this much
@@ -32,6 +34,8 @@ class Faults:
 
 
 class EmulatedRing:
+    """The ESC models of a ring answering datagrams as hardware would."""
+
     def __init__(self, ring: list[Esc], faults: Faults | None = None) -> None:
         self.faults = faults or Faults()
         self.set_ring(ring)
@@ -40,6 +44,7 @@ class EmulatedRing:
         self.process_frames = 0  # answered frames that carried process data (LRD/LWR/LRW)
 
     def set_ring(self, ring: list[Esc]) -> None:
+        """Replace the ring (a module plugged or unplugged)."""
         self.ring = ring
         for pos, esc in enumerate(ring, start=1):
             esc.refuse_op = pos in self.faults.stuck
@@ -67,6 +72,7 @@ class EmulatedRing:
         return F.build(header, datagrams)
 
     def datagram(self, d: F.Datagram) -> None:
+        """Process one datagram through the ring, in order."""
         cmd, n = d.cmd, len(d.data)
         ado = d.ado
         if cmd in (F.APRD, F.APWR, F.APRW, F.ARMW):

@@ -14,6 +14,8 @@ from . import registers as R
 
 @dataclass(frozen=True)
 class SiiIdentity:
+    """What a slave's SII EEPROM says it is: vendor, product, revision, serial."""
+
     vendor_id: int
     product_code: int
     revision: int
@@ -123,6 +125,7 @@ class Esc:
 
     # wiring -------------------------------------------------------------
     def plug(self, port: int, child: "Esc") -> None:
+        """Connect a downstream ESC on a port (the link comes up)."""
         if port not in self.implemented or port == 0:
             raise ValueError(f"{self.label}: port {port} is not a downstream port of this ESC")
         if port in self.links:
@@ -131,6 +134,7 @@ class Esc:
         child.upstream = (self, port)
 
     def unplug(self, port: int) -> "Esc":
+        """Disconnect a port (the link goes down)."""
         child = self.links.pop(port)
         child.upstream = None
         return child
@@ -148,6 +152,7 @@ class Esc:
         struct.pack_into("<H", self.mem, R.DL_STATUS, R.dl_status(self.implemented, connected))
 
     def read(self, address: int, length: int) -> bytes:
+        """Read registers, as a datagram does."""
         if address < 0 or address + length > R.REGISTER_SPACE:
             raise ValueError(f"{self.label}: register read 0x{address:04X}+{length} outside the ESC")
         if address <= R.DL_STATUS + 1 and address + length > R.DL_STATUS:
@@ -155,6 +160,7 @@ class Esc:
         return bytes(self.mem[address : address + length])
 
     def write(self, address: int, data: bytes) -> None:
+        """Write registers, as a datagram does (the AL control and EEPROM interfaces act on it)."""
         if address < 0 or address + len(data) > R.REGISTER_SPACE:
             raise ValueError(f"{self.label}: register write 0x{address:04X}+{len(data)} outside the ESC")
         read_only = {R.DL_STATUS, R.DL_STATUS + 1, R.AL_STATUS, R.AL_STATUS + 1, R.PORT_DESCRIPTOR}
@@ -209,6 +215,7 @@ class Esc:
         return struct.unpack_from(OUTPUT_FORMAT, self.mem, R.SM2_OUTPUTS)
 
     def al_state(self) -> int:
+        """The application-layer state (INIT, PRE-OP, SAFE-OP, OP)."""
         return self.mem[R.AL_STATUS] & 0x0F
 
     def watchdog_s(self) -> float:
@@ -217,6 +224,7 @@ class Esc:
         return (divider + 2) * 40e-9 * time_pd
 
     def set_inputs(self, values: bytes) -> None:
+        """The process-data inputs the master reads next."""
         self.mem[R.SM3_INPUTS : R.SM3_INPUTS + len(values)] = values
 
     def _eeprom_command(self) -> None:
@@ -229,6 +237,7 @@ class Esc:
 
     # helpers a master would implement ------------------------------------
     def read_u16(self, address: int) -> int:
+        """One 16-bit register."""
         return struct.unpack("<H", self.read(address, 2))[0]
 
     def read_sii_u32(self, word: int) -> int:

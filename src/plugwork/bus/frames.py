@@ -20,6 +20,8 @@ class FrameError(ValueError):
 
 @dataclass
 class Datagram:
+    """One EtherCAT datagram: command, address, data and working counter."""
+
     cmd: int
     index: int
     address: int  # 32 bits: ADP (low 16) + ADO (high 16), or a logical address
@@ -30,10 +32,12 @@ class Datagram:
 
     @property
     def adp(self) -> int:
+        """The position or station part of the address."""
         return self.address & 0xFFFF
 
     @property
     def ado(self) -> int:
+        """The register offset part of the address."""
         return self.address >> 16
 
 
@@ -63,6 +67,7 @@ def parse(frame: bytes) -> tuple[bytes, list[Datagram]]:
 
 
 def build(header: bytes, datagrams: list[Datagram], minimum: int = 60) -> bytes:
+    """An EtherCAT frame of datagrams."""
     body = bytearray()
     for i, d in enumerate(datagrams):
         more = 0x8000 if i < len(datagrams) - 1 else 0

@@ -55,6 +55,7 @@ class RawPort:
         self.frames = self.lost = 0
 
     def close(self) -> None:
+        """Close the raw socket."""
         self.sock.close()
 
     def exchange(self, cmd: int, adp: int, ado: int, data: bytes, deadline: float) -> F.Datagram:
@@ -120,12 +121,14 @@ class Reader:
             raise Unsettled(f"slave {position}: station address read back as 0x{bytes(back.data).hex()}")
 
     def register(self, position: int, address: int, length: int) -> bytes:
+        """Read a register of every slave (sent until the answer comes back)."""
         d = self.port.exchange(F.FPRD, NODE_OFFSET + position, address, bytes(length), self.deadline)
         if d.wkc != 1:
             raise Unsettled(f"slave {position}: register 0x{address:04X} answered by {d.wkc} slaves")
         return bytes(d.data)
 
     def write(self, position: int, address: int, data: bytes) -> None:
+        """Write a register of every slave."""
         d = self.port.exchange(F.FPWR, NODE_OFFSET + position, address, data, self.deadline)
         if d.wkc != 1:
             raise Unsettled(f"slave {position}: register 0x{address:04X} written by {d.wkc} slaves")

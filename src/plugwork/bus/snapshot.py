@@ -20,6 +20,8 @@ U32 = Field(ge=0, le=0xFFFFFFFF)
 
 
 class SlaveRecord(BaseModel):
+    """One slave as the bus showed it: identity (SII), DL status and port descriptor."""
+
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     position: int = Field(ge=1, description="1-based place on the ring")
@@ -42,16 +44,20 @@ class SlaveRecord(BaseModel):
 
     @property
     def ports_open(self) -> tuple[int, ...]:
+        """Ports whose link is up (DL status), lowest first."""
         if self.open_ports is not None:
             return tuple(sorted(self.open_ports))
         return open_ports(self.dl_status)
 
     @property
     def ports_implemented(self) -> tuple[int, ...]:
+        """Ports the ESC has (port descriptor)."""
         return implemented_ports(self.port_descriptor)
 
 
 class BusSnapshot(BaseModel):
+    """Every slave in ring order: what topology reconstruction starts from."""
+
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     slaves: tuple[SlaveRecord, ...] = Field(max_length=MAX_SLAVES)
@@ -71,6 +77,7 @@ class BusSnapshot(BaseModel):
         return self
 
     def to_json(self) -> str:
+        """The snapshot file's text (the format is in the README)."""
         return json.dumps(self.model_dump(mode="json", exclude_none=True), indent=2) + "\n"
 
 
@@ -82,8 +89,10 @@ def _where(loc: tuple) -> str:
 
 
 def parse_snapshot(data: object, source: str = "snapshot") -> BusSnapshot:
+    """A snapshot from parsed JSON; errors name the slave position and the field."""
     return validate(BusSnapshot, data, source, SnapshotError, where=_where)
 
 
 def load_snapshot(path: Path | str) -> BusSnapshot:
+    """A snapshot file; errors name the file, the slave position and the field."""
     return parse_snapshot(read_document(path, SnapshotError), str(path))

@@ -169,6 +169,8 @@ def _open_enumerated(ifname: str, scan_timeout: float):
 
 @dataclass
 class JointIO:
+    """This cycle's joints as the process data brought them."""
+
     q: np.ndarray
     v: np.ndarray
     tau: np.ndarray
@@ -280,6 +282,7 @@ class SoemBackend:
         return tuple(out)
 
     def read(self) -> JointIO:
+        """This cycle's joints (stale while the bus is enumerated again)."""
         return self._state
 
     def write(self, tau: np.ndarray, hold: np.ndarray | None = None) -> None:
@@ -320,6 +323,7 @@ class SoemBackend:
             self._state.q[i], self._state.v[i], self._state.tau[i] = struct.unpack_from(INPUT_FORMAT, s.input)
 
     def close(self) -> None:
+        """Take the slaves back to INIT and close the master."""
         with self._busy:
             self._close()
 

@@ -37,6 +37,7 @@ class VirtualBus:
                 esc, entry = esc.upstream
 
     def snapshot(self) -> BusSnapshot:
+        """Read the ring as a master would: a frame walk through the ESC models."""
         slaves = []
         for position, esc in enumerate(self.ring(), start=1):
             esc.write(R.STATION_ADDRESS, (0x1000 + position).to_bytes(2, "little"))
@@ -83,6 +84,7 @@ def port_of(desc: ModuleDescription, connector: str) -> tuple[int, int]:
 
 
 def build_virtual_bus(assembly: Assembly, catalog: Catalog) -> VirtualBus:
+    """The ESC models of an assembly, wired as its connectors say."""
     descs: dict[str, ModuleDescription] = {}
     units: dict[str, list[Esc]] = {}
     for i, m in enumerate(assembly.modules):

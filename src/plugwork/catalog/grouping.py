@@ -12,6 +12,8 @@ from .schema import Identifier, ModuleDescription
 
 @dataclass(frozen=True)
 class ModuleNode:
+    """One module on the bus: its description, unit serial, slaves, and where it is mounted."""
+
     index: int  # place in ring order of the module's first ESC
     description: ModuleDescription
     slaves: tuple[int, ...]  # slave position of ESC k at index k
@@ -23,9 +25,12 @@ class ModuleNode:
 
 @dataclass(frozen=True)
 class ModuleTree:
+    """The modules of a robot, parents before children."""
+
     modules: tuple[ModuleNode, ...]
 
     def children(self, index: int) -> list[ModuleNode]:
+        """Indices of the modules mounted on module `index`."""
         return [m for m in self.modules if m.parent == index]
 
 

@@ -56,6 +56,7 @@ class Mapping:
 
     @classmethod
     def load(cls, path: Path | None) -> "Mapping":
+        """A mapping file (none: an empty mapping); errors name the file."""
         if path is None:
             return cls()
         try:

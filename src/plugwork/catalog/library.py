@@ -14,6 +14,7 @@ DEFAULT_DIR = Path(__file__).with_name("modules")
 
 
 def load_description(path: Path) -> ModuleDescription:
+    """One module description file, validated; errors name the file and the field."""
     desc = validate(ModuleDescription, read_document(path, CatalogError), str(path), CatalogError)
     return _resolve_meshes(desc, path)
 
@@ -48,6 +49,7 @@ class Catalog:
     folders: tuple[Path, ...] = field(default=())
 
     def lookup(self, product_code: int, *, where: str = "") -> ModuleDescription:
+        """The description of a slave's product code; a clear error for an unknown module."""
         prefix = f"{where}: " if where else ""
         try:
             ident = Identifier.from_product_code(product_code)
@@ -60,6 +62,7 @@ class Catalog:
         return desc
 
     def by_name(self, name: str, *, where: str = "") -> ModuleDescription:
+        """A description by module name; `where` says who asked, for the error."""
         for desc in self.by_code.values():
             if desc.name == name:
                 return desc
@@ -67,6 +70,7 @@ class Catalog:
         raise CatalogError(f"{prefix}no module named {name!r} in the catalog; known: {', '.join(self.names())}")
 
     def names(self) -> list[str]:
+        """Every module name, sorted."""
         return sorted(d.name for d in self.by_code.values())
 
 

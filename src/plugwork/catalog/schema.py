@@ -48,6 +48,7 @@ class Identifier(_Strict):
 
     @property
     def product_code(self) -> int:
+        """The 32-bit product code the module's ESC reports: type, id, size, revision in one number."""
         return (MODULE_TYPES[self.type] << 24) | (self.id << 16) | (MODULE_SIZES[self.size] << 8) | self.revision
 
     @classmethod
@@ -65,11 +66,14 @@ class Identifier(_Strict):
 
 
 class Pose(_Strict):
+    """A frame: translation (m) and URDF roll-pitch-yaw (rad)."""
+
     xyz: tuple[Length, Length, Length] = (0.0, 0.0, 0.0)
     rpy: tuple[Angle, Angle, Angle] = (0.0, 0.0, 0.0)
 
     @property
     def is_identity(self) -> bool:
+        """Whether the pose is the identity (an input connector's must be)."""
         return not any(self.xyz) and not any(self.rpy)
 
 
@@ -84,6 +88,7 @@ class Inertia(_Strict):
     iyz: Moment = 0.0
 
     def matrix(self) -> np.ndarray:
+        """The 3×3 inertia tensor about the CoM."""
         return np.array(
             [[self.ixx, self.ixy, self.ixz], [self.ixy, self.iyy, self.iyz], [self.ixz, self.iyz, self.izz]]
         )
@@ -125,6 +130,8 @@ class Shape(_Strict):
 
 
 class Geometry(_Strict):
+    """A visual or collision shape, placed in its body's frame."""
+
     shape: Shape
     origin: Pose = Pose()
     rgba: tuple[float, float, float, float] = Field((0.7, 0.7, 0.72, 1.0), description="each in [0, 1]")
@@ -138,6 +145,8 @@ class Geometry(_Strict):
 
 
 class Body(_Strict):
+    """A rigid part of a module: mass, CoM and inertia about it, and its shapes."""
+
     name: str
     mass: float = Field(gt=0, le=MAX_MASS, description="kg; every body of a module moves once the module is mounted")
     com: tuple[Length, Length, Length] = Field(description="centre of mass in the body frame (m)")
@@ -147,6 +156,8 @@ class Body(_Strict):
 
 
 class Connector(_Strict):
+    """Where a module mates with another: gender, type and size must match."""
+
     name: str
     body: str | None = Field(None, description="body carrying it; default the module's first body")
     pose: Pose = Pose()
@@ -155,6 +166,7 @@ class Connector(_Strict):
     size: SizeName = "medium"
 
     def mates_with(self, other: "Connector") -> bool:
+        """Whether a connector of this kind can be bolted to `other`."""
         return self.gender != other.gender and self.type == other.type and self.size == other.size
 
 
@@ -182,6 +194,8 @@ class Esc(_Strict):
 
 
 class Limits(_Strict):
+    """A joint's position, velocity, acceleration and torque limits at the output."""
+
     lower: float = Field(ge=-1e3, le=1e3)
     upper: float = Field(ge=-1e3, le=1e3)
     velocity: float = Field(gt=0, le=1e3)
@@ -196,6 +210,8 @@ class Limits(_Strict):
 
 
 class Friction(_Strict):
+    """Viscous and Coulomb friction at the output (catalog values; identification refines them per unit)."""
+
     viscous: float = Field(0.0, ge=0, le=1e4, description="N m s / rad at the output")
     coulomb: float = Field(0.0, ge=0, le=1e4, description="N m at the output")
 
@@ -213,6 +229,8 @@ class Drive(_Strict):
 
 
 class Joint(_Strict):
+    """A joint module's actuated joint: its frame in the parent body, limits, rotor and friction."""
+
     type: Literal["revolute", "prismatic"]
     parent: str = "proximal"
     child: str = "distal"
@@ -237,11 +255,15 @@ class Joint(_Strict):
 
 
 class Tcp(_Strict):
+    """An end effector's tool centre point, in one of its bodies."""
+
     body: str | None = None
     pose: Pose
 
 
 class ModuleDescription(_Strict):
+    """One module type of the catalog: identity, ESC wiring, connectors, bodies, joint or TCP."""
+
     identifier: Identifier
     vendor_id: int = PLUGWORK_VENDOR_ID
     name: str = Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*$")
@@ -255,6 +277,7 @@ class ModuleDescription(_Strict):
 
     @property
     def is_base(self) -> bool:
+        """Whether this is a base (its ESC 0 port 0 faces the master)."""
         return self.identifier.type == "base"
 
     @property
@@ -270,9 +293,11 @@ class ModuleDescription(_Strict):
         return [c for c in self.connectors if inp is None or c.name != inp.name]
 
     def connector(self, name: str) -> Connector:
+        """The connector of that name."""
         return next(c for c in self.connectors if c.name == name)
 
     def body_of(self, connector: Connector) -> str:
+        """The body a connector is on."""
         return connector.body or self.bodies[0].name
 
     @model_validator(mode="after")

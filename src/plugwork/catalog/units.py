@@ -34,6 +34,8 @@ class BodyEstimate(_Strict):
 
 
 class FrictionEstimate(_Strict):
+    """A joint unit's identified viscous and Coulomb friction, with their spreads."""
+
     viscous: float = Field(ge=0, description="N m s/rad")
     coulomb: float = Field(ge=0, description="N m")
     viscous_std: float = Field(ge=0)

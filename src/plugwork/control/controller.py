@@ -18,6 +18,8 @@ from .tasks import CartesianTask, PostureTask, Reference
 
 @dataclass
 class Status:
+    """What the last step did: a QP solution or the fallback, and why."""
+
     mode: str = "idle"  # qp | fallback
     reason: str = ""
     fallbacks: int = 0  # steps that fell back since the controller was built
@@ -25,6 +27,8 @@ class Status:
 
 @dataclass
 class Problem:
+    """The stack's QPs for one state, as plain arrays."""
+
     rows: list[tuple[np.ndarray, np.ndarray]]  # (A, b) per priority level
     accel_rows: np.ndarray  # M⁻¹: q̈ = M⁻¹ δτ, the rows bounded after the torque box
     lower: np.ndarray  # [δτ; q̈] bounds
@@ -137,10 +141,12 @@ class Controller:
 
     @property
     def cartesian_tasks(self) -> list[CartesianTask]:
+        """Every Cartesian task, level by level."""
         return [t for level in self.levels for t in level if isinstance(t, CartesianTask)]
 
     @property
     def frames(self) -> list[str]:
+        """The frames the Cartesian tasks act on."""
         return [t.frame for t in self.cartesian_tasks]
 
     def set_reference(self, frame: str, pose: np.ndarray, velocity=None, acceleration=None) -> None:
@@ -199,6 +205,7 @@ class Controller:
                     t.target[:] = q
 
     def reference(self, frame: str) -> Reference:
+        """The (first) reference of the task on `frame`: its arrays change in place."""
         return self._tasks_by_frame[frame][0].reference
 
     # the control law ------------------------------------------------------------------------

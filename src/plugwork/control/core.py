@@ -170,5 +170,6 @@ class Buffers:
 
     @classmethod
     def of(cls, n_cartesian: int, nv: int) -> "Buffers":
+        """Buffers for `n_cartesian` tasks on a model with `nv` velocities."""
         return cls(np.zeros((n_cartesian, 6, nv)), np.zeros((n_cartesian, 6)), np.zeros((n_cartesian, 4, 4)),
                    np.zeros(PROBLEM_WORDS, np.int64), np.zeros(RESULT_WORDS, np.int64))

@@ -18,6 +18,8 @@ VELOCITY_MARGIN = 0.98
 
 @dataclass(frozen=True)
 class JointLimits:
+    """The joint limits the stack respects, scaled and kept inside the catalog's by a margin."""
+
     lower: np.ndarray
     upper: np.ndarray
     velocity: np.ndarray
@@ -30,6 +32,7 @@ class JointLimits:
 
     @classmethod
     def of(cls, robot: RobotModel, spec: StackSpec) -> "JointLimits":
+        """The limits of a robot under a stack spec."""
         j = robot.joints
         scale = spec.limits
         arr = lambda f: np.array([f(x) for x in j], dtype=float)

@@ -19,6 +19,8 @@ REGULARISATION = 1e-9
 
 @dataclass
 class Solution:
+    """The last level's solution, or why a level failed."""
+
     x: np.ndarray | None
     ok: bool
     reason: str = ""
@@ -36,6 +38,7 @@ def _sense(m: int) -> np.ndarray:
 
 
 def level_failure(level: int, flag: int) -> str:
+    """Why a level failed, in the words the controller's status uses."""
     return f"level {level}: QP {'infeasible' if flag == -1 else 'failed'} (DAQP exit flag {flag})"
 
 

@@ -24,6 +24,8 @@ class _Spec(BaseModel):
 
 
 class CartesianImpedance(_Spec):
+    """Cartesian impedance on a frame (or every chain tip): stiffness per axis, damping ratio, desired mass."""
+
     task: Literal["cartesian_impedance"]
     frame: str = Field("ee_*", description="semantic frame; ee_* = one task per chain tip")
     stiffness: tuple[float, float, float, float, float, float] = Field(
@@ -64,6 +66,8 @@ class LimitScale(_Spec):
 
 
 class StackSpec(_Spec):
+    """A stack of tasks: levels by priority, constraints, limit scales, tolerances."""
+
     levels: tuple[tuple[Task, ...], ...] = Field(min_length=1, description="highest priority first")
     constraints: tuple[Literal["joint_position", "joint_velocity", "joint_acceleration", "joint_torque"], ...] = (
         "joint_position", "joint_velocity", "joint_acceleration", "joint_torque",
@@ -82,4 +86,5 @@ PAPER_STACK = StackSpec(
 
 
 def load_stack(path: Path | str) -> StackSpec:
+    """A stack spec file; errors name the file and the field."""
     return validate(StackSpec, read_document(path, ControlError), str(path), ControlError)

@@ -41,6 +41,7 @@ class CartesianTask:
         self.reference = Reference(np.eye(4))
 
     def rows(self, model, data, q, v, M, Minv) -> tuple[np.ndarray, np.ndarray]:
+        """This state's rows A δτ ≈ b (kernels.cartesian_rows)."""
         oMf = data.oMf[self.frame_id]
         ref = self.reference
         return cartesian_rows(
@@ -51,6 +52,7 @@ class CartesianTask:
         )
 
     def pose(self, data) -> np.ndarray:
+        """The frame's pose now (4×4), from a Data with frame placements."""
         return data.oMf[self.frame_id].homogeneous.copy()
 
 
@@ -62,4 +64,5 @@ class PostureTask:
         self.target = np.array(target, dtype=float)
 
     def rows(self, model, data, q, v, M, Minv) -> tuple[np.ndarray, np.ndarray]:
+        """This state's rows A δτ ≈ b (kernels.posture_rows)."""
         return posture_rows(q, v, M, Minv, self.target, self.spec.stiffness, self.spec.damping_ratio)

@@ -11,6 +11,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Sample:
+    """A reference at one instant: position, velocity, acceleration."""
+
     position: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray

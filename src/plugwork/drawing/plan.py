@@ -33,6 +33,8 @@ class Unreachable(PlugworkError):
 
 @dataclass
 class Timeline:
+    """A drawing's trajectory at the control rate: positions, velocities, accelerations, rotations."""
+
     dt: float
     position: np.ndarray  # N x 3, base frame
     velocity: np.ndarray
@@ -44,6 +46,7 @@ class Timeline:
 
     @property
     def duration(self) -> float:
+        """Seconds from the first sample to the last."""
         return len(self.position) * self.dt
 
 

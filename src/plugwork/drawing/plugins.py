@@ -24,6 +24,7 @@ class DrawPlugin(Plugin):
         self._now = 0.0
 
     def begin(self, rt: Runtime, timeline: Timeline) -> None:
+        """Start drawing a timeline from now."""
         self.timeline = timeline
         self.start = rt.time
         self.aborted = ""
@@ -37,16 +38,19 @@ class DrawPlugin(Plugin):
 
     @property
     def active(self) -> bool:
+        """Whether a drawing is under way."""
         return self.timeline is not None and not self.done and not self.aborted
 
     @property
     def done(self) -> bool:
+        """Whether the drawing reached its end."""
         return self.timeline is not None and self._index(self._now) >= len(self.timeline.position)
 
     def _index(self, t: float) -> int:
         return int(round((t - self.start) / self.timeline.dt))
 
     def run(self, rt: Runtime, t: float) -> None:
+        """Move the pen's reference along the timeline and record where the tip is."""
         self._now = t
         if self.timeline is None or self.aborted:
             return
@@ -63,6 +67,7 @@ class DrawPlugin(Plugin):
         )
 
     def reshape(self, rt: Runtime) -> None:
+        """A change of the robot aborts a drawing under way."""
         if self.active:
             self.aborted = f"the robot changed to {rt.robot.dof} DOF during the drawing"
         self.timeline = None if self.aborted else self.timeline
@@ -82,6 +87,7 @@ class TeachPlugin(Plugin):
         self.active = False
 
     def begin(self, rt: Runtime) -> None:
+        """Teaching mode: gravity compensation only, so that a hand can guide the tip."""
         self.control.free()
         self.active = True
         self._bind(rt)
@@ -97,11 +103,13 @@ class TeachPlugin(Plugin):
         return self.data.oMf[self.frame_id].translation.copy()
 
     def record(self, rt: Runtime) -> np.ndarray:
+        """Record where the tip is now (forward kinematics of the measured joints)."""
         p = self.tip(rt)
         self.recorded.append(p)
         return p
 
     def clear(self) -> None:
+        """Forget the recorded points."""
         self.recorded = []
 
     def sheet(self):
@@ -119,11 +127,13 @@ class TeachPlugin(Plugin):
             self.control.resume(rt)
 
     def reshape(self, rt: Runtime) -> None:
+        """Follow the new robot's tip frame."""
         self.recorded = []  # points of another robot's tip frame mean nothing now
         self.active = False
         self._bind(rt)
 
     def start(self, rt: Runtime) -> None:
+        """Bind to the first robot."""
         self._bind(rt)
 
 

@@ -38,6 +38,7 @@ BUILTIN = {
 
 
 def builtin(name: str) -> Strokes:
+    """A built-in drawing by name (square, circle, star, house, star_in_circle)."""
     if name not in BUILTIN:
         raise PlugworkError(f"no built-in drawing {name!r}; built-in: {', '.join(sorted(BUILTIN))}")
     return BUILTIN[name]()

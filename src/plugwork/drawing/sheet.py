@@ -11,6 +11,8 @@ from ..errors import PlugworkError
 
 @dataclass(frozen=True)
 class Sheet:
+    """A plane to draw on, taught by three points: origin, +x and +y."""
+
     origin: np.ndarray  # base frame (m)
     x: np.ndarray  # unit axes of the sheet in the base frame; z is the normal (away from the paper)
     y: np.ndarray
@@ -20,6 +22,7 @@ class Sheet:
 
     @classmethod
     def from_points(cls, origin, px, py) -> "Sheet":
+        """The sheet of three recorded points; a clear error when they are on one line."""
         o, a, b = (np.asarray(p, dtype=float) for p in (origin, px, py))
         ex = a - o
         width = float(np.linalg.norm(ex))

@@ -77,6 +77,8 @@ class _Column:
 
 @dataclass
 class Identification:
+    """What identification found: parameters by unit, the fit before and after, what the data determined."""
+
     units: dict[int, UnitParameters]
     rms_before: np.ndarray  # N m per joint on held-out data, model's values
     rms_after: np.ndarray
@@ -96,6 +98,7 @@ class Identification:
                 "rms_before_nm": self.rms_before.tolist(), "rms_after_nm": self.rms_after.tolist()}
 
     def report(self) -> dict:
+        """The result as plain data (report.json, `--json`)."""
         return {
             **self.summary(),
             "identified": self.identified,
@@ -105,6 +108,7 @@ class Identification:
         }
 
     def table(self, joints: tuple[str, ...]) -> str:
+        """The fit per joint, for a person."""
         rows = [f"{'joint':<14}{'RMS before N m':>16}{'RMS after N m':>15}{'viscous':>10}{'coulomb':>10}"]
         for j, b, a in zip(joints, self.rms_before, self.rms_after):
             v, c = self.friction.get(j, (float("nan"), float("nan")))

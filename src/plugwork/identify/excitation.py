@@ -29,6 +29,8 @@ class Workspace:
 
 @dataclass(frozen=True)
 class Excitation:
+    """A periodic joint trajectory chosen for the regressor's conditioning, within the workspace."""
+
     q0: np.ndarray
     a: np.ndarray  # (n, HARMONICS) sine coefficients of the velocity
     b: np.ndarray  # cosine coefficients

@@ -57,6 +57,7 @@ def moved(R: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 
 def pseudo_inertia(theta: np.ndarray) -> np.ndarray:
+    """The 4×4 pseudo-inertia of θ: positive definite exactly when the body is physical."""
     m, h, I = _split(theta)
     J = np.empty((4, 4))
     J[:3, :3] = 0.5 * np.trace(I) * np.eye(3) - I
@@ -71,6 +72,7 @@ def consistent(theta: np.ndarray, margin: float = 0.0) -> bool:
 
 
 def from_pseudo(J: np.ndarray) -> np.ndarray:
+    """θ of a pseudo-inertia matrix."""
     Sigma, h, m = J[:3, :3], J[:3, 3], J[3, 3]
     I = np.trace(Sigma) * np.eye(3) - Sigma
     return np.array([m, *h, *(I[i, j] for i, j in _SYM)])
@@ -84,6 +86,7 @@ def log_cholesky(theta: np.ndarray) -> np.ndarray:
 
 
 def from_log_cholesky(phi: np.ndarray) -> np.ndarray:
+    """θ of log-Cholesky parameters: every value gives a physical body."""
     L = np.zeros((4, 4))
     L[_TRIL] = phi
     L[np.diag_indices(4)] = np.exp(np.diag(L))

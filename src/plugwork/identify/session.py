@@ -35,6 +35,7 @@ class ExcitePlugin(Plugin):
 
     @property
     def active(self) -> bool:
+        """Whether an excitation is under way."""
         return self.excitation is not None and not self.aborted and self._i < len(self.q)
 
     def begin(self, rt: Runtime, excitation: Excitation) -> None:
@@ -60,10 +61,12 @@ class ExcitePlugin(Plugin):
         self.coulomb = np.array([j.coulomb if k else 0.0 for j, k in zip(rt.robot.joints, known)])
 
     def reshape(self, rt: Runtime) -> None:
+        """A change of the robot aborts an excitation under way."""
         if self.active:
             self.aborted = "the robot changed during the excitation"
 
     def run(self, rt: Runtime, t: float) -> None:
+        """Track the excitation (after the approach to its start) and record the joints."""
         if not self.active:
             return
         if t < self.start:
@@ -99,9 +102,11 @@ class ExcitePlugin(Plugin):
 
     @property
     def progress(self) -> float:
+        """Fraction of the excitation done."""
         return self._i / len(self.q) if self.excitation is not None else 0.0
 
     def dataset(self) -> Dataset:
+        """The recorded samples, those near a lost or late cycle left out."""
         k = self._i
         return Dataset.from_log(self.q[:k], self.v[:k], self.tau[:k], self.stamps[:k], self.cycles[:k], self._period)
 
@@ -128,6 +133,7 @@ def excite(rt: Runtime, plugin: ExcitePlugin, duration: float, *, seed: int = 0,
 def identify_running(rt: Runtime, plugin: ExcitePlugin, duration: float, *, payload: bool = False, seed: int = 0,
                      workspace: Workspace = Workspace(), start: np.ndarray | None = None,
                      progress: Callable[[float], None] | None = None) -> Identification:
+    """Excite a running robot, identify its units, and check the fit on held-out data."""
     data = excite(rt, plugin, duration, seed=seed, workspace=workspace, start=start, progress=progress)
     result = identify_payload(rt.robot, data) if payload else identify(rt.robot, data)
     check_fit(result)

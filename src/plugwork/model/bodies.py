@@ -21,6 +21,8 @@ from .naming import name_modules
 
 @dataclass(frozen=True)
 class Body:
+    """One rigid body of φ: inertial data in its frame, its shapes, and the unit it belongs to."""
+
     name: str
     module: str
     mass: float
@@ -34,6 +36,8 @@ class Body:
 
 @dataclass(frozen=True)
 class Edge:
+    """A joint of φ: fixed (a mount) or actuated, with its frame in the parent body."""
+
     name: str
     kind: str  # fixed | revolute | prismatic
     parent: str
@@ -54,6 +58,8 @@ class Frame:
 
 @dataclass(frozen=True)
 class Chain:
+    """Base to tip: the joints and bodies of one branch, and its tool."""
+
     name: str  # "A"
     tip: str  # "ee_A"
     joints: tuple[str, ...]  # actuated joints base -> tip
@@ -64,6 +70,8 @@ class Chain:
 
 @dataclass(frozen=True)
 class BodyTree:
+    """φ: bodies, edges (parents first), named frames and chains."""
+
     bodies: tuple[Body, ...]
     edges: tuple[Edge, ...]  # parents before children
     frames: tuple[Frame, ...]
@@ -71,10 +79,12 @@ class BodyTree:
 
     @property
     def actuated(self) -> tuple[Edge, ...]:
+        """The actuated edges, in tree order."""
         return tuple(e for e in self.edges if e.kind != "fixed")
 
     @property
     def root(self) -> str:
+        """The base body's name."""
         return self.bodies[0].name
 
 

@@ -50,6 +50,7 @@ def cache_folder() -> Path:
 
 
 def adjacent_pairs(tree: BodyTree) -> list[Pair]:
+    """Links joined by an edge of φ, disabled as Adjacent."""
     return [(e.parent, e.child, "Adjacent") for e in tree.edges]
 
 

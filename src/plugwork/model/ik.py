@@ -16,6 +16,8 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 @dataclass(frozen=True)
 class IkResult:
+    """A solution: joints, whether both tolerances were met, and the remaining errors."""
+
     q: np.ndarray
     ok: bool
     position_error: float  # m

@@ -47,6 +47,7 @@ def _geom(body: ET.Element, g: Geometry, collision: bool, meshes: dict) -> None:
 
 
 def write_mjcf(tree: BodyTree, name: str = "plugwork", timestep: float = 0.001) -> str:
+    """The MJCF text of φ (`timestep`: the simulation's step)."""
     children: dict[str, list] = {}
     for e in tree.edges:
         children.setdefault(e.parent, []).append(e)

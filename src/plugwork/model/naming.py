@@ -17,11 +17,14 @@ from ..catalog import ModuleTree
 
 @dataclass(frozen=True)
 class ModuleNames:
+    """Each module's chain prefix and name (A_m2), by index."""
+
     prefix: tuple[str, ...]  # chain prefix of each module ("" for the base)
     module: tuple[str, ...]  # unique module name of each module
 
 
 def name_modules(tree: ModuleTree) -> ModuleNames:
+    """Names by chain and depth: they survive an insertion elsewhere, and a hub adds suffixes (A2, A3)."""
     prefix: list[str] = []
     depth: list[int] = []
     names: list[str] = []

@@ -15,6 +15,7 @@ DEFAULT_PLUGIN = "mock_components/GenericSystem"
 
 
 def ros2_control(tree: BodyTree, name: str, plugin: str = DEFAULT_PLUGIN) -> ET.Element:
+    """The `<ros2_control>` element for φ's joints, naming the hardware plugin."""
     block = element(None, "ros2_control", name=name, type="system")
     ET.SubElement(element(block, "hardware"), "plugin").text = plugin
     for e in tree.actuated:

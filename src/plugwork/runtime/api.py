@@ -11,6 +11,8 @@ from ..model.robot import RobotModel
 
 @dataclass(frozen=True)
 class ChainInfo:
+    """One chain as the robot API shows it: its name, tip frame, joints and tool."""
+
     name: str
     tip: str
     joints: tuple[str, ...]
@@ -32,9 +34,11 @@ class RobotAPI:
         self.tau = np.zeros(self.dof)
 
     def state(self) -> dict[str, dict[str, float]]:
+        """The joints now: position, velocity, torque."""
         return {n: {"q": float(q), "v": float(v), "tau": float(t)} for n, q, v, t in zip(self.joints, self.q, self.v, self.tau)}
 
     def describe(self) -> dict:
+        """The robot as plain data: chains, joints, limits."""
         return {
             "dof": self.dof,
             "joints": list(self.joints),

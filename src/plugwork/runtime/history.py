@@ -21,6 +21,8 @@ log = logging.getLogger("plugwork.history")
 
 
 class HistoryPlugin(Plugin):
+    """Keeps each unit's history in the module store: robots it was in, operating time, peak torque, faults."""
+
     FLUSH_S = 10.0  # seconds of operation between two writes
 
     def __init__(self, store: "ModuleStore") -> None:
@@ -31,17 +33,21 @@ class HistoryPlugin(Plugin):
         self._stale = 0
 
     def start(self, rt: "Runtime") -> None:
+        """Record the first robot's units."""
         self._bind(rt)
 
     def reshape(self, rt: "Runtime") -> None:
+        """Record the new robot's units."""
         self._flush(rt)
         self._bind(rt)
 
     def stop(self, rt: "Runtime") -> None:
+        """Write what is queued and stop the writer thread."""
         self._flush(rt)
         self._pool.shutdown(wait=True)
 
     def run(self, rt: "Runtime", t: float) -> None:
+        """Count operating time and peak torque per unit."""
         np.maximum(self._peak, np.abs(rt.command) / self._effort, out=self._peak)
         self._cycles += 1
         if self._cycles * rt.period >= self.FLUSH_S:

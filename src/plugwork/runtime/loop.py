@@ -42,17 +42,23 @@ class Backend(Protocol):
 
     serials: tuple[int, ...]  # unit serial of each joint, in the order of read() and write()
 
-    def snapshot(self) -> BusSnapshot: ...
+    def snapshot(self) -> BusSnapshot:
+        """A reading of the bus (raises PlugworkError when it cannot be read)."""
 
-    def read(self): ...  # an object with q, v, tau arrays (and `fresh`: False when this cycle's inputs did not come)
+    def read(self):
+        """This cycle's joints: an object with q, v, tau arrays (and `fresh`: False when the inputs did not come)."""
 
-    def write(self, tau: np.ndarray, hold: np.ndarray | None = None) -> None: ...  # hold[k]: drive k holds on its own
+    def write(self, tau: np.ndarray, hold: np.ndarray | None = None) -> None:
+        """This cycle's torques; hold[k]: drive k holds on its own."""
 
-    def advance(self) -> None: ...  # simulation: one physics step; hardware: wait for the next cycle
+    def advance(self) -> None:
+        """Simulation: one physics step; hardware: wait for the next cycle."""
 
 
 @dataclass
 class Reconfiguration:
+    """One change of the bus and what the runtime made of it: the phases' times, the new version's folder, or why it holds."""
+
     time: float  # runtime clock (s) when the change was seen
     ok: bool
     dof_before: int
@@ -69,6 +75,8 @@ STATS_KEPT = 600_000
 
 @dataclass
 class LoopStats:
+    """The loop's timing, bounded in length (STATS_KEPT cycles)."""
+
     cycles: int = 0
     overruns: int = 0  # realtime cycles that took longer than the period
     stale: int = 0  # cycles whose joint states did not come (the drives were told to hold)
@@ -76,10 +84,13 @@ class LoopStats:
     period_s: deque = field(default_factory=lambda: deque(maxlen=STATS_KEPT))  # realtime: start-to-start intervals
 
     def jitter_us(self, period: float) -> np.ndarray:
+        """How far each cycle started from its period, in µs."""
         return np.abs(np.asarray(self.period_s) - period) * 1e6
 
 
 class Runtime:
+    """The fixed-rate loop over a backend: reads, runs the plugins, writes, and follows the bus as modules come and go."""
+
     def __init__(
         self,
         backend: Backend,
@@ -153,6 +164,7 @@ class Runtime:
         return self
 
     def stop(self) -> None:
+        """Stop the plugins, wait for the last version's files, and shut the worker threads down."""
         for p in self.plugins:
             p.stop(self)
         self.files_written(None)
@@ -169,11 +181,13 @@ class Runtime:
             writing.result(timeout)
 
     def run(self, duration: float) -> None:
+        """Run for `duration` seconds of cycles."""
         for _ in range(int(round(duration / self.period))):
             self.cycle()
 
     # one cycle -----------------------------------------------------------------------------
     def cycle(self) -> None:
+        """One cycle: swap in a rebuilt model if one is ready, read, control (or hold), write."""
         clock = time.perf_counter
         t0 = clock()
         if self.realtime and self.stats.cycles:

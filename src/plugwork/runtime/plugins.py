@@ -13,13 +13,17 @@ if TYPE_CHECKING:
 class Plugin:
     """start / run / stop, and `reshape` after the robot changed (nothing hard-coded per robot)."""
 
-    def start(self, rt: "Runtime") -> None: ...
+    def start(self, rt: "Runtime") -> None:
+        """Called once the first model is installed."""
 
-    def run(self, rt: "Runtime", t: float) -> None: ...
+    def run(self, rt: "Runtime", t: float) -> None:
+        """Called every cycle the robot is not held, in order."""
 
-    def reshape(self, rt: "Runtime") -> None: ...
+    def reshape(self, rt: "Runtime") -> None:
+        """Called after a reconfiguration, with the new model installed."""
 
-    def stop(self, rt: "Runtime") -> None: ...
+    def stop(self, rt: "Runtime") -> None:
+        """Called when the runtime stops."""
 
 
 class ControllerPlugin(Plugin):
@@ -47,13 +51,16 @@ class ControllerPlugin(Plugin):
         self.controller.set_posture(rt.api.q)
 
     def start(self, rt: "Runtime") -> None:
+        """Bind the stack to the first robot."""
         self.controller = Controller(rt.robot, self.spec, period=rt.period)
         self.controller.reshape(rt.robot, rt.api.q)
 
     def reshape(self, rt: "Runtime") -> None:
+        """Rebind the same stack to the new robot, starting where it stands."""
         self.controller.reshape(rt.robot, rt.api.q)
 
     def run(self, rt: "Runtime", t: float) -> None:
+        """This cycle's torques (gravity compensation only while `free`)."""
         if self.gravity_only:
             rt.command[:] = self.controller.gravity_compensation(rt.api.q, rt.api.v, self.damping)
         else:

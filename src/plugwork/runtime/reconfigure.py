@@ -19,6 +19,8 @@ from ..topology import reconstruct
 
 @dataclass
 class Rebuild:
+    """A new model and the snapshot it is of, with the phases' times."""
+
     robot: RobotModel
     snapshot: BusSnapshot
     phases_ms: dict[str, float] = field(default_factory=dict)
@@ -39,6 +41,7 @@ def rebuild(
 
 
 def version_folder(out: Path, version: int, robot: RobotModel) -> Path:
+    """Where version `version` of this robot is written."""
     return Path(out) / f"v{version:03d}_{robot.dof}dof"
 
 

@@ -44,6 +44,7 @@ def state_text(host: RobotHost) -> str:
 
 
 def state_json(host: RobotHost) -> dict:
+    """The published state as the API's JSON."""
     s = host.state
     if _last[0] is s:
         return _last[1]
@@ -67,6 +68,7 @@ def _given_token(headers, query) -> str | None:
 
 
 def create_app(host: RobotHost, token: str) -> FastAPI:
+    """The FastAPI app over a robot host: typed routes, the event stream and the web app."""
     app = FastAPI(title="plugwork", version=__version__,
                   description="A running modular robot: its model, its state, and what it may be asked to do.")
 

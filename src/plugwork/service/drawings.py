@@ -14,6 +14,8 @@ from ..drawing.shapes import Strokes, from_svg
 
 @dataclass
 class DrawingJob:
+    """A drawing planned on the sheet: its timeline, reachability, and progress once running."""
+
     id: str
     strokes_on_sheet: Strokes
     sheet: Sheet
@@ -38,6 +40,7 @@ def job_errors(job: DrawingJob) -> dict:
 
 
 def sheet_json(sheet: Sheet) -> dict:
+    """A sheet as plain data."""
     return {"origin": sheet.origin.tolist(), "x": sheet.x.tolist(), "y": sheet.y.tolist(), "z": sheet.z.tolist(),
             "width": sheet.width, "height": sheet.height}
 

@@ -71,6 +71,8 @@ class Published:
 
 
 class RobotHost:
+    """The robot behind the service: the runtime in its loop thread, one door for commands, and the state it publishes."""
+
     def __init__(self, backend, catalog: Catalog, *, rig=None, out: Path | None = None,
                  mounts: dict[int, float] | None = None, rate_hz: float = 1000.0, watch_hz: float = 5.0,
                  stack: StackSpec = PAPER_STACK, name: str = "plugwork", store: Path | None = None) -> None:
@@ -137,6 +139,7 @@ class RobotHost:
 
     @property
     def running(self) -> bool:
+        """Whether the loop thread runs."""
         return self._thread is not None and self._thread.is_alive()
 
     # the one door -------------------------------------------------------------------------------
@@ -150,6 +153,7 @@ class RobotHost:
         return future
 
     def call(self, fn: Callable[[Runtime], Any], timeout: float = 5.0):
+        """Run `fn(runtime)` in the loop thread and wait for its result."""
         return self.submit(fn).result(timeout)
 
     # the loop -------------------------------------------------------------------------------------
@@ -241,6 +245,7 @@ class RobotHost:
         self.events.append({"type": "event", "event": kind, "seq": self._seq, "time": self.rt.time, **data})
 
     def events_since(self, seq: int) -> list[dict]:
+        """Events after sequence number `seq` (for the stream)."""
         return [e for e in list(self.events) if e["seq"] > seq]
 
     # modes (loop thread) --------------------------------------------------------------------------
@@ -263,6 +268,7 @@ class RobotHost:
         self.mode, self.reason = mode, reason
 
     def set_mode(self, mode: str) -> dict:
+        """Change mode, if the state machine allows it."""
         def fn(rt):
             check_transition(self.mode, mode)
             if rt.holding:
@@ -279,6 +285,7 @@ class RobotHost:
 
     # motions ----------------------------------------------------------------------------------------
     def set_gains(self, stiffness, damping_ratio: float) -> dict:
+        """New Cartesian gains, ramped in the loop."""
         k = np.asarray(stiffness, float)
         if np.any(k < 0) or np.any(k[:3] > MAX_LINEAR_STIFFNESS) or np.any(k[3:] > MAX_ANGULAR_STIFFNESS) or not k.any():
             raise Refused(f"stiffness: each of x, y, z within 0..{MAX_LINEAR_STIFFNESS:g} N/m, roll, pitch, yaw within "
@@ -295,6 +302,7 @@ class RobotHost:
         return self.call(fn)
 
     def move_joints(self, q: list[float] | None, home: bool, duration: float | None) -> dict:
+        """Move the joints to `q` in `duration` seconds (within the limits)."""
         robot = self.rt.robot
         if home == (q is not None):
             raise Refused("give either q or home: true", 422)
@@ -321,6 +329,7 @@ class RobotHost:
         return self.call(fn)
 
     def move_frame(self, frame: str, position, rpy, duration: float | None, axis=None) -> dict:
+        """Move a frame to a pose in `duration` seconds, reach checked first."""
         robot = self.rt.robot
         tips = [c.tip for c in robot.chains]
         if frame not in self.control.controller.frames:
@@ -359,6 +368,7 @@ class RobotHost:
 
     # teaching ---------------------------------------------------------------------------------------
     def record(self) -> dict:
+        """Teaching: record where the tip is now."""
         def fn(rt):
             self._require("teaching")
             p = self.teach.record(rt)
@@ -367,9 +377,11 @@ class RobotHost:
         return self.call(fn)
 
     def points(self) -> list[list[float]]:
+        """The recorded teaching points."""
         return [p.tolist() for p in list(self.teach.recorded)]
 
     def make_sheet(self) -> Sheet:
+        """Make the sheet of the three recorded points."""
         def fn(rt):
             try:
                 sheet = self.teach.sheet()
@@ -381,6 +393,7 @@ class RobotHost:
         return self.call(fn)
 
     def clear_points(self) -> None:
+        """Forget the recorded points."""
         self.call(lambda rt: self.teach.clear())
 
     # drawing ------------------------------------------------------------------------------------------
@@ -420,6 +433,7 @@ class RobotHost:
         return DrawingJob(job_id, placed, sheet, timeline, reachable, reason, state.model_version)
 
     def run_drawing(self, job_id: str) -> DrawingJob:
+        """Draw a planned drawing, if the robot is the one it was planned for."""
         job = self.drawings.get(job_id)
         if job is None:
             raise Refused(f"no drawing {job_id!r}", 404)
@@ -449,6 +463,7 @@ class RobotHost:
         return self.call(fn)
 
     def progress(self, job_id: str) -> dict:
+        """A drawing's progress."""
         job = self.drawings.get(job_id)
         if job is None:
             raise Refused(f"no drawing {job_id!r}", 404)
@@ -478,6 +493,7 @@ class RobotHost:
 
     # the simulated rig --------------------------------------------------------------------------------
     def rig_change(self, kind: str, label: str, module=None, parent=None, connector=None, omega_deg=0.0) -> dict:
+        """Simulated rig: plug, insert or unplug a module."""
         if self.rig is None:
             raise Refused("there is no simulated rig: this robot is on a real bus", 404)
         try:
@@ -513,6 +529,7 @@ class RobotHost:
 
     # what the API reads ---------------------------------------------------------------------------------
     def files(self) -> dict[str, str]:
+        """The current model version's files, by name."""
         robot, version = self.rt.robot, self.rt.version
         if version not in self._files:
             self._files = {version: robot.files()}

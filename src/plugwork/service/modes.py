@@ -29,6 +29,7 @@ class Refused(Exception):
 
 
 def check_transition(current: str, target: str) -> None:
+    """Refuse a mode change the state machine does not allow, saying which mode the robot is in."""
     if target not in ALLOWED[current]:
         allowed = ", ".join(sorted(ALLOWED[current]))
         raise Refused(f"the robot is {current}: it cannot go to {target} from there (allowed: {allowed})")

@@ -37,6 +37,7 @@ def joint_move_duration(dq: np.ndarray, velocity: np.ndarray, acceleration: np.n
 
 
 def cartesian_move_duration(dp: float, dangle: float) -> float:
+    """A duration for a Cartesian move that keeps within the speed limits."""
     return float(max(1.875 * dp / CARTESIAN_SPEED, np.sqrt(5.774 * dp / CARTESIAN_ACCEL), 1.875 * dangle / ANGULAR_SPEED, 0.2))
 
 
@@ -79,15 +80,19 @@ class MotionPlugin(Plugin):
 
     @property
     def moving(self) -> bool:
+        """Whether a move is under way."""
         return self.joint is not None or bool(self.cartesian)
 
     def clear(self) -> None:
+        """Stop any move (the references stay where they are)."""
         self.joint, self.cartesian = None, {}
 
     def start(self, rt: Runtime) -> None:
+        """Bind to the first robot."""
         self._bind(rt)
 
     def reshape(self, rt: Runtime) -> None:
+        """A change of the robot ends any move."""
         self.clear()
         self._bind(rt)
 
@@ -97,10 +102,12 @@ class MotionPlugin(Plugin):
 
     # requests (called in the loop thread, between cycles) ----------------------------------
     def move_joints(self, rt: Runtime, q1: np.ndarray, duration: float) -> None:
+        """Start a joint move from where the robot is."""
         self.cartesian = {}
         self.joint = _JointMove(rt.time, duration, rt.api.q.copy(), np.array(q1, float))
 
     def move_frame(self, rt: Runtime, frame: str, pose: np.ndarray, duration: float) -> None:
+        """Start a Cartesian move of a frame from its reference."""
         self.joint = None
         ref = self.control.controller.reference(frame).pose
         R0 = ref[:3, :3].copy()
@@ -108,11 +115,13 @@ class MotionPlugin(Plugin):
         self.cartesian[frame] = _CartesianMove(frame, rt.time, duration, ref[:3, 3].copy(), pose[:3, 3].copy(), R0, w)
 
     def set_gains(self, rt: Runtime, stiffness: np.ndarray, damping_ratio: float) -> None:
+        """Ramp the Cartesian gains to new values."""
         k0, z0 = self.control.controller.gains()
         self.ramp = _GainRamp(rt.time, np.array(k0, float), np.array(stiffness, float), z0, damping_ratio)
 
     # every cycle -------------------------------------------------------------------------------
     def run(self, rt: Runtime, t: float) -> None:
+        """Advance the move under way."""
         ctl = self.control.controller
         if self.ramp is not None:
             r = self.ramp

@@ -16,26 +16,36 @@ Vec3 = tuple[float, float, float]
 
 
 class Request(BaseModel):
+    """A request body: unknown fields are refused, so a typo is an error rather than a default."""
+
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class ModeRequest(Request):
+    """POST /api/v1/mode: the mode wanted."""
+
     mode: Literal["running", "held", "teaching"]
 
 
 class GainsRequest(Request):
+    """POST /api/v1/gains: Cartesian stiffness (six values) and damping ratio."""
+
     stiffness: tuple[float, float, float, float, float, float] = Field(
         description="x, y, z (N/m, each 0..5000) and roll, pitch, yaw (N m/rad, each 0..100)")
     damping_ratio: float = Field(ge=0.1, le=2.0)
 
 
 class PoseRequest(Request):
+    """POST /api/v1/pose: a frame's target position (and rotation) and the move's duration."""
+
     q: list[float] | None = Field(None, max_length=1000, description="joint positions (rad or m), in the robot's joint order")
     home: bool = False
     duration: float | None = Field(None, gt=0, le=60, description="s; default: the shortest within the limits")
 
 
 class ReferenceRequest(Request):
+    """POST /api/v1/reference: a joint target and the move's duration."""
+
     frame: str = Field(max_length=64)
     position: Vec3 = Field(description="m, base frame")
     rpy: Vec3 | None = Field(None, description="rad, base frame; default: keep the orientation")
@@ -44,12 +54,16 @@ class ReferenceRequest(Request):
 
 
 class DrawingRequest(Request):
+    """POST /api/v1/drawing: a built-in shape or an SVG, and its size on the sheet."""
+
     shape: str | None = Field(None, max_length=64, description="a built-in drawing")
     svg: str | None = Field(None, max_length=MAX_SVG_BYTES, description="the text of an SVG file")
     size_mm: float | None = Field(None, gt=5, le=2000, description="largest side on the sheet (default: fill it)")
 
 
 class RigModuleRequest(Request):
+    """POST /api/v1/rig/...: a module to plug, insert or unplug on the simulated rig."""
+
     label: str = Field(pattern=r"^[A-Za-z0-9_\-]{1,64}$")
     module: str | None = Field(None, max_length=64)
     parent: str | None = Field(None, max_length=64)
@@ -58,10 +72,14 @@ class RigModuleRequest(Request):
 
 
 class MountRequest(Request):
+    """POST /api/v1/mount: a unit's mount rotation Ω."""
+
     omega_deg: float = Field(ge=-360, le=360, description="rotation about the mated connectors' common Z (deg)")
 
 
 class HandRequest(Request):
+    """POST /api/v1/hand: the simulated hand's push while teaching."""
+
     frame: str = Field("ee_A", max_length=64)
     force: Vec3 | None = Field(None, description="N, base frame: a constant push; (0, 0, 0) lets go")
     target: Vec3 | None = Field(None, description="instead of force: the hand guides the tip to this point (m, base "
@@ -69,10 +87,14 @@ class HandRequest(Request):
 
 
 class Ok(BaseModel):
+    """A request was taken."""
+
     ok: bool = True
 
 
 class ChainOut(BaseModel):
+    """A chain: name, tip frame, joints, tool."""
+
     name: str
     tip: str
     joints: list[str]
@@ -80,6 +102,8 @@ class ChainOut(BaseModel):
 
 
 class JointOut(BaseModel):
+    """A joint: name, unit serial, limits, home."""
+
     name: str
     serial: int
     lower: float
@@ -89,6 +113,8 @@ class JointOut(BaseModel):
 
 
 class ModuleOut(BaseModel):
+    """A module: name, type, serial, where it is mounted, whether its parameters are identified."""
+
     label: str
     module: str
     kind: str
@@ -101,6 +127,8 @@ class ModuleOut(BaseModel):
 
 
 class SlaveOut(BaseModel):
+    """A slave: position, parent, port, identity."""
+
     position: int
     parent: int
     parent_port: int | None
@@ -111,12 +139,16 @@ class SlaveOut(BaseModel):
 
 
 class BodyOut(BaseModel):
+    """A body of φ: name, module, mass."""
+
     name: str
     module: str
     mass: float
 
 
 class EdgeOut(BaseModel):
+    """An edge of φ: name, kind, parent and child bodies."""
+
     name: str
     kind: str
     parent: str
@@ -124,6 +156,8 @@ class EdgeOut(BaseModel):
 
 
 class RobotOut(BaseModel):
+    """GET /api/v1/robot: the current robot."""
+
     model_version: int
     dof: int
     chains: list[ChainOut]
@@ -136,11 +170,15 @@ class RobotOut(BaseModel):
 
 
 class TipOut(BaseModel):
+    """A chain tip's position and rotation."""
+
     position: list[float]
     rotation: list[list[float]]
 
 
 class ControllerOut(BaseModel):
+    """The controller's mode, why, and its fallbacks."""
+
     mode: str
     reason: str
     fallbacks: int
@@ -149,12 +187,16 @@ class ControllerOut(BaseModel):
 
 
 class LoopOut(BaseModel):
+    """The loop's cycles, overruns and period p99."""
+
     cycles: int
     overruns: int
     period_us_p99: float
 
 
 class StateOut(BaseModel):
+    """GET /api/v1/state and the stream: the published state."""
+
     mode: str
     reason: str
     time: float
@@ -169,15 +211,21 @@ class StateOut(BaseModel):
 
 
 class TeachPoint(BaseModel):
+    """A recorded teaching point."""
+
     position: list[float]
 
 
 class TeachOut(BaseModel):
+    """The recorded points and the sheet they make, if any."""
+
     points: list[TeachPoint]
     sheet: dict | None = None
 
 
 class DrawingOut(BaseModel):
+    """A planned drawing: its id, whether the robot reaches it and why not."""
+
     id: str
     preview: list[list[list[float]]] = Field(description="strokes on the sheet, each a list of [x, y] (m)")
     reachable: bool
@@ -186,6 +234,8 @@ class DrawingOut(BaseModel):
 
 
 class DrawingProgress(BaseModel):
+    """A drawing's progress and, once done, its errors."""
+
     id: str
     state: Literal["planned", "running", "done", "aborted"]
     progress: float

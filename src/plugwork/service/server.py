@@ -20,6 +20,8 @@ ENV_TOKEN = "PLUGWORK_TOKEN"
 
 @dataclass
 class ServeOptions:
+    """What `plugwork serve` runs: the bus or example, address, token, output folder, rates, store."""
+
     host: str = "127.0.0.1"
     port: int = 8321
     token: str | None = None
@@ -31,6 +33,7 @@ class ServeOptions:
 
 
 def make_token(given: str | None) -> str:
+    """A random access token (when neither --token nor PLUGWORK_TOKEN gives one)."""
     token = given or os.environ.get(ENV_TOKEN) or secrets.token_urlsafe(24)
     if len(token) < 8:
         from ..errors import PlugworkError

@@ -17,6 +17,8 @@ Trajectory = Callable[[float], Sample]
 
 @dataclass
 class LoopLog:
+    """A closed-loop run: states, references, torques and each step's time."""
+
     time: np.ndarray
     reference: dict[str, np.ndarray]  # frame -> (steps, 3) reference positions
     actual: dict[str, np.ndarray]  # frame -> (steps, 3) positions in the plant
@@ -30,9 +32,11 @@ class LoopLog:
 
     @property
     def real_time_factor(self) -> float:
+        """Simulated time over wall time."""
         return float(self.time[-1] + (self.time[1] - self.time[0])) / self.wall_s if self.wall_s > 0 else float("inf")
 
     def error(self, frame: str) -> np.ndarray:
+        """The tracking error of a frame, per sample."""
         return np.linalg.norm(self.actual[frame] - self.reference[frame], axis=1)
 
 

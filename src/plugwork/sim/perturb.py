@@ -31,6 +31,7 @@ class ModelErrorSpec(BaseModel):
 
     @property
     def is_zero(self) -> bool:
+        """Whether the plant is the model."""
         return not (self.mass or self.com or self.inertia or self.friction)
 
 

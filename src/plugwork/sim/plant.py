@@ -20,6 +20,8 @@ from .perturb import ModelErrorSpec, Payload, add_payload, perturb
 
 
 class PlantConfig(BaseModel):
+    """How the simulated robot differs from the model: friction, drives' loops, noise, model error, payload."""
+
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     rate_hz: float = Field(1000.0, gt=0)
@@ -38,6 +40,8 @@ class PlantConfig(BaseModel):
 
 @dataclass
 class JointState:
+    """What the drives report: position, velocity, measured torque, time."""
+
     q: np.ndarray
     v: np.ndarray
     tau: np.ndarray  # measured joint torque
@@ -45,6 +49,8 @@ class JointState:
 
 
 class Plant:
+    """The MuJoCo twin of a robot model, built from its MJCF, with the configured error."""
+
     def __init__(self, robot: RobotModel, config: PlantConfig = PlantConfig()) -> None:
         self.config = config
         self.robot = robot
@@ -95,9 +101,11 @@ class Plant:
 
     @property
     def dt(self) -> float:
+        """The simulation step (s)."""
         return self.model.opt.timestep
 
     def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> JointState:
+        """Put the robot at `q`, at rest."""
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[self.qadr] = q
         if v is not None:
@@ -110,6 +118,7 @@ class Plant:
         return self.state()
 
     def state(self) -> JointState:
+        """The joints as the drives report them (with sensor noise, if configured)."""
         c = self.config
         q = self.data.qpos[self.qadr].copy()
         v = self.data.qvel[self.vadr].copy()
@@ -153,9 +162,11 @@ class Plant:
         self.data.xfrc_applied[body, 3:] = np.cross(arm, force)
 
     def site_position(self, site_id: int) -> np.ndarray:
+        """A site's world position (a tip, a TCP)."""
         return self.data.site_xpos[site_id]
 
     def site_pose(self, site: str) -> np.ndarray:
+        """A site's world pose (4×4)."""
         sid = self.model.site(site).id
         T = np.eye(4)
         T[:3, :3] = self.data.site_xmat[sid].reshape(3, 3)

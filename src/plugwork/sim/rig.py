@@ -37,6 +37,8 @@ class _Hand:
 
 
 class VirtualRig:
+    """A simulated robot on a virtual bus: a backend whose modules can be plugged, inserted and unplugged while it runs."""
+
     def __init__(self, assembly: Assembly, catalog: Catalog, config: PlantConfig = PlantConfig()) -> None:
         self.catalog = catalog
         self.config = config
@@ -78,9 +80,11 @@ class VirtualRig:
 
     # what a master and the drives see ------------------------------------------------------
     def snapshot(self) -> BusSnapshot:
+        """The virtual bus's reading."""
         return self.bus.snapshot()
 
     def read(self) -> JointState:
+        """The plant's joint state, in the rig's drive order."""
         return self.plant.state()
 
     def write(self, tau: np.ndarray, hold: np.ndarray | None = None) -> None:
@@ -90,6 +94,7 @@ class VirtualRig:
         self._hold = np.zeros(len(tau), dtype=bool) if hold is None else np.asarray(hold, dtype=bool)
 
     def advance(self) -> None:
+        """One plant step."""
         if self._hand is not None:
             self._apply_hand()
         q, v = self.plant.joints()
@@ -153,10 +158,13 @@ class VirtualRig:
         self.prepare_assembly(assembly)()
 
     def plug(self, label: str, module: str, parent: str, connector: str, omega_deg: float = 0.0) -> None:
+        """Plug a module onto a free connector (the bus shows it at the next reading)."""
         self.prepare("plug", label, module, parent, connector, omega_deg)()
 
     def insert(self, label: str, module: str, parent: str, connector: str) -> None:
+        """Insert a module between a connector and what hangs there."""
         self.prepare("insert", label, module, parent, connector)()
 
     def unplug(self, label: str) -> None:
+        """Take a module and everything below it off."""
         self.prepare("unplug", label)()

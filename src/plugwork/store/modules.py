@@ -58,6 +58,8 @@ class Seen:
 
 @dataclass
 class UnitHistory:
+    """One unit's record: when seen, robots, operating time, peak torque, faults, identifications."""
+
     serial: int
     product_code: int
     module: str
@@ -70,6 +72,7 @@ class UnitHistory:
     identifications: list[dict] = field(default_factory=list)
 
     def to_json(self) -> dict:
+        """The record as plain data (`plugwork modules --json`)."""
         return {
             "serial": self.serial, "product_code": self.product_code, "module": self.module,
             "first_seen": _iso(self.first_seen), "last_seen": _iso(self.last_seen),
@@ -85,6 +88,8 @@ def _iso(t: float) -> str:
 
 
 class ModuleStore:
+    """The module store (SQLite): identified parameters and history by unit serial."""
+
     def __init__(self, path: Path | str, *, timeout: float = 2.0) -> None:
         """`timeout`: how long a call waits for another writer before it gives up."""
         self.path = Path(path)
@@ -165,6 +170,7 @@ class ModuleStore:
                             (seconds, now, float(peak), serial))
 
     def fault(self, serials: Iterable[int], what: str, when: float | None = None) -> None:
+        """Record a fault seen on a unit."""
         now = time.time() if when is None else when
         with self._db(write=True) as con:
             con.executemany("INSERT INTO faults VALUES (?,?,?)", [(s, now, what) for s in serials])
@@ -213,6 +219,7 @@ class ModuleStore:
             return [self._history(con, UnitHistory(*r)) for r in rows]
 
     def unit(self, serial: int) -> UnitHistory:
+        """One unit's record (None if the store never saw it)."""
         with self._db() as con:
             row = con.execute("SELECT serial, product_code, module, first_seen, last_seen, operation_s, "
                               "peak_torque_ratio FROM units WHERE serial = ?", (serial,)).fetchone()

@@ -17,6 +17,8 @@ from ..errors import TopologyError
 
 @dataclass(frozen=True)
 class NetworkNode:
+    """One slave of χ: its position, parent, parent port and open ports."""
+
     position: int
     parent: int  # 0 = the master
     parent_port: int | None  # None under the master
@@ -31,16 +33,20 @@ class NetworkTree:
     nodes: tuple[NetworkNode, ...]
 
     def node(self, position: int) -> NetworkNode:
+        """The node at ring position `position`."""
         return self.nodes[position - 1]
 
     def children(self, position: int) -> list[NetworkNode]:
+        """Positions of the slaves behind `position`."""
         return [n for n in self.nodes if n.parent == position]
 
     def edges(self) -> list[tuple[int, int, int | None]]:
+        """(position, parent, parent port) of every slave."""
         return [(n.position, n.parent, n.parent_port) for n in self.nodes]
 
 
 def reconstruct(snapshot: BusSnapshot) -> NetworkTree:
+    """χ from a snapshot by the stack walk of the ring order; errors say which slave and port do not fit."""
     if not snapshot.slaves:
         raise TopologyError("the bus snapshot has no slaves: nothing answers on the ring")
     nodes: list[NetworkNode] = []
