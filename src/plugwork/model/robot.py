@@ -173,7 +173,7 @@ def build_robot(
     snapshot: BusSnapshot, catalog: Catalog, *, mounts: dict[int, float] | None = None, name: str = "plugwork",
     units: Mapping[int, UnitParameters] | None = None, joint_names: str = "depth",
 ) -> RobotModel:
-    """The whole pure part of the pipeline: snapshot -> χ -> modules -> φ -> URDF/SRDF -> dynamics.
+    """The whole pure part of the pipeline: snapshot -> χ -> modules -> φ -> dynamics (files on demand).
     `joint_names`: "depth" (A_m2_joint: chain and depth, stable when a module is swapped for
     another of its kind) or "serial" (joint_1003: follows the physical unit wherever it goes)."""
     network = reconstruct(snapshot)
