@@ -254,10 +254,11 @@ def case_power_and_stuck(catalog: Catalog) -> Figures:
         robot.send("mark")
         robot.send("power-cycle elbow")
         robot.until(lambda rt: rt.holding and "did not reach OP" in rt.hold_reason)
+        message = robot.rt.hold_reason  # as it was when the fault was seen
         time.sleep(1.0)
         m = robot.motion()
         out["stuck_state"] = ("held", "")
-        out["stuck_message"] = (robot.rt.hold_reason, "")
+        out["stuck_message"] = (message, "")
         out["stuck_held_joint_mrad"] = (m["joint_mrad"], "mrad over 1 s held")
         robot.send("unstuck 5")
         took = robot.until(_settled(4), limit_s=20)

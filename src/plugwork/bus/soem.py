@@ -243,7 +243,13 @@ class SoemBackend:
         master.write_state()
         reached = master.state_check(state, 200_000)
         if reached != state:
-            master.read_state()
+            for _ in range(3):  # SOEM sends it once: a lost or late frame reads every state as 0
+                master.read_state()
+                if any(s.state & 0x0F for s in master.slaves):
+                    break
+            else:
+                raise SoemError(f"{self.ifname}: slaves did not reach {name}, and their states could not be read "
+                                "(no answer to three state reads)")
             stuck = [f"slave {i} ({s.name}) in {STATE_NAMES.get(s.state & 0x0F, s.state)}, AL status code 0x{s.al_status:04X}"
                      for i, s in enumerate(master.slaves, start=1) if s.state & 0x0F != state]
             raise SoemError(f"{self.ifname}: slaves did not reach {name}: " + "; ".join(stuck))
