@@ -118,3 +118,26 @@ def test_what_the_sources_cannot_say_is_asked_for_by_file_and_field(capsys, tmp_
     code = main(["catalog", "import", "--format", "timor", str(bad), "--mapping", str(DATA / "mapping.yaml"), "--out", str(out)])
     err = capsys.readouterr().err
     assert code == 2 and f"{bad}: module 0: body proximal: connector tj1_in: gender: hermaphroditic has no counterpart" in err
+
+
+def test_concert_json_modules_keep_their_frames(tmp_path):
+    """CONCERT's JSON layout (Header, Bodies, Joints): the input connector is the module frame."""
+    out = tmp_path / "cat"
+    assert main(["catalog", "import", "--format", "concert", str(DATA / "concert_yaw.json"), "--mapping",
+                 str(DATA / "mapping.yaml"), "--out", str(out)]) == 0
+    catalog = load_catalog([out])
+    arm = Assembly(name="yaw", modules=(Mounted(name="base", module="base_single"),
+                                        Mounted(name="yaw", module="concert_yaw", parent="base", connector="branch_1"),
+                                        Mounted(name="pen", module="pen_tool", parent="yaw", connector="1_output")))
+    robot = build_robot(read_assembly(arm, catalog).snapshot, catalog)
+    source = json.loads((DATA / "concert_yaw.json").read_text())
+    (joint,), bodies = source["Joints"], source["Bodies"]
+    j = robot.joints[0]
+    assert (j.lower, j.upper, j.effort, j.velocity, j.acceleration, j.viscous) == (-3.0, 3.0, 314.0, 6.6, 6.0, 1.0)
+    q = np.array([0.9])
+    distal = _frame(robot, "A_m1_proximal", q) @ np.asarray(joint["pose_parent"]) @ _rz(q[0]) @ np.asarray(joint["pose_child"])
+    np.testing.assert_allclose(_frame(robot, "A_m1_distal", q), distal, atol=1e-12)
+    body = {b.part: b for b in robot.bodies.bodies if b.module == "A_m1"}
+    assert (body["proximal"].mass, body["distal"].mass) == (bodies[0]["mass"], bodies[1]["mass"])
+    np.testing.assert_allclose(body["proximal"].com, bodies[0]["r_com"])
+    np.testing.assert_allclose(body["distal"].inertia, bodies[1]["inertia"], atol=1e-18)

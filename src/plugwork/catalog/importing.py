@@ -6,9 +6,11 @@ Two sources:
   `header`, `bodies` and `joints`. A body has its `mass`, `r_com` and an `inertia` about its
   CoM, and `connectors` with a 4×4 `pose`, `gender`, `type` and `size`. A joint has
   `poseParent`, `poseChild` and `limits`.
-- ``concert``: IIT's modular_hhcm YAML module files (the CONCERT modules). Each has a `type`,
-  `kinematics` (joint proximal and distal poses, or a link's pose), `actuator_data` and
-  `dynamics` for body_1 and body_2.
+- ``concert``: IIT's modular_hhcm module files (the CONCERT modules).
+  - The JSON ones have a `Header`, `Bodies` (with `Geometry` and `Connectors`) and `Joints`
+    (`pose_parent`, `pose_child`, snake_case `limits`): Timor's layout, other key names.
+  - The YAML ones have a `type`, `kinematics` (joint proximal and distal poses, or a link's
+    pose), `actuator_data` and `dynamics` for body_1 and body_2.
 
 Neither source describes what a plugwork catalog needs to recognise a module on the bus:
 its identifier (product code) and its ESC wiring. A mapping file supplies them, per source
@@ -23,8 +25,9 @@ Frames follow each source's convention.
 - **timor**: a connector's frame points away from its body, and two mated connectors face
   each other, turned by π about X. plugwork's input frame is therefore the Timor input
   connector turned by π about X.
-- **concert**: body_1 is expressed in the module's input frame and body_2 in the joint's
-  frame (its URDF convention). The input is female and the output male.
+- **concert**: the input connector's frame is the module's input frame. In the YAML files
+  body_1 is expressed in that frame and body_2 in the joint's frame (the URDF convention);
+  the input is female and the output male.
 """
 
 from __future__ import annotations
@@ -106,11 +109,14 @@ def import_modules(fmt: str, files: list[Path], mapping: Mapping) -> tuple[list[
                     raw.append((where, str(module.get("header", {}).get("ID", k)), converted))
         else:
             try:
-                data = yaml.safe_load(text)
-            except yaml.YAMLError as e:
-                problems.need(str(path), f"not YAML: {e}")
+                data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+            except (json.JSONDecodeError, yaml.YAMLError) as e:
+                problems.need(str(path), f"not {'JSON' if path.suffix == '.json' else 'YAML'}: {e}")
                 continue
-            converted = _concert(data, str(path), path.stem, mapping, problems)
+            if path.suffix == ".json":  # CONCERT's JSON modules: Timor's layout, other key names
+                converted = _timor(_concert_json(data), str(path), mapping, problems, path.stem, flip=False)
+            else:
+                converted = _concert(data, str(path), path.stem, mapping, problems)
             if converted is not None:
                 raw.append((str(path), path.stem, converted))
     out = []
@@ -199,9 +205,12 @@ def _matrix(value, where: str, problems: _Problems) -> np.ndarray | None:
     return T
 
 
-def _timor(module: dict, where: str, mapping: Mapping, problems: _Problems) -> dict | None:
+def _timor(module: dict, where: str, mapping: Mapping, problems: _Problems, ident: str | None = None,
+           flip: bool = True) -> dict | None:
+    """`flip`: the input connector points away from its body (Timor), so plugwork's input
+    frame is it turned by π about X; CONCERT's JSON gives the input frame itself."""
     header = module.get("header") or {}
-    ident = str(header.get("ID", ""))
+    ident = str(header.get("ID", "")) if ident is None else ident
     bodies = module.get("bodies") or []
     joints = module.get("joints") or []
     if not bodies:
@@ -234,7 +243,7 @@ def _timor(module: dict, where: str, mapping: Mapping, problems: _Problems) -> d
         T = _matrix(inp[1].get("pose"), f"{where}: connector {inp[1].get('ID')}: pose", problems)
         if T is None:
             return None
-        root_body, F_in = inp[0], T @ _FLIP
+        root_body, F_in = inp[0], T @ _FLIP if flip else T
     frame_of: dict[str, np.ndarray] = {root_body: np.linalg.inv(F_in)}  # source body frame -> plugwork body frame
     d: dict = {"name": ident, "kind": "joint" if joints else ("base" if base else "link"), "summary": str(header.get("name", "")),
                "connectors": [], "bodies": [], "_input": None}
@@ -339,6 +348,31 @@ def _timor_geometry(g: dict, where: str, T: np.ndarray, problems: _Problems) -> 
 
 
 # CONCERT (modular_hhcm) -------------------------------------------------------------------------------
+def _concert_json(data) -> dict:
+    """A CONCERT JSON module (Header, Bodies with Geometry and Connectors, Joints with
+    pose_parent, pose_child and snake_case limits) in the Timor layout `_timor` reads."""
+    if not isinstance(data, dict):
+        return {}
+    bodies = []
+    for b in data.get("Bodies") or []:
+        geometry = b.get("Geometry") or {}
+        bodies.append({"ID": b.get("ID"), "mass": b.get("mass"), "inertia": b.get("inertia"), "r_com": b.get("r_com"),
+                       "connectors": b.get("Connectors") or [], "visual": geometry.get("Visual"),
+                       "collision": geometry.get("Collision")})
+    joints = []
+    for j in data.get("Joints") or []:
+        lim = j.get("limits") or {}
+        acceleration = lim.get("acceleration")
+        joints.append({"ID": j.get("ID"), "parent": j.get("parent"), "child": j.get("child"), "type": j.get("type"),
+                       "poseParent": j.get("pose_parent"), "poseChild": j.get("pose_child"),
+                       "limits": {"positionLower": lim.get("position_lower"), "positionUpper": lim.get("position_upper"),
+                                  "peakTorque": lim.get("peak_torque"), "velocity": lim.get("velocity"),
+                                  "acceleration": np.inf if acceleration is None else acceleration},
+                       "gearRatio": j.get("gear_ratio", 1.0), "motorInertia": j.get("motor_inertia", 0.0),
+                       "frictionCoulomb": j.get("friction_coulomb", 0.0), "frictionViscous": j.get("friction_viscous", 0.0)})
+    return {"header": data.get("Header") or {}, "bodies": bodies, "joints": joints}
+
+
 def _xyzrpy(d: dict | None) -> np.ndarray:
     d = d or {}
     return transform([d.get("x", 0.0), d.get("y", 0.0), d.get("z", 0.0)],

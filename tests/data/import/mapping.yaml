@@ -11,5 +11,9 @@ modules:
   concert_link:
     identifier: {type: link, id: 23, size: medium, revision: 1}
     escs: chain
+  concert_yaw:
+    identifier: {type: joint, id: 24, size: medium, revision: 1}
+    escs: chain
+    acceleration: 6.0
 sizes: {"80": medium, big: medium}
-types: {default: emi, concert: emi}
+types: {default: emi, concert: emi, clamp: emi}
