@@ -141,3 +141,15 @@ def test_concert_json_modules_keep_their_frames(tmp_path):
     assert (body["proximal"].mass, body["distal"].mass) == (bodies[0]["mass"], bodies[1]["mass"])
     np.testing.assert_allclose(body["proximal"].com, bodies[0]["r_com"])
     np.testing.assert_allclose(body["distal"].inertia, bodies[1]["inertia"], atol=1e-18)
+
+
+def test_two_modules_of_one_name_are_refused(capsys, tmp_path):
+    """Two files that would both write timor_joint.yaml: an error, not one silently kept."""
+    copy = tmp_path / "again.json"
+    copy.write_text((DATA / "timor_modules.json").read_text())
+    out = tmp_path / "out"
+    code = main(["catalog", "import", "--format", "timor", str(DATA / "timor_modules.json"), str(copy),
+                 "--mapping", str(DATA / "mapping.yaml"), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and "two imported modules would have the same name: ['timor_joint']" in err, err
+    assert not out.exists() or not any(out.iterdir())

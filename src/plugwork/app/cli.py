@@ -363,7 +363,7 @@ def cmd_examples(args) -> int:
 
 def cmd_catalog(args) -> int:
     """`plugwork catalog`: list the modules, or import those of other tools."""
-    if getattr(args, "action", None) == "import":
+    if args.action == "import":
         return _catalog_import(args)
     catalog = _catalog(args)
     modules = sorted(catalog.by_code.items(), key=lambda kv: kv[1].name)

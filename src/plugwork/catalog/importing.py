@@ -448,9 +448,9 @@ def write_catalog(modules: list[ModuleDescription], out: Path) -> list[Path]:
     """One YAML file per module into `out`, all or none (files staged, then renamed)."""
     from ..documents import write_all
 
+    names = [m.name for m in modules]
+    if len(set(names)) != len(names):  # one file would silently replace the other
+        raise CatalogError(f"two imported modules would have the same name: {sorted({n for n in names if names.count(n) > 1})}")
     files = {f"{m.name}.yaml": "# imported into the plugwork catalog format\n"
              + yaml.safe_dump(m.model_dump(mode="json", exclude_defaults=True), sort_keys=False) for m in modules}
-    names = [f for f in files]
-    if len(set(names)) != len(names):
-        raise CatalogError(f"two imported modules would have the same name: {sorted(n for n in names if names.count(n) > 1)}")
     return write_all(Path(out), files)

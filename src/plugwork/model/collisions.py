@@ -10,8 +10,8 @@ when the margin is counted is left enabled, which is the safe side.)
   the limits, seeded: the same robot gives the same matrix).
 
 Collision geometry is checked with coal through Pinocchio's geometry model, built from the
-URDF, with a kinematic model and Data of its own. That lets it run in the rebuild worker,
-beside the loop, once the robot has been re-shaped. Results are cached by configuration
+URDF, with a kinematic model and Data of its own. That lets it run on the runtime's writer
+thread, beside the loop, once the robot has been re-shaped. Results are cached by configuration
 (the URDF's bytes under a fixed name, the samples, the seed) in a folder, so a configuration seen before
 gets its matrix at once.
 """
@@ -26,6 +26,8 @@ from typing import Callable
 
 import numpy as np
 
+from ..documents import write_all
+from ..errors import PlugworkError
 from .bodies import BodyTree
 
 SAMPLES = 10000  # as MoveIt's Setup Assistant
@@ -74,11 +76,8 @@ def collision_matrix(tree: BodyTree, home: np.ndarray, *, samples: int = SAMPLES
         pass
     pairs = adjacent + _sampled(urdf, home, samples, seed, {frozenset(p[:2]) for p in adjacent}, pace)
     try:  # a cache that cannot be written costs the next run a sampling, nothing else
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(pairs))
-        os.replace(tmp, path)
-    except OSError:
+        write_all(path.parent, {path.name: json.dumps(pairs)})
+    except PlugworkError:
         pass
     return pairs
 

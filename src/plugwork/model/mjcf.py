@@ -106,4 +106,3 @@ def write_mjcf(tree: BodyTree, name: str = "plugwork", timestep: float = 0.001) 
     if order:
         element(element(mujoco, "keyframe"), "key", name="home", qpos=order)
     return document(mujoco, GENERATED)
-

@@ -121,18 +121,20 @@ class RobotModel:
         joint_limits.yaml comes along."""
         from .mjcf import write_mjcf
 
-        files = {
-            "robot.urdf": self.urdf,
+        if ros2_plugin is None:
+            urdf, extra = self.urdf, {}
+        else:
+            from .ros2 import joint_limits_yaml, ros2_control
+
+            urdf = write_urdf(self.bodies, self.name, ros2_control(self.bodies, self.name, ros2_plugin))
+            extra = {"joint_limits.yaml": joint_limits_yaml(self.bodies)}
+        return {
+            "robot.urdf": urdf,
             "robot.srdf": self.srdf,
             "robot.mjcf.xml": write_mjcf(self.bodies, self.name),
             "network.json": json.dumps(self.network_json(), indent=2) + "\n",
+            **extra,
         }
-        if ros2_plugin is not None:
-            from .ros2 import joint_limits_yaml, ros2_control
-
-            files["robot.urdf"] = write_urdf(self.bodies, self.name, ros2_control(self.bodies, self.name, ros2_plugin))
-            files["joint_limits.yaml"] = joint_limits_yaml(self.bodies)
-        return files
 
     def network_json(self) -> dict:
         """χ with module identities: what the bus said and what each slave turned out to be;

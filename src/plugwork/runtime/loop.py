@@ -146,7 +146,7 @@ class Runtime:
         self._writer = ThreadPoolExecutor(1, thread_name_prefix="plugwork-write",
                                           initializer=worker_thread if realtime else None) if in_worker else None
         self._pending = None  # the worker's poll (and rebuild) in flight
-        self._writing = None  # the worker's writing of the last version's files
+        self._writing = None  # the writer thread's writing of the last version's files
         self._changed = False  # set by the worker as soon as it sees the bus changed
         self._cycle_ended = threading.Event()
         self._next_start: float | None = None  # realtime: when the next cycle is due
@@ -387,8 +387,9 @@ class Runtime:
 
     def _write_later(self, result: Rebuild, rec: Reconfiguration) -> None:
         """The files of the version just installed: on the writer thread when there is one
-        (the loop runs on meanwhile, and the rebuild worker is free for the next change), else now. A folder that cannot be written leaves the robot running
-        on its new model, said once, with no folder on its record."""
+        (the loop runs on meanwhile, and the rebuild worker is free for the next change),
+        else now. A folder that cannot be written leaves the robot running on its new
+        model, said once, with no folder on its record."""
         version = self.version
         rec.folder = version_folder(self.out, version, result.robot)
 
