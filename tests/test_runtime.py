@@ -185,13 +185,15 @@ def _missed(periods, period):
 
 
 def test_a_reconfiguration_misses_at_most_one_cycle(catalog):
-    """Paced to the wall clock, the model is built in a worker while the loop keeps its rate."""
+    """Paced to the wall clock, the model is built in a worker while the loop keeps its rate.
+    The 7-DOF arm, whose build takes longer than two periods (the 4-DOF arm's no longer does
+    since the model is built without the URDF)."""
     import threading
 
     from plugwork.runtime.priority import realtime_thread
 
-    rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig())
-    change = rig.prepare("insert", "extra", "joint_elbow_m", "fore_link", "output")
+    rig = VirtualRig(load_example("arm7_gripper"), catalog, PlantConfig())
+    change = rig.prepare("insert", "extra", "joint_elbow_m", "j6", "output")
     rt = Runtime(rig, catalog, [ControllerPlugin(PAPER_STACK)], realtime=True, watch_hz=20)
     seen = {}
 
@@ -211,7 +213,7 @@ def test_a_reconfiguration_misses_at_most_one_cycle(catalog):
     t.start()
     t.join(timeout=60)
     rt.stop()
-    assert rt.robot.dof == 5 and rt.reconfigurations[-1].ok
+    assert rt.robot.dof == 8 and rt.reconfigurations[-1].ok
     assert rt.reconfigurations[-1].phases_ms["model"] > 2 * 1e3 * rt.period  # the build alone would miss cycles
     assert _missed(seen["change"], rt.period) <= 1, sorted(seen["change"])[-5:]
 
