@@ -31,3 +31,7 @@ class IdentificationError(PlugworkError):
 
 class StoreError(PlugworkError):
     """The module store cannot be opened, read or written; the message names the file."""
+
+
+class TaskError(PlugworkError):
+    """A design task file is malformed or asks for something no assembly could be checked against."""

@@ -391,6 +391,44 @@ def _catalog_import(args) -> int:
     return 0
 
 
+def cmd_design(args) -> int:
+    """`plugwork design`: the assemblies that meet a task, best first."""
+    from ..design import design_space, load_task, search, workers, write_report
+    from ..design.report import table
+    from ..examples import task_path
+
+    path = task_path(args.task)
+    task = load_task(path)
+    catalog = _catalog(args)
+    design_space(task, catalog, str(path))  # the pool's names checked before any worker starts
+    ensure_folder(Path(args.out))
+    tty = sys.stderr.isatty() and not args.json
+
+    def progress(done: int, budget: int, best) -> None:
+        if tty:
+            shown = f"best: {best.candidate.size} modules, {best.candidate.key}" if best else "none yet"
+            sys.stderr.write(f"\r[plugwork design] {done}/{budget} evaluations, {shown}"[:160].ljust(160))
+            sys.stderr.flush()
+
+    pool = workers(task, catalog, args.workers, args.ray)
+    try:
+        result = search(task, catalog, top=args.top, budget=args.budget, method=args.method, pool=pool,
+                        progress=progress)
+    finally:
+        pool.close()
+        if tty:
+            sys.stderr.write("\n")
+    report = write_report(result, task, catalog, Path(args.out))
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(table(report))
+        print(f"wrote {len(result.best)} assembly file(s) and report.json into {args.out}"
+              + (f"; build the best with: plugwork discover --bus virtual:{Path(args.out) / 'design_1.yaml'}"
+                 if result.best else ""))
+    return 0
+
+
 def cmd_bench(args) -> int:
     """`plugwork bench NAME`: run a benchmark and print its figures."""
     from ..bench import run
@@ -591,6 +629,21 @@ def parser() -> argparse.ArgumentParser:
     from .module_commands import add_parsers
 
     add_parsers(sub, _scan_timeout, _drive_loop)
+
+    p = sub.add_parser("design", help="search the catalog for the assemblies that meet a task (points, tool, payload), best first")
+    p.add_argument("task", metavar="TASK", help="task file (YAML), or a shipped task: sheet1, sheet2")
+    p.add_argument("--top", type=count(1, 100), default=5, metavar="K", help="proposals to return (default 5)")
+    p.add_argument("--budget", type=count(1, 10_000_000), default=3000, metavar="N",
+                   help="most candidates to evaluate (default 3000); a smaller space is searched exhaustively")
+    p.add_argument("--method", choices=("auto", "exhaustive", "beam"), default="auto",
+                   help="auto: exhaustive when the space fits the budget, else beam search")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=count(1, 1024), default=1, metavar="N", help="local worker processes (default 1)")
+    where.add_argument("--ray", metavar="auto|ADDRESS",
+                       help="evaluate on Ray: auto starts a local Ray, an address joins a cluster (pip install 'plugwork[cluster]')")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for design_1.yaml…, report.json, report.txt")
+    p.add_argument("--json", action="store_true", help="print report.json instead of the table")
+    p.set_defaults(func=cmd_design)
 
     p = sub.add_parser("bench", help="run a benchmark and print its figures")
     p.add_argument("name", choices=NAMES)

@@ -1,4 +1,5 @@
-"""Example assemblies shipped with plugwork (`plugwork examples` lists them)."""
+"""Example assemblies shipped with plugwork (`plugwork examples` lists them), and example
+design tasks (tasks/: the paper's two sheets)."""
 
 from __future__ import annotations
 
@@ -21,3 +22,18 @@ def load_example(name: str) -> Assembly:
     if not path.is_file():
         raise AssemblyError(f"no example named {name!r}; examples: {', '.join(example_names())}")
     return load_assembly(path)
+
+
+TASKS = FOLDER / "tasks"
+
+
+def task_names() -> list[str]:
+    """The shipped design tasks."""
+    return sorted(p.stem for p in TASKS.glob("*.yaml"))
+
+
+def task_path(name_or_path: str) -> Path:
+    """A design task file: a path, or the name of a shipped task (sheet1, sheet2)."""
+    if name_or_path in task_names():
+        return TASKS / f"{name_or_path}.yaml"
+    return Path(name_or_path)

@@ -1,0 +1,309 @@
+"""The design assistant: task files, the compiled kernels, the search against brute force,
+independent checks of what it proposes, the paper's sheets, and workers that agree."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+
+from plugwork.app.cli import main
+from plugwork.bus.backends import read_bus
+from plugwork.design import Candidate, Evaluator, Part, load_task, parse_task, search, workers
+from plugwork.design.chain import forward, serial_chain, solve_ik, static_torque
+from plugwork.design.search import parent
+from plugwork.errors import TaskError
+from plugwork.examples import task_path
+from plugwork.model import build_robot
+from plugwork.model.ik import AxisIk
+
+#: a small space: 3 connectors × (9 + 9² + 9³) chains of a medium elbow, a medium straight
+#: joint (four mount angles each) and a straight link; its points were put where a
+#: straight joint, a link and an elbow reach them, so the optimum has five modules
+SMALL = {
+    "tool": "pen_tool", "base_module": "base_single", "payload_kg": 0.5,
+    "modules": ["joint_elbow_m", "joint_straight_m", "link_straight"],
+    "points": [{"xyz": [-0.0532, 0.1721, 0.728]}, {"xyz": [0.1028, 0.1881, 0.6683]},
+               {"xyz": [-0.0928, 0.0596, 0.7868]}, {"xyz": [-0.0, 0.2294, 0.6013]}],
+    "limits": {"max_modules": 5},
+}
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def small():
+    return parse_task(SMALL)
+
+
+def brute_force(task, catalog):
+    """Every candidate of the space, each evaluated, shortest first (a candidate's IK starts
+    from its parent's solutions, as the search's does), none left out by a bound."""
+    ev = Evaluator(task, catalog)
+    s = ev.space
+    out, solutions = [], {}
+    for n in range(1, s.max_parts + 1):
+        for (b, conn), t, parts in itertools.product(s.bases, s.tools, itertools.product(s.parts, repeat=n)):
+            c = Candidate(b, conn, parts, t)
+            ruled_out = ev.bounds(c)[0]
+            e = ev.evaluate(c, None if ruled_out else solutions.get(parent(c).key))
+            if not ruled_out:
+                solutions[c.key] = e.solutions
+            out.append((e, bool(ruled_out)))
+    return out
+
+
+@pytest.fixture(scope="module")
+def brute(small, catalog):
+    return brute_force(small, catalog)
+
+
+# task files -----------------------------------------------------------------------------
+@pytest.mark.parametrize("text, where", [
+    ("tool: hammer\npoints: [{xyz: [0.5, 0, 0.2]}]\n", "tool: no module named 'hammer'"),
+    ("tool: joint_elbow_m\npoints: [{xyz: [0.5, 0, 0.2]}]\n", "tool: 'joint_elbow_m' is a joint, not an end effector"),
+    ("points: []\n", "the task has no points"),
+    ("{}\n", "the task has no points"),
+    ("points: [{xyz: [.nan, 0, 0.2]}]\n", "points.0.xyz.0: Input should be a finite number"),
+    ("points: [{xyz: [0.5, 0, 0.2]}]\npayload_kg: .inf\n", "payload_kg: Input should be a finite number"),
+    ("frame: tool\npoints: [{xyz: [0.5, 0, 0.2]}]\n", "frame: Input should be 'world' or 'base'"),
+    ("frame: base\nbase: {xyz: [1, 0, 0]}\npoints: [{xyz: [0.5, 0, 0.2]}]\n", "`base` must stay at the origin"),
+    ("points: [{xyz: [0.5, 0, 0.2], axis: [0, 0, 0]}]\n", "points.0.axis: a tool axis must be a non-zero direction"),
+    ("points: [{xyz: [50, 0, 0.2]}]\n", "points.0.xyz: [50.0, 0.0, 0.2] is more than 20.0 m"),
+    ("base: {rpy: [0, 0, 90]}\npoints: [{xyz: [0.5, 0, 0.2]}]\n", "base.rpy: rpy [0.0, 0.0, 90.0] is not in radians"),
+    ("regions: [{origin: [0.5, 0, 0.1], x: [0.1, 0, 0], y: [0.2, 0, 0]}]\n", "regions.0: edges x"),
+    ("points: [{xyz: [0.5, 0, 0.2]}]\nmodules: [joint_elbow_m, gripper_xl]\n", "modules.1: no module named 'gripper_xl'"),
+    ("points: [{xyz: [0.5, 0, 0.2]}]\nobjective: cost\ncosts: {pen_tool: 10}\n", "costs: objective cost needs a price"),
+    ("points: [{xyz: [0.5, 0, 0.2]}]\nobjective: speed\n", "objective: Input should be"),
+    ("points: [{xyz: [0.5, 0, 0.2]}]\nlimits: {torque_margin: 1.5}\n", "limits.torque_margin"),
+    ("points: [{xyz: [0.5, 0, 0.2]}]\nreach: 2\n", "reach: Extra inputs are not permitted"),
+])
+def test_a_bad_task_file_is_refused_with_exit_2_naming_file_and_field(capsys, tmp_path, text, where):
+    path = tmp_path / "task.yaml"
+    path.write_text(text)
+    code, out, err = run(capsys, "design", path, "--out", tmp_path / "out")
+    assert code == 2, err
+    assert str(path) in err and where in err, err
+    assert not (tmp_path / "out" / "report.json").exists()
+
+
+def test_a_region_is_a_grid_with_its_corners(catalog):
+    task = parse_task({"regions": [{"origin": [0.4, -0.1, 0.1], "x": [0.2, 0, 0], "y": [0, 0.1, 0], "samples": 18}]})
+    xyz, axes, constrained = task.targets()
+    assert len(xyz) >= 18 and not constrained.any() and not axes.any()
+    for corner in ([0.4, -0.1, 0.1], [0.6, -0.1, 0.1], [0.4, 0.0, 0.1], [0.6, 0.0, 0.1]):
+        assert np.min(np.linalg.norm(xyz - corner, axis=1)) < 1e-12
+
+
+def test_points_in_the_world_frame_are_moved_into_the_base_frame():
+    task = parse_task({"base": {"xyz": [1.0, 2.0, 0.5], "rpy": [0, 0, np.pi / 2]},
+                       "points": [{"xyz": [1.0, 2.5, 0.7], "axis": [0, 1, 0]}],
+                       "obstacles": [{"box": [0.1, 0.1, 0.1], "xyz": [1.0, 3.0, 0.5]}]})
+    xyz, axes, _ = task.targets()
+    np.testing.assert_allclose(xyz[0], [0.5, 0.0, 0.2], atol=1e-12)
+    np.testing.assert_allclose(axes[0], [1.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(task.obstacle_poses()[0][:3, 3], [1.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(task.gravity(), [0, 0, -9.81])
+
+
+# the compiled kernels -------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["arm4_pen", "arm5_pen", "arm7_gripper"])
+def test_kernels_agree_with_pinocchio(robots, name):
+    robot = robots[name]
+    tip = robot.chains[0].tip
+    ch = serial_chain(robot, tip)
+    model = robot.dynamics.model
+    data = model.createData()
+    fid = model.getFrameId(tip)
+    g = np.array([0.3, -0.2, -9.81])
+    model.gravity.linear = g
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        q = rng.uniform(ch.lower, ch.upper)
+        pin.framesForwardKinematics(model, data, q)
+        _, T = forward(ch.placements, ch.kinds, ch.tcp, q)
+        np.testing.assert_allclose(T, data.oMf[fid].homogeneous, atol=1e-12)
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        expected = pin.computeGeneralizedGravity(model, data, q) - J[:3].T @ (0.7 * g)
+        tau = static_torque(ch.placements, ch.kinds, ch.tcp, ch.masses, ch.levers, q, g, 0.7)
+        np.testing.assert_allclose(tau, expected, atol=1e-9)
+    model.gravity.linear = np.array([0, 0, -9.81])
+
+
+def test_the_compiled_ik_meets_both_tolerances_where_pinocchio_checks(robots):
+    robot = robots["arm5_pen"]
+    ch = serial_chain(robot, robot.chains[0].tip)
+    model, data = robot.dynamics.model, robot.dynamics.model.createData()
+    fid = model.getFrameId(robot.chains[0].tip)
+    for target in ([0.55, 0.05, 0.12], [0.8, -0.05, 0.1], [0.6, 0.2, 0.3]):
+        q, e, a, ok = solve_ik(ch.placements, ch.kinds, ch.tcp, ch.lower, ch.upper, ch.home, np.array(target),
+                               np.array([0.0, 0.0, -1.0]), False, 200, 1e-4, 1e-3, 1e-3)
+        assert ok
+        pin.framesForwardKinematics(model, data, q)
+        M = data.oMf[fid]
+        assert np.linalg.norm(M.translation - target) < 1e-4
+        assert M.rotation[:, 2] @ [0, 0, -1] > np.cos(1e-3)
+    _, e, _, ok = solve_ik(ch.placements, ch.kinds, ch.tcp, ch.lower, ch.upper, ch.home, np.array([3.0, 0, 0.1]),
+                           np.zeros(3), True, 200, 1e-4, 1e-3, 1e-3)
+    assert not ok and 1.5 < e < 3.0  # out of reach: the closest it gets, reported
+
+
+# the search -------------------------------------------------------------------------------
+def test_no_candidate_a_bound_rules_out_would_have_met_the_task(brute):
+    ruled_out = [e for e, out in brute if out]
+    assert len(ruled_out) > 1000  # the bounds do work on this space
+    assert not [e.candidate.key for e in ruled_out if e.feasible]
+
+
+@pytest.mark.parametrize("objective", ["modules", "mass"])
+def test_the_exhaustive_search_returns_the_brute_force_top_k(small, catalog, brute, objective):
+    task = small.model_copy(update={"objective": objective})
+    ev = Evaluator(task, catalog)
+    ranked = sorted((e for e, _ in brute if e.feasible),
+                    key=lambda e: (ev.objective(e.candidate), e.candidate.size, round(e.mass, 9), e.candidate.key))
+    result = search(task, catalog, top=5)
+    assert result.method == "exhaustive" and result.exhaustive
+    assert [e.candidate.key for e in result.best] == [e.candidate.key for e in ranked[:5]]
+    assert [e.objective for e in result.best] == [ev.objective(e.candidate) for e in ranked[:5]]
+    assert result.evaluated < 0.2 * len(brute)  # the bounds spared building the rest
+
+
+def test_the_beam_search_finds_the_optimum_of_the_small_space(small, catalog, brute):
+    best = min(e.rank for e, _ in brute if e.feasible)
+    result = search(small, catalog, top=5, method="beam")
+    assert result.best and result.best[0].objective == best[1]
+    assert result.evaluations_to_best < 0.2 * len(brute)
+
+
+def test_cost_and_torque_margin_objectives_rank_by_what_they_say(small, catalog):
+    prices = {"base_single": 100, "pen_tool": 10, "joint_elbow_m": 30, "joint_straight_m": 50, "link_straight": 1}
+    by_cost = search(small.model_copy(update={"objective": "cost", "costs": prices}), catalog, top=3)
+    costs = [sum(prices[m.module] for m in e.candidate.assembly(catalog).modules) for e in by_cost.best]
+    assert costs == sorted(costs) and by_cost.best[0].objective == costs[0]
+    by_torque = search(small.model_copy(update={"objective": "torque_margin"}), catalog, top=3, budget=3000)
+    worst = [max(e.torque_ratio) for e in by_torque.best]
+    assert worst == sorted(worst) and by_torque.best[0].objective == pytest.approx(worst[0])
+
+
+def check_independently(path, task, catalog):
+    """Discover an assembly file through the virtual bus and check every point with
+    model.ik.AxisIk on Pinocchio: 1 mm, 1°, inside the limits, static torque within the margin."""
+    reading = read_bus(f"virtual:{path}", catalog)
+    robot = build_robot(reading.snapshot, catalog, mounts=reading.mounts)
+    tip = robot.chains[0].tip
+    ik = AxisIk(robot, tip, margin=0.0)
+    model, data = robot.dynamics.model, robot.dynamics.model.createData()
+    fid = model.getFrameId(tip)
+    model.gravity.linear = task.gravity()
+    xyz, axes, constrained = task.targets()
+    rng = np.random.default_rng(0)
+    q = robot.q_home
+    for p, a, c in zip(xyz, axes, constrained):
+        starts = [q, robot.q_home, *(rng.uniform(model.lowerPositionLimit, model.upperPositionLimit) for _ in range(8))]
+        for q0 in starts:
+            r = ik.solve(q0, p, a if c else None, iterations=400, position_tol=1e-3, axis_tol=np.radians(1.0))
+            if r.ok:
+                break
+        assert r.ok, f"{path}: {p} not reached ({r.position_error * 1e3:.1f} mm, {np.degrees(r.axis_error):.1f} deg)"
+        q = r.q
+        assert np.all(q >= model.lowerPositionLimit) and np.all(q <= model.upperPositionLimit)
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        tau = pin.computeGeneralizedGravity(model, data, q) - J[:3].T @ (task.payload_kg * task.gravity())
+        assert np.all(np.abs(tau) <= task.limits.torque_margin * model.effortLimit + 1e-9), (path, p, tau)
+    return robot
+
+
+def test_every_proposal_is_an_assembly_discovery_builds_and_that_meets_the_task(capsys, tmp_path, catalog, small):
+    task_file = tmp_path / "task.yaml"
+    task_file.write_text(yaml.safe_dump(SMALL))
+    code, out, err = run(capsys, "design", task_file, "--out", tmp_path / "out", "--top", 3, "--json")
+    assert code == 0, err
+    report = json.loads(out)
+    assert [p["file"] for p in report["proposals"]] == ["design_1.yaml", "design_2.yaml", "design_3.yaml"]
+    assert report["method"] == "exhaustive" and report["exhaustive"] and report["pruned_fraction"] > 0.5
+    for p in report["proposals"]:
+        assert p["feasible"] and p["max_position_error_mm"] < 1.0 and set(p["worst_torque_ratio"]) and p["modules"] == 5
+        code, out, err = run(capsys, "discover", "--bus", f"virtual:{tmp_path / 'out' / p['file']}",
+                             "--out", tmp_path / "model", "--collision-samples", "0", "--json")
+        assert code == 0 and json.loads(out)["dof"] == p["dof"], err
+        check_independently(tmp_path / "out" / p["file"], small, catalog)
+    assert (tmp_path / "out" / "report.txt").read_text().startswith(" #")
+    code, out, err = run(capsys, "design", task_file, "--out", tmp_path / "out", "--top", 1)
+    assert code == 0 and "design_1.yaml" in out.splitlines()[2] or "design_1" in out
+    assert sorted(p.name for p in (tmp_path / "out").glob("design_*.yaml")) == ["design_1.yaml"]
+
+
+def test_a_task_out_of_every_reach_gets_no_proposal_and_says_why(capsys, tmp_path):
+    task_file = tmp_path / "far.yaml"
+    task_file.write_text(yaml.safe_dump({**SMALL, "points": [{"xyz": [5.0, 0.0, 0.2]}]}))
+    code, out, err = run(capsys, "design", task_file, "--out", tmp_path / "out", "--json")
+    assert code == 0, err
+    report = json.loads(out)
+    assert report["proposals"] == [] and report["evaluated"] == 0 and report["exhaustive"]
+    assert "beyond the chain's length" in report["rejected"][0]["reason"]
+
+
+def test_one_and_two_local_workers_give_the_same_result(small, catalog):
+    one = search(small, catalog, top=5, method="beam")
+    pool = workers(small, catalog, 2)
+    try:
+        two = search(small, catalog, top=5, method="beam", pool=pool)
+    finally:
+        pool.close()
+    assert [e.candidate.key for e in one.best] == [e.candidate.key for e in two.best]
+    assert [e.summary() for e in one.best] == [e.summary() for e in two.best]
+    assert (one.evaluated, one.evaluations_to_best) == (two.evaluated, two.evaluations_to_best)
+
+
+@pytest.mark.slow
+def test_ray_on_a_local_instance_gives_the_same_result(small, catalog):
+    pytest.importorskip("ray")
+    one = search(small, catalog, top=5, method="beam")
+    pool = workers(small, catalog, ray="auto")
+    try:
+        on_ray = search(small, catalog, top=5, method="beam", pool=pool)
+    finally:
+        pool.close()
+        import ray
+
+        ray.shutdown()
+    assert [e.summary() for e in one.best] == [e.summary() for e in on_ray.best]
+
+
+def test_without_ray_the_option_says_how_to_install_it(capsys, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray now fails
+    task_file = tmp_path / "task.yaml"
+    task_file.write_text(yaml.safe_dump(SMALL))
+    code, _, err = run(capsys, "design", task_file, "--ray", "auto", "--out", tmp_path / "out")
+    assert code == 2 and "pip install 'plugwork[cluster]'" in err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sheet, largest", [("sheet1", 8), ("sheet2", 9)])
+def test_the_papers_sheets_get_an_assembly_no_larger_than_the_papers_arm(catalog, tmp_path, sheet, largest):
+    """Sheet 1: no larger than the 4-DOF arm (8 modules); sheet 2: than the 5-DOF arm (9)."""
+    from plugwork.design import write_report
+
+    task = load_task(task_path(sheet))
+    result = search(task, catalog, top=1)
+    assert result.best, [e.reason for e in result.rejected]
+    assert result.best[0].candidate.size <= largest
+    write_report(result, task, catalog, tmp_path)
+    check_independently(tmp_path / "design_1.yaml", task, catalog)
+
+
+def test_the_shipped_tasks_load(catalog):
+    for name in ("sheet1", "sheet2"):
+        task = load_task(task_path(name))
+        assert task.tool == "pen_tool" and len(task.targets()[0]) == 20
+    with pytest.raises(TaskError):
+        load_task(task_path("no_such_task"))
