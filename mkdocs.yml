@@ -16,6 +16,7 @@ nav:
       - Simulation: api/sim.md
       - Identification and the module store: api/identify.md
       - Drawing: api/drawing.md
+      - Design assistant: api/design.md
       - Service and client: api/service.md
 plugins:
   - search

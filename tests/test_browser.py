@@ -117,3 +117,54 @@ def test_the_web_app_end_to_end(server):  # noqa: F811
         page.screenshot(path=SHOTS / "5_plugged.png")
         assert not errors, errors
         browser.close()
+
+
+def test_the_design_panel_proposes_builds_and_runs_an_assembly(server):  # noqa: F811
+    """A task typed into the design panel, its proposals, one built on the rig (every view
+    follows), and the new robot visiting the task's points."""
+    import yaml
+    from playwright.sync_api import sync_playwright
+
+    from test_design import SMALL
+
+    robot, _ = server
+    SHOTS.mkdir(exist_ok=True)
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        page = browser.new_page(viewport={"width": 1500, "height": 950})
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e) + " " + str(e.stack)))
+        page.goto(f"{robot.url}/?token={TOKEN}")
+        page.wait_for_function("window.plugwork && window.plugwork.ready && window.plugwork.designReady", timeout=30_000)
+        assert "sheet1" in page.inner_text("#dtask") and "regions:" in page.input_value("#dyaml")
+        page.fill("#dyaml", "points: [{xyz: [0.5, 0, 0.2]}]\ntool: hammer\n")
+        page.click("#btn-design")
+        page.wait_for_function("document.getElementById('dverdict').className === 'bad'", timeout=20_000)
+        assert page.locator("#log li", has_text="no module named 'hammer'").count() == 1
+
+        page.fill("#dyaml", yaml.safe_dump(SMALL))
+        page.click("#btn-design")
+        page.wait_for_function("document.getElementById('dverdict').className === 'ok'", timeout=60_000)
+        assert page.locator("#dresults button").count() == 3
+        assert js_value(page, "window.plugwork.design.proposals[0].modules") == 5
+        page.locator("#design").scroll_into_view_if_needed()
+        page.locator("#design").screenshot(path=SHOTS / "6_design_panel.png")
+
+        page.locator("#dresults button").first.click()
+        page.wait_for_function("document.getElementById('summary').textContent.startsWith('2-DOF robot')", timeout=20_000)
+        page.wait_for_function("document.querySelectorAll('#chi g.node').length === 5")
+        page.click("#btn-tour")
+        page.wait_for_function("[...document.querySelectorAll('#log li')].some(li => li.textContent.startsWith('visited'))",
+                               timeout=30_000)
+        robot.wait(lambda s: max(abs(x) for x in s["v"]) < 0.005, timeout=15)
+        last = js_value(page, "window.plugwork.design.targets.at(-1).position")
+        tip = robot.state()["tips"]["ee_A"]["position"]
+        assert np.linalg.norm(np.array(tip) - last) < 0.01, (tip, last)
+        page.wait_for_timeout(500)
+        page.screenshot(path=SHOTS / "7_design_built.png")
+        assert not errors, errors
+        browser.close()
+
+
+def js_value(page, expression):
+    return page.evaluate(expression)

@@ -3,7 +3,6 @@ independent checks of what it proposes, the paper's sheets, and workers that agr
 
 from __future__ import annotations
 
-import itertools
 import json
 import sys
 
@@ -13,25 +12,16 @@ import pytest
 import yaml
 
 from plugwork.app.cli import main
+from plugwork.bench.design import SMALL_TASK, brute_force
 from plugwork.bus.backends import read_bus
-from plugwork.design import Candidate, Evaluator, Part, load_task, parse_task, search, workers
+from plugwork.design import Evaluator, load_task, parse_task, search, workers
 from plugwork.design.chain import forward, serial_chain, solve_ik, static_torque
-from plugwork.design.search import parent
 from plugwork.errors import TaskError
 from plugwork.examples import task_path
 from plugwork.model import build_robot
 from plugwork.model.ik import AxisIk
 
-#: a small space: 3 connectors × (9 + 9² + 9³) chains of a medium elbow, a medium straight
-#: joint (four mount angles each) and a straight link; its points were put where a
-#: straight joint, a link and an elbow reach them, so the optimum has five modules
-SMALL = {
-    "tool": "pen_tool", "base_module": "base_single", "payload_kg": 0.5,
-    "modules": ["joint_elbow_m", "joint_straight_m", "link_straight"],
-    "points": [{"xyz": [-0.0532, 0.1721, 0.728]}, {"xyz": [0.1028, 0.1881, 0.6683]},
-               {"xyz": [-0.0928, 0.0596, 0.7868]}, {"xyz": [-0.0, 0.2294, 0.6013]}],
-    "limits": {"max_modules": 5},
-}
+SMALL = SMALL_TASK  # a space brute force covers; the optimum has five modules
 
 
 def run(capsys, *argv):
@@ -43,23 +33,6 @@ def run(capsys, *argv):
 @pytest.fixture(scope="module")
 def small():
     return parse_task(SMALL)
-
-
-def brute_force(task, catalog):
-    """Every candidate of the space, each evaluated, shortest first (a candidate's IK starts
-    from its parent's solutions, as the search's does), none left out by a bound."""
-    ev = Evaluator(task, catalog)
-    s = ev.space
-    out, solutions = [], {}
-    for n in range(1, s.max_parts + 1):
-        for (b, conn), t, parts in itertools.product(s.bases, s.tools, itertools.product(s.parts, repeat=n)):
-            c = Candidate(b, conn, parts, t)
-            ruled_out = ev.bounds(c)[0]
-            e = ev.evaluate(c, None if ruled_out else solutions.get(parent(c).key))
-            if not ruled_out:
-                solutions[c.key] = e.solutions
-            out.append((e, bool(ruled_out)))
-    return out
 
 
 @pytest.fixture(scope="module")

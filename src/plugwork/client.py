@@ -46,8 +46,8 @@ class Client:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _do(self, method: str, path: str, body: dict | None = None) -> Any:
-        r = self.http.request(method, path, json=body)
+    def _do(self, method: str, path: str, body: dict | None = None, timeout: Any = httpx.USE_CLIENT_DEFAULT) -> Any:
+        r = self.http.request(method, path, json=body, timeout=timeout)
         if r.status_code >= 400:
             try:
                 data = r.json()
@@ -136,6 +136,16 @@ class Client:
     def unplug(self, label: str) -> dict:
         """Simulated rig: take a module (and everything below it) off."""
         return self._do("POST", "/rig/unplug", {"label": label})
+
+    def design(self, task: dict | str, *, top: int = 3, budget: int = 3000, method: str = "auto") -> dict:
+        """Search the catalog for the assemblies that meet `task` (an object, or a task file's
+        YAML text): the ranked proposals, when the search is done (its progress is on the stream)."""
+        body = {"task_yaml": task} if isinstance(task, str) else {"task": task}
+        return self._do("POST", "/design", {**body, "top": top, "budget": budget, "method": method}, timeout=None)
+
+    def build_design(self, design_id: str, rank: int = 1) -> dict:
+        """Simulated rig: become proposal `rank` of a search (the runtime rediscovers it)."""
+        return self._do("POST", f"/design/{design_id}/build", {"rank": rank})
 
     def push(self, force: Sequence[float], frame: str = "ee_A") -> dict:
         """A hand pushing the tip with a constant force (N, base axes); (0, 0, 0) lets go."""

@@ -12,8 +12,10 @@ the benchmark task (bench/design.py) it finds the optimum in a few per cent of t
 evaluations; a fixed order and no randomness make it repeatable.
 
 Candidates that a bound rules out (mass, reach, joints) are counted as pruned and not
-built. Evaluation goes through `Workers` in batches of a fixed size, so the result is the
-same with any number of workers.
+built. Evaluation goes through `Workers` a batch at a time. A candidate's IK starts from
+its parent's solutions (`parent`), and a batch never holds a candidate with its parent,
+so each evaluation depends on the candidate alone and the result on neither the number of
+workers nor the batch size.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from .space import Candidate, Part, Space
 from .task import Task
 from .workers import InProcess, Workers
 
-BATCH = 32  # candidates per round: fixed, so that the result never depends on the workers
+BATCH = 64  # candidates per round of the exhaustive search
 BEAM = 16
 METHODS = ("auto", "exhaustive", "beam")
 
@@ -192,11 +194,9 @@ def _beam(r: _Run, width: int) -> bool:
         kth = r.kth()
         if r.task.objective != "torque_margin" and min(r.judge.objective(c) for c in level) > kth:
             return False
-        results: list[Evaluation] = []
-        for i in range(0, len(level), BATCH):
-            if r.left <= 0:
-                return False
-            results.extend(r.run(level[i:i + BATCH][: r.left], prune=False))
+        if r.left <= 0:
+            return False
+        results = r.run(level[: r.left], prune=False)  # a level at once: its parents are all known
         growing = [e for e in results if e.candidate.size < r.task.limits.max_modules
                    and r.judge.mass(e.candidate) < r.task.limits.max_mass_kg]
         keep: dict[str, Evaluation] = {}

@@ -21,7 +21,7 @@ from .evaluate import Evaluation, Evaluator
 from .space import Candidate
 from .task import Task
 
-Item = tuple[Candidate, "np.ndarray | None"]
+Item = tuple[Candidate, np.ndarray | None]
 RAY_HINT = "Ray is not installed: pip install 'plugwork[cluster]' (or pip install ray)"
 
 
@@ -30,9 +30,11 @@ class Workers(Protocol):
 
     count: int
 
-    def map(self, items: Sequence[Item]) -> list[Evaluation]: ...
+    def map(self, items: Sequence[Item]) -> list[Evaluation]:
+        """`Evaluator.evaluate` of every (candidate, warm start), in order."""
 
-    def close(self) -> None: ...
+    def close(self) -> None:
+        """Release the workers."""
 
 
 class InProcess:
@@ -77,9 +79,9 @@ class LocalPool:
                                         initializer=_start, initargs=(task, catalog))
 
     def map(self, items: Sequence[Item]) -> list[Evaluation]:
-        """A few chunks per worker, results in order."""
+        """Eight chunks per worker (a worker that drew quick candidates takes another), results in order."""
         out: list[Evaluation] = []
-        for part in self.pool.map(_run, _chunks(items, 4 * self.count)):
+        for part in self.pool.map(_run, _chunks(items, 8 * self.count)):
             out.extend(part)
         return out
 

@@ -23,7 +23,8 @@ from .. import __version__
 from .drawings import sheet_json
 from .host import RobotHost
 from .modes import Refused
-from .schemas import (DrawingOut, DrawingProgress, DrawingRequest, GainsRequest, HandRequest, ModeRequest, MountRequest, Ok,
+from .designs import read_task, shipped_tasks
+from .schemas import (DesignBuildRequest, DesignOut, DesignRequest, DrawingOut, DrawingProgress, DrawingRequest, GainsRequest, HandRequest, ModeRequest, MountRequest, Ok,
                       PoseRequest, ReferenceRequest, RigModuleRequest, RobotOut, StateOut, TeachOut)
 
 STATIC = Path(__file__).with_name("static")
@@ -170,6 +171,19 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
     @api.get("/drawing/{job_id}", response_model=DrawingProgress)
     async def drawing_progress(job_id: str):
         return await do(host.progress, job_id)
+
+    @api.get("/design/tasks")
+    async def design_tasks() -> dict:
+        return {"tasks": shipped_tasks()}
+
+    @api.post("/design", response_model=DesignOut)
+    async def design(req: DesignRequest):
+        task = read_task(req.task, req.task_yaml)
+        return await do(host.designs.run, task, req.top, req.budget, req.method)
+
+    @api.post("/design/{job_id}/build")
+    async def design_build(job_id: str, req: DesignBuildRequest) -> dict:
+        return await do(host.build_design, job_id, req.rank)
 
     @api.get("/catalog")
     async def catalog() -> dict:

@@ -36,6 +36,7 @@ from ..model.naming import name_modules
 from ..runtime import ControllerPlugin, Runtime
 from ..runtime.priority import realtime_thread
 from ..spatial import swing, transform
+from .designs import DesignDesk
 from .drawings import DrawingJob, job_errors, on_sheet, sheet_json, shrink, svg_strokes
 from .modes import Refused, check_transition
 from .motion import MotionPlugin, cartesian_move_duration, joint_move_duration
@@ -99,6 +100,7 @@ class RobotHost:
         self.sheet: Sheet | None = None
         self.drawings: dict[str, DrawingJob] = {}
         self.events: deque = deque(maxlen=2000)
+        self.designs = DesignDesk(catalog, lambda **data: self.submit(lambda rt: self._event("design", **data)))
         self._seq = 0
         self._commands: queue.SimpleQueue = queue.SimpleQueue()
         self._stop = threading.Event()
@@ -505,6 +507,19 @@ class RobotHost:
             apply()
             self._event("rig", change=kind, label=label, module=module, parent=parent, connector=connector)
             return {"ok": True}
+        return self.call(fn)
+
+    def build_design(self, job_id: str, rank: int) -> dict:
+        """Simulated rig: become a design proposal (the runtime rediscovers it like any change)."""
+        if self.rig is None:
+            raise Refused("there is no simulated rig: build the proposal by hand from its assembly file", 404)
+        assembly = self.designs.proposal(job_id, rank, self.rig.assembly)
+        apply = self.rig.prepare_assembly(assembly)
+
+        def fn(rt):
+            apply()
+            self._event("rig", change="design", label=assembly.name, design=job_id, rank=rank)
+            return {"ok": True, "assembly": assembly.name, "modules": len(assembly.modules)}
         return self.call(fn)
 
     def push(self, frame: str, force=None, target=None) -> dict:

@@ -86,6 +86,69 @@ class HandRequest(Request):
                                                   "frame) as a person would, at most 60 N")
 
 
+class DesignRequest(Request):
+    """POST /api/v1/design: a task (as an object, or a task file's YAML text) and the search's size."""
+
+    task: dict | None = Field(None, description="a design task, as plugwork design reads it (see examples/tasks)")
+    task_yaml: str | None = Field(None, max_length=1_000_000, description="instead of task: a task file's text")
+    top: int = Field(3, ge=1, le=20, description="proposals to return")
+    budget: int = Field(3000, ge=1, le=100_000, description="most candidates to evaluate")
+    method: Literal["auto", "exhaustive", "beam"] = "auto"
+
+
+class DesignBuildRequest(Request):
+    """POST /api/v1/design/{id}/build: which proposal the simulated rig becomes."""
+
+    rank: int = Field(1, ge=1, le=20)
+
+
+class DesignProposal(BaseModel):
+    """One proposed assembly: how it does on the task, and the assembly itself."""
+
+    rank: int
+    file: str
+    assembly: str = Field(description="the chain, base first: module@Ω > …")
+    modules: int
+    dof: int
+    mass_kg: float
+    objective: float
+    reach_margin_m: float | None
+    max_position_error_mm: float | None
+    max_axis_error_deg: float | None
+    worst_torque_ratio: dict[str, float] = Field(description="worst |τ| / effort limit per joint over the task's points")
+    modules_list: list[dict] = Field(description="the assembly file's modules (name, module, parent, connector, omega_deg, serial)")
+    assembly_yaml: str = Field(description="the assembly file, as plugwork discover --bus virtual:FILE reads it")
+    joint_names: list[str] = Field(description="the built robot's joints, in the order of q")
+    solutions: list[list[float]] = Field(description="q at each of the task's points (the order of targets)")
+
+
+class DesignMiss(BaseModel):
+    """A candidate that came close, and why it failed."""
+
+    assembly: str
+    stage: str
+    reason: str
+
+
+class DesignOut(BaseModel):
+    """A search's ranked proposals, its closest misses, and how it went."""
+
+    id: str
+    objective: str
+    method: str
+    exhaustive: bool
+    budget_hit: bool
+    space_size: float
+    evaluated: int
+    pruned: int
+    pruned_fraction: float
+    evaluations_to_best: int
+    seconds: float
+    proposals: list[DesignProposal]
+    rejected: list[DesignMiss]
+    targets: list[dict] = Field(description="the task's points in the base frame: position (m) and tool axis (or null)")
+
+
 class Ok(BaseModel):
     """A request was taken."""
 

@@ -12,6 +12,7 @@ const HAND_STIFFNESS = 800, HAND_FORCE = 60;  // N/m and N: the simulated hand b
 
 const app = { robot: null, state: null, sheet: null, drawing: null, trace: [], jointsSet: false, dragging: false, rig: null };
 window.plugwork = app;  // for the browser tests and the curious
+export { app, api, act, log, scene };
 
 async function api(method, path, body) {
   const r = await fetch('/api/v1' + path, {
@@ -28,6 +29,7 @@ async function api(method, path, body) {
 }
 
 function log(text, kind = '') {
+  if (!$('log')) return;
   const li = document.createElement('li');
   li.textContent = text;
   if (kind) li.className = kind;
@@ -218,7 +220,8 @@ function drawTopology() {
 
 // ---------------------------------------------------------------- panels
 function fillJoints() {
-  const r = app.robot, s = app.state;
+  const r = app.robot;
+  const s = app.state && app.state.q.length === r.joints.length ? app.state : null;  // a state of the model before a change: wait
   $('joints').innerHTML = r.joints.map((j, i) => `<label>${j.name}<input type="range" min="${j.lower}" max="${j.upper}" step="0.01"
      value="${s ? s.q[i] : r.home[i]}" data-i="${i}"><span>${(s ? s.q[i] : r.home[i]).toFixed(2)}</span></label>`).join('');
   for (const input of $('joints').querySelectorAll('input')) input.oninput = () => { input.nextSibling.textContent = (+input.value).toFixed(2); };
@@ -269,7 +272,7 @@ function onState(s) {
   badge.textContent = s.mode;
   badge.className = 'badge ' + s.mode;
   $('reason').textContent = s.reason || (s.controller.mode === 'fallback' ? s.controller.reason : '');
-  if (robot3d && app.robot) app.robot.joints.forEach((j, i) => robot3d.setJointValue(j.name, s.q[i]));
+  if (robot3d && app.robot && s.q.length === app.robot.joints.length) app.robot.joints.forEach((j, i) => robot3d.setJointValue(j.name, s.q[i]));
   const tip = s.tips.ee_A;
   handle.visible = gizmo.enabled = s.mode === 'teaching' && !!app.rig && app.rig.modules.length > 0;
   gizmoHelper.visible = handle.visible;
@@ -283,6 +286,7 @@ function onState(s) {
 }
 
 async function onEvent(e) {
+  if (e.event === 'design') { if (app.onDesign) app.onDesign(e); if (!e.done) return; }
   const extra = e.reason ? `: ${e.reason}` : e.dof !== undefined ? `: ${e.dof_before ?? ''}${e.dof_before !== undefined ? ' -> ' : ''}${e.dof} DOF` : '';
   log(`t=${e.time.toFixed(2)} s ${e.event}${extra}`, e.event === 'fault' || e.event === 'refused' ? 'bad' : '');
   if (e.event === 'reconfigured') { app.jointsSet = false; app.drawing = null; app.sheet = null; await loadRobot(); await loadTeach(); }

@@ -1,0 +1,91 @@
+// plugwork web app, design panel: a task in (a shipped one or edited YAML), ranked assemblies
+// out, one of them built on the simulated rig, and the task's points visited by the new robot.
+import * as THREE from 'three';
+import { app, api, act, log, scene } from '/static/app.js';
+
+const $ = (id) => document.getElementById(id);
+const markers = new THREE.Group();  // the task's points in the 3D view
+scene.add(markers);
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+function showTargets(targets) {
+  markers.clear();
+  const ball = new THREE.SphereGeometry(0.006, 10, 8);
+  const paint = new THREE.MeshBasicMaterial({ color: '#d6336c' });
+  for (const t of targets) {
+    const m = new THREE.Mesh(ball, paint);
+    m.position.set(...t.position);
+    markers.add(m);
+  }
+}
+
+function showResult(d) {
+  app.design = d;
+  const v = $('dverdict');
+  const how = d.exhaustive ? 'whole space' : d.budget_hit ? 'budget spent' : 'beam';
+  v.textContent = d.proposals.length
+    ? `${d.proposals.length} proposal(s) by ${d.objective}; ${d.evaluated} evaluated, ${d.pruned} pruned (${how}), ${d.seconds.toFixed(1)} s`
+    : `no assembly meets the task${d.rejected.length ? ': closest ' + d.rejected[0].assembly + ': ' + d.rejected[0].reason : ''}`;
+  v.className = d.proposals.length ? 'ok' : 'bad';
+  const rows = d.proposals.map((p) => {
+    const worst = Math.max(0, ...Object.values(p.worst_torque_ratio));
+    return `<tr><td>${p.rank}</td><td>${p.modules}</td><td>${p.dof}</td><td>${p.mass_kg.toFixed(1)}</td>`
+      + `<td>${(100 * worst).toFixed(0)}%</td><td><button data-rank="${p.rank}">build</button></td></tr>`
+      + `<tr><td class="chain" colspan="6">${p.assembly.split(' > ').slice(1).join(' › ')}</td></tr>`;
+  });
+  $('dresults').innerHTML = '<tr><th>#</th><th>modules</th><th>DOF</th><th>kg</th><th>worst τ</th><th></th></tr>' + rows.join('');
+  for (const b of $('dresults').querySelectorAll('button')) b.onclick = () => build(+b.dataset.rank, b);
+  showTargets(d.targets);
+}
+
+async function build(rank, button) {
+  const r = await act('build', () => api('POST', `/design/${app.design.id}/build`, { rank }));
+  if (!r) return;
+  for (const tr of $('dresults').querySelectorAll('tr')) tr.classList.remove('built');
+  button.closest('tr').classList.add('built');
+  app.built = rank;
+  $('btn-tour').disabled = false;
+  log(`rig rebuilt as proposal ${rank} (${r.modules} modules): rediscovering`);
+}
+
+async function search() {
+  $('btn-design').disabled = true;
+  $('dprogress').value = 0;
+  $('dverdict').textContent = 'searching…';
+  $('dverdict').className = '';
+  const d = await act('design', () => api('POST', '/design', { task_yaml: $('dyaml').value, top: +$('dtop').value, budget: +$('dbudget').value }));
+  $('btn-design').disabled = false;
+  if (!d) { $('dverdict').textContent = 'the task was refused (see the events)'; $('dverdict').className = 'bad'; return; }
+  $('dprogress').value = 1;
+  showResult(d);
+}
+
+async function tour() {
+  // the rebuilt robot visits every point of the task at the search's own solutions (a joint
+  // move: a straight line between two points may leave the workspace of a small robot)
+  const d = app.design, p = d && d.proposals[app.built - 1];
+  if (!p) return;
+  await act('run', () => api('POST', '/mode', { mode: 'running' }));
+  for (const q of p.solutions) {
+    const move = await act('visit', () => api('POST', '/pose', { q }));
+    if (!move) return;
+    await sleep(1000 * move.duration_s + 300);
+  }
+  log(`visited the task's ${d.targets.length} points`);
+}
+
+app.onDesign = (e) => {
+  if (e.budget) $('dprogress').value = Math.min(1, e.evaluated / e.budget);
+  if (!e.done && e.best) $('dverdict').textContent = `searching… ${e.evaluated} evaluated, best so far: ${e.best.split(' > ').length} modules`;
+};
+
+(async () => {
+  const t = await api('GET', '/design/tasks');
+  $('dtask').innerHTML = t.tasks.map((x) => `<option>${x.name}</option>`).join('');
+  const fill = () => { $('dyaml').value = t.tasks.find((x) => x.name === $('dtask').value).yaml; };
+  $('dtask').onchange = fill;
+  if (t.tasks.length) fill();
+  $('btn-design').onclick = search;
+  $('btn-tour').onclick = tour;
+  app.designReady = true;
+})();
