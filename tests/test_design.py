@@ -59,6 +59,12 @@ def brute(small, catalog):
     ("points: [{xyz: [0.5, 0, 0.2]}]\nobjective: speed\n", "objective: Input should be"),
     ("points: [{xyz: [0.5, 0, 0.2]}]\nlimits: {torque_margin: 1.5}\n", "limits.torque_margin"),
     ("points: [{xyz: [0.5, 0, 0.2]}]\nreach: 2\n", "reach: Extra inputs are not permitted"),
+    ("branches: [{tool: pen_tool, points: [{xyz: [0.5, 0, 0.2]}]}]\n", "branches: a tree has two branches or more"),
+    ("points: [{xyz: [0.5, 0, 0.2]}]\nbranches: [{points: [{xyz: [0.5, 0, 0.2]}]}, {points: [{xyz: [0.5, 0, 0.3]}]}]\n",
+     "give tool, payload_kg, points and regions in each branch"),
+    ("branches: [{tool: pen_tool}, {points: [{xyz: [0.5, 0, 0.3]}]}]\n", "branches.0: a branch needs `points`"),
+    ("branches: [{tool: drill, points: [{xyz: [0.5, 0, 0.2]}]}, {points: [{xyz: [0.5, 0, 0.3]}]}]\n",
+     "tool: no module named 'drill'"),
 ])
 def test_a_bad_task_file_is_refused_with_exit_2_naming_file_and_field(capsys, tmp_path, text, where):
     path = tmp_path / "task.yaml"
@@ -169,29 +175,31 @@ def test_cost_and_torque_margin_objectives_rank_by_what_they_say(small, catalog)
 
 def check_independently(path, task, catalog):
     """Discover an assembly file through the virtual bus and check every point with
-    model.ik.AxisIk on Pinocchio: 1 mm, 1°, inside the limits, static torque within the margin."""
+    model.ik.AxisIk on Pinocchio: 1 mm, 1°, inside the limits, static torque within the
+    margin. A tree's branch is checked on the chain that holds its tool."""
     reading = read_bus(f"virtual:{path}", catalog)
     robot = build_robot(reading.snapshot, catalog, mounts=reading.mounts)
-    tip = robot.chains[0].tip
-    ik = AxisIk(robot, tip, margin=0.0)
     model, data = robot.dynamics.model, robot.dynamics.model.createData()
-    fid = model.getFrameId(tip)
     model.gravity.linear = task.gravity()
-    xyz, axes, constrained = task.targets()
     rng = np.random.default_rng(0)
-    q = robot.q_home
-    for p, a, c in zip(xyz, axes, constrained):
-        starts = [q, robot.q_home, *(rng.uniform(model.lowerPositionLimit, model.upperPositionLimit) for _ in range(8))]
-        for q0 in starts:
-            r = ik.solve(q0, p, a if c else None, iterations=400, position_tol=1e-3, axis_tol=np.radians(1.0))
-            if r.ok:
-                break
-        assert r.ok, f"{path}: {p} not reached ({r.position_error * 1e3:.1f} mm, {np.degrees(r.axis_error):.1f} deg)"
-        q = r.q
-        assert np.all(q >= model.lowerPositionLimit) and np.all(q <= model.upperPositionLimit)
-        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
-        tau = pin.computeGeneralizedGravity(model, data, q) - J[:3].T @ (task.payload_kg * task.gravity())
-        assert np.all(np.abs(tau) <= task.limits.torque_margin * model.effortLimit + 1e-9), (path, p, tau)
+    for branch in task.branch_tasks() or [task]:
+        xyz, axes, constrained = branch.targets()
+        kinds = [c.tool_kind for c in robot.chains]
+        tip = robot.chains[kinds.index(catalog.by_name(branch.tool).kind) if branch.tool != "any" else 0].tip
+        ik, fid = AxisIk(robot, tip, margin=0.0), model.getFrameId(tip)
+        q = robot.q_home
+        for p, a, c in zip(xyz, axes, constrained):
+            starts = [q, robot.q_home, *(rng.uniform(model.lowerPositionLimit, model.upperPositionLimit) for _ in range(8))]
+            for q0 in starts:
+                r = ik.solve(q0, p, a if c else None, iterations=400, position_tol=1e-3, axis_tol=np.radians(1.0))
+                if r.ok:
+                    break
+            assert r.ok, f"{path}: {p} not reached ({r.position_error * 1e3:.1f} mm, {np.degrees(r.axis_error):.1f} deg)"
+            q = r.q
+            assert np.all(q >= model.lowerPositionLimit) and np.all(q <= model.upperPositionLimit)
+            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+            tau = pin.computeGeneralizedGravity(model, data, q) - J[:3].T @ (branch.payload_kg * task.gravity())
+            assert np.all(np.abs(tau) <= task.limits.torque_margin * model.effortLimit + 1e-9), (path, p, tau)
     return robot
 
 
@@ -235,6 +243,33 @@ def test_one_and_two_local_workers_give_the_same_result(small, catalog):
     assert [e.candidate.key for e in one.best] == [e.candidate.key for e in two.best]
     assert [e.summary() for e in one.best] == [e.summary() for e in two.best]
     assert (one.evaluated, one.evaluations_to_best) == (two.evaluated, two.evaluations_to_best)
+
+
+TREE = {
+    "base_module": "base_single", "modules": ["joint_elbow_m", "joint_straight_m", "link_straight", "pen_tool", "gripper"],
+    "branches": [
+        {"tool": "pen_tool", "points": [{"xyz": [0.2, 0.5, 0.3]}, {"xyz": [0.3, 0.45, 0.2]}, {"xyz": [0.1, 0.55, 0.35]}]},
+        {"tool": "gripper", "payload_kg": 0.5, "points": [{"xyz": [0.2, -0.5, 0.3]}, {"xyz": [0.3, -0.45, 0.2]}]},
+    ],
+    "limits": {"max_modules": 9},
+}
+
+
+def test_a_task_with_branches_gets_a_tree_with_a_chain_per_branch(capsys, tmp_path, catalog):
+    task_file = tmp_path / "tree.yaml"
+    task_file.write_text(yaml.safe_dump(TREE))
+    code, out, err = run(capsys, "design", task_file, "--out", tmp_path / "out", "--top", 2, "--json")
+    assert code == 0, err
+    report = json.loads(out)
+    assert len(report["proposals"]) == 2 and report["method"].startswith("tree of")
+    task = parse_task(TREE)
+    for p in report["proposals"]:
+        assert p["feasible"] and p["modules"] <= 9
+        robot = check_independently(tmp_path / "out" / p["file"], task, catalog)
+        assert sorted(c.tool_kind for c in robot.chains) == ["gripper", "pen"]
+        assert robot.dof == p["dof"] == len(p["worst_torque_ratio"])
+    first = yaml.safe_load((tmp_path / "out" / "design_1.yaml").read_text())["modules"]
+    assert sorted({m["connector"] for m in first if m.get("parent") == "base"}) == ["branch_2", "branch_3"]
 
 
 @pytest.mark.slow

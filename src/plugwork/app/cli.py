@@ -393,14 +393,15 @@ def _catalog_import(args) -> int:
 
 def cmd_design(args) -> int:
     """`plugwork design`: the assemblies that meet a task, best first."""
-    from ..design import design_space, load_task, search, workers, write_report
+    from ..design import design, design_space, load_task, workers, write_report
     from ..design.report import table
     from ..examples import task_path
 
     path = task_path(args.task)
     task = load_task(path)
     catalog = _catalog(args)
-    design_space(task, catalog, str(path))  # the pool's names checked before any worker starts
+    for t in task.branch_tasks() or [task]:
+        design_space(t, catalog, str(path))  # the pool's names checked before any worker starts
     ensure_folder(Path(args.out))
     tty = sys.stderr.isatty() and not args.json
 
@@ -410,12 +411,10 @@ def cmd_design(args) -> int:
             sys.stderr.write(f"\r[plugwork design] {done}/{budget} evaluations, {shown}"[:160].ljust(160))
             sys.stderr.flush()
 
-    pool = workers(task, catalog, args.workers, args.ray)
     try:
-        result = search(task, catalog, top=args.top, budget=args.budget, method=args.method, pool=pool,
-                        progress=progress)
+        result = design(task, catalog, top=args.top, budget=args.budget, method=args.method, progress=progress,
+                        pools=lambda t: workers(t, catalog, args.workers, args.ray))
     finally:
-        pool.close()
         if tty:
             sys.stderr.write("\n")
     report = write_report(result, task, catalog, Path(args.out))

@@ -38,6 +38,7 @@ class SerialChain:
     masses: np.ndarray  # (n + 1,): index 0 the base's, then each joint's rigid body
     levers: np.ndarray  # (n + 1, 3): centres of mass in their joint frames
     tcp: np.ndarray  # (4, 4)
+    joints: np.ndarray  # (n,): where the chain's joints are in the robot's q
 
     @property
     def dof(self) -> int:
@@ -46,28 +47,39 @@ class SerialChain:
 
 
 def serial_chain(robot: RobotModel, frame: str) -> SerialChain:
-    """The compiled kernels' view of a serial robot's model; refuses a tree."""
+    """The compiled kernels' view of a serial robot's model; refuses a tree (whose other
+    branches would weigh on the chain's joints unseen)."""
     model = robot.dynamics.model
-    n = model.njoints - 1
-    if any(model.parents[i] != i - 1 for i in range(1, n + 1)):
+    if any(model.parents[i] != i - 1 for i in range(1, model.njoints)):
         raise PlugworkError(f"{robot.name}: not a serial chain, the design kernels take serial chains only")
+    return path_chain(robot, frame)
+
+
+def path_chain(robot: RobotModel, frame: str) -> SerialChain:
+    """The joints from the base to `frame` as a serial chain (`joints`: their indices in q);
+    its kinematics are exact on any tree, its static torques only on a serial robot."""
+    model = robot.dynamics.model
+    f = model.frames[model.getFrameId(frame)]
+    path, j = [], f.parentJoint
+    while j > 0:
+        path.append(j)
+        j = model.parents[j]
+    path.reverse()
     kinds = []
-    for i in range(1, n + 1):
+    for i in path:
         short = model.joints[i].shortname()
         if short not in ("JointModelRZ", "JointModelPZ"):
             raise PlugworkError(f"{robot.name}: joint {model.names[i]} is a {short}, not a joint about its Z")
         kinds.append(0 if short == "JointModelRZ" else 1)
-    f = model.frames[model.getFrameId(frame)]
-    if f.parentJoint != n:
-        raise PlugworkError(f"{robot.name}: frame {frame} is not on the chain's last joint")
+    n, q = len(path), np.array([model.joints[i].idx_q for i in path], np.int64)
     return SerialChain(
-        placements=np.array([model.jointPlacements[i].homogeneous for i in range(1, n + 1)]).reshape(n, 4, 4),
+        placements=np.array([model.jointPlacements[i].homogeneous for i in path]).reshape(n, 4, 4),
         kinds=np.array(kinds, np.int64),
-        lower=np.array(model.lowerPositionLimit, float), upper=np.array(model.upperPositionLimit, float),
-        effort=np.array(model.effortLimit, float), home=robot.q_home.astype(float),
-        masses=np.array([model.inertias[i].mass for i in range(n + 1)]),
-        levers=np.array([model.inertias[i].lever for i in range(n + 1)]).reshape(n + 1, 3),
-        tcp=np.array(f.placement.homogeneous),
+        lower=np.array(model.lowerPositionLimit, float)[q], upper=np.array(model.upperPositionLimit, float)[q],
+        effort=np.array(model.effortLimit, float)[q], home=robot.q_home.astype(float)[q],
+        masses=np.array([model.inertias[i].mass for i in (0, *path)]),
+        levers=np.array([model.inertias[i].lever for i in (0, *path)]).reshape(n + 1, 3),
+        tcp=np.array(f.placement.homogeneous), joints=q,
     )
 
 

@@ -115,6 +115,21 @@ class Obstacle(_Strict):
         return v
 
 
+class Branch(_Strict):
+    """One branch of a tree robot: its own tool, payload and points (each on its own base connector)."""
+
+    tool: str = Field("any", description="catalog end effector, or any")
+    payload_kg: float = Field(0.0, ge=0, le=1e3)
+    points: tuple[Point, ...] = ()
+    regions: tuple[Region, ...] = ()
+
+    @model_validator(mode="after")
+    def _has_points(self) -> "Branch":
+        if not self.points and not self.regions:
+            raise ValueError("a branch needs `points` or `regions`")
+        return self
+
+
 class DesignLimits(_Strict):
     """What an assembly may be: modules counted with the base and the tool."""
 
@@ -139,10 +154,17 @@ class Task(_Strict):
     modules: tuple[str, ...] | None = Field(None, description="the modules the search may use; default the whole catalog")
     costs: dict[str, float] = Field(default_factory=dict, description="price per module, for objective cost")
     mount_angles_deg: tuple[float, ...] = Field((0.0, 90.0, 180.0, 270.0), min_length=1, max_length=24)
+    branches: tuple[Branch, ...] = Field((), max_length=3, description="a tree: one chain per branch, each on its "
+                                         "own base connector, instead of tool, payload_kg, points and regions")
 
     @model_validator(mode="after")
     def _sensible(self) -> "Task":
-        if not self.points and not self.regions:
+        if self.branches:
+            if self.points or self.regions or self.tool != "any" or self.payload_kg:
+                raise ValueError("with `branches`, give tool, payload_kg, points and regions in each branch")
+            if len(self.branches) < 2:
+                raise ValueError("branches: a tree has two branches or more; one is a serial chain (use points)")
+        elif not self.points and not self.regions:
             raise ValueError("the task has no points: give `points` or `regions`")
         if any(not -360 <= a < 360 for a in self.mount_angles_deg):
             raise ValueError(f"mount_angles_deg must be in [-360, 360), got {list(self.mount_angles_deg)}")
@@ -152,15 +174,23 @@ class Task(_Strict):
             raise ValueError("frame: base gives points in the base's own frame, so `base` must stay at the origin")
         return self
 
+    def branch_tasks(self) -> list["Task"]:
+        """Each branch as a serial task (the others need a joint and a tool at least)."""
+        spare = 2 * (len(self.branches) - 1)
+        limits = self.limits.model_copy(update={"max_modules": max(2, self.limits.max_modules - spare)})
+        return [self.model_copy(update={"tool": b.tool, "payload_kg": b.payload_kg, "points": b.points,
+                                        "regions": b.regions, "branches": (), "limits": limits})
+                for b in self.branches]
+
     @cached_property
     def base_pose(self) -> Transform:
         """The base module's frame in the task's frame."""
         return transform(self.base.xyz, self.base.rpy)
 
     def targets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Every point in the base frame: positions (N×3), unit axes (N×3, zero when free),
-        and whether each axis is constrained (N)."""
-        pts = list(self.points) + [p for r in self.regions for p in r.points()]
+        """Every point in the base frame (a tree's branch after branch): positions (N×3),
+        unit axes (N×3, zero when free), and whether each axis is constrained (N)."""
+        pts = [p for b in (self.branches or (self,)) for p in (*b.points, *(q for r in b.regions for q in r.points()))]
         inv = np.linalg.inv(self.base_pose) if self.frame == "world" else np.eye(4)
         xyz = np.array([inv[:3, :3] @ p.xyz + inv[:3, 3] for p in pts])
         axes = np.array([inv[:3, :3] @ p.axis / np.linalg.norm(p.axis) if p.axis else np.zeros(3) for p in pts])

@@ -13,7 +13,7 @@ import yaml
 
 from ..bus.assembly import Assembly, parse_assembly
 from ..catalog import Catalog
-from ..design import DesignResult, Task, parse_task, search
+from ..design import DesignResult, Task, design, parse_task
 from ..design.report import assembly_yaml, report_json
 from ..design.workers import LocalPool
 from ..errors import PlugworkError, TaskError
@@ -80,15 +80,13 @@ class DesignDesk:
             from ..design import design_space
 
             try:
-                design_space(task, self.catalog)
+                for t in task.branch_tasks() or [task]:
+                    design_space(t, self.catalog)
             except PlugworkError as e:
                 raise Refused(str(e), 422) from None
             self.announce(id=job_id, evaluated=0, budget=budget, best=None)
-            pool = LocalPool(task, self.catalog, 1)
-            try:
-                result = search(task, self.catalog, top=top, budget=budget, method=method, pool=pool, progress=progress)
-            finally:
-                pool.close()
+            result = design(task, self.catalog, top=top, budget=budget, method=method, progress=progress,
+                            pools=lambda t: LocalPool(t, self.catalog, 1))
             assemblies = [e.candidate.assembly(self.catalog, f"design_{i + 1}") for i, e in enumerate(result.best)]
             job = self.jobs[job_id] = DesignJob(job_id, task, result, assemblies)
             self.announce(id=job_id, evaluated=result.evaluated, budget=budget, done=True,
