@@ -18,18 +18,24 @@ SHOTS = Path(__file__).parent / "screenshots"
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian's chromium is not installed")]
 
 
+def open_app(pw, robot, ready: str):
+    """Chromium on the app's page, once `ready` (a JS condition) holds; the page's errors collected."""
+    browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+    page = browser.new_page(viewport={"width": 1500, "height": 950})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(f"{e} {e.stack}"))
+    page.goto(f"{robot.url}/?token={TOKEN}")
+    page.wait_for_function(ready, timeout=30_000)
+    return browser, page, errors
+
+
 def test_the_web_app_end_to_end(server):  # noqa: F811
     from playwright.sync_api import sync_playwright
 
     robot, _ = server
     SHOTS.mkdir(exist_ok=True)
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
-        page = browser.new_page(viewport={"width": 1500, "height": 950})
-        errors: list[str] = []
-        page.on("pageerror", lambda e: errors.append(str(e)))
-        page.goto(f"{robot.url}/?token={TOKEN}")
-        page.wait_for_function("window.plugwork && window.plugwork.ready && window.plugwork.state", timeout=30_000)
+        browser, page, errors = open_app(pw, robot, "window.plugwork && window.plugwork.ready && window.plugwork.state")
         js = page.evaluate
 
         # the 4-DOF robot: χ has its 8 slaves, φ its bodies, the 3D model its 4 joints
@@ -130,12 +136,7 @@ def test_the_design_panel_proposes_builds_and_runs_an_assembly(server):  # noqa:
     robot, _ = server
     SHOTS.mkdir(exist_ok=True)
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
-        page = browser.new_page(viewport={"width": 1500, "height": 950})
-        errors: list[str] = []
-        page.on("pageerror", lambda e: errors.append(str(e) + " " + str(e.stack)))
-        page.goto(f"{robot.url}/?token={TOKEN}")
-        page.wait_for_function("window.plugwork && window.plugwork.ready && window.plugwork.designReady", timeout=30_000)
+        browser, page, errors = open_app(pw, robot, "window.plugwork && window.plugwork.ready && window.plugwork.designReady")
         assert "sheet1" in page.inner_text("#dtask") and "regions:" in page.input_value("#dyaml")
         page.fill("#dyaml", "points: [{xyz: [0.5, 0, 0.2]}]\ntool: hammer\n")
         page.click("#btn-design")
@@ -146,7 +147,7 @@ def test_the_design_panel_proposes_builds_and_runs_an_assembly(server):  # noqa:
         page.click("#btn-design")
         page.wait_for_function("document.getElementById('dverdict').className === 'ok'", timeout=60_000)
         assert page.locator("#dresults button").count() == 3
-        assert js_value(page, "window.plugwork.design.proposals[0].modules") == 5
+        assert page.evaluate("window.plugwork.design.proposals[0].modules") == 5
         page.locator("#design").scroll_into_view_if_needed()
         page.locator("#design").screenshot(path=SHOTS / "6_design_panel.png")
 
@@ -157,14 +158,10 @@ def test_the_design_panel_proposes_builds_and_runs_an_assembly(server):  # noqa:
         page.wait_for_function("[...document.querySelectorAll('#log li')].some(li => li.textContent.startsWith('visited'))",
                                timeout=30_000)
         robot.wait(lambda s: max(abs(x) for x in s["v"]) < 0.005, timeout=15)
-        last = js_value(page, "window.plugwork.design.targets.at(-1).position")
+        last = page.evaluate("window.plugwork.design.targets.at(-1).position")
         tip = robot.state()["tips"]["ee_A"]["position"]
         assert np.linalg.norm(np.array(tip) - last) < 0.01, (tip, last)
         page.wait_for_timeout(500)
         page.screenshot(path=SHOTS / "7_design_built.png")
         assert not errors, errors
         browser.close()
-
-
-def js_value(page, expression):
-    return page.evaluate(expression)

@@ -22,18 +22,22 @@ TOKEN = "test-token-0123"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
 
-@pytest.fixture(scope="module")
-def host(catalog):
-    rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig())
+def serve(catalog, example="arm4_pen"):
+    """A robot host on a simulated rig of `example` (a generator: stopped when closed)."""
+    rig = VirtualRig(load_example(example), catalog, PlantConfig())
     h = RobotHost(rig, catalog, rig=rig).start()
     yield h
     h.stop()
 
 
-@pytest.fixture(scope="module")
-def client(host):
+def app_client(host):
+    """The app over `host`, through Starlette's test client (a generator)."""
     with TestClient(create_app(host, TOKEN)) as c:
         yield c
+
+
+host = pytest.fixture(scope="module")(serve)
+client = pytest.fixture(scope="module")(app_client)
 
 
 def ok(r, status=200):

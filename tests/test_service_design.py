@@ -8,36 +8,11 @@ import time
 
 import pytest
 import yaml
-from fastapi.testclient import TestClient
-
-from plugwork.examples import load_example
-from plugwork.service.api import create_app
-from plugwork.service.host import RobotHost
-from plugwork.sim import PlantConfig
-from plugwork.sim.rig import VirtualRig
 from test_design import SMALL
+from test_service import AUTH, app_client, ok, serve
 
-TOKEN = "test-token-design"
-AUTH = {"Authorization": f"Bearer {TOKEN}"}
-
-
-@pytest.fixture(scope="module")
-def host(catalog):
-    rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig())
-    h = RobotHost(rig, catalog, rig=rig).start()
-    yield h
-    h.stop()
-
-
-@pytest.fixture(scope="module")
-def client(host):
-    with TestClient(create_app(host, TOKEN)) as c:
-        yield c
-
-
-def ok(r, status=200):
-    assert r.status_code == status, r.text
-    return r.json()
+host = pytest.fixture(scope="module")(serve)  # its own robot: a test here rebuilds the rig
+client = pytest.fixture(scope="module")(app_client)
 
 
 @pytest.fixture(scope="module")
