@@ -14,7 +14,7 @@ import yaml
 from plugwork.app.cli import main
 from plugwork.bench.design import SMALL_TASK, brute_force
 from plugwork.bus.backends import read_bus
-from plugwork.design import Evaluator, load_task, parse_task, search, workers
+from plugwork.design import Candidate, Evaluator, Part, load_task, parse_task, search, workers
 from plugwork.design.chain import forward, serial_chain, solve_ik, static_torque
 from plugwork.errors import TaskError
 from plugwork.examples import task_path
@@ -302,7 +302,11 @@ def test_the_papers_sheets_get_an_assembly_no_larger_than_the_papers_arm(catalog
     from plugwork.design import write_report
 
     task = load_task(task_path(sheet))
-    result = search(task, catalog, top=1)
+    pool = workers(task, catalog, 2)  # the same result as one process gives, sooner
+    try:
+        result = search(task, catalog, top=1, pool=pool)
+    finally:
+        pool.close()
     assert result.best, [e.reason for e in result.rejected]
     assert result.best[0].candidate.size <= largest
     write_report(result, task, catalog, tmp_path)
@@ -315,3 +319,20 @@ def test_the_shipped_tasks_load(catalog):
         assert task.tool == "pen_tool" and len(task.targets()[0]) == 20
     with pytest.raises(TaskError):
         load_task(task_path("no_such_task"))
+
+
+def test_modules_whose_connectors_do_not_mate_are_never_chained(tmp_path):
+    from plugwork.catalog import load_catalog
+    from plugwork.catalog.library import DEFAULT_DIR
+
+    text = (DEFAULT_DIR / "link_straight.yaml").read_text()
+    text = text.replace("name: link_straight", "name: link_small").replace("id: 1, size: medium", "id: 9, size: medium")
+    text = text.replace("{name: input, gender: female, type: emi, size: medium}", "{name: input, gender: female, type: emi, size: small}")
+    (tmp_path / "link_small.yaml").write_text(text)
+    catalog = load_catalog([tmp_path])
+    task = parse_task({**SMALL, "modules": [*SMALL["modules"], "link_small"]})
+    result = search(task, catalog, top=3)
+    assert result.best and all("link_small" not in e.candidate.key for e in result.best)
+    c = result.best[0].candidate
+    bad = Candidate(c.base, c.connector, (c.parts[0], Part("link_small")), c.tool)
+    assert "does not mate" in Evaluator(task, catalog).limits(bad)

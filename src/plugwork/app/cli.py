@@ -411,6 +411,8 @@ def cmd_design(args) -> int:
             sys.stderr.write(f"\r[plugwork design] {done}/{budget} evaluations, {shown}"[:160].ljust(160))
             sys.stderr.flush()
 
+    if tty:
+        sys.stderr.write("[plugwork design] loading the compiled kernels (a machine's first run compiles them: ~20 s)\n")
     try:
         result = design(task, catalog, top=args.top, budget=args.budget, method=args.method, progress=progress,
                         pools=lambda t: workers(t, catalog, args.workers, args.ray))

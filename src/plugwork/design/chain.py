@@ -202,3 +202,17 @@ def static_torque(placements, kinds, tcp, masses, levers, q, gravity, payload):
             else:
                 tau[i] -= z @ f
     return tau
+
+
+def warm_up() -> float:
+    """Load the kernels (numba compiles them on a machine's first run, ~20 s, then reads
+    its cache, ~0.1 s), with the argument types the evaluation uses; the seconds it took."""
+    import time
+
+    t = time.perf_counter()
+    placements, kinds, one = np.eye(4).reshape(1, 4, 4), np.zeros(1, np.int64), np.ones(1)
+    target, axis = np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0])
+    solve_ik(placements, kinds, np.eye(4), -one, one, 0 * one, target, axis, np.bool_(False), 2, 1e-4,
+             np.float64(1e-3), 1e-3)
+    static_torque(placements, kinds, np.eye(4), np.ones(2), np.zeros((2, 3)), 0 * one, target, 0.0)
+    return time.perf_counter() - t

@@ -123,7 +123,14 @@ class Evaluator:
         return self.spans[name]
 
     def limits(self, c: Candidate) -> str:
-        """Why no chain that starts like `c` can be used ('' if it may): the task's limits."""
+        """Why no chain that starts like `c` can be used ('' if it may): the task's limits,
+        and connectors that do not mate (gender, type, size)."""
+        up = self.catalog.by_name(c.base).connector(c.connector)
+        for i, p in enumerate((*c.parts, c.tool)):
+            desc = self.catalog.by_name(p.module)
+            if not up.mates_with(desc.input):
+                return f"{p.module}'s input does not mate with the connector before it (module {i + 1})"
+            up = desc.outputs[0] if desc.outputs else None
         mass = self.mass(c)
         if mass > self.task.limits.max_mass_kg:
             return f"mass {mass:.2f} kg above the limit of {self.task.limits.max_mass_kg} kg"

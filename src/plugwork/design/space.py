@@ -173,10 +173,3 @@ def design_space(task: Task, catalog: Catalog, source: str = "task") -> Space:
             raise TaskError(f"{source}: costs.{name}: no such module in the pool")
     return Space(bases, parts, tools, task.limits.max_modules - 2,
                  {n: sum(b.mass for b in d.bodies) for n, d in descs.items()}, free)
-
-
-def mates(catalog: Catalog, upstream: str, connector: str, downstream: str) -> bool:
-    """Whether `downstream`'s input fits `upstream`'s connector (gender, type, size)."""
-    up = catalog.by_name(upstream).connector(connector)
-    return up.mates_with(catalog.by_name(downstream).input)
-

@@ -3,7 +3,8 @@
 Evaluation is a pure function of (candidate, warm start, task, catalog), so every place
 gives the same answers; the search hands over batches in a fixed order and reads the
 results back in that order, and the result does not depend on how many workers there are.
-Each worker builds its `Evaluator` once (the task's points, the catalog) and keeps it.
+Each worker loads the compiled kernels and builds its `Evaluator` (the task's points, the
+catalog) once, and keeps it.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 
 from ..catalog import Catalog
 from ..errors import PlugworkError
+from .chain import warm_up
 from .evaluate import Evaluation, Evaluator
 from .space import Candidate
 from .task import Task
@@ -41,6 +43,7 @@ class InProcess:
     """No workers: the search's own process evaluates."""
 
     def __init__(self, task: Task, catalog: Catalog) -> None:
+        warm_up()
         self.evaluator, self.count = Evaluator(task, catalog), 1
 
     def map(self, items: Sequence[Item]) -> list[Evaluation]:
@@ -56,6 +59,7 @@ _worker: Evaluator | None = None  # a pool process's evaluator, made by its init
 
 def _start(task: Task, catalog: Catalog) -> None:
     global _worker
+    warm_up()
     _worker = Evaluator(task, catalog)
 
 
@@ -130,6 +134,7 @@ def _ray_batch(context, items):
     ev = _ray_evaluators.get(token)
     if ev is None:
         _ray_evaluators.clear()
+        warm_up()
         ev = _ray_evaluators[token] = Evaluator(task, catalog)
     return [ev.evaluate(c, w) for c, w in items]
 
