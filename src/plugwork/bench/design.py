@@ -65,9 +65,9 @@ def _random_chains(ev: Evaluator, n: int, seed: int = 0) -> list[Candidate]:
 
 
 def _to_optimum(result, optimum: float) -> tuple[int, float]:
-    for evaluated, value in result.history:
+    for evaluated, value, seconds in result.history:
         if value <= optimum:
-            return evaluated, result.seconds * evaluated / max(result.evaluated, 1)
+            return evaluated, seconds
     return -1, float("nan")
 
 
@@ -93,9 +93,8 @@ def bench_design(args) -> dict[str, tuple[float, str]]:
     beam_to_opt, beam_to_opt_s = _to_optimum(beam, optimum)
 
     budget, pairs = 1200, []
-    pool = LocalPool(sheet, catalog, 2)
+    pool = LocalPool(sheet, catalog, 2)  # returns with both processes up and their kernels loaded
     try:
-        pool.map([(chains[0], None)] * 4)  # both processes up and compiled
         for _ in range(2):  # interleaved: this machine's speed drifts between runs
             one = search(sheet, catalog, top=3, budget=budget, method="beam", pool=InProcess(sheet, catalog))
             two = search(sheet, catalog, top=3, budget=budget, method="beam", pool=pool)

@@ -52,7 +52,8 @@ class DesignResult:
     budget_hit: bool
     seconds: float
     evaluations_to_best: int = 0  # evaluations done when the final best was first seen
-    history: list[tuple[int, float]] = field(default_factory=list)  # (evaluations, best objective)
+    #: each new best: (evaluations so far, its objective, seconds from the start to the batch that brought it)
+    history: list[tuple[int, float, float]] = field(default_factory=list)
 
     @property
     def pruned_fraction(self) -> float:
@@ -82,7 +83,8 @@ class _Run:
         self.misses: list[Evaluation] = []
         self.solutions: dict[str, np.ndarray] = {}
         self.evaluated = self.pruned = self.to_best = 0
-        self.history: list[tuple[int, float]] = []
+        self.history: list[tuple[int, float, float]] = []
+        self.started = time.perf_counter()
 
     @property
     def left(self) -> int:
@@ -113,17 +115,16 @@ class _Run:
                 out.append(None)
         results = iter(self.pool.map(todo)) if todo else iter(())
         done = [e if e is not None else next(results) for e in out]
-        best_before = self.best_rank()
         for e in done:
             if e.stage == "bounds":
                 self.misses.append(e)  # reported only when nothing closer was evaluated
                 continue
             self.evaluated += 1
             self.solutions[e.candidate.key] = e.solutions
+            if e.feasible and (not self.feasible or e.rank < self.best_rank()):
+                self.to_best = self.evaluated  # counted in evaluation order, whatever the batch
+                self.history.append((self.evaluated, e.objective, time.perf_counter() - self.started))
             (self.feasible if e.feasible else self.misses).append(e)
-        if self.best_rank() != best_before:
-            self.to_best = self.evaluated
-            self.history.append((self.evaluated, self.best_rank()[1]))
         if self.progress:
             best = min(self.feasible, key=lambda e: e.rank) if self.feasible else None
             self.progress(self.evaluated, self.budget, best)
@@ -132,11 +133,11 @@ class _Run:
     def best_rank(self):
         return min((e.rank for e in self.feasible), default=None)
 
-    def result(self, method: str, exhaustive: bool, started: float) -> DesignResult:
+    def result(self, method: str, exhaustive: bool) -> DesignResult:
         best = sorted(self.feasible, key=lambda e: e.rank)[: self.top]
         misses = sorted(self.misses, key=lambda e: e.guide)[:5]
         return DesignResult(best, misses, method, self.space.size(), self.evaluated, self.pruned, exhaustive,
-                            self.left <= 0, time.perf_counter() - started, self.to_best, self.history)
+                            self.left <= 0, time.perf_counter() - self.started, self.to_best, self.history)
 
 
 def _exhaustive(r: _Run) -> bool:
@@ -229,7 +230,6 @@ def search(task: Task, catalog: Catalog, *, top: int = 5, budget: int = 3000, me
     `method` auto: exhaustive when the space holds no more candidates than `budget`."""
     if method not in METHODS:
         raise ValueError(f"method {method!r}: one of {METHODS}")
-    started = time.perf_counter()
     own = pool is None
     pool = pool or InProcess(task, catalog)
     try:
@@ -237,7 +237,7 @@ def search(task: Task, catalog: Catalog, *, top: int = 5, budget: int = 3000, me
         if method == "auto":
             method = "exhaustive" if r.space.size() <= budget else "beam"
         covered = _exhaustive(r) if method == "exhaustive" else _beam(r, beam)
-        return r.result(method, covered, started)
+        return r.result(method, covered)
     finally:
         if own:
             pool.close()

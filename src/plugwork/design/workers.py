@@ -10,6 +10,7 @@ catalog) once, and keeps it.
 from __future__ import annotations
 
 import os
+import time
 import uuid
 from concurrent.futures import ProcessPoolExecutor
 from typing import Protocol, Sequence
@@ -24,6 +25,7 @@ from .space import Candidate
 from .task import Task
 
 Item = tuple[Candidate, np.ndarray | None]
+STARTUP_S = 120.0  # a first run on a machine compiles the kernels in every worker
 RAY_HINT = "Ray is not installed: pip install 'plugwork[cluster]' (or pip install ray)"
 
 
@@ -63,6 +65,11 @@ def _start(task: Task, catalog: Catalog) -> None:
     _worker = Evaluator(task, catalog)
 
 
+def _pid(_: int) -> int:
+    time.sleep(0.05)  # long enough for the next one to go to another worker
+    return os.getpid()
+
+
 def _run(items: Sequence[Item]) -> list[Evaluation]:
     return [_worker.evaluate(c, w) for c, w in items]
 
@@ -73,7 +80,8 @@ def _chunks(items: Sequence[Item], n: int) -> list[Sequence[Item]]:
 
 
 class LocalPool:
-    """`count` processes of this machine (spawned: safe beside the service's threads)."""
+    """`count` processes of this machine (spawned: safe beside the service's threads), all
+    started before it returns, so that a search's first batch does not wait for imports."""
 
     def __init__(self, task: Task, catalog: Catalog, count: int) -> None:
         import multiprocessing
@@ -81,6 +89,10 @@ class LocalPool:
         self.count = count
         self.pool = ProcessPoolExecutor(count, mp_context=multiprocessing.get_context("spawn"),
                                         initializer=_start, initargs=(task, catalog))
+        seen: set[int] = set()
+        end = time.monotonic() + STARTUP_S
+        while len(seen) < count and time.monotonic() < end:  # every worker up (imports, kernels) before any search
+            seen |= set(self.pool.map(_pid, range(count)))
 
     def map(self, items: Sequence[Item]) -> list[Evaluation]:
         """Eight chunks per worker (a worker that drew quick candidates takes another), results in order."""
