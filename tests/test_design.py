@@ -336,3 +336,16 @@ def test_modules_whose_connectors_do_not_mate_are_never_chained(tmp_path):
     c = result.best[0].candidate
     bad = Candidate(c.base, c.connector, (c.parts[0], Part("link_small")), c.tool)
     assert "does not mate" in Evaluator(task, catalog).limits(bad)
+
+
+def test_the_readmes_task_files_are_valid_tasks(catalog):
+    from pathlib import Path
+
+    text = Path(__file__).parents[1].joinpath("README.md").read_text()
+    section = text[text.index("## From task to robot"):text.index("## The web app and the network API")]
+    blocks = [b.split("```", 1)[0] for b in section.split("```yaml\n")[1:]]
+    assert len(blocks) == 2
+    for block in blocks:
+        task = parse_task(yaml.safe_load(block), "README")
+        for t in task.branch_tasks() or [task]:
+            Evaluator(t, catalog)  # every module it names is in the catalog

@@ -399,6 +399,8 @@ def cmd_design(args) -> int:
 
     path = task_path(args.task)
     task = load_task(path)
+    if args.seed is not None:
+        task = task.model_copy(update={"seed": args.seed})
     catalog = _catalog(args)
     for t in task.branch_tasks() or [task]:
         design_space(t, catalog, str(path))  # the pool's names checked before any worker starts
@@ -642,6 +644,7 @@ def parser() -> argparse.ArgumentParser:
     where.add_argument("--workers", type=count(1, 1024), default=1, metavar="N", help="local worker processes (default 1)")
     where.add_argument("--ray", metavar="auto|ADDRESS",
                        help="evaluate on Ray: auto starts a local Ray, an address joins a cluster (pip install 'plugwork[cluster]')")
+    p.add_argument("--seed", type=count(0, 2**32 - 1), metavar="N", help="seed of the IK's random restarts (default: the task's, 0)")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for design_1.yaml…, report.json, report.txt")
     p.add_argument("--json", action="store_true", help="print report.json instead of the table")
     p.set_defaults(func=cmd_design)

@@ -248,8 +248,7 @@ class Evaluator:
                 failed += 1
         return q, pos_err, ang_err
 
-    @staticmethod
-    def _starts(k, previous, warm, home, lower, upper, all_of_them: bool):
+    def _starts(self, k, previous, warm, home, lower, upper, all_of_them: bool):
         if previous is not None:
             yield previous
             if not all_of_them:
@@ -261,7 +260,7 @@ class Evaluator:
             yield w
         yield home
         if all_of_them:
-            rng = np.random.default_rng(k)
+            rng = np.random.default_rng((self.task.seed, k))
             for _ in range(RESTARTS):
                 yield rng.uniform(lower, upper)
 

@@ -154,6 +154,7 @@ class Task(_Strict):
     modules: tuple[str, ...] | None = Field(None, description="the modules the search may use; default the whole catalog")
     costs: dict[str, float] = Field(default_factory=dict, description="price per module, for objective cost")
     mount_angles_deg: tuple[float, ...] = Field((0.0, 90.0, 180.0, 270.0), min_length=1, max_length=24)
+    seed: int = Field(0, ge=0, le=2**32 - 1, description="seeds the IK's random restarts: same seed, same result")
     branches: tuple[Branch, ...] = Field((), max_length=3, description="a tree: one chain per branch, each on its "
                                          "own base connector, instead of tool, payload_kg, points and regions")
 
