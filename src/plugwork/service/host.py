@@ -25,6 +25,7 @@ from typing import Any, Callable
 import numpy as np
 import pinocchio as pin
 
+from ..bus.virtual import mounts_of
 from ..catalog import Catalog, LiveCatalog
 from ..control import PAPER_STACK, StackSpec
 from ..control.controller import warm_up
@@ -510,13 +511,16 @@ class RobotHost:
         return self.call(fn)
 
     def build_design(self, job_id: str, rank: int) -> dict:
-        """Simulated rig: become a design proposal (the runtime rediscovers it like any change)."""
+        """Simulated rig: become a design proposal (the runtime rediscovers it like any change,
+        and is told the proposal's mount rotations, which no bus shows)."""
         if self.rig is None:
             raise Refused("there is no simulated rig: build the proposal by hand from its assembly file", 404)
         assembly = self.designs.proposal(job_id, rank, self.rig.assembly)
         apply = self.rig.prepare_assembly(assembly)
+        mounts = mounts_of(assembly)  # the proposal's Ω, which no bus shows: told as a site file would
 
         def fn(rt):
+            rt.mounts = {**rt.mounts, **mounts}
             apply()
             self._event("rig", change="design", label=assembly.name, design=job_id, rank=rank)
             return {"ok": True, "assembly": assembly.name, "modules": len(assembly.modules)}
