@@ -145,7 +145,9 @@ def test_the_design_panel_proposes_builds_and_runs_an_assembly(server):  # noqa:
 
         page.fill("#dyaml", yaml.safe_dump(SMALL))
         page.click("#btn-design")
-        page.wait_for_function("document.getElementById('dverdict').className === 'ok'", timeout=60_000)
+        # a few seconds, but on a machine's first run the search's worker compiles the kernels
+        # first (20 s alone, a minute beside the robot's loop and the browser)
+        page.wait_for_function("document.getElementById('dverdict').className === 'ok'", timeout=240_000)
         assert page.locator("#dresults button").count() == 3
         assert page.evaluate("window.plugwork.design.proposals[0].modules") == 5
         page.locator("#design").scroll_into_view_if_needed()
