@@ -15,9 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..bus.backends import read_assembly
 from ..catalog import Catalog
-from ..model.robot import RobotModel, build_robot
+from ..model.robot import RobotModel, assembled_robot
 from .chain import SerialChain, serial_chain, solve_ik, static_torque
 from .space import Candidate, Space, design_space
 from .task import Task
@@ -165,9 +164,7 @@ class Evaluator:
 
     def robot(self, c: Candidate) -> RobotModel:
         """The model `plugwork discover` builds from the candidate's assembly file."""
-        assembly = c.assembly(self.catalog)
-        reading = read_assembly(assembly, self.catalog)
-        return build_robot(reading.snapshot, self.catalog, mounts=reading.mounts, name="design")
+        return assembled_robot(c.assembly(self.catalog), self.catalog, "design")
 
     def __call__(self, c: Candidate, warm: np.ndarray | None = None) -> Evaluation:
         """Judge `c`: the bounds, then `evaluate`."""

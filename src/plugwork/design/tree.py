@@ -20,9 +20,8 @@ from functools import cached_property
 import numpy as np
 
 from ..bus.assembly import Assembly, parse_assembly
-from ..bus.backends import read_assembly
 from ..catalog import Catalog
-from ..model.robot import build_robot
+from ..model.robot import assembled_robot
 from .chain import forward, path_chain
 from .collide import first_collision
 from .evaluate import POSITION_TOL, Evaluation
@@ -78,8 +77,7 @@ def evaluate_tree(task: Task, catalog: Catalog, tc: TreeCandidate, evs: tuple[Ev
     """The tree built as discovery builds it: each branch's solutions put in the tree's q
     (the other branches at home), their TCPs checked against the points, then collisions."""
     assembly = tc.assembly(catalog)
-    reading = read_assembly(assembly, catalog)
-    robot = build_robot(reading.snapshot, catalog, mounts=reading.mounts, name="design")
+    robot = assembled_robot(assembly, catalog, "design")
     index = {j.serial: k for k, j in enumerate(robot.joints)}
     labels = {m.name: assembly.serial_of(i) for i, m in enumerate(assembly.modules)}
     xyz = task.targets()[0]

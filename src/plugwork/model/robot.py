@@ -9,6 +9,8 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from ..bus.assembly import Assembly
+from ..bus.backends import read_assembly
 from ..bus.snapshot import BusSnapshot
 from ..catalog import Catalog, Identifier, ModuleTree, group_modules
 from ..catalog.units import UnitParameters
@@ -180,6 +182,13 @@ def build_robot(
     another of its kind) or "serial" (joint_1003: follows the physical unit wherever it goes)."""
     network = reconstruct(snapshot)
     return model_robot(network, group_modules(network, catalog, mounts), name, units=units, joint_names=joint_names)
+
+
+def assembled_robot(assembly: Assembly, catalog: Catalog, name: str | None = None) -> RobotModel:
+    """The robot discovery builds from an assembly file's virtual bus, with its mount
+    rotations (which the file knows and a bus cannot show); named after the assembly."""
+    reading = read_assembly(assembly, catalog)
+    return build_robot(reading.snapshot, catalog, mounts=reading.mounts, name=name or assembly.name)
 
 
 def model_robot(network: NetworkTree, modules: ModuleTree, name: str = "plugwork",

@@ -13,11 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..bus.assembly import Assembly, changed
-from ..bus.backends import read_assembly
 from ..bus.snapshot import BusSnapshot
 from ..bus.virtual import build_virtual_bus
 from ..catalog import Catalog
-from ..model import build_robot
+from ..model import assembled_robot
 from .drives import Drives
 from .plant import JointState, Plant, PlantConfig
 
@@ -55,8 +54,7 @@ class VirtualRig:
 
     def _make(self, assembly: Assembly) -> tuple:
         """The costly, pure part of a change (bus, model, MuJoCo plant): it may run anywhere."""
-        reading = read_assembly(assembly, self.catalog)
-        truth = build_robot(reading.snapshot, self.catalog, mounts=reading.mounts, name=assembly.name)
+        truth = assembled_robot(assembly, self.catalog)
         return assembly, build_virtual_bus(assembly, self.catalog), truth, Plant(truth, self.config)
 
     def _install(self, made: tuple, carry: dict[int, tuple[float, float]] | None) -> None:
