@@ -393,7 +393,7 @@ def _catalog_import(args) -> int:
 
 def cmd_design(args) -> int:
     """`plugwork design`: the assemblies that meet a task, best first."""
-    from ..design import design, design_space, load_task, workers, write_report
+    from ..design import check_task, design, load_task, workers, write_report
     from ..design.report import table
     from ..examples import task_path
 
@@ -402,8 +402,7 @@ def cmd_design(args) -> int:
     if args.seed is not None:
         task = task.model_copy(update={"seed": args.seed})
     catalog = _catalog(args)
-    for t in task.branch_tasks() or [task]:
-        design_space(t, catalog, str(path))  # the pool's names checked before any worker starts
+    check_task(task, catalog, str(path))  # before the out folder is made or any worker starts
     ensure_folder(Path(args.out))
     tty = sys.stderr.isatty() and not args.json
 

@@ -8,7 +8,7 @@ would build; a task with branches gets trees, one chain per branch (`tree`). Eva
 runs in this process, a local pool or on Ray (`workers.workers`).
 """
 
-from .assistant import design
+from .assistant import check_task, design
 from .evaluate import Evaluation, Evaluator
 from .report import write_report
 from .search import DesignResult, search
@@ -16,5 +16,5 @@ from .space import Candidate, Part, design_space
 from .task import Task, load_task, parse_task
 from .workers import workers
 
-__all__ = ["design", "Candidate", "DesignResult", "Evaluation", "Evaluator", "Part", "Task", "design_space", "load_task",
+__all__ = ["check_task", "design", "Candidate", "DesignResult", "Evaluation", "Evaluator", "Part", "Task", "design_space", "load_task",
            "parse_task", "search", "workers", "write_report"]

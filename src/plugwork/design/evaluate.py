@@ -99,7 +99,8 @@ def _span(desc) -> float:
 
 
 class Evaluator:
-    """The task's fixed numbers, worked out once per process; calling it judges a candidate."""
+    """The task's fixed numbers, worked out once per process: the bounds (`bounds`) and the
+    evaluation (`evaluate`) of a candidate."""
 
     def __init__(self, task: Task, catalog: Catalog) -> None:
         self.task, self.catalog = task, catalog
@@ -137,12 +138,16 @@ class Evaluator:
             return f"{c.size} modules, more than {self.task.limits.max_modules}"
         return ""
 
-    def bounds(self, c: Candidate) -> tuple[str, float]:
-        """Why the candidate cannot meet the task, without building it ('' if it may), and
-        its reach margin (the chain's length beyond the farthest point)."""
+    def reach_margin(self, c: Candidate) -> float:
+        """The chain's length (an upper bound of its reach) beyond the farthest point (m)."""
         mount = np.array(self.catalog.by_name(c.base).connector(c.connector).pose.xyz)
         reach = sum(self.span(p.module) for p in c.parts) + self.span(c.tool.module)
-        margin = reach - float(np.max(np.linalg.norm(self.xyz - mount, axis=1)))
+        return reach - float(np.max(np.linalg.norm(self.xyz - mount, axis=1)))
+
+    def bounds(self, c: Candidate) -> tuple[str, float]:
+        """Why the candidate cannot meet the task, without building it ('' if it may), and
+        its reach margin."""
+        margin = self.reach_margin(c)
         why = self.limits(c)
         if why:
             return why, margin
@@ -166,13 +171,6 @@ class Evaluator:
         """The model `plugwork discover` builds from the candidate's assembly file."""
         return assembled_robot(c.assembly(self.catalog), self.catalog, "design")
 
-    def __call__(self, c: Candidate, warm: np.ndarray | None = None) -> Evaluation:
-        """Judge `c`: the bounds, then `evaluate`."""
-        why, margin = self.bounds(c)
-        if why:
-            return self.ruled_out(c, why, margin)
-        return self.evaluate(c, warm)
-
     def ruled_out(self, c: Candidate, why: str, margin: float = float("nan")) -> Evaluation:
         """The evaluation of a candidate a bound rules out."""
         return Evaluation(c, False, "bounds", why, self.objective(c) if self.task.objective != "torque_margin"
@@ -185,7 +183,7 @@ class Evaluator:
         mass = self.mass(c)
         known = self.task.objective != "torque_margin"
         pre = self.objective(c) if known else float("inf")
-        margin = self.bounds(c)[1]
+        margin = self.reach_margin(c)
         robot = self.robot(c)
         chain = serial_chain(robot, robot.chains[0].tip)
         q, pos_err, ang_err = self._solve(chain, warm)

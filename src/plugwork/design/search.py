@@ -161,8 +161,9 @@ def _exhaustive(r: _Run) -> bool:
     while heap:
         batch: list[Candidate] = []
         keys: set[str] = set()
+        kth = r.kth()  # changes only once a batch is evaluated
         while heap and len(batch) < BATCH:
-            if monotone and heap[0][0] > r.kth():
+            if monotone and heap[0][0] > kth:
                 break
             if not heap[0][2] and parent(heap[0][-1]).key in keys:
                 break  # its parent's solutions are not known yet: the next batch

@@ -13,7 +13,7 @@ import yaml
 
 from ..bus.assembly import Assembly, parse_assembly
 from ..catalog import Catalog
-from ..design import DesignResult, Task, design, parse_task
+from ..design import DesignResult, Task, check_task, design, parse_task
 from ..design.report import assembly_yaml, report_json
 from ..design.workers import LocalPool
 from ..errors import PlugworkError, TaskError
@@ -77,11 +77,8 @@ class DesignDesk:
                     self.announce(id=job_id, evaluated=done, budget=of,
                                   best=None if best is None else best.candidate.key)
 
-            from ..design import design_space
-
             try:
-                for t in task.branch_tasks() or [task]:
-                    design_space(t, self.catalog)
+                check_task(task, self.catalog)
             except PlugworkError as e:
                 raise Refused(str(e), 422) from None
             self.announce(id=job_id, evaluated=0, budget=budget, best=None)
