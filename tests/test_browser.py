@@ -1,16 +1,18 @@
 """The web app in a real browser (Debian's Chromium driven by Playwright): topology and model,
-start, teach by dragging and recording, draw with a live plot, plug a module from the build
-panel. Screenshots go to tests/screenshots/ (look at them)."""
+the paper's experiment by mouse drags only (teach, draw, insert a module, teach, draw), and the
+design panel. Screenshots go to tests/screenshots/ (look at them)."""
 
 from __future__ import annotations
 
 import shutil
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from test_client import TOKEN, above, guide, server  # noqa: F401  (server is a fixture)
+from plugwork.drawing import PAPER_SHEETS
+from test_client import TOKEN, server  # noqa: F401  (server is a fixture)
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 SHOTS = Path(__file__).parent / "screenshots"
@@ -29,99 +31,216 @@ def open_app(pw, robot, ready: str):
     return browser, page, errors
 
 
-def test_the_web_app_end_to_end(server):  # noqa: F811
+def wait_js(page, condition: str, timeout: float = 20_000) -> None:
+    """Wait for a condition in the page; on a timeout say what the page showed."""
+    from playwright.sync_api import TimeoutError
+
+    try:
+        page.wait_for_function(condition, timeout=timeout)
+    except TimeoutError:
+        shown = page.evaluate("({verdict: document.getElementById('verdict').textContent, mode: window.plugwork.state?.mode,"
+                              " log: [...document.querySelectorAll('#log li')].slice(0, 12).map(li => li.textContent)})")
+        raise AssertionError(f"not within {timeout / 1000:.0f} s: {condition}; the page showed {shown}") from None
+
+
+def wait_at_rest(robot, near, timeout: float = 30.0, tolerance: float = 0.003) -> np.ndarray:
+    """Wait as a person watching would: until the pen rests within `tolerance` of `near`."""
+    end = time.monotonic() + timeout
+    while True:
+        s = robot.state()
+        tip = np.array(s["tips"]["ee_A"]["position"])
+        if np.linalg.norm(tip - near) < tolerance and max(abs(x) for x in s["v"]) < 0.01:
+            return tip
+        assert time.monotonic() < end, f"the pen did not come to rest at the handle {near}: at {tip}, v = {s['v']}"
+        time.sleep(0.05)
+
+
+def mouse_path(page, a, b, steps: int = 20) -> None:
+    """The mouse from pixel `a` to pixel `b` in small steps, as a hand moves it (about a second)."""
+    for k in range(1, steps + 1):
+        page.mouse.move(a[0] + (b[0] - a[0]) * k / steps, a[1] + (b[1] - a[1]) * k / steps)
+        page.wait_for_timeout(40)
+
+
+def one_drag(page, robot, a, b, shift: bool = False) -> dict:
+    """Press at pixel `a`, move to pixel `b`, wait until the pen rests at the handle, let go;
+    then the pen must stay where the handle was let go."""
+    js = page.evaluate
+    page.mouse.move(*a)
+    if shift:
+        page.keyboard.down("Shift")
+    page.mouse.down()
+    if shift:
+        page.keyboard.up("Shift")
+    mouse_path(page, a, b)
+    held_at = np.array(js("window.plugwork.handle()"))
+    wait_at_rest(robot, held_at)
+    page.mouse.up()
+    js("window.plugwork.released")  # the hand has let go (a promise: evaluate waits for it)
+    page.wait_for_timeout(1000)
+    rest = wait_at_rest(robot, held_at, timeout=5.0, tolerance=0.005)  # it stays where it was let go
+    return {"handle": held_at, "rest": rest}
+
+
+def drag_to(page, robot, target, *, shift_mm: float = 0.0) -> dict:
+    """A person bringing the pen to `target`: the height first (the arrow above the ball, or
+    in the top view a Shift-drag of `shift_mm` pixels up, 1 mm a pixel), then the ball in
+    the view's plane to where `target` is on the screen."""
+    js = page.evaluate
+    screen = lambda p: js(f"window.plugwork.screenOf({list(map(float, p))})")  # noqa: E731
+    view = js("window.plugwork.view")
+    h = np.array(js("window.plugwork.handle()"))
+    if view == "top" and shift_mm:
+        a = screen(h)
+        one_drag(page, robot, a, (a[0], a[1] - shift_mm), shift=True)
+    elif view != "top" and abs(target[2] - h[2]) > 0.002:
+        one_drag(page, robot, screen(h + [0, 0, 0.08]),
+                 screen([h[0], h[1], target[2] + 0.08]))
+    h = np.array(js("window.plugwork.handle()"))
+    plane = [target[0], target[1], h[2]] if view != "front" else [target[0], h[1], target[2]]
+    return one_drag(page, robot, screen(h), screen(plane))
+
+
+def check_drags(drags: list[dict]) -> None:
+    """What a person judges while dragging: no flailing, no joint at its stop, never through the table."""
+    for d in drags:
+        assert d["vmax"] < 1.0, f"a joint moved at {d['vmax']:.2f} rad/s during a drag"
+        assert d["limitMargin"] > 0.01, f"a joint came within {d['limitMargin']:.3f} rad of its limit during a drag"
+        assert d["zmin"] > 0.0, f"the pen went {-d['zmin'] * 1e3:.1f} mm into the table during a drag: {d}"
+
+
+def teach_by_dragging(page, robot, corners, shot: str, shift_mm: float = 0.0) -> list:
+    page.click("#btn-teach")
+    page.wait_for_function("window.plugwork.state.mode === 'teaching'")
+    before = len(page.evaluate("window.plugwork.teach.points"))
+    handles = []
+    for k, corner in enumerate(corners):
+        r = drag_to(page, robot, corner, shift_mm=shift_mm if k == 0 else 0.0)
+        assert np.linalg.norm(r["rest"] - r["handle"]) < 0.005, (r["rest"], r["handle"])
+        handles.append(r["handle"])
+        page.click("#btn-record")
+        page.wait_for_function(f"window.plugwork.teach.points.length === {before + k + 1}")
+        if k == 1:
+            page.screenshot(path=SHOTS / shot)
+    check_drags(page.evaluate("window.plugwork.drags"))
+    recorded = np.array([p["position"] for p in page.evaluate("window.plugwork.teach.points")[-3:]])
+    assert np.linalg.norm(recorded - np.array(handles), axis=1).max() < 0.005, (recorded, handles)
+    page.click("#btn-sheet")
+    page.wait_for_function("window.plugwork.history.sheets.length > 0 && window.plugwork.sheet")
+    return handles
+
+
+def preview_and_draw(page, shape: str, size_mm: int) -> float:
+    page.click("#btn-run")
+    page.wait_for_function("window.plugwork.state.mode === 'running'")
+    page.select_option("#shape", shape)
+    page.fill("#size", str(size_mm))
+    page.click("#btn-preview")
+    page.wait_for_function("window.plugwork.verdict !== null", timeout=20_000)
+    assert page.evaluate("window.plugwork.verdict.reachable"), page.inner_text("#verdict")
+    page.click("#btn-draw")
+    page.wait_for_function("window.plugwork.state.mode === 'drawing'", timeout=10_000)
+    page.wait_for_function("window.plugwork.state.mode === 'running'", timeout=90_000)
+    page.wait_for_function("window.plugwork.lastProgress && window.plugwork.lastProgress.state === 'done'", timeout=10_000)
+    assert page.evaluate("window.plugwork.lastProgress.actual.filter(p => p[0] !== null).length") > 100
+    return page.evaluate("window.plugwork.lastProgress.max_xy_error_mm")
+
+
+def test_the_papers_experiment_through_the_page_by_dragging(server):  # noqa: F811
+    """The paper's experiment as a newcomer does it in the page, with real mouse drags only:
+    build, run, teach three corners (3D view), sheet, draw, insert a module, teach three
+    corners (top view), sheet, draw. Each drag is judged as a person would judge it."""
     from playwright.sync_api import sync_playwright
 
-    robot, _ = server
+    robot, proc = server
     SHOTS.mkdir(exist_ok=True)
     with sync_playwright() as pw:
         browser, page, errors = open_app(pw, robot, "window.plugwork && window.plugwork.ready && window.plugwork.state")
         js = page.evaluate
-
-        # the 4-DOF robot: χ has its 8 slaves, φ its bodies, the 3D model its 4 joints
+        started = time.monotonic()
+        # 1. build: the 4-DOF robot, χ with its 8 slaves named, φ its bodies, the 3D model its 4 joints
         assert page.locator("#chi g.node").count() == 8
+        assert "pen_tool" in page.text_content("#chi") and "serial 1008" in page.inner_html("#chi")
         assert page.locator("#phi g.node").count() == len(robot.robot()["bodies"])
-        assert "4-DOF robot" in page.inner_text("#summary")
-        assert js("Object.values(window.plugwork.state.q).length") == 4
+        assert all(k in page.inner_text("#legend") for k in ("base", "joint", "link", "end effector"))
+        assert "4-DOF robot" in page.inner_text("#summary") and js("window.plugwork.step") == "2:run"
         page.wait_for_timeout(500)
         page.screenshot(path=SHOTS / "1_discovered.png")
 
-        # start the controller, then teach: a real drag of the handle moves the robot by the hand force
-        page.click("#btn-run")
-        page.wait_for_function("window.plugwork.state.mode === 'running'")
-        page.click("#btn-teach")
-        page.wait_for_function("window.plugwork.state.mode === 'teaching'")
-        before = np.array(js("window.plugwork.state.tips.ee_A.position"))
-        x, y = js("window.plugwork.screenOf(window.plugwork.handle())")
-        page.mouse.move(x, y)
-        page.mouse.down()
-        for k in range(1, 11):
-            page.mouse.move(x - 4 * k, y + 5 * k)
-            page.wait_for_timeout(30)
-        page.wait_for_timeout(800)  # the hand pulls the tip towards the handle
-        page.mouse.up()
-        js("window.plugwork.released")  # the hand has let go (a promise: evaluate waits for it)
-        moved = np.linalg.norm(np.array(js("window.plugwork.state.tips.ee_A.position")) - before)
-        assert moved > 0.02, f"dragging the handle moved the tip by {moved * 1e3:.1f} mm only"
-        # back home under the controller, then teach the sheet's corners
-        page.click("#btn-run")
-        page.wait_for_function("window.plugwork.state.mode === 'running'")
-        page.click("#btn-home")
-        page.wait_for_timeout(500)
-        robot.wait(lambda s: max(abs(x) for x in s["v"]) < 0.005, timeout=15)
-        page.click("#btn-teach")
-        page.wait_for_function("window.plugwork.state.mode === 'teaching'")
-        # the person guides the pen to each corner (here through the same hand force) and records
-        page.click("#btn-clear")
-        for corner in ([0.47, -0.05, 0.10], [0.57, -0.05, 0.10], [0.47, 0.05, 0.10]):
-            guide(robot, corner)
-            page.click("#btn-record")
-            page.wait_for_timeout(200)
-        page.wait_for_function("document.querySelectorAll('#points li').length === 3")
-        page.click("#btn-sheet")
-        page.wait_for_function("document.getElementById('sheetinfo').textContent.startsWith('sheet ')")
-        ready = above(robot.points()["sheet"])
-        guide(robot, ready)
-        page.screenshot(path=SHOTS / "2_taught.png")
+        # a refused click says why at the control: Draw before any preview, Record before Teach
+        page.click("#btn-draw", force=True)  # greyed out (aria-disabled), yet a person can click it
+        assert "preview the drawing first" in page.inner_text(".why[data-for=btn-draw]")
+        page.click("#btn-record", force=True)
+        assert "press Teach first" in page.inner_text(".why[data-for=btn-record]")
 
-        # run, send the pen above the sheet pointing down, choose a drawing, see the verdict,
-        # run it, watch the plot fill
+        # 2-4. run, teach the paper's sheet 1 by dragging in the 3D view, make the sheet
         page.click("#btn-run")
         page.wait_for_function("window.plugwork.state.mode === 'running'")
-        for key, value in zip(("#gx", "#gy", "#gz"), ready):
-            page.fill(key, f"{value * 1e3:.1f}")
-        page.check("#gdown")
+        (x, y, z), w, h = PAPER_SHEETS["sheet 1"]
+        corners1 = [[x, y, z], [x + w, y, z], [x, y + h, z]]
+        teach_by_dragging(page, robot, corners1, "2_teaching_3d.png")
+        # what a person reads off the page: the sliders follow the arm, the readout shows the tip
+        page.wait_for_timeout(300)
+        q = np.array(robot.state()["q"])
+        sliders = np.array(js("[...document.querySelectorAll('#joints input')].map(i => +i.value)"))
+        assert np.abs(sliders - q).max() < 0.02, (sliders, q)
+        tip_mm = np.array(robot.state()["tips"]["ee_A"]["position"]) * 1e3
+        shown = [float(w) for w in page.inner_text("#tipxyz").replace("mm", "").split()[1::2]]
+        assert np.abs(np.array(shown) - tip_mm).max() < 1.0, (shown, tip_mm)
+        # a refusal by the server, at its control: a Cartesian target out of reach
+        page.click("#btn-run")
+        page.wait_for_function("window.plugwork.state.mode === 'running'")
+        page.fill("#gx", "3000")
         page.click("#btn-go")
+        page.wait_for_function("document.querySelector('.why[data-for=btn-go]')?.textContent.includes('cannot move ee_A to (3000')")
+        # 5. draw
+        e1 = preview_and_draw(page, "square", 100)
         page.wait_for_timeout(500)
-        robot.wait(lambda s: max(abs(x) for x in s["v"]) < 0.005, timeout=10)
-        page.select_option("#shape", "square")
-        page.fill("#size", "50")
-        page.click("#btn-preview")
-        page.wait_for_function("document.getElementById('verdict').textContent.startsWith('reachable')", timeout=20_000)
-        page.click("#btn-draw")
-        page.wait_for_function("window.plugwork.state.mode === 'drawing'", timeout=10_000)
-        page.wait_for_timeout(3000)
-        page.screenshot(path=SHOTS / "3_drawing.png")
-        page.wait_for_function("window.plugwork.state.mode === 'running'", timeout=60_000)
-        page.wait_for_function("window.plugwork.lastProgress && window.plugwork.lastProgress.state === 'done'", timeout=10_000)
-        drawn = js("window.plugwork.lastProgress.actual.filter(p => p[0] !== null).length")
-        assert drawn > 100
-        assert "max" in page.inner_text("#errors")
-        page.wait_for_timeout(500)
-        page.screenshot(path=SHOTS / "4_drawn.png")
+        page.screenshot(path=SHOTS / "3_drawn.png")
 
-        # the build panel: insert a joint module before the wrist; every view follows, no reload
+        # 6. add a module (the arm sent home first, so that the longer arm clears the table; the
+        # move says at its button how it ended): every view follows, the verdict is checked
+        # again, the taught points stay
+        page.click("#btn-home")
+        page.wait_for_function("/arrived|stopped short/.test(document.querySelector('.why[data-for=btn-home]')?.textContent)",
+                               timeout=20_000)
+        assert "mrad from the target" in page.inner_text(".why[data-for=btn-home]")
         page.select_option("#bmodule", "joint_elbow_m")
         page.select_option("#bconn", "fore_link.output")
-        page.fill("#blabel", "extra")
         page.click("#btn-insert")
         page.wait_for_function("document.getElementById('summary').textContent.startsWith('5-DOF robot')", timeout=15_000)
         page.wait_for_function("document.querySelectorAll('#chi g.node').length === 9")
-        assert js("window.plugwork.robot.dof") == 5 and js("window.plugwork.state.q.length") == 5
-        assert page.locator("#log li", has_text="reconfigured").count() >= 1
-        page.wait_for_timeout(800)
-        page.screenshot(path=SHOTS / "5_plugged.png")
+        wait_js(page, "window.plugwork.verdict && window.plugwork.verdict.version === window.plugwork.robot.model_version")
+        assert "5-DOF robot" in page.inner_text("#verdict")
+        # Draw waits for the new verdict and for the robot, held after the change, to run again
+        why = page.get_attribute("#btn-draw", "title")
+        assert ("press Run first" in why) if js("window.plugwork.verdict.reachable") else ("cannot draw it" in why), why
+        assert page.locator("#points li").count() == 3 and "taught with the 4-DOF robot" in page.inner_text("#points")
+        assert js("window.plugwork.trace.length") == 0
+        assert page.locator("#log li", has_text="reconfigured: 4 → 5 DOF").count() == 1
+
+        # 7-8. teach the paper's sheet 2 in the top view (the pen lowered by Shift-drag first), draw
+        page.click("#view-top")
+        (x, y, z), w, h = PAPER_SHEETS["sheet 2"]
+        corners2 = [[x, y, z], [x + w, y, z], [x, y + h, z]]
+        tip_z = js("window.plugwork.state.tips.ee_A.position[2]")
+        teach_by_dragging(page, robot, corners2, "4_teaching_top.png", shift_mm=(z - tip_z) * 1e3)
+        assert js("window.plugwork.verdict") is None and "preview" in page.inner_text("#verdict")  # the old verdict is gone
+        e2 = preview_and_draw(page, "square", 100)
+        page.click("#view-3d")
+        page.wait_for_timeout(500)
+        page.screenshot(path=SHOTS / "5_drawn_5dof.png")
+        elapsed = time.monotonic() - started
+        assert js("window.plugwork.step") == "done"
+        print(f"\nthe experiment through the page by dragging: {elapsed:.0f} s wall time (target 150 s); "
+              f"x-y error max {e1:.2f} mm (4-DOF), {e2:.2f} mm (5-DOF)")
+        assert e1 < 5.0 and e2 < 5.0
         assert not errors, errors
+
+        # the server goes away: the page says so rather than showing the last mode
+        proc.terminate()
+        page.wait_for_function("document.getElementById('link').textContent === 'offline'", timeout=20_000)
+        assert page.inner_text("#mode") == "unknown"
         browser.close()
 
 
@@ -137,11 +256,13 @@ def test_the_design_panel_proposes_builds_and_runs_an_assembly(server):  # noqa:
     SHOTS.mkdir(exist_ok=True)
     with sync_playwright() as pw:
         browser, page, errors = open_app(pw, robot, "window.plugwork && window.plugwork.ready && window.plugwork.designReady")
+        page.click("#design summary")  # the panel opens
         assert "sheet1" in page.inner_text("#dtask") and "regions:" in page.input_value("#dyaml")
         page.fill("#dyaml", "points: [{xyz: [0.5, 0, 0.2]}]\ntool: hammer\n")
         page.click("#btn-design")
         page.wait_for_function("document.getElementById('dverdict').className === 'bad'", timeout=20_000)
         assert page.locator("#log li", has_text="no module named 'hammer'").count() == 1
+        assert "no module named 'hammer'" in page.inner_text(".why[data-for=btn-design]")  # said at the button
 
         page.fill("#dyaml", yaml.safe_dump(SMALL))
         page.click("#btn-design")

@@ -30,7 +30,7 @@ def server():
 
 
 def guide(robot: Client, target, timeout: float = 25.0) -> None:
-    hand.guide(robot.state, robot.hand_to, lambda: robot.push([0, 0, 0]), target, timeout=timeout)
+    hand.guide(robot.state, robot.hand_to, robot.let_go, target, timeout=timeout)
 
 
 def above(sheet: dict, height: float = 0.03) -> list[float]:

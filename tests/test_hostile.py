@@ -140,7 +140,7 @@ CASES = [
     ("mounts-not-a-mapping", lambda t: ["discover", "--example", "arm4_pen", "--mounts", _in_file("- 1\n- 2\n")(t), "--out", f"{t}/o"],
      "expected a mapping 'serial: omega_deg'"),
     ("sim-target-nan", lambda t: ["sim", "--example", "arm4_pen", "--target", "nan,0,0.5"], "--target: every value must be a finite"),
-    ("sim-target-out-of-reach", lambda t: ["sim", "--example", "arm4_pen", "--target", "3,0,0.5"], "cannot move ee_A to [3.0, 0.0, 0.5]"),
+    ("sim-target-out-of-reach", lambda t: ["sim", "--example", "arm4_pen", "--target", "3,0,0.5"], "cannot move ee_A to (3000, 0, 500) mm"),
     ("sim-duration-zero", lambda t: [*SIM, "--duration", "0"], "argument --duration: must be > 0"),
     ("sim-duration-negative", lambda t: [*SIM, "--duration", "-1"], "argument --duration: must be > 0"),
     ("sim-duration-nan", lambda t: [*SIM, "--duration", "nan"], "argument --duration: expected a finite number"),

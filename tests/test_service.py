@@ -178,11 +178,21 @@ def test_run_hold_pose_and_reference(client, host):
              move["duration_s"] + 5)
     assert np.abs(np.array(s["q"]) - target).max() < 0.1
     assert s["controller"]["fallbacks"] == 0
+    # the move says how it ended, in the joints' terms, once the robot rests
+    report = wait_event(host, "arrived")
+    assert report["message"].startswith(("arrived: ", "stopped short: ")) and "mrad from the target" in report["message"]
+    assert report["arrived"] == (report["error_mrad"] <= 10.0)
     # a Cartesian reference, then one out of reach (refused, nothing moves)
     tip = np.array(s["tips"]["ee_A"]["position"])
     goal = tip + [-0.04, 0.03, -0.05]
+    seq = host.events[-1]["seq"]
     ok(client.post("/api/v1/reference", json={"frame": "ee_A", "position": goal.tolist()}, headers=AUTH))
     s = wait(client, lambda s: np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - goal) < 0.003 and still(s), 6)
+    report = wait_event(host, "arrived", after=seq)
+    tip_now = np.array(ok(client.get("/api/v1/state", headers=AUTH))["tips"]["ee_A"]["position"])
+    assert report["error_mm"] == pytest.approx(np.linalg.norm(tip_now - goal) * 1e3, abs=1.0)
+    said = "arrived" if report["error_mm"] <= 2.0 else "stopped short"
+    assert report["message"].startswith(f"{said}: {report['error_mm']:.1f} mm from the target"), report
     q = np.array(s["q"])
     r = client.post("/api/v1/reference", json={"frame": "ee_A", "position": [2.0, 0, 0.2]}, headers=AUTH)
     assert r.status_code == 422 and "cannot move ee_A" in r.json()["detail"]
@@ -193,6 +203,50 @@ def test_run_hold_pose_and_reference(client, host):
     ok(client.post("/api/v1/pose", json={"home": True}, headers=AUTH))
     home_tip = dyn.frame_pose(dyn.frame_id("ee_A"), np.array(robot["home"]))[:3, 3]
     wait(client, lambda s: np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - home_tip) < 0.003 and still(s), 8)
+
+
+def wait_event(host, kind, after: int = 0, timeout: float = 10.0) -> dict:
+    end = time.monotonic() + timeout
+    while True:
+        found = [e for e in host.events_since(after) if e["event"] == kind]
+        if found:
+            return found[-1]
+        assert time.monotonic() < end, f"no {kind!r} event within {timeout} s"
+        time.sleep(0.02)
+
+
+def test_a_drag_guides_the_tip_smoothly_and_never_through_the_table(client, host):
+    """The page's hand: targets sent while the handle moves (20 a second), the hand following
+    without letting go; a target below the table taken above it; the pen stays where it is let go."""
+    mode(client, "running")
+    mode(client, "teaching")
+    s = ok(client.get("/api/v1/state", headers=AUTH))
+    start, goal = np.array(s["tips"]["ee_A"]["position"]), np.array([0.55, 0.05, 0.15])
+    vmax, zmin = 0.0, np.inf
+    for k in range(1, 21):  # a one-second drag
+        r = ok(client.post("/api/v1/rig/hand", json={"frame": "ee_A", "target": (start + (goal - start) * k / 20).tolist()},
+                           headers=AUTH))
+        assert r["target"] == pytest.approx((start + (goal - start) * k / 20).tolist())
+        time.sleep(0.05)
+        s = ok(client.get("/api/v1/state", headers=AUTH))
+        vmax, zmin = max(vmax, np.abs(s["v"]).max()), min(zmin, s["tips"]["ee_A"]["position"][2])
+    s = wait(client, lambda s: np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - goal) < 0.003 and still(s), 10)
+    assert vmax < 1.0 and zmin > 0.1
+    tilt = np.degrees(np.arccos(-np.array(s["tips"]["ee_A"]["rotation"])[2, 2]))
+    assert tilt < 5.0  # the hand holds the pen upright, as a person teaching a sheet does
+    below = ok(client.post("/api/v1/rig/hand", json={"frame": "ee_A", "target": [0.55, 0.05, -0.2]}, headers=AUTH))
+    assert below["target"] == pytest.approx([0.55, 0.05, 0.01])
+    s = wait(client, lambda s: s["tips"]["ee_A"]["position"][2] < 0.02 and still(s), 10)
+    assert s["tips"]["ee_A"]["position"][2] > 0.0
+    assert ok(client.delete("/api/v1/rig/hand", headers=AUTH))["target"] is None
+    time.sleep(1.0)
+    after = ok(client.get("/api/v1/state", headers=AUTH))
+    assert np.linalg.norm(np.array(after["tips"]["ee_A"]["position"]) - s["tips"]["ee_A"]["position"]) < 0.003
+    ok(client.post("/api/v1/rig/hand", json={"frame": "ee_A", "target": [0.55, 0.0, 0.35]}, headers=AUTH))
+    wait(client, lambda s: s["tips"]["ee_A"]["position"][2] > 0.34 and still(s), 10)
+    ok(client.delete("/api/v1/rig/hand", headers=AUTH))
+    mode(client, "running")
+    assert any(e["message"] == "mode: running → teaching" and e["from"] == "running" for e in host.events_since(0))
 
 
 def test_gains_ramp_without_a_jump(client, host):
@@ -281,8 +335,32 @@ def test_rig_changes_reconfigure_and_the_stream_says_so(client, host):
         assert any(m["type"] == "event" and m["event"] == "reconfigured" and m["dof"] == 5 for m in seen), [m.get("event") for m in seen]
         assert len(states) >= 3
     assert host.mode == "held" and ok(client.get("/api/v1/robot", headers=AUTH))["dof"] == 5
+    assert any(m.get("message", "").startswith("reconfigured: 4 → 5 DOF") for m in seen)
     ok(client.post("/api/v1/rig/unplug", json={"label": "side"}, headers=AUTH))
     wait(client, lambda s: len(s["q"]) == 4 and s["mode"] == "held", 5)
+
+
+def test_taught_points_undo_and_survive_a_reconfiguration(client, host):
+    mode(client, "running")
+    mode(client, "teaching")
+    ok(client.delete("/api/v1/teach", headers=AUTH))
+    r = client.delete("/api/v1/teach/last", headers=AUTH)
+    assert r.status_code == 409 and "no recorded point" in r.json()["detail"]
+    first = ok(client.post("/api/v1/teach/record", headers=AUTH))["position"]
+    ok(client.post("/api/v1/teach/record", headers=AUTH))
+    assert ok(client.delete("/api/v1/teach/last", headers=AUTH))["position"] is not None
+    points = ok(client.get("/api/v1/teach", headers=AUTH))
+    assert [p["position"] for p in points["points"]] == [first]
+    assert points["points"][0]["dof"] == 4 and [s["name"] for s in points["suggested"]] == ["sheet 1", "sheet 2"]
+    version = points["points"][0]["model_version"]
+    ok(client.post("/api/v1/rig/plug", json={"label": "side", "module": "joint_straight_m", "parent": "base",
+                                              "connector": "branch_2"}, headers=AUTH))
+    wait(client, lambda s: len(s["q"]) == 5, 5)
+    kept = ok(client.get("/api/v1/teach", headers=AUTH))["points"]
+    assert kept == [{"position": first, "model_version": version, "dof": 4}]  # a place in the base frame: kept
+    ok(client.post("/api/v1/rig/unplug", json={"label": "side"}, headers=AUTH))
+    wait(client, lambda s: len(s["q"]) == 4 and s["mode"] == "held", 5)
+    ok(client.delete("/api/v1/teach", headers=AUTH))
 
 
 def test_stream_rate_and_origin_check(client):

@@ -110,6 +110,10 @@ class Client:
         """Forget the recorded teaching points."""
         return self._do("DELETE", "/teach")
 
+    def undo_point(self) -> dict:
+        """Forget the last recorded teaching point."""
+        return self._do("DELETE", "/teach/last")
+
     # drawing ----------------------------------------------------------------------------------------
     def drawing(self, shape: str | None = None, *, svg: str | None = None, size_mm: float | None = None) -> dict:
         """Plan a drawing (a built-in shape or an SVG) on the sheet and check that the robot reaches it."""
@@ -152,8 +156,13 @@ class Client:
         return self._do("POST", "/rig/hand", {"frame": frame, "force": list(force)})
 
     def hand_to(self, target: Sequence[float], frame: str = "ee_A") -> dict:
-        """A hand that guides the tip to `target` (m, base frame) as a person would; `push((0, 0, 0))` lets go."""
+        """A hand that guides the tip to `target` (m, base frame) as a person would; called
+        again while it holds, the hand moves on (a drag). `let_go()` releases it."""
         return self._do("POST", "/rig/hand", {"frame": frame, "target": list(target)})
+
+    def let_go(self, frame: str = "ee_A") -> dict:
+        """The hand lets go of the tip; the robot stays where it was (gravity compensation)."""
+        return self._do("DELETE", f"/rig/hand?frame={frame}")
 
     # waiting --------------------------------------------------------------------------------------------
     def wait(self, condition: Callable[[dict], bool], timeout: float = 30.0, poll: float = 0.02) -> dict:

@@ -23,7 +23,8 @@ from ..catalog import Catalog
 from ..control import PAPER_STACK
 from ..control.controller import warm_up
 from ..documents import ensure_folder, write_all
-from ..drawing import DrawPlugin, Sheet, TeachPlugin, Unreachable, check_reach, fit, guide, load_drawing, plan_drawing
+from ..drawing import (PAPER_SHEETS, DrawPlugin, Sheet, TeachPlugin, Unreachable, check_reach, fit, guide, load_drawing,
+                       plan_drawing)
 from ..errors import PlugworkError
 from ..examples import load_example
 from ..identify import ExcitePlugin, identify_running
@@ -37,8 +38,8 @@ from ..store import ModuleStore
 #: only once identified)
 MODEL_ERROR = ModelErrorSpec(mass=0.05, inertia=0.05, com=0.002, friction=0.2, seed=7)
 IDENTIFY_S, QUICK_IDENTIFY_S = 20.0, 10.0  # excitation length (simulated seconds)
-SHEET_1 = ([0.45, -0.09, 0.10], 0.20, 0.18)  # corner (base frame, m), width, height: within the 4-DOF reach
-SHEET_2 = ([0.74, -0.09, 0.10], 0.18, 0.18)  # farther: only the 5-DOF arm reaches it
+SHEET_1, SHEET_2 = PAPER_SHEETS["sheet 1"], PAPER_SHEETS["sheet 2"]
+LIFT_AFTER_TEACHING = 0.03  # m above the sheet, where the person lets go of the pen
 NEW_JOINT = ("extra", "joint_elbow_m", "fore_link", "output")  # label, module, parent, connector
 
 
@@ -136,12 +137,12 @@ def _teach(rt: Runtime, rig: VirtualRig, teach: TeachPlugin, corners) -> Sheet:
     only the measured joints, so the sheet is where the hand really brought the pen."""
     teach.begin(rt)
     teach.clear()
-    rest = teach.tip(rt)
     for corner in corners:
         guide(rt, rig.hand, teach, corner)
         teach.record(rt)
     sheet = teach.sheet()
-    guide(rt, rig.hand, teach, rest)  # and brings the arm back to where it was before letting go
+    # and lifts the pen (held upright all along) off the middle of the sheet before letting go
+    guide(rt, rig.hand, teach, sheet.to_base(np.array([[sheet.width / 2, sheet.height / 2]]), LIFT_AFTER_TEACHING)[0])
     teach.end(rt)
     rt.run(0.3)
     return sheet
@@ -208,7 +209,7 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
                  name="plugwork", store=store)
     rt.start()
     first = rt.reconfigurations[0]
-    progress.phase(f"discovered {rt.robot.dof} DOF in {first.phases_ms['total']:.1f} ms -> {first.folder}")
+    progress.phase(f"discovered {rt.robot.dof} DOF: {_phases(first)} -> {first.folder}")
 
     corner, w, h = SHEET_1
     if quick:
@@ -241,7 +242,7 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
     progress.phase(f"plugging in one more joint module ({module}) between {parent} and the wrist")
     rig.insert(label, module, parent, connector)
     second = _reconfigured(rt, "rediscovery")
-    progress.phase(f"rediscovered {rt.robot.dof} DOF and reshaped in {second.phases_ms['total']:.1f} ms -> {second.folder}")
+    progress.phase(f"rediscovered {rt.robot.dof} DOF and reshaped: {_phases(second)} -> {second.folder}")
     rt.run(0.5)
     progress.phase("teaching sheet 2 by hand (the 5-DOF arm reaches it)")
     sheet2 = _teach(rt, rig, teach, corners2)
@@ -284,31 +285,50 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
     return report
 
 
+def _phases(rec: Reconfiguration) -> str:
+    """A reconfiguration's phases as the table counts them (discovery = bus read + topology)."""
+    ms = rec.phases_ms
+    files = f", {ms['write']:.1f} ms of it writing the model files" if rec.dof_before == 0 and "write" in ms else ""
+    return (f"discovery {ms['read'] + ms['discover']:.2f} ms, model {ms['model']:.2f} ms, reshape {ms['reshape']:.2f} ms "
+            f"({ms['total']:.1f} ms in all{files})")
+
+
 def _rms(values) -> str:
     return "[" + ", ".join(f"{v:.3f}" for v in values) + "]"
 
 
 def _plot(runs: tuple[DrawingRun, ...], sheet: Sheet, path: Path) -> None:
-    """The reference and each run's pen trace on one sheet: the catalog's model and the identified one."""
+    """One sheet's drawings (the catalog's model and the identified one): the reference and
+    each pen trace on the sheet, and each run's x-y error over time (the paper's Fig. 11)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 6.4 * sheet.height / sheet.width + 0.9))
+    fig, (ax, ax_err) = plt.subplots(1, 2, figsize=(12.0, 5.6), gridspec_kw={"width_ratios": [1.0, 1.25]})
     ref = runs[0].reference_xy * 1e3
     ax.plot(ref[:, 0], ref[:, 1], "--", color="0.35", lw=1.2, label="reference")
     for r, color in zip(runs, ("tab:orange", "tab:blue")):
         what = "identified model" if r.identified else "catalog model"
-        ax.plot(r.actual_xy[:, 0] * 1e3, r.actual_xy[:, 1] * 1e3, lw=1.0, color=color,
-                label=f"{what}: max {r.max_xy_error_mm:.2f} mm, RMS {r.rms_xy_error_mm:.2f} mm")
+        label = f"{what}: max {r.max_xy_error_mm:.2f} mm, RMS {r.rms_xy_error_mm:.2f} mm"
+        ax.plot(r.actual_xy[:, 0] * 1e3, r.actual_xy[:, 1] * 1e3, lw=1.0, color=color, label=label)
+        err = np.linalg.norm(r.actual_xy - r.reference_xy, axis=1) * 1e3  # NaN while the pen is up: a gap
+        t = (np.arange(len(err)) - np.flatnonzero(~np.isnan(err))[0]) * 1e-3  # 1 kHz, from the pen's first touch
+        ax_err.plot(t, err, lw=0.9, color=color, label=what)
     ax.set_xlim(0, sheet.width * 1e3)
     ax.set_ylim(0, sheet.height * 1e3)
     ax.set_aspect("equal")
     ax.set_xlabel("x on the sheet [mm]")
     ax.set_ylabel("y on the sheet [mm]")
-    ax.set_title(f"{runs[0].config}: pen trace (x-y error)")
+    ax.set_title(f"{runs[0].config}: reference and pen traces")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=8, ncol=1, frameon=False)
+    ax_err.set_xlabel("time since the pen first touched the sheet [s] (gaps: pen up)")
+    ax_err.set_ylabel("x-y error [mm]")
+    ax_err.set_title("x-y error over time (distance from the reference in the sheet's plane)")
+    ax_err.set_ylim(bottom=0)
+    ax_err.set_xlim(left=0)
+    ax_err.grid(alpha=0.3)
+    ax_err.legend(fontsize=8, frameon=False)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)

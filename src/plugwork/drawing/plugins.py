@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -75,16 +76,31 @@ class DrawPlugin(Plugin):
             self._bind(rt)
 
 
+@dataclass(frozen=True)
+class TaughtPoint:
+    """A recorded point (base frame, m) and the robot that recorded it (model version, DOF)."""
+
+    position: np.ndarray
+    model_version: int
+    dof: int
+
+
 class TeachPlugin(Plugin):
     """Teaching mode: the controller only compensates gravity (with light damping) so that
     a hand can guide the tip; `record` stores where the tip is now, from the forward
     kinematics of the measured joints. It is never told where the hand is going: any three
-    recorded points that are not on one line make a sheet."""
+    recorded points that are not on one line make a sheet. Points are positions in the base
+    frame, so they survive a reconfiguration; each says which robot taught it."""
 
     def __init__(self, control: ControllerPlugin, frame: str = "ee_A") -> None:
         self.control, self.frame = control, frame
-        self.recorded: list[np.ndarray] = []
+        self.points: list[TaughtPoint] = []
         self.active = False
+
+    @property
+    def recorded(self) -> list[np.ndarray]:
+        """The recorded positions, oldest first."""
+        return [p.position for p in self.points]
 
     def begin(self, rt: Runtime) -> None:
         """Teaching mode: gravity compensation only, so that a hand can guide the tip."""
@@ -105,12 +121,18 @@ class TeachPlugin(Plugin):
     def record(self, rt: Runtime) -> np.ndarray:
         """Record where the tip is now (forward kinematics of the measured joints)."""
         p = self.tip(rt)
-        self.recorded.append(p)
+        self.points.append(TaughtPoint(p, rt.version, rt.robot.dof))
         return p
+
+    def undo(self) -> TaughtPoint:
+        """Forget the last recorded point; says so when there is none."""
+        if not self.points:
+            raise PlugworkError("teaching: no recorded point to undo")
+        return self.points.pop()
 
     def clear(self) -> None:
         """Forget the recorded points."""
-        self.recorded = []
+        self.points = []
 
     def sheet(self):
         """The sheet of the last three recorded points (origin, +x, +y); says why not."""
@@ -127,8 +149,7 @@ class TeachPlugin(Plugin):
             self.control.resume(rt)
 
     def reshape(self, rt: Runtime) -> None:
-        """Follow the new robot's tip frame."""
-        self.recorded = []  # points of another robot's tip frame mean nothing now
+        """Follow the new robot's tip frame (the points stay: they are places in the base frame)."""
         self.active = False
         self._bind(rt)
 

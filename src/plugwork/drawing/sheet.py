@@ -9,6 +9,14 @@ import numpy as np
 from ..errors import PlugworkError
 
 
+#: the paper's two sheets (corner in the base frame (m), width, height): the first within the
+#: 4-DOF arm's reach, the second farther, where only the 5-DOF arm reaches
+PAPER_SHEETS: dict[str, tuple[tuple[float, float, float], float, float]] = {
+    "sheet 1": ((0.45, -0.09, 0.10), 0.20, 0.18),
+    "sheet 2": ((0.74, -0.09, 0.10), 0.18, 0.18),
+}
+
+
 @dataclass(frozen=True)
 class Sheet:
     """A plane to draw on, taught by three points: origin, +x and +y."""

@@ -75,22 +75,36 @@ class AxisIk:
 
 
 def check_line(robot: RobotModel, frame: str, start: np.ndarray, goal: np.ndarray, axis: np.ndarray | None,
-               step: float = 0.02, q0: np.ndarray | None = None) -> None:
+               step: float = 0.02, q0: np.ndarray | None = None, start_axis: np.ndarray | None = None) -> None:
     """Follow a straight move of `frame` with inverse kinematics before anything moves (a
     point every `step` metres): the position within 1 mm (and, with `axis`, the frame's Z
-    within 2 degrees of it), within the joint limits. Raises PlugworkError naming the
-    first point out of reach."""
+    within 2 degrees of it, turning from `start_axis` on the way when given, as the move
+    does), within the joint limits. Raises PlugworkError naming the target, and the first
+    point of the way out of reach when that is not the target itself."""
     ik = AxisIk(robot, frame, margin=0.0)
     q = robot.q_home if q0 is None else q0
     samples = int(np.clip(np.ceil(np.linalg.norm(goal - start) / step), 1, 200))
+    mm = lambda p: "(" + ", ".join(f"{1e3 * x:.0f}" for x in p) + ") mm"  # noqa: E731
     for s in np.linspace(0.0, 1.0, samples + 1)[1:]:
         point = start + s * (goal - start)
-        r = ik.solve(q, point, axis, axis_tol=np.radians(2.0))
+        a = axis if axis is None or start_axis is None or s == 1.0 else _slerp(start_axis, axis, s)
+        r = ik.solve(q, point, a, axis_tol=np.radians(2.0))
         if not r.ok:
+            where = "" if s == 1.0 else f": the way there passes {mm(point)}, which is out of reach"
             raise PlugworkError(
-                f"the {robot.dof}-DOF robot cannot move {frame} to {np.round(goal, 4).tolist()} m (base frame): "
-                f"{np.round(point, 4).tolist()} is out of reach (closest {r.position_error * 1e3:.0f} mm away"
+                f"the {robot.dof}-DOF robot cannot move {frame} to {mm(goal)} (base frame)"
+                + (f" with its axis along ({', '.join(f'{x:.2f}' for x in axis)})" if axis is not None else "")
+                + f"{where} (closest {r.position_error * 1e3:.0f} mm away"
                 + (f", tool axis off by {np.degrees(r.axis_error):.0f} deg" if axis is not None else "")
                 + "); nothing was moved"
             )
         q = r.q
+
+
+def _slerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
+    """The unit vector a fraction `s` of the way from `a` to `b` on the great circle."""
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    angle = float(np.arccos(np.clip(a @ b, -1.0, 1.0)))
+    if angle < 1e-9 or angle > np.pi - 1e-6:  # the same, or opposite: no one great circle
+        return b if s >= 0.5 else a
+    return (np.sin((1 - s) * angle) * a + np.sin(s * angle) * b) / np.sin(angle)

@@ -117,26 +117,35 @@ class RobotModel:
             lines.append(f"  slave {slaves:<6} {names[m.index]:<8} {m.description.name:<18} on {where}  serial {m.serial}{mark}")
         return "\n".join(lines)
 
+    #: the files discovery writes, by name
+    FILE_NAMES = ("robot.urdf", "robot.srdf", "robot.mjcf.xml", "network.json")
+
+    def file(self, name: str) -> str:
+        """One of the files discovery writes (the SRDF's collision matrix takes a while to
+        sample; the others do not)."""
+        from .mjcf import write_mjcf
+
+        if name == "robot.urdf":
+            return self.urdf
+        if name == "robot.srdf":
+            return self.srdf
+        if name == "robot.mjcf.xml":
+            return write_mjcf(self.bodies, self.name)
+        if name == "network.json":
+            return json.dumps(self.network_json(), indent=2) + "\n"
+        raise KeyError(f"no file {name!r}; files: {', '.join(self.FILE_NAMES)}")
+
     def files(self, ros2_plugin: str | None = None) -> dict[str, str]:
         """Everything discovery writes, by file name. With `ros2_plugin` (a ros2_control
         hardware plugin) the URDF carries a `<ros2_control>` block naming it, and MoveIt's
         joint_limits.yaml comes along."""
-        from .mjcf import write_mjcf
-
-        if ros2_plugin is None:
-            urdf, extra = self.urdf, {}
-        else:
+        out = {name: self.file(name) for name in self.FILE_NAMES}
+        if ros2_plugin is not None:
             from .ros2 import joint_limits_yaml, ros2_control
 
-            urdf = write_urdf(self.bodies, self.name, ros2_control(self.bodies, self.name, ros2_plugin))
-            extra = {"joint_limits.yaml": joint_limits_yaml(self.bodies)}
-        return {
-            "robot.urdf": urdf,
-            "robot.srdf": self.srdf,
-            "robot.mjcf.xml": write_mjcf(self.bodies, self.name),
-            "network.json": json.dumps(self.network_json(), indent=2) + "\n",
-            **extra,
-        }
+            out["robot.urdf"] = write_urdf(self.bodies, self.name, ros2_control(self.bodies, self.name, ros2_plugin))
+            out["joint_limits.yaml"] = joint_limits_yaml(self.bodies)
+        return out
 
     def network_json(self) -> dict:
         """χ with module identities: what the bus said and what each slave turned out to be;

@@ -20,11 +20,11 @@ from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, Res
 from fastapi.staticfiles import StaticFiles
 
 from .. import __version__
-from .drawings import sheet_json
+from ..drawing import PAPER_SHEETS
 from .host import RobotHost
 from .modes import Refused
 from .designs import read_task, shipped_tasks
-from .schemas import (DesignBuildRequest, DesignOut, DesignRequest, DrawingOut, DrawingProgress, DrawingRequest, GainsRequest, HandRequest, ModeRequest, MountRequest, Ok,
+from .schemas import (DesignBuildRequest, DesignOut, DesignRequest, DrawingOut, DrawingProgress, DrawingRequest, GainsRequest, HandOut, HandRequest, ModeRequest, MountRequest, Ok,
                       PoseRequest, ReferenceRequest, RigModuleRequest, RobotOut, StateOut, TeachOut)
 
 STATIC = Path(__file__).with_name("static")
@@ -114,7 +114,8 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
         names = {"urdf": "robot.urdf", "srdf": "robot.srdf", "mjcf": "robot.mjcf.xml", "network": "network.json"}
         if kind not in names:
             raise HTTPException(404, f"no file {kind!r}; files: {', '.join(names)}")
-        return PlainTextResponse(host.files()[names[kind]], media_type="application/xml" if kind != "network" else "application/json")
+        text = await do(host.file, names[kind])
+        return PlainTextResponse(text, media_type="application/xml" if kind != "network" else "application/json")
 
     @api.get("/state", response_model=StateOut)
     async def state():
@@ -146,11 +147,17 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
 
     @api.get("/teach", response_model=TeachOut)
     async def teach():
-        return {"points": [{"position": p} for p in host.points()], "sheet": sheet_json(host.sheet) if host.sheet else None}
+        return {"points": host.points(), "sheet": host.sheet_out(),
+                "suggested": [{"name": n, "corner": c, "width": w, "height": h} for n, (c, w, h) in PAPER_SHEETS.items()]}
 
     @api.post("/teach/sheet")
     async def sheet() -> dict:
-        return sheet_json(await do(host.make_sheet))
+        await do(host.make_sheet)
+        return host.sheet_out()
+
+    @api.delete("/teach/last")
+    async def undo() -> dict:
+        return await do(host.undo_point)
 
     @api.delete("/teach", response_model=Ok)
     async def clear():
@@ -191,9 +198,13 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
                  "input": d.input.name if d.input else None} for d in host.catalog.by_code.values() if not d.is_base]
         return {"modules": sorted(mods, key=lambda m: m["name"]), "rig": host.rig_layout()}
 
-    @api.post("/rig/hand")  # before /rig/{kind}, which would take it otherwise
-    async def hand(req: HandRequest) -> dict:
+    @api.post("/rig/hand", response_model=HandOut)  # before /rig/{kind}, which would take it otherwise
+    async def hand(req: HandRequest):
         return await do(host.push, req.frame, req.force, req.target)
+
+    @api.delete("/rig/hand", response_model=HandOut)
+    async def let_go(frame: str = "ee_A"):
+        return await do(host.let_go, frame)
 
     @api.post("/rig/{kind}")
     async def rig(kind: str, req: RigModuleRequest) -> dict:

@@ -40,7 +40,7 @@ from ..spatial import swing, transform
 from .designs import DesignDesk
 from .drawings import DrawingJob, job_errors, on_sheet, sheet_json, shrink, svg_strokes
 from .modes import Refused, check_transition
-from .motion import MotionPlugin, cartesian_move_duration, joint_move_duration
+from .motion import MotionPlugin, MoveWatch, cartesian_move_duration, joint_move_duration
 
 log = logging.getLogger("plugwork.service")
 
@@ -101,7 +101,8 @@ class RobotHost:
         self.sheet: Sheet | None = None
         self.drawings: dict[str, DrawingJob] = {}
         self.events: deque = deque(maxlen=2000)
-        self.designs = DesignDesk(catalog, lambda **data: self.submit(lambda rt: self._event("design", **data)))
+        self.sheet_taught: dict | None = None  # the robot that taught the sheet (model version, DOF)
+        self.designs = DesignDesk(catalog, lambda **data: self.submit(lambda rt: self._event("design", _design_message(data), **data)))
         self._seq = 0
         self._commands: queue.SimpleQueue = queue.SimpleQueue()
         self._stop = threading.Event()
@@ -110,8 +111,9 @@ class RobotHost:
         self._version = 0
         self._drawing: DrawingJob | None = None
         self._p99 = 0.0
-        self._files: dict[int, dict[str, str]] = {}
+        self._files: dict[str, str] = {}  # the current version's files made so far ("": the version)
         self._described: tuple[int, dict] | None = None
+        self._watch: MoveWatch | None = None
 
     # life cycle ---------------------------------------------------------------------------------
     def start(self) -> "RobotHost":
@@ -122,7 +124,8 @@ class RobotHost:
         self._version = self.rt.version
         self._bind_tips()
         self._publish()
-        self._event("started", dof=self.rt.robot.dof, model_version=self.rt.version)
+        self._event("started", f"started: the {self.rt.robot.dof}-DOF robot, model version {self.rt.version}, held",
+                    dof=self.rt.robot.dof, model_version=self.rt.version)
         self._thread = threading.Thread(target=self._loop, name="plugwork-loop", daemon=True)
         self._thread.start()
         return self
@@ -171,7 +174,7 @@ class RobotHost:
             except Exception as e:  # a defect: hold the robot, say so, keep the loop alive
                 log.exception("cycle failed")
                 self._enter("fault", f"internal error in the loop: {type(e).__name__}: {e}")
-                self._event("fault", reason=self.reason)
+                self._event("fault", f"fault: {self.reason}", reason=self.reason)
                 time.sleep(rt.period)
                 continue
             self._observe(n, holding)
@@ -193,30 +196,45 @@ class RobotHost:
     def _observe(self, n_before: int, was_holding: bool) -> None:
         rt = self.rt
         if rt.holding and not was_holding:
+            before = self.mode
             self._enter("held", rt.hold_reason)
-            self._event("held", reason=rt.hold_reason)
+            self._event("held", f"mode: {before} → held, by the runtime: {rt.hold_reason}", reason=rt.hold_reason,
+                        **{"from": before, "to": "held"})
         for rec in rt.reconfigurations[n_before:]:
             if rec.ok:
                 self._version = rt.version
                 self._bind_tips()
                 self._enter("held", "")
-                self._event("reconfigured", dof=rec.dof_after, dof_before=rec.dof_before, model_version=rt.version,
+                self._event("reconfigured", f"reconfigured: {rec.dof_before} → {rec.dof_after} DOF, model version "
+                            f"{rt.version}, in {rec.phases_ms['total']:.1f} ms; held (taught points and the sheet are kept)",
+                            dof=rec.dof_after, dof_before=rec.dof_before, model_version=rt.version,
                             phases_ms=rec.phases_ms, folder=str(rec.folder) if rec.folder else None)
             else:
                 self._enter("fault", rec.reason)
-                self._event("fault", reason=rec.reason)
+                self._event("fault", f"fault: {rec.reason}", reason=rec.reason)
         job = self._drawing
         if job is not None and self.mode == "drawing":
             if self.draw.aborted:
                 job.state = "aborted"
                 self._drawing = None
                 self._enter("held", self.draw.aborted)
-                self._event("refused", reason=self.draw.aborted)
+                self._event("refused", f"drawing aborted: {self.draw.aborted}; mode: drawing → held",
+                            reason=self.draw.aborted)
             elif self.draw.done:
                 job.state = "done"
                 self._drawing = None
                 self.mode, self.reason = "running", ""
-                self._event("drawing_done", id=job.id, **job_errors(job))
+                e = job_errors(job)
+                said = ("the pen never touched the sheet" if e["max_xy_error_mm"] is None else
+                        f"x-y error max {e['max_xy_error_mm']:.2f} mm, RMS {e['rms_xy_error_mm']:.2f} mm")
+                self._event("drawing_done", f"drawing done: {said}; mode: drawing → running", id=job.id, **e)
+        watch = self._watch
+        if watch is not None and self.state is not None:
+            tip = self.state.tips.get(watch.frame) if watch.frame else None
+            arrival = watch.report(rt.time, rt.api.q, rt.api.v, tip)
+            if arrival is not None:
+                self._watch = None
+                self._event("arrived", arrival.pop("message"), **arrival)
         if rt.stats.cycles % 250 == 0 and rt.stats.period_s:
             recent = np.fromiter(islice(reversed(rt.stats.period_s), 2000), float)
             self._p99 = float(np.percentile(recent, 99) * 1e6)
@@ -243,9 +261,12 @@ class RobotHost:
             self._drawing.id if self._drawing else None,
         )
 
-    def _event(self, kind: str, **data) -> None:
+    def _event(self, kind: str, message: str, **data) -> None:
+        """An event for the stream: its kind, one sentence for a person (from what to what,
+        and why), and its data for a script."""
         self._seq += 1
-        self.events.append({"type": "event", "event": kind, "seq": self._seq, "time": self.rt.time, **data})
+        self.events.append({"type": "event", "event": kind, "seq": self._seq, "time": self.rt.time,
+                            "message": message, **data})
 
     def events_since(self, seq: int) -> list[dict]:
         """Events after sequence number `seq` (for the stream)."""
@@ -261,6 +282,9 @@ class RobotHost:
                 self._drawing = None
         if self.mode == "teaching" and mode != "teaching":
             self.teach.active = False
+        if self._watch is not None and mode != self.mode:
+            self._watch = None
+            self._event("arrived", f"move ended early: the robot went from {self.mode} to {mode}", arrived=False)
         self.motion.clear()
         if mode in ("held", "fault"):
             self.control.free(ControllerPlugin.HOLD_DAMPING)
@@ -277,8 +301,9 @@ class RobotHost:
             if rt.holding:
                 raise Refused(f"the robot is held by the runtime: {rt.hold_reason}")
             if mode != self.mode:
+                before = self.mode
                 self._enter(mode, "")
-                self._event("mode", mode=mode)
+                self._event("mode", f"mode: {before} → {mode}", mode=mode, **{"from": before, "to": mode})
             return {"mode": self.mode}
         return self.call(fn)
 
@@ -300,7 +325,9 @@ class RobotHost:
 
         def fn(rt):
             self.motion.set_gains(rt, k, damping_ratio)
-            self._event("gains", stiffness=k.tolist(), damping_ratio=damping_ratio)
+            self._event("gains", f"gains: stiffness {', '.join(f'{x:g}' for x in k)} (N/m, N m/rad), "
+                        f"damping ratio {damping_ratio:g}, ramped over 0.3 s", stiffness=k.tolist(),
+                        damping_ratio=damping_ratio)
             return {"stiffness": k.tolist(), "damping_ratio": damping_ratio}
         return self.call(fn)
 
@@ -328,6 +355,7 @@ class RobotHost:
                 raise Refused(f"duration: {duration:g} s is too short within the joint limits; at least {shortest:.2f} s", 422)
             T = duration or shortest
             self.motion.move_joints(rt, target, T)
+            self._watch = MoveWatch("joint", rt.time + T, target.copy())
             return {"duration_s": T, "q": target.tolist()}
         return self.call(fn)
 
@@ -352,7 +380,8 @@ class RobotHost:
             goal[:3, :3] = swing(ref[:3, 2], a / np.linalg.norm(a)) @ ref[:3, :3]
         oriented = rpy is not None or axis is not None
         try:
-            check_line(robot, frame, ref[:3, 3], goal[:3, 3], goal[:3, 2] if oriented else None, q0=state.q)
+            check_line(robot, frame, ref[:3, 3], goal[:3, 3], goal[:3, 2] if oriented else None, q0=state.q,
+                       start_axis=ref[:3, 2])
         except PlugworkError as e:
             raise Refused(str(e), 422) from None
         angle = float(np.linalg.norm(pin.log3(goal[:3, :3] @ ref[:3, :3].T)))
@@ -365,8 +394,11 @@ class RobotHost:
             self._require("running")
             if rt.version != version:
                 raise Refused("the robot changed while the request was on its way; ask again")
-            self.motion.move_frame(rt, frame, goal, duration or shortest)
-            return {"duration_s": duration or shortest}
+            T = duration or shortest
+            self.motion.move_frame(rt, frame, goal, T)
+            self._watch = MoveWatch("cartesian", rt.time + T, goal[:3, 3].copy(), frame,
+                                    goal[:3, 2].copy() if oriented else None)
+            return {"duration_s": T}
         return self.call(fn)
 
     # teaching ---------------------------------------------------------------------------------------
@@ -375,13 +407,27 @@ class RobotHost:
         def fn(rt):
             self._require("teaching")
             p = self.teach.record(rt)
-            self._event("recorded", position=p.tolist(), count=len(self.teach.recorded))
+            n = len(self.teach.points)
+            self._event("recorded", f"point {n} recorded at {_mm(p)} (base frame)", position=p.tolist(), count=n)
             return {"position": p.tolist()}
         return self.call(fn)
 
-    def points(self) -> list[list[float]]:
-        """The recorded teaching points."""
-        return [p.tolist() for p in list(self.teach.recorded)]
+    def points(self) -> list[dict]:
+        """The recorded teaching points, each with the robot that taught it."""
+        return [{"position": p.position.tolist(), "model_version": p.model_version, "dof": p.dof}
+                for p in list(self.teach.points)]
+
+    def undo_point(self) -> dict:
+        """Forget the last recorded point."""
+        def fn(rt):
+            try:
+                p = self.teach.undo()
+            except PlugworkError as e:
+                raise Refused(str(e), 409) from None
+            n = len(self.teach.points)
+            self._event("recorded", f"point {n + 1} at {_mm(p.position)} undone; {n} left", count=n)
+            return {"position": p.position.tolist()}
+        return self.call(fn)
 
     def make_sheet(self) -> Sheet:
         """Make the sheet of the three recorded points."""
@@ -391,13 +437,26 @@ class RobotHost:
             except PlugworkError as e:
                 raise Refused(str(e), 422) from None
             self.sheet = sheet
-            self._event("sheet", **sheet_json(sheet))
+            last = self.teach.points[-1]
+            self.sheet_taught = {"model_version": last.model_version, "dof": last.dof}
+            tilt = float(np.degrees(np.arccos(np.clip(sheet.z[2], -1.0, 1.0))))
+            self._event("sheet", f"sheet made: {1e3 * sheet.width:.0f} × {1e3 * sheet.height:.0f} mm at "
+                        f"{_mm(sheet.origin)}, tilted {tilt:.1f}° from the table, taught with the {last.dof}-DOF "
+                        "robot; the previous drawing's verdict no longer holds", **self.sheet_out())
             return sheet
         return self.call(fn)
 
+    def sheet_out(self) -> dict | None:
+        """The taught sheet as plain data, with the robot that taught it."""
+        return None if self.sheet is None else {**sheet_json(self.sheet), "taught_with": self.sheet_taught}
+
     def clear_points(self) -> None:
         """Forget the recorded points."""
-        self.call(lambda rt: self.teach.clear())
+        def fn(rt):
+            n = len(self.teach.points)
+            self.teach.clear()
+            self._event("recorded", f"{n} recorded point(s) cleared", count=0)
+        self.call(fn)
 
     # drawing ------------------------------------------------------------------------------------------
     def plan(self, shape: str | None, svg: str | None, size_mm: float | None) -> DrawingJob:
@@ -461,7 +520,8 @@ class RobotHost:
             self.drawings[job.id] = fresh
             self._drawing = fresh
             self.mode, self.reason = "drawing", ""
-            self._event("drawing", id=job.id, duration_s=fresh.timeline.duration)
+            self._event("drawing", f"mode: running → drawing ({fresh.timeline.duration:.1f} s of drawing)", id=job.id,
+                        duration_s=fresh.timeline.duration, **{"from": "running", "to": "drawing"})
             return fresh
         return self.call(fn)
 
@@ -490,7 +550,8 @@ class RobotHost:
 
         def fn(rt):
             rt.set_mount(serial, float(np.radians(omega_deg)))
-            self._event("mount", serial=serial, omega_deg=omega_deg)
+            self._event("mount", f"mount: Ω of serial {serial} set to {omega_deg:g}°; the robot is held and remodelled",
+                        serial=serial, omega_deg=omega_deg)
             return {"serial": serial, "omega_deg": omega_deg}
         return self.call(fn)
 
@@ -506,7 +567,11 @@ class RobotHost:
 
         def fn(rt):
             apply()
-            self._event("rig", change=kind, label=label, module=module, parent=parent, connector=connector)
+            what = {"plug": f"{module} plugged on {parent}.{connector} as '{label}'",
+                    "insert": f"{module} inserted on {parent}.{connector} as '{label}', before what hung there",
+                    "unplug": f"'{label}' and everything below it unplugged"}[kind]
+            self._event("rig", f"rig: {what}; the bus watcher will see it", change=kind, label=label, module=module,
+                        parent=parent, connector=connector)
             return {"ok": True}
         return self.call(fn)
 
@@ -522,12 +587,15 @@ class RobotHost:
         def fn(rt):
             rt.mounts = {**rt.mounts, **mounts}
             apply()
-            self._event("rig", change="design", label=assembly.name, design=job_id, rank=rank)
+            self._event("rig", f"rig: rebuilt as design proposal {rank} ({len(assembly.modules)} modules); the bus "
+                        "watcher will see it", change="design", label=assembly.name, design=job_id, rank=rank)
             return {"ok": True, "assembly": assembly.name, "modules": len(assembly.modules)}
         return self.call(fn)
 
     def push(self, frame: str, force=None, target=None) -> dict:
-        """A hand on the tip: a constant force, or a hand that guides it to a target."""
+        """A hand on the tip: a constant force, or a hand that guides it to a target (a hand
+        already there takes the new target, as a drag does; the target stays above the table).
+        Answers the target the hand goes to."""
         if self.rig is None:
             raise Refused("there is no simulated rig: this robot is on a real bus", 404)
         if (force is None) == (target is None):
@@ -540,19 +608,32 @@ class RobotHost:
 
         def fn(rt):
             if target is not None:
-                self.rig.hand(np.asarray(target, float), site=frame)
-            else:
-                self.rig.push(frame, None if not f.any() else f)
-            return {"ok": True}
+                goal = self.rig.hand(np.asarray(target, float), site=frame)
+                return {"ok": True, "target": goal.tolist()}
+            self.rig.push(frame, None if not f.any() else f)
+            return {"ok": True, "target": None}
+        return self.call(fn)
+
+    def let_go(self, frame: str) -> dict:
+        """The hand lets go of the tip (the robot stays where it was: gravity compensation)."""
+        if self.rig is None:
+            raise Refused("there is no simulated rig: this robot is on a real bus", 404)
+
+        def fn(rt):
+            self.rig.hand(None, site=frame)
+            return {"ok": True, "target": None}
         return self.call(fn)
 
     # what the API reads ---------------------------------------------------------------------------------
-    def files(self) -> dict[str, str]:
-        """The current model version's files, by name."""
+    def file(self, name: str) -> str:
+        """One of the current model version's files, made when first asked for (the 3D view
+        needs the URDF at once; the SRDF's collision matrix takes a while)."""
         robot, version = self.rt.robot, self.rt.version
-        if version not in self._files:
-            self._files = {version: robot.files()}
-        return self._files[version]
+        if self._files.get("") != str(version):
+            self._files = {"": str(version)}
+        if name not in self._files:
+            self._files[name] = robot.file(name)
+        return self._files[name]
 
     def describe(self) -> dict:
         """The current robot for the API (computed once per model version)."""
@@ -603,3 +684,13 @@ class RobotHost:
         modules = [{"label": m.name, "module": m.module, "parent": m.parent, "connector": m.connector,
                     "serial": asm.serial_of(i)} for i, m in enumerate(asm.modules)]
         return {"modules": modules, "free_connectors": free}
+
+
+def _mm(p) -> str:
+    return "(" + ", ".join(f"{1e3 * x:.1f}" for x in p) + ") mm"
+
+
+def _design_message(data: dict) -> str:
+    if data.get("done"):
+        return f"design search done: {data['evaluated']} assemblies evaluated"
+    return f"design search: {data['evaluated']} of at most {data['budget']} evaluated"

@@ -160,3 +160,47 @@ class MotionPlugin(Plugin):
             ctl.track(task.frame, oMf.translation, vel.linear, acc.linear, oMf.rotation, vel.angular, acc.angular)
         if tau >= 1.0:
             self.joint = None
+
+
+#: a move has arrived when every joint is slower than this (rad/s) after its profile's end
+SETTLED_SPEED = 0.01
+#: ... or this long after it (s): then it reports where it stopped
+SETTLE_TIMEOUT = 2.0
+#: closer than this to the target (m, rad) is "arrived"; farther is "stopped short"
+ARRIVED_POSITION, ARRIVED_JOINT = 0.002, 0.01
+
+
+@dataclass
+class MoveWatch:
+    """A move the application asked for, watched until the robot rests after its profile:
+    then one sentence says how close it came (what a person asks: did it get there?)."""
+
+    kind: str  # "joint" or "cartesian"
+    end: float  # when the profile ends (loop time, s)
+    target: np.ndarray  # q (joint), or the frame's position (cartesian)
+    frame: str | None = None
+    axis: np.ndarray | None = None  # the frame's Z at the target, if the move turned it
+
+    def report(self, t: float, q: np.ndarray, v: np.ndarray, tip: tuple[np.ndarray, np.ndarray] | None) -> dict | None:
+        """None while the move is under way; then the arrival event's fields."""
+        if t < self.end or (np.abs(v).max(initial=0.0) > SETTLED_SPEED and t < self.end + SETTLE_TIMEOUT):
+            return None
+        if self.kind == "joint":
+            off = float(np.abs(q - self.target).max())
+            ok = off <= ARRIVED_JOINT
+            what = f"{1e3 * off:.1f} mrad from the target on the worst joint"
+            return {"arrived": ok, "error_mrad": 1e3 * off,
+                    "message": f"{'arrived' if ok else 'stopped short'}: {what}" + ("" if ok else _WHY)}
+        p, R = tip
+        off = float(np.linalg.norm(p - self.target))
+        ok = off <= ARRIVED_POSITION
+        what = f"{1e3 * off:.1f} mm from the target"
+        fields = {"arrived": ok, "error_mm": 1e3 * off}
+        if self.axis is not None:
+            deg = float(np.degrees(np.arccos(np.clip(R[:, 2] @ self.axis, -1.0, 1.0))))
+            what += f", axis {deg:.1f}° off"
+            fields["axis_error_deg"] = deg
+        return {**fields, "message": f"{'arrived' if ok else 'stopped short'}: {what}" + ("" if ok else _WHY)}
+
+
+_WHY = " (the joints' friction holds against the controller's stiffness; a stiffer gain brings it closer)"

@@ -83,7 +83,16 @@ class HandRequest(Request):
     frame: str = Field("ee_A", max_length=64)
     force: Vec3 | None = Field(None, description="N, base frame: a constant push; (0, 0, 0) lets go")
     target: Vec3 | None = Field(None, description="instead of force: the hand guides the tip to this point (m, base "
-                                                  "frame) as a person would, at most 60 N")
+                                                  "frame) as a person would: a spring-damper of at most 60 N, evaluated "
+                                                  "every cycle, holding the tool upright; sent again while held, it "
+                                                  "moves the hand (a drag). Kept 10 mm above the table (z = 0)")
+
+
+class HandOut(BaseModel):
+    """The hand's answer: where it takes the tip (the target kept above the table), or None."""
+
+    ok: bool = True
+    target: list[float] | None
 
 
 class DesignRequest(Request):
@@ -274,16 +283,28 @@ class StateOut(BaseModel):
 
 
 class TeachPoint(BaseModel):
-    """A recorded teaching point."""
+    """A recorded teaching point and the robot that taught it."""
 
-    position: list[float]
+    position: list[float] = Field(description="m, base frame")
+    model_version: int
+    dof: int
+
+
+class SuggestedSheet(BaseModel):
+    """A horizontal sheet of the paper's experiment: a place to teach."""
+
+    name: str
+    corner: Vec3 = Field(description="m, base frame")
+    width: float
+    height: float
 
 
 class TeachOut(BaseModel):
-    """The recorded points and the sheet they make, if any."""
+    """The recorded points and the sheet they make, if any (with the robot that taught it)."""
 
     points: list[TeachPoint]
     sheet: dict | None = None
+    suggested: list[SuggestedSheet] = Field(description="the paper's sheets, where its experiment draws")
 
 
 class DrawingOut(BaseModel):

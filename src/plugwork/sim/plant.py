@@ -70,7 +70,7 @@ class Plant:
         self.effort = np.array([j.effort for j in robot.joints])
         self.rng = np.random.default_rng(config.seed)
         self._applied = np.zeros(len(names))
-        self._push: tuple[int, np.ndarray] | None = None
+        self._push: tuple[int, np.ndarray, np.ndarray | None] | None = None
         self.saturated_steps = 0  # steps whose commanded torque the motors could not give
         self._damping = self.model.dof_damping[self.vadr].copy()
         self._braked = np.zeros(len(names), dtype=bool)
@@ -148,18 +148,24 @@ class Plant:
         mujoco.mj_step(self.model, self.data)
         return self.state()
 
-    def push(self, site: str, force: np.ndarray | None) -> None:
-        """A constant external force (world axes, N) at a site, e.g. a hand on the TCP; None releases."""
+    def push(self, site: str, force: np.ndarray | None, torque: np.ndarray | None = None) -> None:
+        """A constant external force (world axes, N) and moment (N m) at a site, e.g. a hand on
+        the TCP; a force of None releases."""
         self.data.xfrc_applied[:] = 0
-        self._push = None if force is None else (self.model.site(site).id, np.asarray(force, dtype=float))
+        self._push = None if force is None else (
+            self.model.site(site).id, np.asarray(force, dtype=float), None if torque is None else np.asarray(torque, float))
 
     def _apply_push(self) -> None:
-        sid, force = self._push
+        sid, force, torque = self._push
         body = self.model.site_bodyid[sid]
         # xfrc_applied acts at the body's CoM: add the moment of the force about it
         arm = self.data.site_xpos[sid] - self.data.xipos[body]
         self.data.xfrc_applied[body, :3] = force
-        self.data.xfrc_applied[body, 3:] = np.cross(arm, force)
+        self.data.xfrc_applied[body, 3:] = np.cross(arm, force) + (0.0 if torque is None else torque)
+
+    def site_axis(self, site_id: int) -> np.ndarray:
+        """A site's Z axis in world axes (a tool's axis)."""
+        return self.data.site_xmat[site_id].reshape(3, 3)[:, 2]
 
     def site_position(self, site_id: int) -> np.ndarray:
         """A site's world position (a tip, a TCP)."""

@@ -21,9 +21,15 @@ from .drives import Drives
 from .plant import JointState, Plant, PlantConfig
 
 
-#: a teaching hand: moves its grip at HAND_SPEED towards the point, holding the tool
-#: through a stiff spring-damper, and pushes no harder than HAND_FORCE
-HAND_SPEED, HAND_STIFFNESS, HAND_DAMPING, HAND_FORCE = 0.3, 3000.0, 120.0, 60.0
+#: a teaching hand: moves its grip at HAND_SPEED towards the point, holding the tool through
+#: a stiff spring-damper, and pushes no harder than HAND_FORCE; it also holds the tool's axis,
+#: turning it from where it was when grasped towards straight down at HAND_TURN_SPEED (a
+#: person teaching a pen holds it upright), with a moment of at most HAND_TORQUE
+HAND_SPEED, HAND_STIFFNESS, HAND_DAMPING, HAND_FORCE = 0.25, 3000.0, 120.0, 60.0
+HAND_TURN_SPEED, HAND_ANGULAR_STIFFNESS, HAND_ANGULAR_DAMPING, HAND_TORQUE = 0.3, 30.0, 1.5, 4.0
+DOWN = np.array([0.0, 0.0, -1.0])
+#: the table the robot stands on (world z = 0): a hand keeps the tool this far above it (m)
+TABLE_CLEARANCE = 0.01
 
 
 @dataclass
@@ -33,6 +39,15 @@ class _Hand:
     target: np.ndarray
     grip: np.ndarray  # where the hand holds the tool now
     last: np.ndarray  # the tool's position one step ago
+    axis: np.ndarray  # the tool axis the hand holds
+    last_axis: np.ndarray  # the tool axis one step ago
+
+
+def above_table(target: np.ndarray) -> np.ndarray:
+    """Where a hand can take the tool: never through the table."""
+    t = np.array(target, float)
+    t[2] = max(t[2], TABLE_CLEARANCE)
+    return t
 
 
 class VirtualRig:
@@ -101,15 +116,23 @@ class VirtualRig:
         self.plant.step(tau)
 
     # a person's hand on the tool (teaching) ---------------------------------------------------
-    def hand(self, target: np.ndarray | None, site: str = "ee_A") -> None:
-        """Guide `site` to `target` (base frame) like a hand would, or let go (None)."""
+    def hand(self, target: np.ndarray | None, site: str = "ee_A") -> np.ndarray | None:
+        """Guide `site` to `target` (base frame) like a hand would, or let go (None). A hand
+        already on the site takes the new target without letting go (a drag); the target is
+        kept above the table. Returns the target the hand goes to."""
         if target is None:
             self._hand = None
             self.plant.push(site, None)
-            return
+            return None
+        goal = above_table(target)
+        if self._hand is not None and self._hand.site == site:
+            self._hand.target = goal
+            return goal
         sid = self.plant.model.site(site).id
         p = self.plant.site_position(sid).copy()
-        self._hand = _Hand(site, sid, np.asarray(target, float), p, p)
+        z = self.plant.site_axis(sid).copy()
+        self._hand = _Hand(site, sid, goal, p, p, z, z)
+        return goal
 
     def push(self, site: str, force: np.ndarray | None) -> None:
         """A hand pushing `site` with a constant force (base axes, N); None lets go."""
@@ -119,6 +142,7 @@ class VirtualRig:
     def _apply_hand(self) -> None:
         h = self._hand
         p = self.plant.site_position(h.sid).copy()
+        z = self.plant.site_axis(h.sid).copy()
         dt = self.plant.dt
         v = (p - h.last) / dt
         step = h.target - h.grip
@@ -127,11 +151,12 @@ class VirtualRig:
             step *= HAND_SPEED * dt / dist
         h.grip = h.grip + step
         h.last = p
-        force = HAND_STIFFNESS * (h.grip - p) - HAND_DAMPING * v
-        norm = float(np.linalg.norm(force))
-        if norm > HAND_FORCE:
-            force *= HAND_FORCE / norm
-        self.plant.push(h.site, force)
+        h.axis = _turned(h.axis, DOWN, HAND_TURN_SPEED * dt)
+        force = _bounded(HAND_STIFFNESS * (h.grip - p) - HAND_DAMPING * v, HAND_FORCE)
+        w = np.cross(z, (z - h.last_axis) / dt)  # the axis's turning rate (about axes across it)
+        h.last_axis = z
+        torque = _bounded(HAND_ANGULAR_STIFFNESS * np.cross(z, h.axis) - HAND_ANGULAR_DAMPING * w, HAND_TORQUE)
+        self.plant.push(h.site, force, torque)
 
     # what a person with a torque wrench does -------------------------------------------------
     def prepare(self, kind: str, label: str, module: str | None = None, parent: str | None = None,
@@ -166,3 +191,20 @@ class VirtualRig:
     def unplug(self, label: str) -> None:
         """Take a module and everything below it off."""
         self.prepare("unplug", label)()
+
+
+def _bounded(x: np.ndarray, limit: float) -> np.ndarray:
+    norm = float(np.linalg.norm(x))
+    return x * (limit / norm) if norm > limit else x
+
+
+def _turned(a: np.ndarray, b: np.ndarray, angle: float) -> np.ndarray:
+    """Unit vector `a` turned towards `b` by at most `angle` (rad)."""
+    between = float(np.arccos(np.clip(a @ b, -1.0, 1.0)))
+    if between <= angle:
+        return b.copy()
+    axis = np.cross(a, b)
+    n = float(np.linalg.norm(axis))
+    axis = axis / n if n > 1e-12 else np.cross(a, [1.0, 0.0, 0.0]) / np.linalg.norm(np.cross(a, [1.0, 0.0, 0.0]))
+    # Rodrigues: a turned about `axis` by `angle` (a ⟂ axis)
+    return a * np.cos(angle) + np.cross(axis, a) * np.sin(angle)

@@ -1,16 +1,21 @@
-// plugwork web app: topology, 3D robot, controls, teaching, drawing, build panel, events.
+// plugwork web app: topology, 3D robot, controls, teaching by hand, drawing, build panel, events.
 // Talks only to the service's /api/v1 (token from the page's URL) and its WebSocket stream.
 import * as THREE from 'three';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
-import { TransformControls } from 'three/examples/jsm/controls/TransformControls.js';
 import URDFLoader from 'urdf-loader';
 
 const token = new URLSearchParams(location.search).get('token');
 const $ = (id) => document.getElementById(id);
+const esc = (s) => String(s).replace(/[&<>"']/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;', "'": '&#39;' }[c]));
+const mm = (p) => `(${p.map((x) => (1000 * x).toFixed(1)).join(', ')}) mm`;
 const COLOURS = { base: '#6c757d', joint: '#2a5db0', link: '#e0a100', hub: '#1f9a8a', end_effector: '#b02a6a' };
-const HAND_STIFFNESS = 800, HAND_FORCE = 60;  // N/m and N: the simulated hand behind the drag handle
+const TABLE_CLEARANCE = 0.01;  // m: the hand keeps the pen this far above the table (the server clamps too)
+const HAND_PERIOD_MS = 50;  // the handle's position goes to the server at most this often while dragging
 
-const app = { robot: null, state: null, sheet: null, drawing: null, trace: [], jointsSet: false, dragging: false, rig: null };
+const app = {
+  robot: null, state: null, teach: null, sheet: null, drawing: null, verdict: null, trace: [], dragging: false, rig: null,
+  jointsEdited: false, history: { ran: false, drawings: [], reconfigured: [], sheets: [] }, drags: [],
+};
 window.plugwork = app;  // for the browser tests and the curious
 export { app, api, act, log, scene };
 
@@ -37,8 +42,92 @@ function log(text, kind = '') {
   while ($('log').children.length > 200) $('log').lastChild.remove();
 }
 
-async function act(what, fn) {
-  try { const r = await fn(); return r; } catch (e) { log(`${what} refused: ${e.message}`, 'bad'); return null; }
+// A message next to a control: why it was refused, or how a move it started ended.
+const whyOf = (id) => document.querySelector(`.why[data-for="${id}"]`);
+function say(control, text, kind = 'bad') {
+  if (!control) return;
+  let why = whyOf(control.id);
+  if (!why) {
+    why = document.createElement('div');
+    why.className = 'why';
+    why.dataset.for = control.id;
+    (control.closest('.row, .group') || control).insertAdjacentElement('afterend', why);
+  }
+  why.textContent = text;
+  delete why.dataset.rule;
+  why.className = 'why ' + kind;
+  why.hidden = !text;
+}
+
+// Run a request for a control; a refusal is said at the control (and in the log).
+async function act(what, fn, control = null) {
+  try {
+    const r = await fn();
+    say(control, '');
+    return r;
+  } catch (e) {
+    say(control, `${what} refused: ${e.message}`);
+    log(`${what} refused: ${e.message}`, 'bad');
+    return null;
+  }
+}
+
+// ---------------------------------------------------------------- what each control needs
+// A control the robot's state does not allow is greyed out; its tooltip says why and what to
+// do first, and a click on it says the same next to it (no request is sent).
+const teachFrame = () => (app.robot && app.robot.chains.length ? app.robot.chains[0].tip : 'ee_A');
+const nPoints = () => (app.teach ? app.teach.points.length : 0);
+function needsRunning() {
+  const m = app.state && app.state.mode;
+  if (m === 'running') return '';
+  if (m === 'teaching') return 'the robot is teaching (a hand moves it): press Run first';
+  if (m === 'drawing') return 'a drawing is under way: wait for it to end, or press Run to stop it';
+  if (m === 'fault') return 'the robot is in fault: press Hold, then Run';
+  if (m === 'offline') return 'the server is gone: wait until the page is live again';
+  return `the robot is ${m || 'not connected'}: press Run first`;
+}
+const RULES = {
+  'btn-hold': () => (app.state ? '' : 'not connected to the robot'),
+  'btn-run': () => (!app.state ? 'not connected to the robot' : app.state.mode === 'fault' ? 'the robot is in fault: press Hold first' : ''),
+  'btn-teach': () => {
+    const m = app.state && app.state.mode;
+    if (m === 'drawing') return 'a drawing is under way: wait for it to end, or press Run to stop it';
+    if (m === 'fault') return 'the robot is in fault: press Hold first';
+    return app.state ? '' : 'not connected to the robot';
+  },
+  'btn-home': needsRunning, 'btn-pose': needsRunning, 'btn-go': needsRunning,
+  'btn-record': () => (app.state && app.state.mode === 'teaching' ? '' : 'press Teach first, then drag the orange ball to a corner of the sheet'),
+  'btn-undo': () => (nPoints() ? '' : 'no point recorded yet'),
+  'btn-clear': () => (nPoints() ? '' : 'no point recorded yet'),
+  'btn-sheet': () => (nPoints() >= 3 ? '' : `a sheet needs three recorded points (origin, +x, +y): ${nPoints()} recorded`),
+  'btn-preview': () => (app.sheet ? '' : 'teach a sheet first: record three points, then Make sheet'),
+  'btn-draw': () => {
+    if (!app.verdict) return 'preview the drawing first';
+    if (!app.verdict.reachable) return `the robot cannot draw it: ${app.verdict.reason}`;
+    return needsRunning();
+  },
+  'btn-plug': () => (app.rig && app.rig.modules.length ? '' : 'there is no simulated rig: this robot is on a real bus'),
+  'btn-insert': () => (app.rig && app.rig.modules.length ? '' : 'there is no simulated rig: this robot is on a real bus'),
+};
+
+function applyRules() {
+  for (const [id, rule] of Object.entries(RULES)) {
+    const b = $(id), why = rule();
+    const said = whyOf(id);
+    if (said && said.dataset.rule && said.textContent !== why) said.hidden = true;  // what a click on it said no longer holds
+    b.classList.toggle('blocked', !!why);
+    b.setAttribute('aria-disabled', why ? 'true' : 'false');
+    b.title = why;
+  }
+}
+
+function control(id, what, fn) {
+  const b = $(id);
+  b.addEventListener('click', () => {
+    const why = RULES[id] && RULES[id]();
+    if (why) { say(b, why, 'bad'); whyOf(id).dataset.rule = '1'; return; }
+    act(what, fn, b);
+  });
 }
 
 // ---------------------------------------------------------------- 3D view
@@ -57,29 +146,81 @@ scene.add(new THREE.HemisphereLight('#ffffff', '#8090a0', 2.2));
 const sun = new THREE.DirectionalLight('#ffffff', 1.6);
 sun.position.set(2, -2, 4);
 scene.add(sun);
+
+// the table: a grid of 10 cm squares with its scale written along x and y (metres, base frame)
 const grid = new THREE.GridHelper(2.4, 24, '#b8c0cc', '#dde2ea');
 grid.rotation.x = Math.PI / 2;
 scene.add(grid);
-const handle = new THREE.Mesh(new THREE.SphereGeometry(0.022), new THREE.MeshStandardMaterial({ color: '#ff8c1a' }));
+function label(text, colour = '#556070', height = 0.05) {
+  const c = document.createElement('canvas'), g = c.getContext('2d');
+  c.width = 256; c.height = 64;
+  g.font = '600 40px system-ui, sans-serif'; g.fillStyle = colour; g.textAlign = 'center'; g.textBaseline = 'middle';
+  g.fillText(text, 128, 32);
+  const s = new THREE.Sprite(new THREE.SpriteMaterial({ map: new THREE.CanvasTexture(c), depthTest: false, transparent: true }));
+  s.scale.set(height * 4, height, 1);
+  return s;
+}
+for (let k = -4; k <= 10; k += 2) {
+  if (k === 0) continue;
+  const sx = label(`${(k / 10).toFixed(1)} m`); sx.position.set(k / 10, -0.06, 0.002); scene.add(sx);
+  if (Math.abs(k) <= 6) { const sy = label(`y ${(k / 10).toFixed(1)}`); sy.position.set(-0.12, k / 10, 0.002); scene.add(sy); }
+}
+scene.add(new THREE.AxesHelper(0.15));
+
+// the paper's sheets: suggested places to teach (dashed outlines, named)
+const suggested = new THREE.Group();
+scene.add(suggested);
+function drawSuggested(list) {
+  suggested.clear();
+  for (const s of list) {
+    const [x, y, z] = s.corner;
+    const pts = [[x, y], [x + s.width, y], [x + s.width, y + s.height], [x, y + s.height]].map(([a, b]) => new THREE.Vector3(a, b, z));
+    const line = new THREE.LineLoop(new THREE.BufferGeometry().setFromPoints(pts), new THREE.LineDashedMaterial({ color: '#8a6d00', dashSize: 0.012, gapSize: 0.008 }));
+    line.computeLineDistances();
+    suggested.add(line);
+    const t = label(s.name + ' (paper)', '#8a6d00', 0.045);
+    t.position.set(x + s.width / 2, y + s.height + 0.035, z);
+    suggested.add(t);
+  }
+}
+
+// the teaching handle: a ball at the pen (moves in a plane) and an arrow above it (moves up and down)
+const handle = new THREE.Group();
+// drawn over the robot (a hand on the pen is always in reach, even where the pen hides it)
+const handMaterial = () => new THREE.MeshStandardMaterial({ color: '#ff8c1a', depthTest: false, transparent: true, opacity: 0.9 });
+const ball = new THREE.Mesh(new THREE.SphereGeometry(0.022), handMaterial());
+ball.name = 'ball';
+const arrow = new THREE.Mesh(new THREE.ConeGeometry(0.016, 0.04, 16), handMaterial());
+arrow.rotation.x = Math.PI / 2;
+arrow.position.set(0, 0, 0.08);
+arrow.name = 'arrow';
+const stem = new THREE.Mesh(new THREE.CylinderGeometry(0.004, 0.004, 0.06), handMaterial());
+stem.rotation.x = Math.PI / 2;
+stem.position.set(0, 0, 0.045);
+stem.name = 'arrow';
+handle.add(ball, arrow, stem);
+for (const part of handle.children) part.renderOrder = 10;
 scene.add(handle);
-const gizmo = new TransformControls(camera, renderer.domElement);
-gizmo.setSize(0.7);
-gizmo.attach(handle);
-const gizmoHelper = gizmo.getHelper ? gizmo.getHelper() : gizmo;
-scene.add(gizmoHelper);
-gizmo.addEventListener('dragging-changed', (e) => { orbit.enabled = !e.value; setDragging(e.value); });
+const band = new THREE.Line(new THREE.BufferGeometry().setFromPoints([new THREE.Vector3(), new THREE.Vector3()]),
+  new THREE.LineBasicMaterial({ color: '#ff8c1a' }));  // from the pen to the handle while dragging
+scene.add(band);
 const overlay = new THREE.Group();
 scene.add(overlay);
 let robot3d = null;
 
-const VIEWS = { '3d': [[1.9, -1.5, 1.4], [0.45, 0, 0.45]], top: [[0.5, 0.0001, 2.6], [0.5, 0, 0]], front: [[0.5, -2.6, 0.5], [0.5, 0, 0.5]] };
+const VIEWS = { '3d': [[1.9, -1.5, 1.4], [0.45, 0, 0.45]], top: [[0.5, -0.0001, 2.6], [0.5, 0, 0]], front: [[0.5, -2.6, 0.5], [0.5, 0, 0.5]] };
+app.view = '3d';
 function setView(name) {
   const [eye, target] = VIEWS[name];
   camera.position.set(...eye);
   orbit.target.set(...target);
   orbit.update();
-  // in a flat view the handle moves in the drawing plane only (no axis pointing at the eye)
-  gizmo.showX = true; gizmo.showY = name !== 'front'; gizmo.showZ = name !== 'top';
+  app.view = name;
+  for (const v of Object.keys(VIEWS)) $('view-' + v).classList.toggle('on', v === name);
+  arrow.visible = stem.visible = name !== 'top';  // in the top view it would point at the eye: Shift moves up and down
+  $('draghint').textContent = name === 'front' ? 'front view: the ball moves in the vertical plane'
+    : name === 'top' ? 'top view: the ball moves in the table\'s plane; Shift + drag: up and down'
+      : 'the ball moves in the table\'s plane; the arrow (or Shift + drag): up and down';
 }
 app.setView = setView;
 app.screenOf = (p) => {  // pixel position of a base-frame point (page coordinates)
@@ -87,6 +228,7 @@ app.screenOf = (p) => {  // pixel position of a base-frame point (page coordinat
   return [r.left + (v.x + 1) / 2 * r.width, r.top + (1 - v.y) / 2 * r.height];
 };
 app.handle = () => handle.position.toArray();
+app.arrowTip = () => handle.position.clone().add(new THREE.Vector3(0, 0, 0.08)).toArray();
 
 function resize() {
   const w = view.clientWidth, h = view.clientHeight;
@@ -103,36 +245,104 @@ function render() {
 }
 render();
 
+// dragging: a ray from the eye through the mouse, on a plane through the handle
+const ray = new THREE.Raycaster();
+const drag = { kind: null, plane: new THREE.Plane(), offset: new THREE.Vector3(), pointer: null, sent: null, timer: null, inflight: false };
+function rayAt(ev) {
+  const r = renderer.domElement.getBoundingClientRect();
+  ray.setFromCamera(new THREE.Vector2((ev.clientX - r.left) / r.width * 2 - 1, 1 - (ev.clientY - r.top) / r.height * 2), camera);
+  return ray;
+}
+function dragPlane(kind) {
+  const p = handle.position;
+  if (kind === 'vertical') {  // a vertical plane through the handle, facing the eye
+    const n = new THREE.Vector3().subVectors(camera.position, p).setZ(0);
+    if (n.lengthSq() < 1e-9) n.set(0, -1, 0);
+    return drag.plane.setFromNormalAndCoplanarPoint(n.normalize(), p);
+  }
+  const n = app.view === 'front' ? new THREE.Vector3(0, 1, 0) : new THREE.Vector3(0, 0, 1);
+  return drag.plane.setFromNormalAndCoplanarPoint(n, p);
+}
+renderer.domElement.addEventListener('pointerdown', (ev) => {
+  if (!handle.visible || ev.button !== 0) return;
+  const hit = rayAt(ev).intersectObjects(handle.children.filter((c) => c.visible), false)[0];
+  if (!hit) return;
+  drag.kind = hit.object.name === 'arrow' || ev.shiftKey ? 'vertical' : 'plane';
+  drag.y0 = ev.clientY;
+  drag.z0 = handle.position.z;
+  const at = new THREE.Vector3();
+  if (!ray.ray.intersectPlane(dragPlane(drag.kind), at)) { drag.kind = null; return; }
+  drag.offset.subVectors(handle.position, at);
+  drag.pointer = ev.pointerId;
+  renderer.domElement.setPointerCapture(ev.pointerId);
+  orbit.enabled = false;
+  setDragging(true);
+  ev.preventDefault();
+  ev.stopImmediatePropagation();
+}, true);
+renderer.domElement.addEventListener('pointermove', (ev) => {
+  if (!drag.kind || ev.pointerId !== drag.pointer) return;
+  if (drag.kind === 'vertical' && app.view === 'top') {  // looking down, up and down is the mouse's y: 1 mm a pixel
+    handle.position.z = Math.max(drag.z0 + (drag.y0 - ev.clientY) * 0.001, TABLE_CLEARANCE);
+    return;
+  }
+  const at = new THREE.Vector3();
+  if (!rayAt(ev).ray.intersectPlane(drag.plane, at)) return;
+  at.add(drag.offset);
+  const p = handle.position.clone();
+  if (drag.kind === 'vertical') p.z = at.z; else p.copy(at);
+  p.z = Math.max(p.z, TABLE_CLEARANCE);  // never through the table
+  handle.position.copy(p);
+});
+const endDrag = (ev) => {
+  if (!drag.kind || ev.pointerId !== drag.pointer) return;
+  drag.kind = null;
+  orbit.enabled = true;
+  setDragging(false);
+};
+renderer.domElement.addEventListener('pointerup', endDrag);
+renderer.domElement.addEventListener('pointercancel', endDrag);
+
+async function sendHand() {  // the newest handle position, one request at a time
+  if (drag.inflight) return;
+  const p = handle.position.toArray();
+  if (drag.sent && drag.sent.every((x, i) => Math.abs(x - p[i]) < 1e-4)) return;
+  drag.inflight = true;
+  await act('hand', () => api('POST', '/rig/hand', { frame: teachFrame(), target: p }));
+  drag.inflight = false;
+  drag.sent = p;
+}
+
+function setDragging(on) {
+  app.dragging = on;
+  clearInterval(drag.timer);
+  band.visible = on;
+  if (on) {
+    drag.sent = null;
+    app.drags.push({ view: app.view, kind: drag.kind, from: handle.position.toArray(), vmax: 0, zmin: Infinity, limitMargin: Infinity });
+    sendHand();
+    drag.timer = setInterval(sendHand, HAND_PERIOD_MS);
+  } else {
+    // the hand's last target, then it lets go: the arm stays where it is (gravity compensation)
+    const last = handle.position.toArray();
+    app.releasedAt = last;
+    app.released = (async () => {
+      while (drag.inflight) await new Promise((r) => setTimeout(r, 5));
+      await act('hand', () => api('DELETE', `/rig/hand?frame=${encodeURIComponent(teachFrame())}`));
+    })();
+  }
+}
+
 async function loadModel() {
   const urdf = await api('GET', '/robot/urdf');
   const loader = new URDFLoader();
   loader.parseVisual = true;
   loader.parseCollision = false;
   const model = loader.parse(urdf);
-  model.traverse((c) => { if (c.isMesh) { c.castShadow = false; } });
   if (robot3d) scene.remove(robot3d);
   robot3d = model;
   robot3d.name = 'robot';
   scene.add(robot3d);
-}
-
-let handTimer = null;
-function setDragging(on) {
-  app.dragging = on;
-  clearInterval(handTimer);
-  if (on) {
-    handTimer = setInterval(pushHand, 50);
-  } else {
-    app.released = act('hand', () => api('POST', '/rig/hand', { frame: 'ee_A', force: [0, 0, 0] }));
-  }
-}
-
-function pushHand() {
-  const tip = app.state && app.state.tips.ee_A;
-  if (!tip) return;
-  const d = handle.position.clone().sub(new THREE.Vector3(...tip.position)).multiplyScalar(HAND_STIFFNESS);
-  if (d.length() > HAND_FORCE) d.setLength(HAND_FORCE);
-  act('hand', () => api('POST', '/rig/hand', { frame: 'ee_A', force: [d.x, d.y, d.z] }));
 }
 
 function sheetPoint(sheet, u, v, lift = 0) {
@@ -144,6 +354,11 @@ function sheetPoint(sheet, u, v, lift = 0) {
 
 function drawOverlay() {
   overlay.clear();
+  for (const pt of app.teach ? app.teach.points : []) {
+    const m = new THREE.Mesh(new THREE.SphereGeometry(0.007), new THREE.MeshBasicMaterial({ color: '#2a5db0' }));
+    m.position.set(...pt.position);
+    overlay.add(m);
+  }
   const s = app.sheet;
   if (!s) return;
   const corners = [[0, 0], [s.width, 0], [s.width, s.height], [0, s.height]].map(([u, v]) => sheetPoint(s, u, v));
@@ -179,53 +394,87 @@ function layoutTree(nodes, parentOf) {
   return { pos, width: Math.max(leaf, 1), depth: Math.max(...Object.values(pos).map((p) => p[1]), 0) + 1 };
 }
 
-function drawTree(svg, nodes, parentOf, label, colour, edgeLabel) {
+// nodes: {id, lines: [bold, small], colour, tip, edge}
+function drawTree(svg, nodes, parentOf) {
   const { pos, width, depth } = layoutTree(nodes, parentOf);
-  const W = svg.clientWidth || 310, dy = Math.max(24, Math.min(40, 560 / depth)), dx = W / (width + 0.5);
-  svg.setAttribute('viewBox', `0 0 ${W} ${depth * dy + 20}`);
-  svg.style.height = `${depth * dy + 20}px`;
-  const xy = (id) => [(pos[id][0] + 0.75) * dx, pos[id][1] * dy + 14];
+  const W = svg.clientWidth || 310, dy = Math.max(34, Math.min(46, 620 / depth)), dx = W / (width + 0.5);
+  const bw = Math.min(96, dx * 0.95);
+  svg.setAttribute('viewBox', `0 0 ${W} ${depth * dy + 22}`);
+  svg.style.height = `${depth * dy + 22}px`;
+  const xy = (id) => [(pos[id][0] + 0.75) * dx, pos[id][1] * dy + 16];
   let out = '';
   for (const n of nodes) {
     const p = parentOf(n);
     if (p === null || !(p in pos)) continue;
     const [x1, y1] = xy(p), [x2, y2] = xy(n.id);
     out += `<line x1="${x1}" y1="${y1}" x2="${x2}" y2="${y2}" stroke="#9aa3b5"/>`;
-    const el = edgeLabel(n);
-    if (el) out += `<text x="${(x1 + x2) / 2 + 3}" y="${(y1 + y2) / 2}" fill="#556">${el}</text>`;
+    if (n.edge) out += `<text class="edge" x="${(x1 + x2) / 2 + 3}" y="${(y1 + y2) / 2 + 3}" fill="#445">${esc(n.edge)}</text>`;
   }
   for (const n of nodes) {
     const [x, y] = xy(n.id);
-    out += `<g class="node" data-id="${n.id}"><rect x="${x - 31}" y="${y - 8}" width="62" height="16" rx="4" fill="${colour(n)}"/>`
-      + `<text x="${x}" y="${y + 3.5}" fill="#fff" text-anchor="middle">${label(n)}</text></g>`;
+    out += `<g class="node" data-id="${esc(n.id)}"><title>${esc(n.tip)}</title>`
+      + `<rect x="${x - bw / 2}" y="${y - 12}" width="${bw}" height="24" rx="4" fill="${n.colour}"/>`
+      + `<text x="${x}" y="${y - 1.5}" fill="#fff" text-anchor="middle" font-weight="600">${esc(n.lines[0])}</text>`
+      + `<text x="${x}" y="${y + 8.5}" fill="#eef" text-anchor="middle" class="small">${esc(n.lines[1])}</text></g>`;
   }
   svg.innerHTML = out;
 }
 
 function drawTopology() {
   const r = app.robot;
-  const typeOfPos = {}, typeOfModule = {};
-  for (const m of r.modules) { m.positions.forEach((p) => { typeOfPos[p] = m.type; }); typeOfModule[m.label] = m.type; }
-  drawTree($('chi'), r.network.map((s) => ({ ...s, id: s.position })), (s) => (s.parent === 0 ? null : s.parent),
-    (s) => `#${s.position} ·${s.open_ports.join(',')}`, (s) => COLOURS[typeOfPos[s.position]] || '#444',
-    (s) => (s.parent_port === null ? '' : `p${s.parent_port}`));
+  const moduleOfPos = {}, typeOfModule = {};
+  for (const m of r.modules) { m.positions.forEach((p) => { moduleOfPos[p] = m; }); typeOfModule[m.label] = m.type; }
+  const chi = r.network.map((s) => {
+    const m = moduleOfPos[s.position];
+    const ports = s.open_ports.join(', ');
+    return {
+      id: s.position, colour: COLOURS[m && m.type] || '#444',
+      lines: [m ? m.module : s.module, `#${s.position} · s${s.serial}`],
+      edge: s.parent_port === null ? '' : `port ${s.parent_port}`,
+      tip: `slave #${s.position}: module ${m ? `${m.module} (${m.type}), named ${m.label}` : s.module}, serial ${s.serial}, `
+        + `product code 0x${s.product_code.toString(16).padStart(8, '0')}; open ports ${ports}; `
+        + (s.parent === 0 ? 'first on the ring (after the master)' : `on slave #${s.parent}, port ${s.parent_port}`),
+      parent: s.parent === 0 ? null : s.parent,
+    };
+  });
+  drawTree($('chi'), chi, (n) => n.parent);
   const parentBody = {}, edgeOf = {};
   for (const e of r.edges) { parentBody[e.child] = e.parent; edgeOf[e.child] = e; }
-  const bodies = r.bodies.map((b) => ({ ...b, id: b.name }));
-  drawTree($('phi'), bodies, (b) => parentBody[b.name] ?? null,
-    (b) => b.name.replace('_proximal', '·p').replace('_distal', '·d').slice(0, 11),
-    (b) => COLOURS[typeOfModule[b.module]] || '#444', (b) => (edgeOf[b.name] && edgeOf[b.name].kind !== 'fixed' ? '⟳' : ''));
-  $('legend').innerHTML = Object.entries(COLOURS).map(([k, c]) => `<span><i style="background:${c}"></i>${k}</span>`).join('');
+  const phi = r.bodies.map((b) => {
+    const e = edgeOf[b.name];
+    return {
+      id: b.name, colour: COLOURS[typeOfModule[b.module]] || '#444',
+      lines: [b.name.replace('_proximal', ' ·p').replace('_distal', ' ·d'), `${b.mass.toFixed(2)} kg`],
+      edge: e && e.kind !== 'fixed' ? `⟳ ${e.name}` : '',
+      tip: `body ${b.name} of module ${b.module}, ${b.mass.toFixed(3)} kg` + (e ? `; ${e.kind} joint ${e.name} from ${e.parent}` : ''),
+    };
+  });
+  drawTree($('phi'), phi, (b) => parentBody[b.id] ?? null);
+  $('legend').innerHTML = Object.entries(COLOURS).map(([k, c]) => `<span><i style="background:${c}"></i>${k.replace('_', ' ')}</span>`).join('')
+    + '<span class="small">a node: module name, ring position #, serial s; hover for more</span>';
 }
 
 // ---------------------------------------------------------------- panels
 function fillJoints() {
   const r = app.robot;
-  const s = app.state && app.state.q.length === r.joints.length ? app.state : null;  // a state of the model before a change: wait
-  $('joints').innerHTML = r.joints.map((j, i) => `<label>${j.name}<input type="range" min="${j.lower}" max="${j.upper}" step="0.01"
-     value="${s ? s.q[i] : r.home[i]}" data-i="${i}"><span>${(s ? s.q[i] : r.home[i]).toFixed(2)}</span></label>`).join('');
-  for (const input of $('joints').querySelectorAll('input')) input.oninput = () => { input.nextSibling.textContent = (+input.value).toFixed(2); };
-  app.jointsSet = !!s;
+  const s = app.state && app.state.q.length === r.joints.length ? app.state : null;
+  $('joints').innerHTML = r.joints.map((j, i) => `<label>${esc(j.name)}<input type="range" min="${j.lower}" max="${j.upper}" step="0.01"
+     value="${s ? s.q[i] : r.home[i]}" data-i="${i}"><span>${(s ? s.q[i] : r.home[i]).toFixed(3)}</span></label>`).join('');
+  for (const input of $('joints').querySelectorAll('input')) {
+    input.oninput = () => { app.jointsEdited = true; input.nextSibling.textContent = (+input.value).toFixed(3); };
+  }
+  app.jointsEdited = false;
+}
+
+function followJoints(q) {  // the sliders show the arm, unless the person is setting a pose
+  if (app.jointsEdited) return;
+  const inputs = $('joints').querySelectorAll('input');
+  if (inputs.length !== q.length) return;
+  inputs.forEach((input, i) => {
+    if (document.activeElement === input) return;
+    input.value = q[i];
+    input.nextSibling.textContent = q[i].toFixed(3);
+  });
 }
 
 function fillGains(k, z) {
@@ -240,8 +489,8 @@ async function loadRobot() {
   $('summary').textContent = `${app.robot.dof}-DOF robot, model v${app.robot.model_version}, ${app.robot.modules.length} modules (${chains})`;
   drawTopology();
   $('mserial').innerHTML = app.robot.modules.filter((m) => m.parent).map((m) =>
-    `<option value="${m.serial}">${m.label} (${m.module}, serial ${m.serial}, Ω ${m.omega_deg.toFixed(0)}°)</option>`).join('');
-  await loadModel();
+    `<option value="${m.serial}">${esc(m.label)} (${esc(m.module)}, serial ${m.serial}, Ω ${m.omega_deg.toFixed(0)}°)</option>`).join('');
+  $('gframe').innerHTML = app.robot.chains.map((c) => `<option>${esc(c.tip)}</option>`).join('');
   fillJoints();
   await loadBuild();
 }
@@ -250,20 +499,36 @@ async function loadBuild() {
   const cat = await api('GET', '/catalog');
   app.rig = cat.rig;
   $('build').style.display = cat.rig.modules.length ? '' : 'none';
-  $('bmodule').innerHTML = cat.modules.map((m) => `<option value="${m.name}">${m.name} (${m.kind})</option>`).join('');
-  $('bconn').innerHTML = cat.rig.free_connectors.map((c) => `<option value="${c.parent}.${c.connector}">${c.parent}.${c.connector}</option>`).join('')
-    + cat.rig.modules.filter((m) => m.parent).map((m) => `<option value="${m.parent}.${m.connector}">${m.parent}.${m.connector} (before ${m.label})</option>`).join('');
-  $('modules').innerHTML = cat.rig.modules.map((m) => `<li>${m.label} <small>${m.module}${m.parent ? ' on ' + m.parent + '.' + m.connector : ''}</small>`
-    + (m.parent ? `<button data-label="${m.label}">unplug</button>` : '') + '</li>').join('');
-  for (const b of $('modules').querySelectorAll('button')) b.onclick = () => act('unplug', () => api('POST', '/rig/unplug', { label: b.dataset.label }));
+  $('bmodule').innerHTML = cat.modules.map((m) => `<option value="${esc(m.name)}">${esc(m.name)} (${esc(m.kind)})</option>`).join('');
+  $('bconn').innerHTML = cat.rig.free_connectors.map((c) => `<option value="${esc(c.parent)}.${esc(c.connector)}">${esc(c.parent)}.${esc(c.connector)}</option>`).join('')
+    + cat.rig.modules.filter((m) => m.parent).map((m) => `<option value="${esc(m.parent)}.${esc(m.connector)}">${esc(m.parent)}.${esc(m.connector)} (before ${esc(m.label)})</option>`).join('');
+  $('modules').innerHTML = cat.rig.modules.map((m) => `<li>${esc(m.label)} <small>${esc(m.module)}${m.parent ? ' on ' + esc(m.parent) + '.' + esc(m.connector) : ''}</small>`
+    + (m.parent ? `<button id="unplug-${esc(m.label)}" data-label="${esc(m.label)}">unplug</button>` : '') + '</li>').join('');
+  for (const b of $('modules').querySelectorAll('button')) b.onclick = () => act('unplug', () => api('POST', '/rig/unplug', { label: b.dataset.label }), b);
 }
 
 async function loadTeach() {
   const t = await api('GET', '/teach');
-  $('points').innerHTML = t.points.map((p) => `<li>${p.position.map((x) => (1000 * x).toFixed(1)).join(', ')} mm</li>`).join('');
+  app.teach = t;
+  const version = app.robot ? app.robot.model_version : null;
+  $('points').innerHTML = t.points.map((p) => `<li>${mm(p.position)} <small>${p.model_version === version ? '' : `taught with the ${p.dof}-DOF robot (v${p.model_version})`}</small></li>`).join('');
+  const changed = JSON.stringify(t.sheet) !== JSON.stringify(app.sheet);
   app.sheet = t.sheet;
-  $('sheetinfo').textContent = t.sheet ? `sheet ${(1000 * t.sheet.width).toFixed(0)} × ${(1000 * t.sheet.height).toFixed(0)} mm` : 'no sheet yet';
+  drawSuggested(t.suggested);
+  $('sheetinfo').textContent = t.sheet ? `sheet ${(1000 * t.sheet.width).toFixed(0)} × ${(1000 * t.sheet.height).toFixed(0)} mm at ${mm(t.sheet.origin)}`
+    + (t.sheet.taught_with ? `, taught with the ${t.sheet.taught_with.dof}-DOF robot (v${t.sheet.taught_with.model_version})` : '') : 'no sheet yet';
+  if (changed) forgetDrawing('a new sheet: preview the drawing on it');
   drawOverlay();
+  applyRules();
+}
+
+function readout(s) {
+  const tip = s.tips[teachFrame()];
+  if (!tip) return;
+  $('tipxyz').textContent = `x ${(1000 * tip.position[0]).toFixed(1)}  y ${(1000 * tip.position[1]).toFixed(1)}  z ${(1000 * tip.position[2]).toFixed(1)} mm`;
+  const zAxis = tip.rotation.map((row) => row[2]);
+  const tilt = Math.acos(Math.max(-1, Math.min(1, -zAxis[2]))) * 180 / Math.PI;
+  $('tiptilt').textContent = `pen axis ${tilt.toFixed(1)}° from straight down`;
 }
 
 function onState(s) {
@@ -272,31 +537,70 @@ function onState(s) {
   badge.textContent = s.mode;
   badge.className = 'badge ' + s.mode;
   $('reason').textContent = s.reason || (s.controller.mode === 'fallback' ? s.controller.reason : '');
-  if (robot3d && app.robot && s.q.length === app.robot.joints.length) app.robot.joints.forEach((j, i) => robot3d.setJointValue(j.name, s.q[i]));
-  const tip = s.tips.ee_A;
-  handle.visible = gizmo.enabled = s.mode === 'teaching' && !!app.rig && app.rig.modules.length > 0;
-  gizmoHelper.visible = handle.visible;
+  $('reason').title = $('reason').textContent;
+  const fits = app.robot && s.q.length === app.robot.joints.length;
+  if (robot3d && fits) app.robot.joints.forEach((j, i) => robot3d.setJointValue(j.name, s.q[i]));
+  if (fits) followJoints(s.q);
+  const tip = s.tips[teachFrame()];
+  handle.visible = s.mode === 'teaching' && !!app.rig && app.rig.modules.length > 0 && !!tip;
   if (tip && !app.dragging) handle.position.set(...tip.position);
-  if (app.robot && !app.jointsSet) fillJoints();
+  if (tip && app.dragging) {
+    band.geometry.setFromPoints([new THREE.Vector3(...tip.position), handle.position.clone()]);
+    const d = app.drags[app.drags.length - 1];
+    d.vmax = Math.max(d.vmax, ...s.v.map(Math.abs));
+    if (tip.position[2] < d.zmin) { d.zmin = tip.position[2]; d.zminAt = { t: s.time, tip: tip.position, handle: handle.position.toArray(), q: s.q }; }
+    if (fits) d.limitMargin = Math.min(d.limitMargin, ...app.robot.joints.map((j, i) => Math.min(s.q[i] - j.lower, j.upper - s.q[i])));
+  }
+  readout(s);
   if (!$('gains').children.length) fillGains(s.controller.stiffness, s.controller.damping_ratio);
   if (s.mode === 'drawing' && tip) {
     const p = new THREE.Vector3(...tip.position);
     if (!app.trace.length || app.trace[app.trace.length - 1].distanceTo(p) > 0.0005) { app.trace.push(p); drawOverlay(); }
   }
+  if (s.mode === 'running') app.history.ran = true;
+  applyRules();
+  guideSteps();
 }
 
 async function onEvent(e) {
   if (e.event === 'design') { if (app.onDesign) app.onDesign(e); if (!e.done) return; }
-  const extra = e.reason ? `: ${e.reason}` : e.dof !== undefined ? `: ${e.dof_before ?? ''}${e.dof_before !== undefined ? ' -> ' : ''}${e.dof} DOF` : '';
-  log(`t=${e.time.toFixed(2)} s ${e.event}${extra}`, e.event === 'fault' || e.event === 'refused' ? 'bad' : '');
-  if (e.event === 'reconfigured') { app.jointsSet = false; app.drawing = null; app.sheet = null; await loadRobot(); await loadTeach(); }
+  log(`t = ${e.time.toFixed(3)} s  ${e.message}`, ['fault', 'refused', 'held'].includes(e.event) || e.arrived === false ? 'bad' : '');
+  if (e.event === 'reconfigured') {  // what a person reads first; the 3D model last
+    app.history.reconfigured.push(e);
+    await loadRobot();
+    await loadTeach();
+    await reevaluate('the robot changed');
+    await loadModel();
+  }
   if (e.event === 'rig') await loadBuild();
   if (e.event === 'recorded' || e.event === 'sheet') await loadTeach();
-  if (e.event === 'drawing_done') { await pollDrawing(); log(`drawing done: max ${e.max_xy_error_mm.toFixed(2)} mm, RMS ${e.rms_xy_error_mm.toFixed(2)} mm`); }
+  if (e.event === 'sheet') app.history.sheets.push({ dof: e.taught_with && e.taught_with.dof, version: app.robot.model_version });
+  if (e.event === 'arrived' && app.moveControl === $('btn-home')) app.homed = e.arrived;
+  if (e.event === 'arrived' && app.moveControl) {
+    const b = app.moveControl;
+    say(b, e.message, e.arrived ? 'ok' : 'bad');
+    setTimeout(() => { if (whyOf(b.id) && whyOf(b.id).textContent === e.message) say(b, ''); }, 15000);  // said, then out of the way
+    app.moveControl = null;
+  }
+  if (e.event === 'drawing_done') {
+    await pollDrawing();
+    app.history.drawings.push({ dof: app.robot.dof, max: e.max_xy_error_mm });
+    say($('btn-draw'), e.message, 'ok');
+  }
+  applyRules();
+  guideSteps();
 }
 
 // ---------------------------------------------------------------- drawing and plots
 let errPlot = null;
+function clearPlots() {
+  const c = $('sheetplot');
+  c.getContext('2d').clearRect(0, 0, c.width, c.height);
+  if (errPlot) errPlot.setData([[], []]);
+  $('progress').value = 0;
+  $('errors').textContent = '';
+}
+
 function plotDrawing(p) {
   const c = $('sheetplot'), g = c.getContext('2d');
   g.clearRect(0, 0, c.width, c.height);
@@ -324,10 +628,10 @@ function plotDrawing(p) {
     if (a && r[0] !== null && a[0] !== null) { t.push(i * dt); err.push(1000 * Math.hypot(a[0] - r[0], a[1] - r[1])); }
   });
   const opts = { width: Math.max(300, $('errplot').clientWidth), height: 250, scales: { x: { time: false } },
-    series: [{ label: 't [s]' }, { label: 'x-y error [mm]', stroke: '#d0302f' }], axes: [{}, { label: 'mm' }] };
+    series: [{ label: 't [s]' }, { label: 'x-y error [mm]', stroke: '#d0302f' }], axes: [{ label: 's' }, { label: 'mm' }] };
   if (errPlot) errPlot.setData([t, err]); else errPlot = new uPlot(opts, [t, err], $('errplot'));
   $('progress').value = p.progress;
-  $('errors').textContent = p.max_xy_error_mm === null ? '' : `max ${p.max_xy_error_mm.toFixed(2)} mm, RMS ${p.rms_xy_error_mm.toFixed(2)} mm (x-y)`;
+  $('errors').textContent = p.max_xy_error_mm === null ? '' : `x-y error: max ${p.max_xy_error_mm.toFixed(2)} mm, RMS ${p.rms_xy_error_mm.toFixed(2)} mm`;
 }
 
 async function pollDrawing() {
@@ -338,51 +642,134 @@ async function pollDrawing() {
 }
 setInterval(() => { if (app.state && app.state.mode === 'drawing') act('progress', pollDrawing); }, 250);
 
-async function preview() {
+// a verdict holds for one robot, one sheet and one drawing: anything else clears it
+function forgetDrawing(why) {
+  app.drawing = null;
+  app.verdict = null;
+  app.trace = [];
+  $('verdict').textContent = why;
+  $('verdict').className = '';
+  clearPlots();
+  drawOverlay();
+  applyRules();
+}
+
+function drawingRequest() {
   const size = $('size').value ? +$('size').value : null;
   const file = $('svgfile').files[0];
-  const body = file ? { svg: await file.text(), size_mm: size } : { shape: $('shape').value, size_mm: size };
-  const d = await act('preview', () => api('POST', '/drawing', body));
+  return file ? file.text().then((svg) => ({ svg, size_mm: size })) : Promise.resolve({ shape: $('shape').value, size_mm: size });
+}
+
+async function preview() {
+  const body = await drawingRequest();
+  const d = await act('preview', () => api('POST', '/drawing', body), $('btn-preview'));
   if (!d) return;
   app.drawing = d;
+  app.verdict = { reachable: d.reachable, reason: d.reason, version: app.robot.model_version };
   app.trace = [];
-  $('verdict').textContent = d.reachable ? `reachable: ${d.duration_s.toFixed(1)} s of drawing` : `not reachable: ${d.reason}`;
+  $('verdict').textContent = d.reachable ? `reachable by the ${app.robot.dof}-DOF robot: ${d.duration_s.toFixed(1)} s of drawing`
+    : `not reachable by the ${app.robot.dof}-DOF robot: ${d.reason}`;
   $('verdict').className = d.reachable ? 'ok' : 'bad';
-  $('btn-draw').disabled = !d.reachable;
   drawOverlay();
+  clearPlots();
   plotDrawing({ reference: d.preview.flatMap((s) => [...s, [null, null]]), actual: [], progress: 0, max_xy_error_mm: null });
+  applyRules();
+}
+
+async function reevaluate(why) {  // after a change of the robot: the same drawing, checked again
+  const had = app.drawing;
+  forgetDrawing(`${why}: preview the drawing again`);
+  if (had && app.sheet) {
+    $('verdict').textContent = `${why}: checking the drawing again…`;
+    await preview();
+  }
 }
 
 // ---------------------------------------------------------------- controls
 for (const v of Object.keys(VIEWS)) $('view-' + v).onclick = () => setView(v);
-$('btn-go').onclick = () => act('reference', () => api('POST', '/reference', {
-  frame: 'ee_A', position: ['gx', 'gy', 'gz'].map((k) => +$(k).value / 1000), axis: $('gdown').checked ? [0, 0, -1] : null }));
-$('btn-hold').onclick = () => act('hold', () => api('POST', '/mode', { mode: 'held' }));
-$('btn-run').onclick = () => act('run', () => api('POST', '/mode', { mode: 'running' }));
-$('btn-teach').onclick = () => act('teach', () => api('POST', '/mode', { mode: 'teaching' }));
-$('btn-home').onclick = () => act('home', () => api('POST', '/pose', { home: true }));
-$('btn-pose').onclick = () => act('pose', () => api('POST', '/pose', { q: [...$('joints').querySelectorAll('input')].map((i) => +i.value) }));
-$('btn-gains').onclick = () => act('gains', () => api('PUT', '/controller/gains', {
+control('btn-hold', 'hold', () => api('POST', '/mode', { mode: 'held' }));
+control('btn-run', 'run', () => api('POST', '/mode', { mode: 'running' }));
+control('btn-teach', 'teach', () => api('POST', '/mode', { mode: 'teaching' }));
+const move = (id, what, request) => control(id, what, async () => {  // a move says how it ended, next to its control
+  const body = request();
+  const r = await api('POST', body.frame ? '/reference' : '/pose', body);
+  app.moveControl = $(id);
+  say(app.moveControl, `moving (${r.duration_s.toFixed(1)} s)…`, 'ok');
+  return r;
+});
+move('btn-home', 'home', () => ({ home: true }));
+move('btn-pose', 'joint move', () => { app.jointsEdited = false; return { q: [...$('joints').querySelectorAll('input')].map((i) => +i.value) }; });
+move('btn-go', 'Cartesian move', () => ({
+  frame: $('gframe').value || teachFrame(), position: ['gx', 'gy', 'gz'].map((k) => +$(k).value / 1000), axis: $('gdown').checked ? [0, 0, -1] : null }));
+control('btn-gains', 'gains', () => api('PUT', '/controller/gains', {
   stiffness: [...$('gains').querySelectorAll('input')].map((i) => +i.value), damping_ratio: +$('zeta').value }));
-$('btn-record').onclick = () => act('record', () => api('POST', '/teach/record'));
-$('btn-clear').onclick = () => act('clear', async () => { await api('DELETE', '/teach'); await loadTeach(); });
-$('btn-sheet').onclick = () => act('sheet', () => api('POST', '/teach/sheet'));
-$('btn-preview').onclick = preview;
-$('btn-draw').onclick = () => act('draw', async () => { app.trace = []; await api('POST', `/drawing/${app.drawing.id}/run`); });
-const rigChange = (kind) => {
+control('btn-record', 'record', () => api('POST', '/teach/record'));
+control('btn-undo', 'undo', () => api('DELETE', '/teach/last'));
+control('btn-clear', 'clear', () => api('DELETE', '/teach'));
+control('btn-sheet', 'sheet', () => api('POST', '/teach/sheet'));
+$('btn-preview').addEventListener('click', () => { const why = RULES['btn-preview'](); if (why) say($('btn-preview'), why); else preview(); });
+control('btn-draw', 'draw', async () => { app.trace = []; clearPlots(); return api('POST', `/drawing/${app.drawing.id}/run`); });
+for (const id of ['shape', 'size', 'svgfile']) $(id).addEventListener('change', () => forgetDrawing('a new drawing: preview it'));
+const rigChange = (kind) => () => {
   const [parent, connector] = $('bconn').value.split('.');
-  return act(kind, () => api('POST', `/rig/${kind}`, { label: $('blabel').value, module: $('bmodule').value, parent, connector }));
+  return api('POST', `/rig/${kind}`, { label: $('blabel').value, module: $('bmodule').value, parent, connector });
 };
-$('btn-mount').onclick = () => act('mount', () => api('PUT', `/modules/${$('mserial').value}/mount`, { omega_deg: +$('momega').value }));
-$('btn-plug').onclick = () => rigChange('plug');
-$('btn-insert').onclick = () => rigChange('insert');
+control('btn-mount', 'mount', () => api('PUT', `/modules/${$('mserial').value}/mount`, { omega_deg: +$('momega').value }));
+control('btn-plug', 'plug', rigChange('plug'));
+control('btn-insert', 'insert', rigChange('insert'));
 $('shape').innerHTML = ['star', 'square', 'circle', 'house', 'star_in_circle'].map((s) => `<option>${s}</option>`).join('');
+
+// ---------------------------------------------------------------- the guided experiment
+// The paper's steps, the current one marked, and the control to use next outlined.
+function stepsNow() {
+  const h = app.history, s = app.state, r = app.robot;
+  const grown = h.reconfigured.some((e) => e.dof > e.dof_before);
+  const after = (list) => list.filter((x) => grown && x.dof === (r && r.dof));
+  const points = nPoints();
+  const teachNext = () => (s.mode !== 'teaching' ? ['btn-teach', 'press Teach'] : points < 3
+    ? [app.dragging ? 'btn-record' : 'view', `drag the orange ball to a corner, wait until the pen rests, let go, Record (${points} of 3)`]
+    : ['btn-sheet', 'three points recorded']);
+  const drawNext = () => (s.mode === 'teaching' || s.mode === 'held' ? ['btn-run', 'press Run'] : !app.verdict ? ['btn-preview', 'choose a drawing, Preview']
+    : s.mode === 'drawing' ? ['progress', 'drawing…'] : ['btn-draw', 'press Draw']);
+  return [
+    ['build', !!r, ['summary', 'the robot on the bus was discovered: χ, φ and the 3D model']],
+    ['run', h.ran, ['btn-run', 'press Run: the controller holds the arm']],
+    ['teach', h.sheets.length > 0 || points >= 3, teachNext()],
+    ['sheet', h.sheets.length > 0, ['btn-sheet', 'press Make sheet']],
+    ['draw', h.drawings.length > 0, drawNext()],
+    ['add a module', grown, s.mode === 'running' && !app.homed ? ['btn-home', 'press Home, so that the longer arm will clear the table']
+      : ['btn-insert', 'Build panel: insert a joint module (e.g. joint_elbow_m on fore_link.output, before the wrist)']],
+    ['teach', after(h.sheets).length > 0, points >= 3 && h.sheets.length && s.mode === 'teaching' ? ['btn-sheet', 'press Make sheet'] : teachNext()],
+    ['draw', after(h.drawings).length > 0, drawNext()],
+  ];
+}
+
+let outlined = null;
+function guideSteps() {
+  if (!app.state || !app.robot) return;
+  const steps = stepsNow();
+  const current = steps.findIndex(([, done]) => !done);
+  $('steps').innerHTML = steps.map(([name, done], i) => `<li class="${done ? 'done' : i === current ? 'now' : ''}">${name}</li>`).join('');
+  const [target, hint] = current < 0 ? [null, 'the experiment is done: build another robot, or draw again'] : steps[current][2];
+  $('stephint').textContent = hint;
+  app.step = current < 0 ? 'done' : `${current + 1}:${steps[current][0]}`;
+  if (outlined && outlined.id !== target) outlined.classList.remove('next');
+  outlined = target ? $(target) : null;
+  if (outlined) outlined.classList.add('next');
+}
 
 // ---------------------------------------------------------------- stream
 function connect() {
   const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/api/v1/stream?token=${encodeURIComponent(token)}`);
   ws.onopen = () => { $('link').textContent = 'live'; $('link').className = 'badge on'; };
-  ws.onclose = () => { $('link').textContent = 'offline'; $('link').className = 'badge off'; setTimeout(connect, 1000); };
+  ws.onclose = () => {
+    $('link').textContent = 'offline'; $('link').className = 'badge off';
+    $('mode').textContent = 'unknown'; $('mode').className = 'badge';
+    $('mode').title = 'the server is gone: the robot\'s mode is not known here';
+    app.state = app.state && { ...app.state, mode: 'offline' };
+    applyRules();
+    setTimeout(connect, 1000);
+  };
   ws.onmessage = (m) => {
     const msg = JSON.parse(m.data);
     if (msg.type === 'state') onState(msg); else onEvent(msg);
@@ -390,8 +777,11 @@ function connect() {
 }
 
 (async () => {
+  setView('3d');
   await loadRobot();
+  await loadModel();
   await loadTeach();
+  forgetDrawing('choose a drawing and Preview: the verdict says whether this robot reaches it');
   connect();
   app.ready = true;
 })();

@@ -23,9 +23,15 @@ function showResult(d) {
   app.design = d;
   const v = $('dverdict');
   const how = d.exhaustive ? 'whole space' : d.budget_hit ? 'budget spent' : 'beam';
+  const asked = app.designAsked || d.proposals.length;
+  const closest = d.rejected.length ? `; closest miss ${d.rejected[0].assembly}: ${d.rejected[0].reason}` : '';
+  const fewer = d.proposals.length >= asked ? ''
+    : d.exhaustive ? ` — only ${d.proposals.length} of the ${asked} asked: no other assembly in the whole space meets the task${closest}`
+      : d.budget_hit ? ` — only ${d.proposals.length} of the ${asked} asked: the budget of ${d.evaluated} evaluations ran out (raise it for more)${closest}`
+        : ` — only ${d.proposals.length} of the ${asked} asked: the beam search kept no other assembly that meets the task${closest}`;
   v.textContent = d.proposals.length
-    ? `${d.proposals.length} proposal(s) by ${d.objective}; ${d.evaluated} evaluated, ${d.pruned} pruned (${how}), ${d.seconds.toFixed(1)} s`
-    : `no assembly meets the task${d.rejected.length ? ': closest ' + d.rejected[0].assembly + ': ' + d.rejected[0].reason : ''}`;
+    ? `${d.proposals.length} proposal(s) by ${d.objective}; ${d.evaluated} evaluated, ${d.pruned} pruned (${how}), ${d.seconds.toFixed(1)} s${fewer}`
+    : `no assembly meets the task${closest}`;
   v.className = d.proposals.length ? 'ok' : 'bad';
   const rows = d.proposals.map((p) => {
     const worst = Math.max(0, ...Object.values(p.worst_torque_ratio));
@@ -39,7 +45,7 @@ function showResult(d) {
 }
 
 async function build(rank, button) {
-  const r = await act('build', () => api('POST', `/design/${app.design.id}/build`, { rank }));
+  const r = await act('build', () => api('POST', `/design/${app.design.id}/build`, { rank }), button);
   if (!r) return;
   for (const tr of $('dresults').querySelectorAll('tr')) tr.classList.remove('built');
   button.closest('tr').classList.add('built');
@@ -53,9 +59,10 @@ async function search() {
   $('dprogress').value = 0;
   $('dverdict').textContent = 'searching…';
   $('dverdict').className = '';
-  const d = await act('design', () => api('POST', '/design', { task_yaml: $('dyaml').value, top: +$('dtop').value, budget: +$('dbudget').value }));
+  app.designAsked = +$('dtop').value;
+  const d = await act('design', () => api('POST', '/design', { task_yaml: $('dyaml').value, top: app.designAsked, budget: +$('dbudget').value }), $('btn-design'));
   $('btn-design').disabled = false;
-  if (!d) { $('dverdict').textContent = 'the task was refused (see the events)'; $('dverdict').className = 'bad'; return; }
+  if (!d) { $('dverdict').textContent = 'the task was refused: see the reason above'; $('dverdict').className = 'bad'; return; }
   $('dprogress').value = 1;
   showResult(d);
 }
@@ -67,7 +74,7 @@ async function tour() {
   if (!p) return;
   await act('run', () => api('POST', '/mode', { mode: 'running' }));
   for (const q of p.solutions) {
-    const move = await act('visit', () => api('POST', '/pose', { q }));
+    const move = await act('visit', () => api('POST', '/pose', { q }), $('btn-tour'));
     if (!move) return;
     await sleep(1000 * move.duration_s + 300);
   }
