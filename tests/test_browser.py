@@ -125,8 +125,9 @@ def teach_by_dragging(page, robot, corners, shot: str, shift_mm: float = 0.0) ->
     check_drags(page.evaluate("window.plugwork.drags"))
     recorded = np.array([p["position"] for p in page.evaluate("window.plugwork.teach.points")[-3:]])
     assert np.linalg.norm(recorded - np.array(handles), axis=1).max() < 0.005, (recorded, handles)
+    sheets = page.evaluate("window.plugwork.history.sheets.length")
     page.click("#btn-sheet")
-    page.wait_for_function("window.plugwork.history.sheets.length > 0 && window.plugwork.sheet")
+    page.wait_for_function(f"window.plugwork.history.sheets.length === {sheets + 1}")
     return handles
 
 

@@ -533,8 +533,8 @@ while True:  # one reconfiguration after another, as the runtime makes them, unt
 
 @pytest.mark.slow
 def test_killing_the_writer_at_any_moment_leaves_a_current_version_that_loads(tmp_path, catalog):
-    """50 kills (SIGKILL) at random moments of back-to-back reconfigurations, each followed by
-    a fresh start of the writer in the same folder."""
+    """Kills (SIGKILL, 50 at least) at random moments of back-to-back reconfigurations, each
+    followed by a fresh start of the writer in the same folder."""
     import random
     import signal
     import subprocess
@@ -545,8 +545,11 @@ def test_killing_the_writer_at_any_moment_leaves_a_current_version_that_loads(tm
     from plugwork.model.versions import check_version
 
     rng = random.Random(11)
-    leftovers = published = 0
-    for _ in range(50):
+    leftovers = published = kills = 0
+    # at least 50 kills, and on until they fell among 50 reconfigurations and some mid-write
+    # (a busy machine publishes fewer versions between two kills)
+    while kills < 50 or (kills < 300 and (published <= 50 or leftovers == 0)):
+        kills += 1
         child = subprocess.Popen([sys.executable, "-c", _WRITER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
         assert child.stdout.readline().strip() == "ready"
         time.sleep(rng.uniform(0.0, 0.08))
@@ -557,7 +560,7 @@ def test_killing_the_writer_at_any_moment_leaves_a_current_version_that_loads(tm
             check_version(tmp_path / "current", catalog)
         published = len([p for p in tmp_path.iterdir() if p.name.startswith("v")])
         leftovers += len(remove_leftovers(tmp_path))
-    print(f"kills 50, versions published {published}, kills mid-write {leftovers}")
+    print(f"kills {kills}, versions published {published}, kills mid-write {leftovers}")
     assert published > 50  # the kills fell among many reconfigurations
     assert leftovers > 0  # and some in the middle of writing one
     assert (tmp_path / "current").exists()

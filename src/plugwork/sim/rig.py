@@ -8,7 +8,7 @@ Joint states carry over by unit serial; a freshly plugged joint starts at zero.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,6 +28,10 @@ from .plant import JointState, Plant, PlantConfig
 HAND_SPEED, HAND_STIFFNESS, HAND_DAMPING, HAND_FORCE = 0.25, 3000.0, 120.0, 60.0
 HAND_TURN_SPEED, HAND_ANGULAR_STIFFNESS, HAND_ANGULAR_DAMPING, HAND_TORQUE = 0.3, 30.0, 1.5, 4.0
 DOWN = np.array([0.0, 0.0, -1.0])
+#: once its grip is there, the hand pushes on while the pen is off (1/s: an integral), up to
+#: HAND_FORCE: so the joints' friction does not hold the pen short, and where an upright pen
+#: cannot reach, the pen tilts (the push wins over the hold on its axis)
+HAND_INTEGRAL = 2.0
 #: the table the robot stands on (world z = 0): a hand keeps the tool this far above it (m)
 TABLE_CLEARANCE = 0.01
 
@@ -41,6 +45,7 @@ class _Hand:
     last: np.ndarray  # the tool's position one step ago
     axis: np.ndarray  # the tool axis the hand holds
     last_axis: np.ndarray  # the tool axis one step ago
+    push: np.ndarray = field(default_factory=lambda: np.zeros(3))  # how much farther it pushes, once there
 
 
 def above_table(target: np.ndarray) -> np.ndarray:
@@ -152,7 +157,11 @@ class VirtualRig:
         h.grip = h.grip + step
         h.last = p
         h.axis = _turned(h.axis, DOWN, HAND_TURN_SPEED * dt)
-        force = _bounded(HAND_STIFFNESS * (h.grip - p) - HAND_DAMPING * v, HAND_FORCE)
+        if dist <= HAND_SPEED * dt:  # there: a person pushes on until the pen is where they want it
+            h.push = _bounded(h.push + HAND_INTEGRAL * (h.target - p) * dt, HAND_FORCE / HAND_STIFFNESS)
+        else:  # on the way, the hand just carries the pen
+            h.push = np.zeros(3)
+        force = _bounded(HAND_STIFFNESS * (h.grip + h.push - p) - HAND_DAMPING * v, HAND_FORCE)
         w = np.cross(z, (z - h.last_axis) / dt)  # the axis's turning rate (about axes across it)
         h.last_axis = z
         torque = _bounded(HAND_ANGULAR_STIFFNESS * np.cross(z, h.axis) - HAND_ANGULAR_DAMPING * w, HAND_TORQUE)

@@ -644,6 +644,7 @@ setInterval(() => { if (app.state && app.state.mode === 'drawing') act('progress
 
 // a verdict holds for one robot, one sheet and one drawing: anything else clears it
 function forgetDrawing(why) {
+  app.epoch = (app.epoch || 0) + 1;  // a preview on its way is for what was: its answer is dropped
   app.drawing = null;
   app.verdict = null;
   app.trace = [];
@@ -662,8 +663,9 @@ function drawingRequest() {
 
 async function preview() {
   const body = await drawingRequest();
+  const epoch = app.epoch;
   const d = await act('preview', () => api('POST', '/drawing', body), $('btn-preview'));
-  if (!d) return;
+  if (!d || epoch !== app.epoch) return;
   app.drawing = d;
   app.verdict = { reachable: d.reachable, reason: d.reason, version: app.robot.model_version };
   app.trace = [];
