@@ -628,9 +628,10 @@ def parser() -> argparse.ArgumentParser:
     imp.add_argument("--json", action="store_true")
     imp.set_defaults(func=cmd_catalog, action="import")
 
-    from .module_commands import add_parsers
+    from . import bus_commands, module_commands
 
-    add_parsers(sub, _scan_timeout, _drive_loop)
+    module_commands.add_parsers(sub, _scan_timeout, _drive_loop)
+    bus_commands.add_parsers(sub, _scan_timeout)
 
     p = sub.add_parser("design", help="search the catalog for the assemblies that meet a task (points, tool, payload), best first")
     p.add_argument("task", metavar="TASK", help="task file (YAML), or a shipped task: sheet1, sheet2")

@@ -110,6 +110,8 @@ class EmulatedRing:
     def _access(esc: Esc, cmd: int, ado: int, data: bytearray) -> int:
         if ado + len(data) > R.REGISTER_SPACE:
             return 0  # no such memory: the slave does not count the datagram
+        if not esc.serves(ado, len(data), cmd not in (F.APRD, F.FPRD, F.ARMW, F.FRMW)):
+            return 0  # a full write mailbox, an empty read mailbox: not taken
         if cmd in (F.APRD, F.FPRD, F.ARMW, F.FRMW):
             data[:] = esc.read(ado, len(data))
             return 1

@@ -7,9 +7,12 @@ everything a master learns comes from reading registers, never from Python attri
 from __future__ import annotations
 
 import struct
+from collections import deque
 from dataclasses import dataclass
 
 from . import registers as R
+from .coe import SdoServer
+from .objects import module_objects
 
 
 @dataclass(frozen=True)
@@ -23,6 +26,7 @@ class SiiIdentity:
     name: str = ""
     alias: int = 0
     process_data: bool = False  # a joint drive: torque out; position, velocity, torque in
+    mailbox: bool = False  # a CoE mailbox (SM0/SM1) with an SDO server over its object dictionary
 
 
 #: process image of a drive, (name, CoE object, data type, bits): outputs (master -> slave)
@@ -55,16 +59,22 @@ def _pdo(index: int, sm: int, entries) -> bytes:
     return head + b"".join(struct.pack("<HBBBBH", obj, 0, 0, kind, bits, 0) for _, obj, kind, bits in entries)
 
 
+def _sync_managers(identity: SiiIdentity) -> bytes:
+    """The SII's sync manager category: the mailbox's (or none), then the process data's."""
+    if identity.mailbox:  # SM0 written by the master, SM1 read by it; both enabled
+        sm = [struct.pack("<HHBBBB", R.MAILBOX_OUT, R.MAILBOX_SIZE, R.SM0_MAILBOX_CONTROL, 0, 1, 1),
+              struct.pack("<HHBBBB", R.MAILBOX_IN, R.MAILBOX_SIZE, R.SM1_MAILBOX_CONTROL, 0, 1, 2)]
+    else:
+        sm = [struct.pack("<HHBBBB", 0, 0, 0, 0, 0, 0)] * 2
+    if identity.process_data:
+        sm += [struct.pack("<HHBBBB", R.SM2_OUTPUTS, struct.calcsize(OUTPUT_FORMAT), 0x64, 0, 1, 3),  # buffered, written by master
+               struct.pack("<HHBBBB", R.SM3_INPUTS, struct.calcsize(INPUT_FORMAT), 0x20, 0, 1, 4)]  # buffered, read by master
+    return _category(R.CAT_SM, b"".join(sm))
+
+
 def _process_categories() -> bytes:
-    sm = b"".join([
-        struct.pack("<HHBBBB", 0, 0, 0, 0, 0, 0),  # SM0, SM1: no mailbox
-        struct.pack("<HHBBBB", 0, 0, 0, 0, 0, 0),
-        struct.pack("<HHBBBB", R.SM2_OUTPUTS, struct.calcsize(OUTPUT_FORMAT), 0x64, 0, 1, 0),  # buffered, write by master
-        struct.pack("<HHBBBB", R.SM3_INPUTS, struct.calcsize(INPUT_FORMAT), 0x20, 0, 1, 0),  # buffered, read by master
-    ])
     return (
         _category(R.CAT_FMMU, bytes([1, 2, 0xFF, 0xFF]))  # FMMU0 outputs, FMMU1 inputs
-        + _category(R.CAT_SM, sm)
         + _category(R.CAT_TXPDO, _pdo(0x1A00, 3, INPUTS))
         + _category(R.CAT_RXPDO, _pdo(0x1600, 2, OUTPUTS))
     )
@@ -83,15 +93,21 @@ def sii_image(identity: SiiIdentity) -> bytes:
         (R.SII_SERIAL, identity.serial),
     ):
         words[addr], words[addr + 1] = value & 0xFFFF, value >> 16
+    if identity.mailbox:
+        words[R.SII_STD_RX_MAILBOX : R.SII_MAILBOX_PROTOCOL + 1] = [
+            R.MAILBOX_OUT, R.MAILBOX_SIZE, R.MAILBOX_IN, R.MAILBOX_SIZE, R.MAILBOX_PROTOCOL_COE]
     words[R.SII_SIZE] = 0x0001  # (1 + 1) KiBit
     words[R.SII_VERSION] = 0x0001
     name = identity.name.encode("ascii")[:255]
     strings = bytes([1, len(name)]) + name
-    general = bytes([0, 0, 0, 1]) + bytes(12)  # group, image, order, name string indices; rest zero
+    # group, image, order, name string indices, a reserved byte, then CoE details (SDO only)
+    general = bytes([0, 0, 0, 1, 0, R.COE_DETAILS_SDO if identity.mailbox else 0]) + bytes(10)
+    sm = _sync_managers(identity) if identity.mailbox or identity.process_data else b""
     return (
         struct.pack(f"<{len(words)}H", *words)
         + _category(R.CAT_STRINGS, strings)
         + _category(R.CAT_GENERAL, general)
+        + sm
         + (_process_categories() if identity.process_data else b"")
         + struct.pack("<H", R.CAT_END)
     )
@@ -108,6 +124,8 @@ class Esc:
         self.upstream: tuple[Esc, int] | None = None
         self.sii = sii_image(identity)
         self.refuse_op = False  # fault injection: stays in SAFE-OP with an error
+        self.objects = (module_objects(identity.vendor_id, identity.product_code, identity.revision, identity.serial,
+                                       identity.name) if identity.mailbox else None)
         self.power_up()
 
     def power_up(self) -> None:
@@ -122,6 +140,11 @@ class Esc:
         struct.pack_into("<H", self.mem, R.AL_STATUS, R.AL_INIT)
         struct.pack_into("<H", self.mem, R.WATCHDOG_DIVIDER, 2498)  # 100 us units
         struct.pack_into("<H", self.mem, R.WATCHDOG_TIME_PD, 1000)  # 100 ms, the ESC default
+        # the mailbox's SDO server keeps the object dictionary (it lives in the slave's memory,
+        # which a power cycle does not clear); what is in flight is lost
+        self.sdo = SdoServer(self.objects, R.MAILBOX_SIZE) if self.objects is not None else None
+        self._replies: deque[bytes] = deque()  # responses waiting for the read mailbox
+        self._last_reply = b""
 
     # wiring -------------------------------------------------------------
     def plug(self, port: int, child: "Esc") -> None:
@@ -157,18 +180,39 @@ class Esc:
             raise ValueError(f"{self.label}: register read 0x{address:04X}+{length} outside the ESC")
         if address <= R.DL_STATUS + 1 and address + length > R.DL_STATUS:
             self._refresh()
-        return bytes(self.mem[address : address + length])
+        data = bytes(self.mem[address : address + length])
+        lo, hi = self._sm_area(1)
+        if self.sdo is not None and lo < hi and address < hi <= address + length:
+            self._mailbox_read()  # the master read the last byte: the read mailbox is empty
+        return data
+
+    def serves(self, address: int, length: int, write: bool) -> bool:
+        """Whether a datagram's access is taken (a working counter): a mailbox refuses a
+        write while it is full and a read while it is empty, as an ESC's sync manager does."""
+        if self.sdo is None:
+            return True
+        sm = 0 if write else 1
+        lo, hi = self._sm_area(sm)
+        if lo >= hi or address >= hi or address + length <= lo:
+            return True
+        full = bool(self.mem[R.SM0 + R.SM_LENGTH * sm + R.SM_STATUS] & R.SM_MAILBOX_FULL)
+        return not full if write else full
 
     def write(self, address: int, data: bytes) -> None:
         """Write registers, as a datagram does (the AL control and EEPROM interfaces act on it)."""
         if address < 0 or address + len(data) > R.REGISTER_SPACE:
             raise ValueError(f"{self.label}: register write 0x{address:04X}+{len(data)} outside the ESC")
         read_only = {R.DL_STATUS, R.DL_STATUS + 1, R.AL_STATUS, R.AL_STATUS + 1, R.PORT_DESCRIPTOR}
+        # a sync manager's status and PDI control belong to the ESC and its application
+        read_only |= {R.SM0 + R.SM_LENGTH * k + b for k in range(2) for b in (R.SM_STATUS, R.SM_PDI_CONTROL)}
+        repeat_before = self.mem[R.SM0 + R.SM_LENGTH + R.SM_ACTIVATE] & R.SM_REPEAT
         for i, byte in enumerate(data):
             if address + i not in read_only:
                 self.mem[address + i] = byte
         if address <= R.EEPROM_CONTROL + 1 and address + len(data) > R.EEPROM_CONTROL:
             self._eeprom_command()
+        if self.sdo is not None:
+            self._mailbox_written(address, len(data), repeat_before)
         if address <= R.AL_CONTROL and address + len(data) > R.AL_CONTROL:
             self._al_request(self.mem[R.AL_CONTROL] & 0x0F)
 
@@ -178,6 +222,10 @@ class Esc:
         order = {R.AL_INIT: 0, R.AL_PREOP: 1, R.AL_SAFEOP: 2, R.AL_OP: 3}
         if state not in order:
             return
+        if state == R.AL_INIT and self.sdo is not None:  # the mailbox starts afresh: counter, replies, buffers
+            self.sdo = SdoServer(self.objects, R.MAILBOX_SIZE)
+            self._replies.clear()
+            self._set_full(1, False)
         if order[state] > order.get(current, 0) + 1:
             self._al_error(current, 0x0011)  # invalid requested state change
         elif state == R.AL_OP and self.refuse_op:
@@ -226,6 +274,54 @@ class Esc:
     def set_inputs(self, values: bytes) -> None:
         """The process-data inputs the master reads next."""
         self.mem[R.SM3_INPUTS : R.SM3_INPUTS + len(values)] = values
+
+    # the mailbox (a CoE slave) ------------------------------------------------
+    def _sm_area(self, sm: int) -> tuple[int, int]:
+        """[start, end) of an enabled mailbox sync manager's buffer (empty when it is off)."""
+        base = R.SM0 + R.SM_LENGTH * sm
+        start, length = struct.unpack_from("<HH", self.mem, base)
+        if not self.mem[base + R.SM_ACTIVATE] & 0x01 or self.mem[base + 4] & 0x03 != 0x02:
+            return 0, 0
+        return start, start + length
+
+    def _set_full(self, sm: int, full: bool) -> None:
+        status = R.SM0 + R.SM_LENGTH * sm + R.SM_STATUS
+        self.mem[status] = (self.mem[status] | R.SM_MAILBOX_FULL) if full else (self.mem[status] & ~R.SM_MAILBOX_FULL & 0xFF)
+
+    def _mailbox_written(self, address: int, length: int, repeat_before: int) -> None:
+        lo, hi = self._sm_area(0)
+        if lo < hi and address < hi <= address + length and self.al_state() in (R.AL_PREOP, R.AL_SAFEOP, R.AL_OP):
+            self._set_full(0, True)  # the master wrote the last byte: the application takes the mailbox
+            request = bytes(self.mem[lo:hi])
+            self._set_full(0, False)
+            reply = self.sdo.handle(request)
+            if reply is not None:
+                self._replies.append(reply)
+                self._deliver()
+        activate = R.SM0 + R.SM_LENGTH + R.SM_ACTIVATE
+        if self.mem[activate] & R.SM_REPEAT != repeat_before:  # the master asks for the last reply again
+            if self._last_reply:
+                self._replies.appendleft(self._last_reply)
+                self._set_full(1, False)
+                self._deliver()
+            control = R.SM0 + R.SM_LENGTH + R.SM_PDI_CONTROL
+            self.mem[control] = (self.mem[control] & ~R.SM_REPEAT & 0xFF) | (self.mem[activate] & R.SM_REPEAT)
+
+    def _deliver(self) -> None:
+        """The next reply into the read mailbox, if it is empty."""
+        lo, hi = self._sm_area(1)
+        status = self.mem[R.SM0 + R.SM_LENGTH + R.SM_STATUS]
+        if lo >= hi or status & R.SM_MAILBOX_FULL or not self._replies:
+            return
+        reply = self._replies.popleft()[: hi - lo]
+        self.mem[lo:hi] = reply.ljust(hi - lo, b"\0")
+        self._last_reply = reply
+        self._set_full(1, True)
+
+    def _mailbox_read(self) -> None:
+        if self.mem[R.SM0 + R.SM_LENGTH + R.SM_STATUS] & R.SM_MAILBOX_FULL:
+            self._set_full(1, False)
+            self._deliver()
 
     def _eeprom_command(self) -> None:
         control = struct.unpack_from("<H", self.mem, R.EEPROM_CONTROL)[0]

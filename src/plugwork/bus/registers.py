@@ -27,6 +27,16 @@ SM0 = 0x0800
 PROCESS_RAM = 0x1000
 REGISTER_SPACE = 0x2000  # registers, then 4 KiB of process RAM
 
+# the mailbox of a CoE slave: SM0 master -> slave, SM1 slave -> master (ETG.1000.4)
+MAILBOX_OUT, MAILBOX_IN, MAILBOX_SIZE = 0x1000, 0x1080, 128
+SM_LENGTH = 8  # each sync manager: start, length, control, status, activate, PDI control
+SM_STATUS, SM_ACTIVATE, SM_PDI_CONTROL = 5, 6, 7
+SM_MAILBOX_FULL = 0x08  # status bit 3
+SM_REPEAT = 0x02  # activate bit 1: repeat request; PDI control bit 1: repeat acknowledge
+SM0_MAILBOX_CONTROL, SM1_MAILBOX_CONTROL = 0x26, 0x22  # mailbox mode, written / read by the master
+MAILBOX_PROTOCOL_COE = 0x0004
+COE_DETAILS_SDO = 0x01
+
 # process image of a joint module: outputs through SM2, inputs through SM3
 SM2_OUTPUTS = 0x1100
 SM3_INPUTS = 0x1180
@@ -38,7 +48,9 @@ SII_VENDOR_ID = 0x08
 SII_PRODUCT_CODE = 0x0A
 SII_REVISION = 0x0C
 SII_SERIAL = 0x0E
-SII_STD_RX_MAILBOX = 0x18
+SII_STD_RX_MAILBOX = 0x18  # offset, size; then 0x1A, 0x1B the tx mailbox; 0x1C the protocols
+SII_STD_TX_MAILBOX = 0x1A
+SII_MAILBOX_PROTOCOL = 0x1C
 SII_SIZE = 0x3E
 SII_VERSION = 0x3F
 SII_FIRST_CATEGORY = 0x40

@@ -65,6 +65,7 @@ def _escs_of(desc: ModuleDescription, label: str, serial: int) -> list[Esc]:
             serial=serial,
             name=desc.name if k == 0 else f"{desc.name}/esc{k}",
             process_data=k == 0 and desc.joint is not None,
+            mailbox=spec.mailbox == "coe",
         )
         escs.append(Esc(spec.implemented, identity, label=f"{label}/esc{k}"))
     for k, spec in enumerate(desc.escs):

@@ -179,6 +179,7 @@ class Esc(_Strict):
 
     implemented: tuple[int, ...]
     ports: dict[int, str]
+    mailbox: Literal["none", "coe"] = Field("none", description="coe: a CoE mailbox with an SDO server (SII words 0x18-0x1C)")
 
     @field_validator("implemented")
     @classmethod

@@ -6,6 +6,7 @@ summary: 'Large base with two ESCs (ESC 1 behind port 3 of ESC 0): five branch c
 escs:
 - implemented: [0, 1, 2, 3]
   ports: {0: master, 1: branch_1, 2: branch_2, 3: esc1}
+  mailbox: coe  # the base answers SDOs: identity, name, versions, the unit's notes
 - implemented: [0, 1, 2, 3]
   ports: {1: branch_3, 2: branch_4, 3: branch_5}
 connectors:

@@ -6,6 +6,7 @@ summary: 'Base with one 4-port ESC: port 0 to the master, three branch connector
 escs:
 - implemented: [0, 1, 2, 3]
   ports: {0: master, 1: branch_1, 2: branch_2, 3: branch_3}
+  mailbox: coe  # the base answers SDOs: identity, name, versions, the unit's notes
 connectors:
 - name: branch_1
   gender: male

@@ -1,0 +1,79 @@
+"""`plugwork slaves` and `plugwork sdo`: the service tools every EtherCAT user expects (the
+IgH master's `ethercat` tool and SOEM's slaveinfo are the conventions), each with --json."""
+
+from __future__ import annotations
+
+import json
+
+from ..errors import PlugworkError
+
+
+def _bus(args):
+    from ..bus.sdo import Bus
+
+    if not args.bus.startswith("soem:"):
+        raise PlugworkError(f"--bus {args.bus!r}: the service tools talk to a real bus: soem:IFNAME")
+    return Bus(args.bus.partition(":")[2], args.scan_timeout)
+
+
+def cmd_slaves(args) -> int:
+    """Every slave on the bus: identity, state, mailbox, DC, process-data sizes."""
+    with _bus(args) as bus:
+        info = bus.info()
+    if args.json:
+        print(json.dumps([s.json() for s in info], indent=2))
+        return 0
+    print(f"{'pos':>3}  {'vendor':>10}  {'product':>10}  {'rev':>6}  {'serial':>8}  {'state':<8}  {'mailbox':<8}  {'DC':<3}"
+          f"  {'out B':>5}  {'in B':>5}  name")
+    for s in info:
+        print(f"{s.position:>3}  0x{s.vendor_id:08X}  0x{s.product_code:08X}  {s.revision:>6}  {s.serial:>8}  {s.state:<8}  "
+              f"{','.join(s.mailbox) or '-':<8}  {'yes' if s.dc else 'no':<3}  {s.outputs_bytes:>5}  {s.inputs_bytes:>5}  {s.name}")
+    return 0
+
+
+def cmd_sdo(args) -> int:
+    """An SDO upload (read) or download (write) of one object."""
+    from ..bus.sdo import parse_object, parse_value
+
+    index, sub = parse_object(args.object)
+    with _bus(args) as bus:
+        if args.action == "upload":
+            value = bus.upload(args.slave, index, sub, args.type)
+            shown = value.hex() if isinstance(value, bytes) else value
+            if args.json:
+                print(json.dumps({"slave": args.slave, "index": index, "subindex": sub, "type": args.type or "bytes",
+                                  "value": shown}))
+            else:
+                print(f"0x{value:X} ({value})" if isinstance(value, int) and not isinstance(value, bool) else shown)
+            return 0
+        if args.type is None:
+            raise PlugworkError("sdo download: --type is needed to encode the value (u8, i16, u32, f32, str, …)")
+        bus.download(args.slave, index, sub, parse_value(args.value, args.type))
+    if args.json:
+        print(json.dumps({"slave": args.slave, "index": index, "subindex": sub, "written": args.value}))
+    return 0
+
+
+def add_parsers(sub, scan_timeout) -> None:
+    """The slaves and sdo commands."""
+    from ..bus.sdo import TYPE_NAMES
+
+    p = sub.add_parser("slaves", help="every slave on a bus: identity, AL state, mailbox protocols, DC, process-data sizes")
+    p.add_argument("--bus", required=True, help="soem:IFNAME")
+    scan_timeout(p)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_slaves)
+
+    p = sub.add_parser("sdo", help="read (upload) or write (download) an object of a slave's object dictionary")
+    actions = p.add_subparsers(dest="action", required=True)
+    for action, text in (("upload", "read an object"), ("download", "write an object")):
+        a = actions.add_parser(action, help=text)
+        a.add_argument("--bus", required=True, help="soem:IFNAME")
+        a.add_argument("--slave", required=True, type=int, help="ring position (1 = the first slave)")
+        a.add_argument("object", help="INDEX:SUBINDEX in hex, e.g. 0x6060:00")
+        if action == "download":
+            a.add_argument("value", help="the value, as --type reads it (hex bytes for bytes)")
+        a.add_argument("--type", choices=TYPE_NAMES, help="the object's data type (upload: raw bytes without it)")
+        scan_timeout(a)
+        a.add_argument("--json", action="store_true")
+        a.set_defaults(func=cmd_sdo)

@@ -1,0 +1,183 @@
+"""The service tools' bus side: slave information and SDO transfers through SOEM.
+
+SOEM does the mailbox (counter, retries, expedited, normal and segmented transfers); this
+module says what went wrong in a person's terms: the slave's position, the object's index
+and subindex, and the SDO abort code with its meaning.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import asdict, dataclass
+
+from ..errors import PlugworkError
+from . import registers as R
+from .objects import ABORT_CODES, DATA_TYPES, TYPE_CODES, decode, encode
+from .soem import SoemError, _again, _open_enumerated
+
+#: what `--type` takes: the CiA 301 types by their short names
+TYPE_NAMES = tuple(TYPE_CODES)
+#: tries of one SDO transfer when its frames are lost
+TRIES = 3
+#: the most bytes an upload takes (SOEM wants the buffer before it knows the object's size)
+UPLOAD_BUFFER = 65536
+AL_STATES = {1: "INIT", 2: "PRE-OP", 3: "BOOT", 4: "SAFE-OP", 8: "OP"}
+MAILBOX_PROTOCOLS = {0x01: "AoE", 0x02: "EoE", 0x04: "CoE", 0x08: "FoE", 0x10: "SoE", 0x20: "VoE"}
+
+
+class SdoError(PlugworkError):
+    """An SDO the slave refused or did not answer, named by slave, object and abort code."""
+
+
+def parse_object(text: str) -> tuple[int, int]:
+    """`0x6060:00` (or `0x6060`, subindex 0; both in hex, the 0x optional) -> (index, subindex)."""
+    head, _, tail = text.partition(":")
+    try:
+        index, sub = int(head, 16), int(tail or "0", 16)
+    except ValueError:
+        raise SdoError(f"object {text!r}: expected INDEX:SUBINDEX in hex, like 0x6060:00") from None
+    if not (0 <= index <= 0xFFFF and 0 <= sub <= 0xFF):
+        raise SdoError(f"object {text!r}: index 0x0000..0xFFFF, subindex 0x00..0xFF")
+    return index, sub
+
+
+def parse_value(text: str, type_name: str) -> bytes:
+    """A value typed on the command line, as the object's type encodes it."""
+    code = TYPE_CODES[type_name]
+    try:
+        if type_name == "str":
+            return encode(code, text)
+        if type_name == "bytes":
+            return bytes.fromhex(text)
+        value = float(text) if type_name.startswith("f") else int(text, 0)
+        return encode(code, value)
+    except (ValueError, struct.error, UnicodeEncodeError) as e:
+        raise SdoError(f"value {text!r} does not fit the type {type_name}: {e}") from None
+
+
+def _label(position: int, index: int, sub: int) -> str:
+    return f"slave {position}, object 0x{index:04X}:{sub:02X}"
+
+
+def abort_text(code: int) -> str:
+    """An SDO abort code and what it means."""
+    return f"0x{code:08X}: {ABORT_CODES.get(code, 'unknown abort code')}"
+
+
+@dataclass(frozen=True)
+class SlaveInfo:
+    """What `plugwork slaves` says of one slave, as the IgH master's tool and SOEM's slaveinfo do."""
+
+    position: int
+    name: str
+    vendor_id: int
+    product_code: int
+    revision: int
+    serial: int
+    state: str
+    mailbox: list[str]
+    dc: bool
+    outputs_bytes: int
+    inputs_bytes: int
+
+    def json(self) -> dict:
+        """As `--json` prints it."""
+        return asdict(self)
+
+
+class Bus:
+    """A SOEM master on an interface, its slaves enumerated and in PRE-OP (where SDOs work)."""
+
+    def __init__(self, ifname: str, scan_timeout: float = 10.0) -> None:
+        self.ifname = ifname
+        self.master, self.snapshot = _open_enumerated(ifname, scan_timeout)
+
+    def close(self) -> None:
+        """Close the master (the slaves stay in the state they are in)."""
+        self.master.close()
+
+    def __enter__(self) -> "Bus":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def slave(self, position: int):
+        """A slave by ring position (1 = the first after the master)."""
+        n = len(self.master.slaves)
+        if not 1 <= position <= n:
+            raise SdoError(f"--slave {position}: the bus on {self.ifname} has slaves 1..{n}")
+        return self.master.slaves[position - 1]
+
+    def _sii_word(self, slave, word: int) -> int:
+        return struct.unpack("<I", _again(lambda: slave.eeprom_read(word)))[0] & 0xFFFF
+
+    def mailbox(self, position: int) -> list[str]:
+        """The mailbox protocols a slave's SII says it speaks."""
+        slave = self.slave(position)
+        if self._sii_word(slave, R.SII_STD_RX_MAILBOX + 1) == 0:  # no mailbox size: no mailbox
+            return []
+        protocols = self._sii_word(slave, R.SII_MAILBOX_PROTOCOL)
+        return [name for bit, name in MAILBOX_PROTOCOLS.items() if protocols & bit]
+
+    def info(self) -> list[SlaveInfo]:
+        """Every slave: identity, state, mailbox, distributed clocks, process-data sizes (as
+        SOEM maps them, the way slaveinfo does: the slaves go to SAFE-OP, where SDOs work too)."""
+        import pysoem
+
+        try:
+            self.master.config_map()
+        except pysoem.ConfigMapError as e:
+            raise SdoError(f"{self.ifname}: the process data could not be mapped: {e}") from None
+        out = []
+        for position, (slave, record) in enumerate(zip(self.master.slaves, self.snapshot.slaves), start=1):
+            features = struct.unpack("<H", _again(lambda: slave._fprd(R.FEATURES, 2)))[0]
+            state = struct.unpack("<H", _again(lambda: slave._fprd(R.AL_STATUS, 2)))[0]
+            name = state & 0x0F
+            out.append(SlaveInfo(position, slave.name, record.vendor_id, record.product_code, record.revision,
+                                 record.serial, AL_STATES.get(name, f"0x{name:X}") + (" + ERROR" if state & R.AL_ERROR else ""),
+                                 self.mailbox(position), bool(features & 0x0004), len(slave.output), len(slave.input)))
+        return out
+
+    def _coe(self, position: int, index: int, sub: int):
+        slave = self.slave(position)
+        if "CoE" not in self.mailbox(position):
+            raise SdoError(f"{_label(position, index, sub)}: the slave has no CoE mailbox (its SII names none)")
+        return slave
+
+    def upload(self, position: int, index: int, sub: int, type_name: str | None = None):
+        """Read an object (SOEM chooses expedited, normal or segmented); decoded when typed."""
+        slave = self._coe(position, index, sub)
+        data = self._transfer(position, index, sub, lambda: slave.sdo_read(index, sub, UPLOAD_BUFFER))
+        if type_name is None:
+            return data
+        code = TYPE_CODES[type_name]
+        fmt = DATA_TYPES[code][1]
+        if fmt is not None and len(data) != struct.calcsize(fmt):
+            raise SdoError(f"{_label(position, index, sub)}: the slave sent {len(data)} bytes, a {type_name} has "
+                           f"{struct.calcsize(fmt)}: is it of another type?")
+        return decode(code, data)
+
+    def download(self, position: int, index: int, sub: int, data: bytes) -> None:
+        """Write an object."""
+        slave = self._coe(position, index, sub)
+        self._transfer(position, index, sub, lambda: slave.sdo_write(index, sub, data))
+
+    def _transfer(self, position: int, index: int, sub: int, call, tries: int = TRIES):
+        """One SDO transfer; a lost frame (no working counter, no answer) costs a new try with
+        the next mailbox counter, which the slave takes as a new request. An abort is final."""
+        import pysoem
+
+        for attempt in range(1, tries + 1):
+            try:
+                return call()
+            except pysoem.SdoError as e:
+                raise SdoError(f"{_label(position, index, sub)}: the slave aborted the transfer: "
+                               f"{abort_text(e.abort_code)}") from None
+            except (pysoem.MailboxError, pysoem.PacketError, pysoem.WkcError) as e:
+                if attempt == tries:
+                    raise SdoError(f"{_label(position, index, sub)}: no valid answer from the slave's mailbox in "
+                                   f"{tries} tries ({type(e).__name__}: {e})") from None
+
+
+__all__ = ["Bus", "SdoError", "SlaveInfo", "SoemError", "TYPE_NAMES", "abort_text", "parse_object", "parse_value"]
