@@ -211,7 +211,28 @@ def test_the_service_tools_on_the_command_line():
         assert r.returncode == 2 and "0x06010002: attempt to write a read-only object" in r.stderr
         r = plugwork("sdo", "download", "--bus", bus, "--slave", "1", "0x2000:00", "300", "--type", "u8")
         assert r.returncode == 2 and "'300' does not fit the type u8" in r.stderr
+        r = plugwork("pdos", "--bus", bus, "--slave", "2", "--json")
+        assert r.returncode == 0, r.stderr
+        pdos = {p["direction"]: p for p in json.loads(r.stdout)}
+        assert [(e["index"], e["bits"], e["type"]) for e in pdos["outputs"]["entries"]] == [(0x6071, 32, "f32"), (0x6040, 16, "u16")]
+        assert [e["index"] for e in pdos["inputs"]["entries"]] == [0x6064, 0x606C, 0x6077] and pdos["inputs"]["sm"] == 3
+        assert "no process data" in plugwork("pdos", "--bus", bus, "--slave", "1").stdout
         r = plugwork("sdo", "upload", "--bus", bus, "--slave", "9", "0x1000:00")
         assert r.returncode == 2 and "slaves 1..8" in r.stderr
         r = plugwork("sdo", "upload", "--bus", bus, "--slave", "1", "0x1000:zz")
         assert r.returncode == 2 and "INDEX:SUBINDEX" in r.stderr
+
+
+def test_the_sii_pdo_categories_read_back_entry_by_entry():
+    """The reader of ETG.2010 categories against the SII image the emulated drive carries."""
+    from plugwork.bus.esc import INPUTS, OUTPUTS, sii_image
+    from plugwork.bus.sii import categories, pdos
+
+    image = sii_image(SiiIdentity(0x504C57, 0x01020201, 1, 7, "joint_elbow_m", process_data=True, mailbox=True))
+    word = lambda a: struct.unpack_from("<H", image, 2 * a)[0]  # noqa: E731
+    assert set(categories(word)) == {R.CAT_STRINGS, R.CAT_GENERAL, R.CAT_SM, R.CAT_FMMU, R.CAT_TXPDO, R.CAT_RXPDO}
+    out, inp = pdos(word)
+    assert (out.direction, out.index, out.sm) == ("outputs", 0x1600, 2) and (inp.index, inp.sm) == (0x1A00, 3)
+    assert [(e.index, e.bits) for e in out.entries] == [(obj, bits) for _, obj, _, bits in OUTPUTS]
+    assert [(e.index, e.type) for e in inp.entries] == [(obj, "f32") for _, obj, _, _ in INPUTS]
+    assert pdos(lambda a: struct.unpack_from("<H", sii_image(SiiIdentity(1, 2, 3, 4, "x")), 2 * a)[0]) == []

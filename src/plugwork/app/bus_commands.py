@@ -1,4 +1,4 @@
-"""`plugwork slaves` and `plugwork sdo`: the service tools every EtherCAT user expects (the
+"""`plugwork slaves`, `plugwork pdos` and `plugwork sdo`: the service tools every EtherCAT user expects (the
 IgH master's `ethercat` tool and SOEM's slaveinfo are the conventions), each with --json."""
 
 from __future__ import annotations
@@ -28,6 +28,22 @@ def cmd_slaves(args) -> int:
     for s in info:
         print(f"{s.position:>3}  0x{s.vendor_id:08X}  0x{s.product_code:08X}  {s.revision:>6}  {s.serial:>8}  {s.state:<8}  "
               f"{','.join(s.mailbox) or '-':<8}  {'yes' if s.dc else 'no':<3}  {s.outputs_bytes:>5}  {s.inputs_bytes:>5}  {s.name}")
+    return 0
+
+
+def cmd_pdos(args) -> int:
+    """A slave's process data objects, entry by entry."""
+    with _bus(args) as bus:
+        found = bus.pdos(args.slave)
+    if args.json:
+        print(json.dumps([p.json() for p in found], indent=2))
+        return 0
+    if not found:
+        print(f"slave {args.slave}: no process data (its SII describes no PDO)")
+    for p in found:
+        print(f"{'RxPDO' if p.direction == 'outputs' else 'TxPDO'} 0x{p.index:04X} ({p.direction}, SM{p.sm})")
+        for e in p.entries:
+            print(f"  0x{e.index:04X}:{e.sub:02X}  {e.bits:>3} bit  {e.type}")
     return 0
 
 
@@ -63,6 +79,13 @@ def add_parsers(sub, scan_timeout) -> None:
     scan_timeout(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_slaves)
+
+    p = sub.add_parser("pdos", help="a slave's process data objects, entry by entry (as its SII describes them)")
+    p.add_argument("--bus", required=True, help="soem:IFNAME")
+    p.add_argument("--slave", required=True, type=int, help="ring position (1 = the first slave)")
+    scan_timeout(p)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_pdos)
 
     p = sub.add_parser("sdo", help="read (upload) or write (download) an object of a slave's object dictionary")
     actions = p.add_subparsers(dest="action", required=True)

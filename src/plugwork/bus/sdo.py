@@ -139,6 +139,24 @@ class Bus:
                                  self.mailbox(position), bool(features & 0x0004), len(slave.output), len(slave.input)))
         return out
 
+    def pdos(self, position: int) -> list:
+        """The process data a slave's SII describes (what SOEM maps for it), entry by entry."""
+        from .sii import pdos
+
+        slave = self.slave(position)
+        pairs: dict[int, int] = {}
+
+        def word(address: int) -> int:
+            base = address & ~1
+            if base not in pairs:
+                pairs[base] = struct.unpack("<I", _again(lambda: slave.eeprom_read(base)))[0]
+            return (pairs[base] >> (16 * (address & 1))) & 0xFFFF
+
+        try:
+            return pdos(word)
+        except ValueError as e:
+            raise SdoError(f"slave {position}: {e}") from None
+
     def _coe(self, position: int, index: int, sub: int):
         slave = self.slave(position)
         if "CoE" not in self.mailbox(position):
