@@ -236,3 +236,34 @@ def test_the_sii_pdo_categories_read_back_entry_by_entry():
     assert [(e.index, e.bits) for e in out.entries] == [(obj, bits) for _, obj, _, bits in OUTPUTS]
     assert [(e.index, e.type) for e in inp.entries] == [(obj, "f32") for _, obj, _, _ in INPUTS]
     assert pdos(lambda a: struct.unpack_from("<H", sii_image(SiiIdentity(1, 2, 3, 4, "x")), 2 * a)[0]) == []
+
+
+@soem
+def test_an_emergency_holds_the_robot_naming_slave_code_and_register(catalog):
+    """The emulated base reports an over-temperature (CiA 301 0x4210, error register generic
+    + temperature) through its mailbox: the runtime over SOEM holds, saying who and what."""
+    from plugwork.bus.soem import SoemBackend
+    from plugwork.control import PAPER_STACK
+    from plugwork.runtime import ControllerPlugin, Runtime
+
+    with emulated_link("--example", "arm4_pen", "--plant", "mujoco") as link:
+        backend = SoemBackend(link.iface, cycle_timeout_us=20_000)
+        try:
+            rt = Runtime(backend, catalog, [ControllerPlugin(PAPER_STACK)], watch_hz=20).start()
+            rt.run(0.3)
+            assert not rt.holding
+            assert link.send("emergency 1 4210 09") == "ok"
+            for _ in range(2000):
+                rt.cycle()
+                if rt.holding:
+                    break
+            assert rt.holding, "the emergency did not hold the robot"
+            assert rt.hold_reason.startswith("slave 1 (base_single) sent an emergency: error code 0x4210 (device "
+                                             "temperature), error register 0x09 (generic, temperature)"), rt.hold_reason
+            for _ in range(2000):  # read again at the next poll: the bus is modelled afresh, the robot held until then
+                rt.cycle()
+                if not rt.holding:
+                    break
+            assert not rt.holding and rt.reconfigurations[-1].ok
+        finally:
+            backend.close()

@@ -35,3 +35,8 @@ class StoreError(PlugworkError):
 
 class TaskError(PlugworkError):
     """A design task file is malformed or asks for something no assembly could be checked against."""
+
+
+class BusFault(PlugworkError):
+    """A slave reports a fault of its own (an emergency): the robot holds, with the message
+    as its reason, and the bus is read afresh at the next poll."""

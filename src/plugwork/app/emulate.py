@@ -118,7 +118,8 @@ class Emulator:
     # a person's hands, and faults ------------------------------------------------------------
     def command(self, text: str) -> str:
         """plug LABEL MODULE PARENT CONNECTOR | insert … | unplug LABEL | reassemble ASSEMBLY.yaml
-        | load ASSEMBLY.yaml | power-cycle LABEL | stuck POS | unstuck POS | drop F | bad-wkc F | delay F | mark | motion"""
+        | load ASSEMBLY.yaml | power-cycle LABEL | stuck POS | unstuck POS | emergency POS CODE [REGISTER]
+        | drop F | bad-wkc F | delay F | mark | motion"""
         words = text.split()
         reset: set[str] = set()
         try:
@@ -147,6 +148,10 @@ class Emulator:
                 self.ring.faults.stuck.add(int(words[1]))
             elif words[0] == "unstuck" and len(words) == 2:
                 self.ring.faults.stuck.discard(int(words[1]))
+            elif words[0] == "emergency" and len(words) in (3, 4):  # POS CODE [REGISTER]: a slave reports an error
+                esc = self.ring.ring[int(words[1]) - 1]
+                esc.emergency(int(words[2], 16), int(words[3], 16) if len(words) == 4 else 0x01)
+                return "ok"
             elif words[0] in ("drop", "bad-wkc", "delay") and len(words) == 2:
                 setattr(self.ring.faults, words[0].replace("-", "_"), float(words[1]))
                 return "ok"

@@ -154,6 +154,12 @@ class SdoServer:
             t.data += data
         return bytes([0x20 | toggle]) + bytes(7)
 
+    def emergency(self, code: int, register: int, data: bytes = b"") -> bytes:
+        """An emergency mailbox (CoE service 1): error code, error register (0x1001), and five
+        bytes of manufacturer-specific data."""
+        body = struct.pack("<HHB5s", COE_EMERGENCY << 12, code, register, bytes(data)[:5])
+        return self._mailbox(body)
+
     # mailbox frames -------------------------------------------------------------------------
     def _mailbox(self, body: bytes) -> bytes:
         self._sent = self._sent % 7 + 1

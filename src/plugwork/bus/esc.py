@@ -307,6 +307,15 @@ class Esc:
             control = R.SM0 + R.SM_LENGTH + R.SM_PDI_CONTROL
             self.mem[control] = (self.mem[control] & ~R.SM_REPEAT & 0xFF) | (self.mem[activate] & R.SM_REPEAT)
 
+    def emergency(self, code: int, register: int, data: bytes = b"") -> None:
+        """The application reports an error (CiA 301): 0x1001 takes the error register and an
+        emergency message goes into the read mailbox, for the master to find."""
+        if self.sdo is None:
+            raise ValueError(f"{self.label}: this slave has no mailbox to send an emergency through")
+        self.objects.entries[(0x1001, 0)].data = bytes([register & 0xFF])
+        self._replies.append(self.sdo.emergency(code, register, data))
+        self._deliver()
+
     def _deliver(self) -> None:
         """The next reply into the read mailbox, if it is empty."""
         lo, hi = self._sm_area(1)

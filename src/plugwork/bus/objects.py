@@ -55,6 +55,29 @@ ABORT_CODES: dict[int, str] = {
     0x08000023: "object dictionary dynamic generation fails or no object dictionary is present",
 }
 
+#: emergency error codes (CiA 301), by their most specific prefix: what the slave complains of
+EMERGENCY_CODES: dict[int, str] = {
+    0x0000: "error reset or no error", 0x1000: "generic error", 0x2000: "current", 0x2100: "current, device input side",
+    0x2200: "current inside the device", 0x2300: "current, device output side", 0x3000: "voltage",
+    0x3100: "mains voltage", 0x3200: "voltage inside the device", 0x3300: "output voltage", 0x4000: "temperature",
+    0x4100: "ambient temperature", 0x4200: "device temperature", 0x5000: "device hardware", 0x6000: "device software",
+    0x6100: "internal software", 0x6200: "user software", 0x6300: "data set", 0x7000: "additional modules",
+    0x8000: "monitoring", 0x8100: "communication", 0x8110: "CAN overrun", 0x8130: "life guard or heartbeat error",
+    0x8200: "protocol error", 0x8210: "PDO not processed due to length error", 0x9000: "external error",
+    0xF000: "additional functions", 0xFF00: "device specific",
+}
+#: the error register's bits (0x1001, CiA 301)
+ERROR_REGISTER_BITS = ("generic", "current", "voltage", "temperature", "communication", "device profile specific",
+                       "reserved", "manufacturer specific")
+
+
+def emergency_text(code: int, register: int) -> str:
+    """An emergency's error code and error register, each with what it means."""
+    meaning = next((EMERGENCY_CODES[k] for k in (code, code & 0xFF00, code & 0xF000) if k in EMERGENCY_CODES), "unknown")
+    bits = [name for k, name in enumerate(ERROR_REGISTER_BITS) if register >> k & 1]
+    return f"error code 0x{code:04X} ({meaning}), error register 0x{register:02X} ({', '.join(bits) or 'none'})"
+
+
 NO_OBJECT, NO_SUBINDEX, READ_ONLY, TYPE_MISMATCH = 0x06020000, 0x06090011, 0x06010002, 0x06070010
 TOO_LONG, TOO_SHORT = 0x06070012, 0x06070013
 

@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass
 from ..errors import PlugworkError
 from . import registers as R
 from .objects import ABORT_CODES, DATA_TYPES, TYPE_CODES, decode, encode
-from .soem import SoemError, _again, _open_enumerated
+from .soem import STATE_NAMES, SoemError, _again, _open_enumerated, mailbox_protocols
 
 #: what `--type` takes: the CiA 301 types by their short names
 TYPE_NAMES = tuple(TYPE_CODES)
@@ -21,8 +21,6 @@ TYPE_NAMES = tuple(TYPE_CODES)
 TRIES = 3
 #: the most bytes an upload takes (SOEM wants the buffer before it knows the object's size)
 UPLOAD_BUFFER = 65536
-AL_STATES = {1: "INIT", 2: "PRE-OP", 3: "BOOT", 4: "SAFE-OP", 8: "OP"}
-MAILBOX_PROTOCOLS = {0x01: "AoE", 0x02: "EoE", 0x04: "CoE", 0x08: "FoE", 0x10: "SoE", 0x20: "VoE"}
 
 
 class SdoError(PlugworkError):
@@ -109,16 +107,9 @@ class Bus:
             raise SdoError(f"--slave {position}: the bus on {self.ifname} has slaves 1..{n}")
         return self.master.slaves[position - 1]
 
-    def _sii_word(self, slave, word: int) -> int:
-        return struct.unpack("<I", _again(lambda: slave.eeprom_read(word)))[0] & 0xFFFF
-
     def mailbox(self, position: int) -> list[str]:
         """The mailbox protocols a slave's SII says it speaks."""
-        slave = self.slave(position)
-        if self._sii_word(slave, R.SII_STD_RX_MAILBOX + 1) == 0:  # no mailbox size: no mailbox
-            return []
-        protocols = self._sii_word(slave, R.SII_MAILBOX_PROTOCOL)
-        return [name for bit, name in MAILBOX_PROTOCOLS.items() if protocols & bit]
+        return mailbox_protocols(self.slave(position))
 
     def info(self) -> list[SlaveInfo]:
         """Every slave: identity, state, mailbox, distributed clocks, process-data sizes (as
@@ -135,7 +126,7 @@ class Bus:
             state = struct.unpack("<H", _again(lambda: slave._fprd(R.AL_STATUS, 2)))[0]
             name = state & 0x0F
             out.append(SlaveInfo(position, slave.name, record.vendor_id, record.product_code, record.revision,
-                                 record.serial, AL_STATES.get(name, f"0x{name:X}") + (" + ERROR" if state & R.AL_ERROR else ""),
+                                 record.serial, STATE_NAMES.get(name, f"0x{name:X}") + (" + ERROR" if state & R.AL_ERROR else ""),
                                  self.mailbox(position), bool(features & 0x0004), len(slave.output), len(slave.input)))
         return out
 

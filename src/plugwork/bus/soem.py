@@ -15,14 +15,29 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import PlugworkError
+from ..errors import BusFault, PlugworkError
 from . import probe
 from .esc import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT
+from .objects import emergency_text
 from . import registers as R
 from .snapshot import BusSnapshot
 
 PYSOEM_VERSION = "1.1.13"
 STATE_NAMES = {1: "INIT", 2: "PRE-OP", 3: "BOOT", 4: "SAFE-OP", 8: "OP"}
+
+
+MAILBOX_PROTOCOLS = {0x01: "AoE", 0x02: "EoE", 0x04: "CoE", 0x08: "FoE", 0x10: "SoE", 0x20: "VoE"}
+
+
+def mailbox_protocols(slave) -> list[str]:
+    """The mailbox protocols a slave's SII names (word 0x19: the mailbox's size, 0 for none;
+    0x1C: the protocols); none when its EEPROM cannot be read now."""
+    try:
+        size = struct.unpack("<I", _again(lambda: slave.eeprom_read(R.SII_STD_RX_MAILBOX)))[0] >> 16
+        protocols = struct.unpack("<I", _again(lambda: slave.eeprom_read(R.SII_MAILBOX_PROTOCOL)))[0] & 0xFFFF
+    except Exception:  # pysoem's own types for a frame lost again and again
+        return []
+    return [name for bit, name in MAILBOX_PROTOCOLS.items() if size and protocols & bit]
 
 
 class SoemError(PlugworkError):
@@ -196,6 +211,8 @@ class SoemBackend:
         self.master = None
         self._busy = threading.RLock()  # held while the bus is enumerated again
         self._failed = False
+        self._coe: list = []  # (ring position, slave) of every slave with a CoE mailbox
+        self._emergency: list[str] = []
         self._start()
 
     def _start(self) -> None:
@@ -219,6 +236,12 @@ class SoemBackend:
         drives = [i for i, s in enumerate(master.slaves) if len(s.output) >= out_size and len(s.input) >= in_size]
         self.drives = [master.slaves[i] for i in drives]
         self.serials = tuple(self._snapshot.slaves[i].serial for i in drives)
+        self._coe = [(pos, s) for pos, s in enumerate(master.slaves, start=1) if "CoE" in mailbox_protocols(s)]
+        self._emergency: list[str] = []  # what the slaves reported since the last poll
+        for pos, s in self._coe:
+            s.add_emergency_callback(lambda e, pos=pos, name=s.name: self._emergency.append(
+                f"slave {pos} ({name}) sent an emergency: {emergency_text(e.error_code, e.error_reg)}; "
+                f"data {e.b1:02X} {e.w1:04X} {e.w2:04X}"))
         for s in self.drives:
             _again(lambda: s.set_watchdog("processdata", WATCHDOG_MS))
         # the first outputs a drive sees in OP ask it to hold, until a controller takes it
@@ -261,6 +284,7 @@ class SoemBackend:
         if self._failed:  # the last enumeration did not get the bus to OP: try again
             self._restart()
             return self._snapshot
+        self._emergencies()
         now = self._dl_status()
         changed = any(a is not None and a != b for a, b in zip(now, self._dl))
         self._unreadable = self._unreadable + 1 if None in now else 0
@@ -270,6 +294,17 @@ class SoemBackend:
         if changed or (self._unreadable and not self._state.fresh) or self._unreadable >= 3:
             self._restart()
         return self._snapshot
+
+    def _emergencies(self) -> None:
+        """Read the mailbox of every CoE slave: an emergency holds the robot, named."""
+        for _, s in self._coe:
+            try:
+                s.mbx_receive()  # an emergency in it reaches the callback set at the enumeration
+            except Exception:  # a lost frame: the mailbox is read again at the next poll
+                pass
+        if self._emergency:
+            reported, self._emergency[:] = "; ".join(self._emergency), []
+            raise BusFault(reported)
 
     def _restart(self) -> None:
         self._failed = True

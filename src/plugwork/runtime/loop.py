@@ -24,7 +24,7 @@ import numpy as np
 from ..bus.snapshot import BusSnapshot
 from ..catalog import Catalog, LiveCatalog
 from ..documents import next_version_number
-from ..errors import PlugworkError
+from ..errors import BusFault, PlugworkError
 from ..model import RobotModel
 from ..topology.changes import describe_change
 from .api import RobotAPI
@@ -325,7 +325,7 @@ class Runtime:
     def _cannot_read(self, e: PlugworkError) -> None:
         """The bus could not be read (a slave stuck below OP, a master that cannot enumerate):
         hold, say why once, and try again at the next poll."""
-        self.holding, self.hold_reason = True, f"the bus cannot be read: {e}"
+        self.holding, self.hold_reason = True, str(e) if isinstance(e, BusFault) else f"the bus cannot be read: {e}"
         if str(e) != self._bus_fault:
             self._bus_fault = str(e)
             log.warning("holding: %s", self.hold_reason)
