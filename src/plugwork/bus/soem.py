@@ -211,7 +211,7 @@ class SoemBackend:
         self.master = None
         self._busy = threading.RLock()  # held while the bus is enumerated again
         self._failed = False
-        self._coe: list = []  # (ring position, slave) of every slave with a CoE mailbox
+        self._coe: list = []  # (ring position, slave) whose mailboxes are read for emergencies
         self._emergency: list[str] = []
         self._start()
 
@@ -236,7 +236,8 @@ class SoemBackend:
         drives = [i for i, s in enumerate(master.slaves) if len(s.output) >= out_size and len(s.input) >= in_size]
         self.drives = [master.slaves[i] for i in drives]
         self.serials = tuple(self._snapshot.slaves[i].serial for i in drives)
-        self._coe = [(pos, s) for pos, s in enumerate(master.slaves, start=1) if "CoE" in mailbox_protocols(s)]
+        # every slave's mailbox is read at each poll (SOEM sends nothing for a slave without one)
+        self._coe = list(enumerate(master.slaves, start=1))
         self._emergency: list[str] = []  # what the slaves reported since the last poll
         for pos, s in self._coe:
             s.add_emergency_callback(lambda e, pos=pos, name=s.name: self._emergency.append(
@@ -296,10 +297,12 @@ class SoemBackend:
         return self._snapshot
 
     def _emergencies(self) -> None:
-        """Read the mailbox of every CoE slave: an emergency holds the robot, named."""
+        """Read every slave's mailbox: an emergency holds the robot, named."""
         for _, s in self._coe:
             try:
-                s.mbx_receive()  # an emergency in it reaches the callback set at the enumeration
+                # only a full read mailbox is read: SOEM's receive waits out its timeout on an empty one
+                if s._fprd(R.SM0 + R.SM_LENGTH + R.SM_STATUS, 1)[0] & R.SM_MAILBOX_FULL:
+                    s.mbx_receive()  # an emergency in it reaches the callback set at the enumeration
             except Exception:  # a lost frame: the mailbox is read again at the next poll
                 pass
         if self._emergency:
