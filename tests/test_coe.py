@@ -83,6 +83,7 @@ def test_sdo_transfers_of_every_kind():
     assert struct.unpack("<I", sdo.upload(0x1018, 4))[0] == SERIAL  # expedited
     assert sdo.upload(0x1018, 0) == b"\x04"
     assert sdo.upload(0x1008, 0) == b"base_single"  # normal: size indicated, in one mailbox
+    assert sdo.upload(0x2000, 0) == b""  # empty: a normal upload of size 0 (expedited carries 1-4 bytes)
     notes = ("calibrated 2026-12-01; harmonic drive replaced; " * 8).encode()
     assert len(notes) > 300
     sdo.download(0x2000, 0, notes)  # segmented download, toggle alternating

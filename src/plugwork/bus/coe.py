@@ -93,7 +93,7 @@ class SdoServer:
     def _upload(self, index: int, sub: int) -> bytes:
         self._transfer = None
         data = self.objects.read(index, sub)
-        if len(data) <= 4:  # expedited: the data in the frame, its size in the command
+        if 1 <= len(data) <= 4:  # expedited: the data in the frame, its size (1-4) in the command
             return struct.pack("<BHB", 0x43 | ((4 - len(data)) << 2), index, sub) + data.ljust(4, b"\0")
         room = self.mailbox_size - MAILBOX_HEADER.size - 2 - SDO_HEADER.size - 4
         first, rest = data[:room], data[room:]

@@ -84,7 +84,8 @@ class SlaveInfo:
 
 
 class Bus:
-    """A SOEM master on an interface, its slaves enumerated and in PRE-OP (where SDOs work)."""
+    """A SOEM master on an interface, its slaves enumerated and in PRE-OP (where SDOs work;
+    `info` maps the process data, which takes them to SAFE-OP, as slaveinfo does)."""
 
     def __init__(self, ifname: str, scan_timeout: float = 10.0) -> None:
         self.ifname = ifname
