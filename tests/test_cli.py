@@ -128,7 +128,7 @@ def test_version_and_json_on_every_command_that_prints_data(capsys, tmp_path):
     assert code == 0 and json.loads(out) == EXAMPLES
     code, out, _ = run(capsys, "catalog", "--json")
     modules = json.loads(out)
-    assert code == 0 and len(modules) == 11 and {"base_single", "pen_tool", "hub"} <= {m["name"] for m in modules}
+    assert code == 0 and len(modules) == 14 and {"base_single", "pen_tool", "hub", "joint_elbow_m_cia402"} <= {m["name"] for m in modules}
     assert all(isinstance(m["product_code"], int) and m["source"] for m in modules)
     code, out, _ = run(capsys, "discover", "--example", "two_arms", "--out", str(tmp_path), "--json")
     robot = json.loads(out)

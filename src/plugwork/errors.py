@@ -38,5 +38,6 @@ class TaskError(PlugworkError):
 
 
 class BusFault(PlugworkError):
-    """A slave reports a fault of its own (an emergency): the robot holds, with the message
-    as its reason, and the bus is read afresh at the next poll."""
+    """A slave reports a fault of its own (an emergency, a drive out of "operation enabled"):
+    the robot holds, with the message as its reason, until a poll finds the fault over and
+    the bus as modelled; then the plugins start again from where the robot stands."""

@@ -1,4 +1,4 @@
-"""`plugwork slaves`, `plugwork pdos` and `plugwork sdo`: the service tools every EtherCAT user expects (the
+"""`plugwork slaves`, `plugwork pdos`, `plugwork drives` and `plugwork sdo`: the service tools every EtherCAT user expects (the
 IgH master's `ethercat` tool and SOEM's slaveinfo are the conventions), each with --json."""
 
 from __future__ import annotations
@@ -39,11 +39,29 @@ def cmd_pdos(args) -> int:
         print(json.dumps([p.json() for p in found], indent=2))
         return 0
     if not found:
-        print(f"slave {args.slave}: no process data (its SII describes no PDO)")
+        print(f"slave {args.slave}: no process data (no PDO assigned or described in its SII)")
     for p in found:
         print(f"{'RxPDO' if p.direction == 'outputs' else 'TxPDO'} 0x{p.index:04X} ({p.direction}, SM{p.sm})")
         for e in p.entries:
             print(f"  0x{e.index:04X}:{e.sub:02X}  {e.bits:>3} bit  {e.type}")
+    return 0
+
+
+def cmd_drives(args) -> int:
+    """Every CiA 402 drive: state by name, statusword, mode, error code, position, velocity, torque."""
+    from ..bus.objects import error_meaning
+
+    with _bus(args) as bus:
+        found = bus.drives()
+    if args.json:
+        print(json.dumps([d.json() for d in found], indent=2))
+        return 0
+    if not found:
+        print("no CiA 402 drive on the bus (no slave with CoE and device type 402)")
+    for d in found:
+        error = f"error 0x{d.error_code:04X} ({error_meaning(d.error_code)})" if d.error_code else "no error"
+        print(f"{d.position:>3}  {d.name:<24}  {d.state:<22}  0x{d.statusword:04X}  mode {d.mode} ({d.mode_name})  {error}  "
+              f"q {d.position_rad:+.4f} rad  v {d.velocity_rad_s:+.4f} rad/s  tau {d.torque_nm:+.3f} N m")
     return 0
 
 
@@ -80,12 +98,18 @@ def add_parsers(sub, scan_timeout) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_slaves)
 
-    p = sub.add_parser("pdos", help="a slave's process data objects, entry by entry (as its SII describes them)")
+    p = sub.add_parser("pdos", help="a slave's process data objects, entry by entry (a CoE drive's assigned PDOs, else its SII's)")
     p.add_argument("--bus", required=True, help="soem:IFNAME")
     p.add_argument("--slave", required=True, type=int, help="ring position (1 = the first slave)")
     scan_timeout(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_pdos)
+
+    p = sub.add_parser("drives", help="every CiA 402 drive: state, statusword, mode, error code, position, velocity, torque")
+    p.add_argument("--bus", required=True, help="soem:IFNAME")
+    scan_timeout(p)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_drives)
 
     p = sub.add_parser("sdo", help="read (upload) or write (download) an object of a slave's object dictionary")
     actions = p.add_subparsers(dest="action", required=True)

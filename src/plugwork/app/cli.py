@@ -229,8 +229,10 @@ def cmd_run(args) -> int:
         if kind != "soem" or not ifname or events:
             raise PlugworkError("run --bus takes soem:IFNAME (plug modules on the real or emulated bus, not with --event)")
         from ..bus.soem import SoemBackend
+        from ..bus.virtual import cia402_expectation
 
-        backend = SoemBackend(ifname, scan_timeout=args.scan_timeout)
+        backend = SoemBackend(ifname, scan_timeout=args.scan_timeout, expect=cia402_expectation(catalog),
+                              trust_catalog=args.trust_catalog)
     else:
         rig_catalog = load_catalog([*(args.catalog or ()), *args.rig_catalog]) if args.rig_catalog else catalog
         assembly = load_example(args.example)
@@ -566,6 +568,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="write every model version into this folder")
     p.add_argument("--rig-catalog", action="append", default=[], metavar="DIR",
                    help="modules that exist physically but that plugwork's catalog may lack")
+    p.add_argument("--trust-catalog", action="store_true",
+                   help="with --bus soem: a CiA 402 drive whose units disagree with its description runs on the "
+                        "description's (default: the drive's own, the disagreement reported)")
     p.add_argument("--realtime", action="store_true", help="pace the loop to the wall clock")
     _drive_loop(p)
     store_option(p)

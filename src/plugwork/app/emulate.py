@@ -16,6 +16,7 @@ import select
 import socket
 import struct
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,7 @@ import numpy as np
 from ..bus import frames as F
 from ..bus import registers as R
 from ..bus.emulator import EmulatedRing, Faults
-from ..bus.esc import CONTROLWORD_HALT, INPUT_FORMAT
+from ..bus.esc import sii_image
 from ..errors import PlugworkError
 from ..sim.rig import VirtualRig
 
@@ -47,10 +48,11 @@ class Emulator:
         self._rebase_tips()
 
     def handle(self, frame: bytes) -> bytes | None:
-        """One command of the control socket (plug, insert, unplug, load, stuck, drop, quit)."""
+        """One EtherCAT frame through the ring; a process-data frame is one drive cycle
+        (and, with a plant, one plant step)."""
         before = self.ring.process_frames
         out = self.ring.handle(frame)
-        if self.plant and self.ring.process_frames > before:
+        if self.ring.process_frames > before:
             now = time.monotonic()
             self._step_plant(now)
             self._last_step, self._next_free = now, now + 2 * self.rig.plant.dt
@@ -66,26 +68,29 @@ class Emulator:
         self._last_step = now if steps == 50 else self._last_step + steps * dt
         self._next_free = self._last_step + dt
 
-    def _hold_mask(self, now: float) -> np.ndarray:
-        """Which drives hold: below OP, told to (halt bit), never commanded, or watchdog run out."""
-        hold = np.zeros(len(self.drives), dtype=bool)
+    def _commands(self, now: float) -> tuple[np.ndarray, np.ndarray]:
+        """Each drive's torque and whether it holds, from what the master last wrote and when."""
+        tau, hold = np.zeros(len(self.drives)), np.zeros(len(self.drives), dtype=bool)
         for k, esc in enumerate(self.drives):
             serial = esc.identity.serial
             if esc.outputs_written:
                 esc.outputs_written = False
                 self._last_output[serial] = now
             last, watchdog = self._last_output.get(serial), esc.watchdog_s()
-            hold[k] = (esc.al_state() != R.AL_OP or bool(esc.outputs()[1] & CONTROLWORD_HALT) or last is None
-                       or (watchdog > 0 and now - last > watchdog))
-        return hold
+            tau[k], hold[k] = esc.drive_cycle(last is not None, watchdog > 0 and last is not None and now - last > watchdog)
+        return tau, hold
 
     def _step_plant(self, now: float) -> None:
-        tau = np.array([esc.outputs()[0] for esc in self.drives])
-        self.rig.write(tau, self._hold_mask(now))
+        tau, hold = self._commands(now)
+        if not self.plant:  # the drives' state machines run; the joints stand still
+            for esc in self.drives:
+                esc.drive_measured(0.0, 0.0, 0.0)
+            return
+        self.rig.write(tau, hold)
         self.rig.advance()
         s = self.rig.read()
         for esc, q, v, t in zip(self.drives, s.q, s.v, s.tau):
-            esc.set_inputs(struct.pack(INPUT_FORMAT, q, v, t))
+            esc.drive_measured(q, v, t)
         self._track()
 
     # how much the robot moved since `mark` (the fault campaign's figures) -------------------
@@ -119,6 +124,7 @@ class Emulator:
     def command(self, text: str) -> str:
         """plug LABEL MODULE PARENT CONNECTOR | insert … | unplug LABEL | reassemble ASSEMBLY.yaml
         | load ASSEMBLY.yaml | power-cycle LABEL | stuck POS | unstuck POS | emergency POS CODE [REGISTER]
+        | fault POS CODE [sticky] | device POS fixed-mapping|lacks INDEX|assignable
         | drop F | bad-wkc F | delay F | mark | motion"""
         words = text.split()
         reset: set[str] = set()
@@ -152,6 +158,18 @@ class Emulator:
                 esc = self.ring.ring[int(words[1]) - 1]
                 esc.emergency(int(words[2], 16), int(words[3], 16) if len(words) == 4 else 0x01)
                 return "ok"
+            elif words[0] == "fault" and len(words) in (3, 4):  # POS CODE [sticky]: a CiA 402 drive faults
+                self._drive_at(int(words[1])).drive.fault(int(words[2], 16), sticky=words[3:] == ["sticky"])
+                return "ok"
+            elif words[0] == "device" and len(words) in (3, 4):  # another kind of drive in its place
+                esc = self._drive_at(int(words[1]))
+                quirk = {"fixed-mapping": {"fixed_mapping": True, "lacks": ()}, "assignable": {"fixed_mapping": False, "lacks": ()},
+                         "lacks": {"lacks": tuple(int(w, 16) for w in words[3:])}}[words[2]]
+                esc.device = replace(esc.device, **quirk)
+                esc.sii = sii_image(esc.identity, esc.device)
+                esc.power_up()
+                self._last_output.pop(esc.identity.serial, None)
+                return "ok"
             elif words[0] in ("drop", "bad-wkc", "delay") and len(words) == 2:
                 setattr(self.ring.faults, words[0].replace("-", "_"), float(words[1]))
                 return "ok"
@@ -167,6 +185,12 @@ class Emulator:
         self._replug(reset)
         return "ok"
 
+    def _drive_at(self, position: int):
+        esc = self.ring.ring[position - 1]
+        if esc.drive is None:
+            raise ValueError(f"slave {position} ({esc.label}) is not a CiA 402 drive")
+        return esc
+
     def _replug(self, reset: set[str] = frozenset()) -> None:
         """Units that stayed where they were keep their registers (address, state, mappings).
         New units, units that were unplugged to make room (power comes through the
@@ -179,7 +203,7 @@ class Emulator:
             if _module(esc) in reset:
                 esc.power_up()
             elif prev is not None and prev.identity == esc.identity:
-                esc.mem[:] = prev.mem
+                esc.take_state(prev)
                 continue
             self._last_output.pop(esc.identity.serial, None)
         self.ring.set_ring(ring)

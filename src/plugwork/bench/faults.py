@@ -23,6 +23,7 @@ from ..app.netns import emulated_link, skip_reason
 from ..bus.assembly import Assembly, changed
 from ..bus.backends import read_assembly
 from ..bus.soem import SoemBackend, SoemError, read_soem
+from ..bus.virtual import cia402_expectation
 from ..catalog import Catalog, LiveCatalog, load_catalog
 from ..control import PAPER_STACK
 from ..errors import PlugworkError
@@ -47,7 +48,7 @@ class Robot:
 
     def __init__(self, link, catalog: Catalog | LiveCatalog, out: Path) -> None:
         self.link = link
-        self.backend = SoemBackend(link.iface, cycle_timeout_us=CYCLE_TIMEOUT_US)
+        self.backend = SoemBackend(link.iface, cycle_timeout_us=CYCLE_TIMEOUT_US, expect=cia402_expectation(catalog))
         self.rt = Runtime(self.backend, catalog, [ControllerPlugin(PAPER_STACK)], realtime=True, out=out)
         self._jobs: list = []
         self._stop = False

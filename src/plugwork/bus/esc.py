@@ -11,6 +11,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from . import registers as R
+from .cia402_device import Cia402Device, Cia402Drive
 from .coe import SdoServer
 from .objects import module_objects
 
@@ -59,16 +60,20 @@ def _pdo(index: int, sm: int, entries) -> bytes:
     return head + b"".join(struct.pack("<HBBBBH", obj, 0, 0, kind, bits, 0) for _, obj, kind, bits in entries)
 
 
-def _sync_managers(identity: SiiIdentity) -> bytes:
-    """The SII's sync manager category: the mailbox's (or none), then the process data's."""
+def _sync_managers(identity: SiiIdentity, drive: Cia402Device | None) -> bytes:
+    """The SII's sync manager category: the mailbox's (or none), then the process data's
+    (a CiA 402 drive's at the size of its mapping as it ships)."""
     if identity.mailbox:  # SM0 written by the master, SM1 read by it; both enabled
         sm = [struct.pack("<HHBBBB", R.MAILBOX_OUT, R.MAILBOX_SIZE, R.SM0_MAILBOX_CONTROL, 0, 1, 1),
               struct.pack("<HHBBBB", R.MAILBOX_IN, R.MAILBOX_SIZE, R.SM1_MAILBOX_CONTROL, 0, 1, 2)]
     else:
         sm = [struct.pack("<HHBBBB", 0, 0, 0, 0, 0, 0)] * 2
     if identity.process_data:
-        sm += [struct.pack("<HHBBBB", R.SM2_OUTPUTS, struct.calcsize(OUTPUT_FORMAT), 0x64, 0, 1, 3),  # buffered, written by master
-               struct.pack("<HHBBBB", R.SM3_INPUTS, struct.calcsize(INPUT_FORMAT), 0x20, 0, 1, 4)]  # buffered, read by master
+        sizes = ((struct.calcsize(OUTPUT_FORMAT), struct.calcsize(INPUT_FORMAT)) if drive is None
+                 else (l.size for l in Cia402Drive.shipped_layouts(drive)))
+        out, inp = sizes
+        sm += [struct.pack("<HHBBBB", R.SM2_OUTPUTS, out, 0x64, 0, 1, 3),  # buffered, written by master
+               struct.pack("<HHBBBB", R.SM3_INPUTS, inp, 0x20, 0, 1, 4)]  # buffered, read by master
     return _category(R.CAT_SM, b"".join(sm))
 
 
@@ -80,9 +85,10 @@ def _process_categories() -> bytes:
     )
 
 
-def sii_image(identity: SiiIdentity) -> bytes:
+def sii_image(identity: SiiIdentity, drive: Cia402Device | None = None) -> bytes:
     """EEPROM content: info words 0x00-0x3F, then strings and general categories (and, for a
-    drive, FMMU, sync manager and PDO categories, so that any master can map its process data)."""
+    drive, FMMU, sync manager and PDO categories, so that any master can map its process data;
+    a CiA 402 drive's PDOs are in its object dictionary, assignable unless they are fixed)."""
     words = [0] * R.SII_FIRST_CATEGORY
     words[R.SII_ALIAS] = identity.alias
     words[R.SII_CHECKSUM] = _crc8(struct.pack("<7H", *words[:7]))
@@ -101,14 +107,22 @@ def sii_image(identity: SiiIdentity) -> bytes:
     name = identity.name.encode("ascii")[:255]
     strings = bytes([1, len(name)]) + name
     # group, image, order, name string indices, a reserved byte, then CoE details (SDO only)
-    general = bytes([0, 0, 0, 1, 0, R.COE_DETAILS_SDO if identity.mailbox else 0]) + bytes(10)
-    sm = _sync_managers(identity) if identity.mailbox or identity.process_data else b""
+    coe = (R.COE_DETAILS_SDO | (0 if drive is None or drive.fixed else R.COE_DETAILS_PDO_ASSIGN | R.COE_DETAILS_PDO_CONFIG)
+           if identity.mailbox else 0)
+    general = bytes([0, 0, 0, 1, 0, coe]) + bytes(10)
+    sm = _sync_managers(identity, drive) if identity.mailbox or identity.process_data else b""
+    if not identity.process_data:
+        process = b""
+    elif drive is None:
+        process = _process_categories()
+    else:
+        process = _category(R.CAT_FMMU, bytes([1, 2, 0xFF, 0xFF]))
     return (
         struct.pack(f"<{len(words)}H", *words)
         + _category(R.CAT_STRINGS, strings)
         + _category(R.CAT_GENERAL, general)
         + sm
-        + (_process_categories() if identity.process_data else b"")
+        + process
         + struct.pack("<H", R.CAT_END)
     )
 
@@ -116,13 +130,17 @@ def sii_image(identity: SiiIdentity) -> bytes:
 class Esc:
     """One ESC. `links[p]` is the ESC whose port 0 is plugged into port p, if any."""
 
-    def __init__(self, implemented: tuple[int, ...], identity: SiiIdentity, label: str = "") -> None:
+    def __init__(self, implemented: tuple[int, ...], identity: SiiIdentity, label: str = "",
+                 drive: Cia402Device | None = None) -> None:
         self.implemented = tuple(sorted(implemented))
         self.identity = identity
         self.label = label
         self.links: dict[int, Esc] = {}
         self.upstream: tuple[Esc, int] | None = None
-        self.sii = sii_image(identity)
+        if drive is not None and not (identity.mailbox and identity.process_data):
+            raise ValueError(f"{label}: a CiA 402 drive needs a CoE mailbox and process data")
+        self.device = drive  # a CiA 402 drive behind the process data (None: plugwork's own layout)
+        self.sii = sii_image(identity, drive)
         self.refuse_op = False  # fault injection: stays in SAFE-OP with an error
         self.objects = (module_objects(identity.vendor_id, identity.product_code, identity.revision, identity.serial,
                                        identity.name) if identity.mailbox else None)
@@ -145,6 +163,19 @@ class Esc:
         self.sdo = SdoServer(self.objects, R.MAILBOX_SIZE) if self.objects is not None else None
         self._replies: deque[bytes] = deque()  # responses waiting for the read mailbox
         self._last_reply = b""
+        # a drive's settings are volatile: at power-up it has its shipped mapping and no fault
+        self.drive = (Cia402Drive(self.device, self.objects, self.al_state, self.emergency)
+                      if self.device is not None else None)
+
+    def take_state(self, old: "Esc") -> None:
+        """Become the unit `old` modelled (the rig was rebuilt around a unit that stayed
+        plugged): its registers, mailbox, objects and drive, as they are."""
+        self.mem[:] = old.mem
+        self.objects, self.sdo, self.device, self.sii = old.objects, old.sdo, old.device, old.sii
+        self._replies, self._last_reply, self.outputs_written = old._replies, old._last_reply, old.outputs_written
+        self.drive = old.drive
+        if self.drive is not None:
+            self.drive.rebind(self.al_state, self.emergency)
 
     # wiring -------------------------------------------------------------
     def plug(self, port: int, child: "Esc") -> None:
@@ -230,8 +261,13 @@ class Esc:
             self._al_error(current, 0x0011)  # invalid requested state change
         elif state == R.AL_OP and self.refuse_op:
             self._al_error(R.AL_SAFEOP, 0x001B)  # sync manager watchdog
+        elif state == R.AL_SAFEOP and current == R.AL_PREOP and self.drive is not None and (
+                code := self.drive.check_sync_managers(self._sm_length(2), self._sm_length(3))):
+            self._al_error(R.AL_PREOP, code)  # the sync managers do not fit the mapping
         else:
             struct.pack_into("<HxxH", self.mem, R.AL_STATUS, state, 0)
+            if state != R.AL_OP and self.drive is not None:
+                self.drive.leave_op()
 
     def _al_error(self, state: int, code: int) -> None:
         struct.pack_into("<HxxH", self.mem, R.AL_STATUS, state | R.AL_ERROR, code)
@@ -259,8 +295,33 @@ class Esc:
         return int(read or wrote)
 
     def outputs(self) -> tuple[float, int]:
-        """(torque reference, controlword) as the master last wrote them."""
+        """(torque reference, controlword) as the master last wrote them (plugwork's layout)."""
         return struct.unpack_from(OUTPUT_FORMAT, self.mem, R.SM2_OUTPUTS)
+
+    def _sm_length(self, sm: int) -> int:
+        base = R.SM0 + R.SM_LENGTH * sm
+        return struct.unpack_from("<H", self.mem, base + 2)[0] if self.mem[base + R.SM_ACTIVATE] & 0x01 else 0
+
+    def drive_cycle(self, commanded: bool, watchdog_ran_out: bool) -> tuple[float, bool]:
+        """The drive's answer to this cycle's outputs: (torque at the output in N m, hold).
+        Plugwork's layout holds below OP, on the halt bit, before the first outputs and when
+        the watchdog ran out; a CiA 402 drive as its state machine says."""
+        if self.drive is not None:
+            rx = self.drive.rx
+            return self.drive.cycle(bytes(self.mem[R.SM2_OUTPUTS : R.SM2_OUTPUTS + rx.size]), commanded,
+                                    watchdog_ran_out)
+        tau, control = self.outputs()
+        hold = self.al_state() != R.AL_OP or bool(control & CONTROLWORD_HALT) or not commanded or watchdog_ran_out
+        return tau, hold
+
+    def drive_measured(self, q: float, v: float, tau: float) -> None:
+        """The joint as the drive measures it, into the inputs the master reads next."""
+        if self.drive is None:
+            self.set_inputs(struct.pack(INPUT_FORMAT, q, v, tau))
+            return
+        inputs = bytearray(self.drive.tx.size)
+        self.drive.measured(q, v, tau, inputs)
+        self.set_inputs(bytes(inputs))
 
     def al_state(self) -> int:
         """The application-layer state (INIT, PRE-OP, SAFE-OP, OP)."""

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
+from typing import Callable
 
 #: CiA 301 data types: code -> (name, struct format or None for strings)
 DATA_TYPES: dict[int, tuple[str, str | None]] = {
@@ -71,9 +72,14 @@ ERROR_REGISTER_BITS = ("generic", "current", "voltage", "temperature", "communic
                        "reserved", "manufacturer specific")
 
 
+def error_meaning(code: int) -> str:
+    """What a CiA 301 / 402 error code (an emergency's, a drive's 0x603F) means, by its most specific prefix."""
+    return next((EMERGENCY_CODES[k] for k in (code, code & 0xFF00, code & 0xF000) if k in EMERGENCY_CODES), "unknown")
+
+
 def emergency_text(code: int, register: int) -> str:
     """An emergency's error code and error register, each with what it means."""
-    meaning = next((EMERGENCY_CODES[k] for k in (code, code & 0xFF00, code & 0xF000) if k in EMERGENCY_CODES), "unknown")
+    meaning = error_meaning(code)
     bits = [name for k, name in enumerate(ERROR_REGISTER_BITS) if register >> k & 1]
     return f"error code 0x{code:04X} ({meaning}), error register 0x{register:02X} ({', '.join(bits) or 'none'})"
 
@@ -124,6 +130,9 @@ class ObjectDictionary:
 
     def __init__(self) -> None:
         self.entries: dict[tuple[int, int], Entry] = {}
+        #: the slave application's own rules for a download (a drive's mapping only in PRE-OP, …):
+        #: called with (index, subindex, data) before the value is stored; raises ObjectError
+        self.guard: Callable[[int, int, bytes], None] | None = None
 
     def add(self, index: int, sub: int, dtype: int, value, access: str = "ro", max_length: int = 0) -> None:
         """An entry (a record's subindex 0 is its count, added with it)."""
@@ -160,6 +169,8 @@ class ObjectDictionary:
         """A download: checked against the entry's access and type, then stored."""
         entry = self.writable(index, sub)
         entry.fits(data)
+        if self.guard is not None:
+            self.guard(index, sub, data)
         entry.data = bytes(data)
 
     def value(self, index: int, sub: int):

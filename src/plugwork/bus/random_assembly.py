@@ -13,7 +13,7 @@ from .virtual import build_virtual_bus
 def random_assembly(catalog: Catalog, n_slaves: int, rng: random.Random, *, name: str = "random") -> Assembly:
     """A base, then modules plugged on random free compatible connectors until about
     `n_slaves` ESCs answer (never more); every module type may appear, bases only at the root."""
-    descs = sorted(catalog.by_code.values(), key=lambda d: d.name)
+    descs = sorted((d for d in catalog.by_code.values() if d.variant_of is None), key=lambda d: d.name)
     bases = [d for d in descs if d.is_base]
     others = [d for d in descs if not d.is_base]
     base = rng.choice(bases)

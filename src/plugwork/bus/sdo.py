@@ -12,15 +12,14 @@ from dataclasses import asdict, dataclass
 
 from ..errors import PlugworkError
 from . import registers as R
-from .objects import ABORT_CODES, DATA_TYPES, TYPE_CODES, decode, encode
-from .soem import STATE_NAMES, SoemError, _again, _open_enumerated, mailbox_protocols
+from . import cia402
+from .objects import ABORT_CODES, DATA_TYPES, TYPE_CODES, ObjectError, decode, encode
+from .soem import STATE_NAMES, SoemError, _again, _open_enumerated, is_cia402, mailbox_protocols, sdo_access
 
 #: what `--type` takes: the CiA 301 types by their short names
 TYPE_NAMES = tuple(TYPE_CODES)
 #: tries of one SDO transfer when its frames are lost
 TRIES = 3
-#: the most bytes an upload takes (SOEM wants the buffer before it knows the object's size)
-UPLOAD_BUFFER = 65536
 
 
 class SdoError(PlugworkError):
@@ -83,6 +82,33 @@ class SlaveInfo:
         return asdict(self)
 
 
+@dataclass(frozen=True)
+class DriveInfo:
+    """What `plugwork drives` says of one CiA 402 drive (position in rad, velocity in rad/s and
+    torque in N m at the joint's output, from the drive's own units)."""
+
+    position: int
+    name: str
+    state: str
+    statusword: int
+    mode: int
+    mode_name: str
+    error_code: int
+    position_rad: float
+    velocity_rad_s: float
+    torque_nm: float
+
+    def json(self) -> dict:
+        """As `--json` prints it."""
+        return asdict(self)
+
+
+def _type_of(index: int, bits: int) -> str:
+    if index == 0:
+        return "padding"
+    return ("u" if index in (cia402.CONTROLWORD, cia402.STATUSWORD, cia402.ERROR_CODE) else "i") + str(bits)
+
+
 class Bus:
     """A SOEM master on an interface, its slaves enumerated and in PRE-OP (where SDOs work;
     `info` maps the process data, which takes them to SAFE-OP, as slaveinfo does)."""
@@ -132,10 +158,21 @@ class Bus:
         return out
 
     def pdos(self, position: int) -> list:
-        """The process data a slave's SII describes (what SOEM maps for it), entry by entry."""
-        from .sii import pdos
+        """The process data a slave maps, entry by entry: a CoE slave's assigned PDOs (0x1C12,
+        0x1C13) from its object dictionary, another's from its SII (what SOEM maps for it)."""
+        from .sii import Pdo, PdoEntry, pdos
 
         slave = self.slave(position)
+        if is_cia402(slave):
+            read, _ = self.access(position)
+            out = []
+            for direction, assign, sm in (("outputs", cia402.RX_ASSIGN, 2), ("inputs", cia402.TX_ASSIGN, 3)):
+                for k in range(1, read(assign, 0)[0] + 1):
+                    pdo = int.from_bytes(read(assign, k)[:2], "little")
+                    entries = [cia402.entry_of(int.from_bytes(read(pdo, j)[:4], "little"))
+                               for j in range(1, read(pdo, 0)[0] + 1)]
+                    out.append(Pdo(direction, pdo, sm, tuple(PdoEntry(i, sub, bits, _type_of(i, bits)) for i, sub, bits in entries)))
+            return out
         pairs: dict[int, int] = {}
 
         def word(address: int) -> int:
@@ -149,6 +186,42 @@ class Bus:
         except ValueError as e:
             raise SdoError(f"slave {position}: {e}") from None
 
+    def access(self, position: int):
+        """(read, write) of a slave's objects (SOEM does the mailbox: counter, expedited, normal
+        and segmented transfers; a transfer whose frames were lost is tried again with the next
+        counter, an abort is final), each error naming the slave, the object and the abort code."""
+        read, write = sdo_access(self.slave(position), TRIES)
+
+        def named(call, index, sub, *data):
+            try:
+                return call(index, sub, *data)
+            except ObjectError as e:
+                raise SdoError(f"{_label(position, index, sub)}: the slave aborted the transfer: {abort_text(e.code)}") from None
+            except SoemError as e:
+                raise SdoError(f"{_label(position, index, sub)}: {e}") from None
+
+        return (lambda index, sub: named(read, index, sub)), (lambda index, sub, data: named(write, index, sub, data))
+
+    def drives(self) -> list["DriveInfo"]:
+        """Every CiA 402 drive: its state, statusword, mode, error code, and where it stands in SI."""
+        out = []
+        for position, slave in enumerate(self.master.slaves, start=1):
+            if not is_cia402(slave):
+                continue
+            read, _ = self.access(position)
+            value = lambda index, size, signed=False: int.from_bytes(read(index, 0)[:size], "little", signed=signed)  # noqa: E731
+            try:
+                scaling = cia402.read_scaling(lambda i, s: read(i, s))
+            except cia402.DriveSetupError as e:
+                raise SdoError(f"slave {position}: {e}") from None
+            status, mode = value(cia402.STATUSWORD, 2), value(cia402.MODES_DISPLAY, 1, True)
+            out.append(DriveInfo(position, slave.name, cia402.state_of(status), status, mode,
+                                 cia402.MODE_NAMES.get(mode, "manufacturer specific" if mode < 0 else "reserved"),
+                                 value(cia402.ERROR_CODE, 2), scaling.position(value(cia402.POSITION, 4, True)),
+                                 scaling.position(value(cia402.VELOCITY, 4, True)),
+                                 scaling.torque(value(cia402.TORQUE, 2, True))))
+        return out
+
     def _coe(self, position: int, index: int, sub: int):
         slave = self.slave(position)
         if "CoE" not in self.mailbox(position):
@@ -157,8 +230,8 @@ class Bus:
 
     def upload(self, position: int, index: int, sub: int, type_name: str | None = None):
         """Read an object (SOEM chooses expedited, normal or segmented); decoded when typed."""
-        slave = self._coe(position, index, sub)
-        data = self._transfer(position, index, sub, lambda: slave.sdo_read(index, sub, UPLOAD_BUFFER))
+        self._coe(position, index, sub)
+        data = self.access(position)[0](index, sub)
         if type_name is None:
             return data
         code = TYPE_CODES[type_name]
@@ -170,24 +243,8 @@ class Bus:
 
     def download(self, position: int, index: int, sub: int, data: bytes) -> None:
         """Write an object."""
-        slave = self._coe(position, index, sub)
-        self._transfer(position, index, sub, lambda: slave.sdo_write(index, sub, data))
-
-    def _transfer(self, position: int, index: int, sub: int, call, tries: int = TRIES):
-        """One SDO transfer; a lost frame (no working counter, no answer) costs a new try with
-        the next mailbox counter, which the slave takes as a new request. An abort is final."""
-        import pysoem
-
-        for attempt in range(1, tries + 1):
-            try:
-                return call()
-            except pysoem.SdoError as e:
-                raise SdoError(f"{_label(position, index, sub)}: the slave aborted the transfer: "
-                               f"{abort_text(e.abort_code)}") from None
-            except (pysoem.MailboxError, pysoem.PacketError, pysoem.WkcError) as e:
-                if attempt == tries:
-                    raise SdoError(f"{_label(position, index, sub)}: no valid answer from the slave's mailbox in "
-                                   f"{tries} tries ({type(e).__name__}: {e})") from None
+        self._coe(position, index, sub)
+        self.access(position)[1](index, sub, data)
 
 
 __all__ = ["Bus", "SdoError", "SlaveInfo", "SoemError", "TYPE_NAMES", "abort_text", "parse_object", "parse_value"]

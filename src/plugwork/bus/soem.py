@@ -8,19 +8,23 @@ is private API: the pysoem version is pinned and checked.
 
 from __future__ import annotations
 
+import logging
 import struct
 import threading
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
 from ..errors import BusFault, PlugworkError
-from . import probe
+from . import cia402, probe
 from .esc import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT
-from .objects import emergency_text
+from .objects import ObjectError, emergency_text
 from . import registers as R
-from .snapshot import BusSnapshot
+from .snapshot import BusSnapshot, SlaveRecord
+
+log = logging.getLogger("plugwork.bus")
 
 PYSOEM_VERSION = "1.1.13"
 STATE_NAMES = {1: "INIT", 2: "PRE-OP", 3: "BOOT", 4: "SAFE-OP", 8: "OP"}
@@ -194,6 +198,46 @@ class JointIO:
 
 #: the drives' process-data watchdog: with no outputs for this long a drive holds on its own
 WATCHDOG_MS = 50
+#: cycles a start gives the CiA 402 drives to reach "operation enabled"
+ENABLE_CYCLES = 200
+
+#: what the catalog expects of a CiA 402 drive: its units and how it holds (None: not described)
+DriveExpectation = Callable[[SlaveRecord], "tuple[cia402.Scaling, str] | None"]
+
+
+#: the most bytes an SDO upload takes (SOEM wants the buffer before it knows the object's size)
+UPLOAD_BUFFER = 65536
+
+
+def sdo_access(slave, tries: int = 3) -> tuple[cia402.Read, cia402.Write]:
+    """(read, write) of one slave's objects through SOEM: an abort raises ObjectError with
+    its code; a transfer whose frames were lost is tried again with the next mailbox counter."""
+    import pysoem
+
+    def again(call):
+        for attempt in range(1, tries + 1):
+            try:
+                return call()
+            except pysoem.SdoError as e:
+                raise ObjectError(e.abort_code) from None
+            except (pysoem.MailboxError, pysoem.PacketError, pysoem.WkcError) as e:
+                if attempt == tries:
+                    raise SoemError(f"no valid answer from the slave's mailbox in {tries} tries "
+                                    f"({type(e).__name__}: {e})") from None
+
+    return (lambda index, sub: again(lambda: slave.sdo_read(index, sub, UPLOAD_BUFFER)),
+            lambda index, sub, data: again(lambda: slave.sdo_write(index, sub, data)))
+
+
+def is_cia402(slave) -> bool:
+    """Whether a slave is a CiA 402 drive: CoE in its SII, 402 in its device type (0x1000)."""
+    if "CoE" not in mailbox_protocols(slave):
+        return False
+    read, _ = sdo_access(slave)
+    try:
+        return int.from_bytes(read(cia402.DEVICE_TYPE, 0)[:4], "little") & 0xFFFF == cia402.PROFILE
+    except (ObjectError, SoemError):
+        return False
 
 
 class SoemBackend:
@@ -204,8 +248,14 @@ class SoemBackend:
     bus beside the process data): while it re-enumerates, the loop's cycles find the master
     busy, send nothing and get states marked stale, and the drives hold on their own."""
 
-    def __init__(self, ifname: str, *, cycle_timeout_us: int = 2000, scan_timeout: float = 10.0) -> None:
+    def __init__(self, ifname: str, *, cycle_timeout_us: int = 2000, scan_timeout: float = 10.0,
+                 expect: DriveExpectation | None = None, trust_catalog: bool = False,
+                 watchdog_ms: float = WATCHDOG_MS) -> None:
         self.ifname = ifname
+        self.watchdog_ms = watchdog_ms
+        self.expect = expect  # the catalog's units for the CiA 402 drives (None: the drives' own)
+        self.trust_catalog = trust_catalog
+        self._warned: set[str] = set()
         self.timeout = cycle_timeout_us
         self.scan_timeout = scan_timeout
         self.master = None
@@ -227,14 +277,25 @@ class SoemBackend:
     def _enumerate(self) -> None:
         if self.master is not None:
             self.master.close()
-            self.master, self.drives = None, []
+            self.master, self.drives, self.joints, self.positions = None, [], [], []
         # the snapshot comes from the very enumeration whose process data is mapped below
         self.master, self._snapshot = _open_enumerated(self.ifname, self.scan_timeout)
         master = self.master
+        joints = self._set_up_drives()  # in PRE-OP, before SOEM reads the mappings
         master.config_map()
         out_size, in_size = struct.calcsize(OUTPUT_FORMAT), struct.calcsize(INPUT_FORMAT)
-        drives = [i for i, s in enumerate(master.slaves) if len(s.output) >= out_size and len(s.input) >= in_size]
+        drives = []
+        for i, s in enumerate(master.slaves):
+            joint = joints.get(i)
+            if joint is not None and (len(s.output), len(s.input)) != (joint.setup.outputs.size, joint.setup.inputs.size):
+                raise SoemError(f"{self.ifname}: slave {i + 1} ({s.name}): SOEM mapped {len(s.output)} output and "
+                                f"{len(s.input)} input bytes, its mapping has {joint.setup.outputs.size} and "
+                                f"{joint.setup.inputs.size}")
+            if joint is not None or (len(s.output) >= out_size and len(s.input) >= in_size):
+                drives.append(i)
         self.drives = [master.slaves[i] for i in drives]
+        self.joints = [joints.get(i) for i in drives]  # a CiA 402 drive's side of the master, or None
+        self.positions = [i + 1 for i in drives]
         self.serials = tuple(self._snapshot.slaves[i].serial for i in drives)
         # every slave's mailbox is read at each poll (SOEM sends nothing for a slave without one)
         self._coe = list(enumerate(master.slaves, start=1))
@@ -244,7 +305,7 @@ class SoemBackend:
                 f"slave {pos} ({name}) sent an emergency: {emergency_text(e.error_code, e.error_reg)}; "
                 f"data {e.b1:02X} {e.w1:04X} {e.w2:04X}"))
         for s in self.drives:
-            _again(lambda: s.set_watchdog("processdata", WATCHDOG_MS))
+            _again(lambda: s.set_watchdog("processdata", self.watchdog_ms))
         # the first outputs a drive sees in OP ask it to hold, until a controller takes it
         self.write(np.zeros(len(self.drives)), np.ones(len(self.drives), dtype=bool))
         self._go(4, "SAFE-OP")
@@ -260,6 +321,56 @@ class SoemBackend:
         self._state = JointIO(np.zeros(n), np.zeros(n), np.zeros(n))
         for _ in range(3):  # the joints' first reading, before anyone controls them
             self.advance()
+        self._enable()
+
+    def _set_up_drives(self) -> dict[int, cia402.Cia402Joint]:
+        """Every CiA 402 drive mapped through SDOs for torque control, by slave index; its units
+        checked against the catalog's. Raises SoemError naming the slave and the object."""
+        joints = {}
+        self.master.state_check(2, 50_000)
+        for i, s in enumerate(self.master.slaves):
+            if not is_cia402(s):
+                continue
+            where = f"{self.ifname}: slave {i + 1} ({s.name})"
+            expected = self.expect(self._snapshot.slaves[i]) if self.expect is not None else None
+            read, write = sdo_access(s)
+            try:
+                setup = cia402.set_up(read, write, csp_hold=expected is not None and expected[1] == "csp")
+            except (cia402.DriveSetupError, SoemError) as e:
+                raise SoemError(f"{where}: {e}") from None
+            scaling = setup.scaling
+            if expected is not None and (differ := setup.scaling.disagreements(expected[0])):
+                use = "the description's (--trust-catalog)" if self.trust_catalog else "the drive's"
+                self._warn(f"{where}: the drive's units disagree with its description: {'; '.join(differ)}; "
+                           f"using {use}")
+                scaling = expected[0] if self.trust_catalog else setup.scaling
+            if setup.mapped == "fixed":
+                self._warn(f"{where}: a fixed PDO mapping, used as it is")
+            joints[i] = cia402.Cia402Joint(setup, scaling, expected[1] if expected is not None else "halt")
+        return joints
+
+    def _warn(self, text: str) -> None:
+        """Said once per text (a re-enumeration finds the same)."""
+        if text not in self._warned:
+            self._warned.add(text)
+            log.warning(text)
+
+    def _enable(self) -> None:
+        """Walk the CiA 402 drives to "switched on" within ENABLE_CYCLES cycles (shutdown, switch
+        on; a fault reset first where one is in fault): the first torque enables them."""
+        n = len(self.drives)
+        for _ in range(ENABLE_CYCLES):
+            ready = [j is None or j.state in (cia402.SWITCHED_ON, cia402.ENABLED) for j in self.joints]
+            stuck = [(p, s, j.stuck()) for p, s, j in zip(self.positions, self.drives, self.joints) if j is not None and j.stuck()]
+            if all(ready) or stuck:
+                break
+            self.write(np.zeros(n), np.ones(n, dtype=bool))
+            self.advance()
+        else:
+            stuck = [(p, s, f'the drive did not reach "switched on" (it is {j.describe()})')
+                     for p, s, j, ok in zip(self.positions, self.drives, self.joints, ready) if not ok]
+        if stuck:
+            raise SoemError(f"{self.ifname}: " + "; ".join(f"slave {p} ({s.name}): {why}" for p, s, why in stuck))
 
     def _go(self, state: int, name: str) -> None:
         master = self.master
@@ -285,7 +396,7 @@ class SoemBackend:
         if self._failed:  # the last enumeration did not get the bus to OP: try again
             self._restart()
             return self._snapshot
-        self._emergencies()
+        problems = self._emergencies() + self._drive_problems()
         now = self._dl_status()
         changed = any(a is not None and a != b for a, b in zip(now, self._dl))
         self._unreadable = self._unreadable + 1 if None in now else 0
@@ -293,11 +404,22 @@ class SoemBackend:
         # address (power-cycled, or reset by a unit inserted before it): read the bus again now;
         # one that does not answer while the process data is whole: after three polls
         if changed or (self._unreadable and not self._state.fresh) or self._unreadable >= 3:
-            self._restart()
+            self._restart()  # the slaves are set up afresh: what they reported before is moot
+        elif problems:
+            raise BusFault("; ".join(problems))
         return self._snapshot
 
-    def _emergencies(self) -> None:
-        """Read every slave's mailbox: an emergency holds the robot, named."""
+    def _drive_problems(self) -> list[str]:
+        """CiA 402 drives that left "operation enabled" since the last poll, or stay in fault."""
+        out = []
+        for position, s, j in zip(self.positions, self.drives, self.joints):
+            if j is not None and (j.dropped or j.stuck()):
+                out.append(f"slave {position} ({s.name}): {j.dropped or j.stuck()}")
+                j.dropped = ""
+        return out
+
+    def _emergencies(self) -> list[str]:
+        """Read every slave's mailbox: what the slaves reported since the last poll."""
         for _, s in self._coe:
             try:
                 # only a full read mailbox is read: SOEM's receive waits out its timeout on an empty one
@@ -305,9 +427,8 @@ class SoemBackend:
                     s.mbx_receive()  # an emergency in it reaches the callback set at the enumeration
             except Exception:  # a lost frame: the mailbox is read again at the next poll
                 pass
-        if self._emergency:
-            reported, self._emergency[:] = "; ".join(self._emergency), []
-            raise BusFault(reported)
+        reported, self._emergency[:] = list(self._emergency), []
+        return reported
 
     def _restart(self) -> None:
         self._failed = True
@@ -334,9 +455,10 @@ class SoemBackend:
         if not self._busy.acquire(blocking=False):
             return  # being enumerated again: nothing goes out
         try:
-            for k, (s, t) in enumerate(zip(self.drives, tau)):
+            for k, (s, j, t) in enumerate(zip(self.drives, self.joints, tau)):
                 halt = hold is not None and bool(hold[k])
-                s.output = struct.pack(OUTPUT_FORMAT, 0.0 if halt else float(t), CONTROLWORD_HALT if halt else 0)
+                s.output = (j.outputs(float(t), halt) if j is not None else
+                            struct.pack(OUTPUT_FORMAT, 0.0 if halt else float(t), CONTROLWORD_HALT if halt else 0))
         finally:
             self._busy.release()
 
@@ -363,8 +485,9 @@ class SoemBackend:
             else:
                 self.wkc_errors += 1
             return
-        for i, s in enumerate(self.drives):
-            self._state.q[i], self._state.v[i], self._state.tau[i] = struct.unpack_from(INPUT_FORMAT, s.input)
+        for i, (s, j) in enumerate(zip(self.drives, self.joints)):
+            self._state.q[i], self._state.v[i], self._state.tau[i] = (
+                j.inputs(s.input) if j is not None else struct.unpack_from(INPUT_FORMAT, s.input))
 
     def close(self) -> None:
         """Take the slaves back to INIT and close the master."""

@@ -10,6 +10,8 @@ from ..catalog.schema import ModuleDescription
 from ..errors import AssemblyError
 from . import registers as R
 from .assembly import Assembly
+from .cia402 import Scaling
+from .cia402_device import Cia402Device
 from .esc import Esc, SiiIdentity
 from .snapshot import BusSnapshot, SlaveRecord
 
@@ -67,12 +69,33 @@ def _escs_of(desc: ModuleDescription, label: str, serial: int) -> list[Esc]:
             process_data=k == 0 and desc.joint is not None,
             mailbox=spec.mailbox == "coe",
         )
-        escs.append(Esc(spec.implemented, identity, label=f"{label}/esc{k}"))
+        escs.append(Esc(spec.implemented, identity, label=f"{label}/esc{k}", drive=cia402_device(desc) if k == 0 else None))
     for k, spec in enumerate(desc.escs):
         for port, target in spec.ports.items():
             if target.startswith("esc") and target[3:].isdigit():
                 escs[k].plug(port, escs[int(target[3:])])
     return escs
+
+
+def cia402_device(desc: ModuleDescription) -> Cia402Device | None:
+    """The CiA 402 drive a joint module's description says it carries (None for plugwork's own)."""
+    joint = desc.joint
+    if joint is None or joint.drive.cia402 is None:
+        return None
+    c = joint.drive.cia402
+    return Cia402Device(Scaling(c.counts_per_revolution, joint.gear_ratio, c.rated_torque))
+
+
+def cia402_expectation(catalog):
+    """What the catalog says of each CiA 402 drive on a bus (SOEM backend's `expect`): its
+    units and how it holds, by the slave's product code (None where it says nothing)."""
+    def expect(slave: SlaveRecord) -> tuple[Scaling, str] | None:
+        now = catalog.current() if hasattr(catalog, "current") else catalog  # a LiveCatalog as it is now
+        desc = now.by_code.get(slave.product_code)
+        device = cia402_device(desc) if desc is not None else None
+        return (device.scaling, desc.joint.drive.cia402.hold) if device is not None else None
+
+    return expect
 
 
 def port_of(desc: ModuleDescription, connector: str) -> tuple[int, int]:

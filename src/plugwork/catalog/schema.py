@@ -217,16 +217,37 @@ class Friction(_Strict):
     coulomb: float = Field(0.0, ge=0, le=1e4, description="N m at the output")
 
 
+class Cia402(_Strict):
+    """A CiA 402 servo drive's units and how it holds (what its objects 0x608F, 0x6076 say;
+    the gear ratio, 0x6091, is the joint's)."""
+
+    counts_per_revolution: int = Field(131072, ge=1, le=2**31 - 1, description="encoder increments per motor revolution")
+    rated_torque: float = Field(gt=0, le=1e4, description="the motor's rated torque (N m): target torque is in thousandths of it")
+    hold: Literal["halt", "quick_stop", "csp"] = Field(
+        "halt", description="how the drive holds when the runtime holds: the halt bit, a quick stop, or position mode at the measured position")
+
+
 class Drive(_Strict):
     """The joint module's own torque loop (paper Sec. V-A): a link-side torque sensor and a
     loop faster than the master that drives the measured torque to the master's reference,
-    compensating the motor-side friction (the joint's `friction`) down to a residual."""
+    compensating the motor-side friction (the joint's `friction`) down to a residual.
+    `profile` says how the master talks to it: plugwork's fixed process data, or CiA 402."""
+
+    profile: Literal["plugwork", "cia402"] = "plugwork"
+    cia402: Cia402 | None = None
 
     loop_hz: float = Field(5000.0, ge=1000, le=50000, description="rate of the drive's torque loop")
     gain: float = Field(1.0, ge=0, le=100, description="proportional gain on the link torque error")
     integral: float = Field(4000.0, ge=0, le=1e5, description="integral gain (1/s)")
     sensor_bandwidth_hz: float = Field(1000.0, gt=0, le=1e5, description="first-order bandwidth of the torque sensor")
     sensor_noise: float = Field(0.02, ge=0, le=100, description="std of the torque sensor's noise per sample (N m)")
+
+    @model_validator(mode="after")
+    def _profile(self) -> "Drive":
+        if (self.profile == "cia402") != (self.cia402 is not None):
+            raise ValueError("profile: cia402 needs a 'cia402' section (counts_per_revolution, rated_torque), "
+                             "and only that profile takes one")
+        return self
 
 
 class Joint(_Strict):
@@ -270,6 +291,8 @@ class ModuleDescription(_Strict):
     name: str = Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*$")
     kind: str = Field(description="semantic purpose: joint, link, base, hub, gripper, tool_exchanger, pen, ...")
     summary: str = ""
+    variant_of: str | None = Field(None, description="the module whose shape this one has (another drive or "
+                                   "electronics): the design assistant and random trees take one of them")
     escs: list[Esc] = Field(min_length=1)
     connectors: list[Connector]
     bodies: list[Body] = Field(min_length=1)
@@ -316,6 +339,8 @@ class ModuleDescription(_Strict):
         kind = self.identifier.type
         if (kind == "joint") != (self.joint is not None):
             raise ValueError("a joint module needs a 'joint' section, and only a joint module may have one")
+        if self.joint is not None and self.joint.drive.profile == "cia402" and self.escs[0].mailbox != "coe":
+            raise ValueError("joint.drive.profile: a CiA 402 drive is configured through its mailbox: escs.0 needs mailbox: coe")
         if self.joint is not None:
             if len(bodies) != 2 or {self.joint.parent, self.joint.child} != set(bodies):
                 raise ValueError(f"a joint module has two bodies, joint.parent and joint.child; got {bodies}")

@@ -134,7 +134,8 @@ class Space:
 def design_space(task: Task, catalog: Catalog, source: str = "task") -> Space:
     """The space of a task over a catalog; errors name the task (`source`) and the field: an
     unknown module, a tool that is no end effector, a pool without a base or a joint."""
-    pool = list(task.modules) if task.modules is not None else catalog.names()
+    pool = list(task.modules) if task.modules is not None else [
+        n for n in catalog.names() if catalog.by_name(n).variant_of is None]  # one of each shape
     descs = {name: catalog.by_name(name, where=f"{source}: modules.{i}") for i, name in enumerate(pool)}
     if task.tool != "any":
         desc = catalog.by_name(task.tool, where=f"{source}: tool")

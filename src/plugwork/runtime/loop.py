@@ -311,6 +311,8 @@ class Runtime:
             self._cannot_read(done)
             return None
         if done is None:
+            if self._bus_fault and self._seen is not None:
+                self._resume()
             return None
         snapshot, t0, t_seen, before, result, change, asked = done
         self._changed = False
@@ -331,7 +333,19 @@ class Runtime:
             log.warning("holding: %s", self.hold_reason)
             self.reconfigurations.append(Reconfiguration(self.time, False, self.robot.dof, self.robot.dof, {}, None,
                                                          self.hold_reason))
-        self._seen = None  # whatever the bus is once it reads again, it is modelled afresh
+        if not isinstance(e, BusFault):
+            self._seen = None  # whatever the bus is once it reads again, it is modelled afresh
+
+    def _resume(self) -> None:
+        """A slave's fault is over and the bus is as modelled: the plugins start again from
+        where the robot stands (a drawing under way is given up), with no new model."""
+        reason, self._bus_fault = self.hold_reason, ""
+        self.holding, self.hold_reason = False, ""
+        for p in self.plugins:
+            p.reshape(self)
+        log.info("resumed: %s is over", reason)
+        self.reconfigurations.append(Reconfiguration(self.time, True, self.robot.dof, self.robot.dof, {}, None,
+                                                     change=f"resumed: {reason} is over"))
 
     def _describe(self, snapshot: BusSnapshot, network=None) -> str:
         """What changed since the model's snapshot (`network`: the new snapshot's tree, if built)."""

@@ -53,8 +53,9 @@ def host_for(example: str | None, bus: str | None, catalog: Catalog, opts: Serve
 
     if bus and bus.startswith("soem:"):
         from ..bus.soem import SoemBackend
+        from ..bus.virtual import cia402_expectation
 
-        backend = SoemBackend(bus.partition(":")[2], scan_timeout=opts.scan_timeout)
+        backend = SoemBackend(bus.partition(":")[2], scan_timeout=opts.scan_timeout, expect=cia402_expectation(catalog))
         return RobotHost(backend, catalog, out=opts.out, mounts=mounts, rate_hz=opts.rate_hz, watch_hz=opts.watch_hz,
                          store=opts.store)
     if bus and not bus.startswith("virtual:"):

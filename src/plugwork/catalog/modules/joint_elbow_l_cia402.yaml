@@ -1,0 +1,73 @@
+# plugwork default module family: joint_elbow_l_cia402, joint_elbow_l with a CiA 402 drive inside
+identifier: {type: joint, id: 12, size: large, revision: 1}
+name: joint_elbow_l_cia402
+kind: joint
+summary: 'Elbow joint, large: 160.0 N m peak, torque sensing, a CiA 402 servo drive
+  (CoE, cyclic synchronous torque); distal connector on ESC port 2.'
+variant_of: joint_elbow_l
+escs:
+- implemented: [0, 1, 2]
+  ports: {0: input, 2: output}
+  mailbox: coe
+connectors:
+- {name: input, gender: female, type: emi, size: medium, body: proximal}
+- name: output
+  gender: male
+  type: emi
+  size: medium
+  body: distal
+  pose:
+    xyz: [0, -0.09, 0]
+    rpy: [1.5707963267948966, 0, 0]
+bodies:
+- name: proximal
+  mass: 2.4
+  com: [0, 0, 0.045]
+  inertia: {ixx: 0.004535, iyy: 0.004535, izz: 0.00507}
+  visual:
+  - shape:
+      cylinder: [0.065, 0.1]
+    origin:
+      xyz: [0, 0, 0.05]
+      rpy: [0, 0, 0]
+    rgba: [0.2, 0.35, 0.7, 1.0]
+  collision:
+  - shape:
+      cylinder: [0.065, 0.1]
+    origin:
+      xyz: [0, 0, 0.05]
+      rpy: [0, 0, 0]
+    rgba: [0.2, 0.35, 0.7, 1.0]
+- name: distal
+  mass: 1.3
+  com: [0, -0.0405, 0]
+  inertia: {ixx: 0.0022506, iyy: 0.0027463, izz: 0.0022506}
+  visual:
+  - shape:
+      cylinder: [0.065, 0.09]
+    origin:
+      xyz: [0, -0.045, 0]
+      rpy: [1.5707963267948966, 0, 0]
+    rgba: [0.6, 0.6, 0.62, 1.0]
+  collision:
+  - shape:
+      cylinder: [0.065, 0.09]
+    origin:
+      xyz: [0, -0.045, 0]
+      rpy: [1.5707963267948966, 0, 0]
+    rgba: [0.6, 0.6, 0.62, 1.0]
+joint:
+  type: revolute
+  parent: proximal
+  child: distal
+  origin:
+    xyz: [0, 0, 0.1]
+    rpy: [-1.5707963267948966, 0, 0]
+  limits: {lower: -2.6, upper: 2.6, velocity: 2.6, acceleration: 12.0, effort: 160.0}
+  gear_ratio: 120
+  rotor_inertia: 3.4e-05
+  friction: {viscous: 1.2, coulomb: 1.0}
+  home: 0.5
+  drive:
+    profile: cia402
+    cia402: {counts_per_revolution: 131072, rated_torque: 0.45, hold: halt}

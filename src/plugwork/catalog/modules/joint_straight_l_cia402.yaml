@@ -1,0 +1,72 @@
+# plugwork default module family: joint_straight_l_cia402, joint_straight_l with a CiA 402 drive inside
+identifier: {type: joint, id: 11, size: large, revision: 1}
+name: joint_straight_l_cia402
+kind: joint
+summary: 'Straight joint, large: 160.0 N m peak, torque sensing, a CiA 402 servo drive
+  (CoE, cyclic synchronous torque); distal connector on ESC port 1.'
+variant_of: joint_straight_l
+escs:
+- implemented: [0, 1]
+  ports: {0: input, 1: output}
+  mailbox: coe
+connectors:
+- {name: input, gender: female, type: emi, size: medium, body: proximal}
+- name: output
+  gender: male
+  type: emi
+  size: medium
+  body: distal
+  pose:
+    xyz: [0, 0, 0.05]
+    rpy: [0, 0, 0]
+bodies:
+- name: proximal
+  mass: 2.3
+  com: [0, 0, 0.0405]
+  inertia: {ixx: 0.0039819, iyy: 0.0039819, izz: 0.0048588}
+  visual:
+  - shape:
+      cylinder: [0.065, 0.09]
+    origin:
+      xyz: [0, 0, 0.045]
+      rpy: [0, 0, 0]
+    rgba: [0.2, 0.35, 0.7, 1.0]
+  collision:
+  - shape:
+      cylinder: [0.065, 0.09]
+    origin:
+      xyz: [0, 0, 0.045]
+      rpy: [0, 0, 0]
+    rgba: [0.2, 0.35, 0.7, 1.0]
+- name: distal
+  mass: 1.2
+  com: [0, 0, 0.0225]
+  inertia: {ixx: 0.0015175, iyy: 0.0015175, izz: 0.002535}
+  visual:
+  - shape:
+      cylinder: [0.065, 0.05]
+    origin:
+      xyz: [0, 0, 0.025]
+      rpy: [0, 0, 0]
+    rgba: [0.6, 0.6, 0.62, 1.0]
+  collision:
+  - shape:
+      cylinder: [0.065, 0.05]
+    origin:
+      xyz: [0, 0, 0.025]
+      rpy: [0, 0, 0]
+    rgba: [0.6, 0.6, 0.62, 1.0]
+joint:
+  type: revolute
+  parent: proximal
+  child: distal
+  origin:
+    xyz: [0, 0, 0.09]
+  limits: {lower: -3.0, upper: 3.0, velocity: 2.6, acceleration: 12.0, effort: 160.0}
+  gear_ratio: 120
+  rotor_inertia: 3.4e-05
+  friction: {viscous: 1.2, coulomb: 1.0}
+  home: 0.0
+  drive:
+    profile: cia402
+    cia402: {counts_per_revolution: 131072, rated_torque: 0.45, hold: halt}
