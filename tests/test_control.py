@@ -328,9 +328,11 @@ def test_torques_equal_the_recording_made_before_identification_existed(robots):
     from conftest import DATA
 
     rec = np.load(DATA / "controller_torques.npz")
+    same_bodies = {"arm4_cia402": "arm4_pen"}  # its joints are variants of arm4_pen's, with CiA 402 drives
     for name, robot in robots.items():
         c = Controller(robot, PAPER_STACK)
-        for q, v, off, tau, g in zip(*(rec[f"{name}__{k}"] for k in ("q", "v", "offset", "tau", "gravity"))):
+        recorded = same_bodies.get(name, name)
+        for q, v, off, tau, g in zip(*(rec[f"{recorded}__{k}"] for k in ("q", "v", "offset", "tau", "gravity"))):
             c.hold(robot.q_home)
             for f in c.frames:
                 c.track(f, c.reference(f).pose[:3, 3] + off, np.zeros(3), np.zeros(3))
