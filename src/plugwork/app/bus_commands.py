@@ -16,12 +16,20 @@ def _bus(args):
     return Bus(args.bus.partition(":")[2], args.scan_timeout)
 
 
+def _listing(args, ask) -> list | None:
+    """What `ask(bus)` lists, or None once it is printed as JSON (with --json)."""
+    with _bus(args) as bus:
+        found = ask(bus)
+    if args.json:
+        print(json.dumps([item.json() for item in found], indent=2))
+        return None
+    return found
+
+
 def cmd_slaves(args) -> int:
     """Every slave on the bus: identity, state, mailbox, DC, process-data sizes."""
-    with _bus(args) as bus:
-        info = bus.info()
-    if args.json:
-        print(json.dumps([s.json() for s in info], indent=2))
+    info = _listing(args, lambda bus: bus.info())
+    if info is None:
         return 0
     print(f"{'pos':>3}  {'vendor':>10}  {'product':>10}  {'rev':>6}  {'serial':>8}  {'state':<8}  {'mailbox':<8}  {'DC':<3}"
           f"  {'out B':>5}  {'in B':>5}  name")
@@ -33,10 +41,8 @@ def cmd_slaves(args) -> int:
 
 def cmd_pdos(args) -> int:
     """A slave's process data objects, entry by entry."""
-    with _bus(args) as bus:
-        found = bus.pdos(args.slave)
-    if args.json:
-        print(json.dumps([p.json() for p in found], indent=2))
+    found = _listing(args, lambda bus: bus.pdos(args.slave))
+    if found is None:
         return 0
     if not found:
         print(f"slave {args.slave}: no process data (no PDO assigned or described in its SII)")
@@ -51,10 +57,8 @@ def cmd_drives(args) -> int:
     """Every CiA 402 drive: state by name, statusword, mode, error code, position, velocity, torque."""
     from ..bus.objects import error_meaning
 
-    with _bus(args) as bus:
-        found = bus.drives()
-    if args.json:
-        print(json.dumps([d.json() for d in found], indent=2))
+    found = _listing(args, lambda bus: bus.drives())
+    if found is None:
         return 0
     if not found:
         print("no CiA 402 drive on the bus (no slave with CoE and device type 402)")

@@ -70,7 +70,14 @@ OBJECT_NAMES = {CONTROLWORD: "controlword", STATUSWORD: "statusword", MODES: "mo
                 TARGET_POSITION: "target position", POSITION: "position actual value",
                 VELOCITY: "velocity actual value", TORQUE: "torque actual value", ERROR_CODE: "error code"}
 _FORMATS = {8: "b", 16: "h", 32: "i"}
-_UNSIGNED = {CONTROLWORD, STATUSWORD, ERROR_CODE}
+UNSIGNED = {CONTROLWORD, STATUSWORD, ERROR_CODE}  # the needed objects of an unsigned type; the others are signed
+
+
+def entry_type(index: int, bits: int) -> str:
+    """A mapped entry's data type by short name ('u16', 'i32'; 'padding' for index 0)."""
+    if index == 0:
+        return "padding"
+    return ("u" if index in UNSIGNED else "i") + str(bits)
 
 
 def object_name(index: int, sub: int = 0) -> str:
@@ -89,7 +96,7 @@ class Layout:
         fields, bit = {}, 0
         for index, _, bits in self.entries:
             if index and bits in _FORMATS and bit % 8 == 0:  # index 0: padding
-                fields[index] = (bit // 8, struct.Struct("<" + (_FORMATS[bits].upper() if index in _UNSIGNED else _FORMATS[bits])))
+                fields[index] = (bit // 8, struct.Struct("<" + (_FORMATS[bits].upper() if index in UNSIGNED else _FORMATS[bits])))
             bit += bits
         object.__setattr__(self, "_fields", fields)
 
@@ -191,13 +198,18 @@ def read_scaling(read: Read) -> Scaling:
     return Scaling(increments // revolutions, motor / shaft, rated / 1000)
 
 
-def read_mapping(read: Read, assign: int) -> Layout:
-    """The mapping in force: the PDOs assigned (0x1C12 / 0x1C13) and their entries."""
-    entries: list[Entry] = []
+def assigned_pdos(read: Read, assign: int) -> list[tuple[int, tuple[Entry, ...]]]:
+    """The PDOs assigned to a sync manager (0x1C12 / 0x1C13), each with its entries."""
+    out = []
     for k in range(1, _u(read(assign, 0), 1) + 1):
         pdo = _u(read(assign, k), 2)
-        entries += [entry_of(_u(read(pdo, j), 4)) for j in range(1, _u(read(pdo, 0), 1) + 1)]
-    return Layout(tuple(entries))
+        out.append((pdo, tuple(entry_of(_u(read(pdo, j), 4)) for j in range(1, _u(read(pdo, 0), 1) + 1))))
+    return out
+
+
+def read_mapping(read: Read, assign: int) -> Layout:
+    """The mapping in force: the entries of the PDOs assigned, in order."""
+    return Layout(tuple(e for _, entries in assigned_pdos(read, assign) for e in entries))
 
 
 def write_mapping(write: Write, assign: int, pdo: int, entries: tuple[Entry, ...]) -> None:

@@ -13,7 +13,6 @@ power stage off in order ("switch on disabled").
 
 from __future__ import annotations
 
-import struct
 from dataclasses import dataclass
 from typing import Callable
 
@@ -103,7 +102,12 @@ class Cia402Drive:
     def state(self, value: str) -> None:
         """A new state shows at once in the statusword object (an SDO reads it in any AL state)."""
         self._state = value
-        self.od.entries[(P.STATUSWORD, 0)].data = struct.pack("<H", self.statusword())
+        self._set(P.STATUSWORD, self.statusword())
+
+    def _set(self, index: int, value: int) -> None:
+        """The application writes one of its objects (at its own width; signed but for the unsigned ones)."""
+        entry = self.od.entries[(index, 0)]
+        entry.data = value.to_bytes(len(entry.data), "little", signed=index not in P.UNSIGNED)
 
     def rebind(self, al_state: Callable[[], int], emergency: Callable[[int, int], None]) -> None:
         """The ESC model it runs on was rebuilt (the rig changed around it)."""
@@ -163,7 +167,7 @@ class Cia402Drive:
     def fault(self, code: int, sticky: bool = False) -> None:
         """The drive finds an error: fault reaction (it holds), then "fault"; 0x603F and an emergency say which."""
         self.state, self.sticky = P.FAULT, sticky
-        self.od.entries[(P.ERROR_CODE, 0)].data = struct.pack("<H", code)
+        self._set(P.ERROR_CODE, code)
         self._emergency(code, 0x21 if code & 0xF000 == 0x8000 else 0x01)  # generic (+ device profile)
 
     def leave_op(self) -> None:
@@ -183,15 +187,13 @@ class Cia402Drive:
         elif commanded:
             values = self.rx.unpack(outputs)
             for index, value in values.items():
-                entry = self.od.entries[(index, 0)]
-                entry.data = value.to_bytes(len(entry.data), "little", signed=index != P.CONTROLWORD)
+                self._set(index, value)
             self._command(values.get(P.CONTROLWORD, 0))
         mode = self.od.value(P.MODES, 0)
-        self.od.entries[(P.MODES_DISPLAY, 0)].data = struct.pack("<b", mode)
-        control = self._last_control
-        torque_mode = self.state == P.ENABLED and mode == P.CST and not control & P.HALT
-        tau = self.device.scaling.torque(self.od.value(P.TARGET_TORQUE, 0)) if torque_mode and in_op and commanded else 0.0
-        return tau, not (torque_mode and in_op and commanded and not watchdog_ran_out)
+        self._set(P.MODES_DISPLAY, mode)
+        # a watchdog that ran out has left "operation enabled" above
+        applies = in_op and commanded and self.state == P.ENABLED and mode == P.CST and not self._last_control & P.HALT
+        return (self.device.scaling.torque(self.od.value(P.TARGET_TORQUE, 0)) if applies else 0.0), not applies
 
     def _command(self, control: int) -> None:
         """The standard's transitions, driven by the controlword."""
@@ -201,7 +203,7 @@ class Cia402Drive:
         if s == P.FAULT:
             if edge and not self.sticky:
                 self.state = P.SWITCH_ON_DISABLED  # 15
-                self.od.entries[(P.ERROR_CODE, 0)].data = b"\0\0"
+                self._set(P.ERROR_CODE, 0)
             return
         low = control & 0x0F
         if not low & 0x02:  # disable voltage: 7, 9, 10, 12
@@ -240,9 +242,8 @@ class Cia402Drive:
         values = {P.STATUSWORD: self.statusword(), P.MODES_DISPLAY: self.od.value(P.MODES, 0),
                   P.POSITION: s.counts(q), P.VELOCITY: s.counts(v), P.TORQUE: s.permille(tau),
                   P.ERROR_CODE: self.od.value(P.ERROR_CODE, 0)}
-        for index, fmt in ((P.STATUSWORD, "<H"), (P.POSITION, "<i"), (P.VELOCITY, "<i"), (P.TORQUE, "<h"),
-                           (P.ERROR_CODE, "<H")):
-            self.od.entries[(index, 0)].data = struct.pack(fmt, values[index])
+        for index in (P.STATUSWORD, P.POSITION, P.VELOCITY, P.TORQUE):
+            self._set(index, values[index])
         self.tx.pack(values, into)
 
 

@@ -103,12 +103,6 @@ class DriveInfo:
         return asdict(self)
 
 
-def _type_of(index: int, bits: int) -> str:
-    if index == 0:
-        return "padding"
-    return ("u" if index in (cia402.CONTROLWORD, cia402.STATUSWORD, cia402.ERROR_CODE) else "i") + str(bits)
-
-
 class Bus:
     """A SOEM master on an interface, its slaves enumerated and in PRE-OP (where SDOs work;
     `info` maps the process data, which takes them to SAFE-OP, as slaveinfo does)."""
@@ -165,14 +159,9 @@ class Bus:
         slave = self.slave(position)
         if is_cia402(slave):
             read, _ = self.access(position)
-            out = []
-            for direction, assign, sm in (("outputs", cia402.RX_ASSIGN, 2), ("inputs", cia402.TX_ASSIGN, 3)):
-                for k in range(1, read(assign, 0)[0] + 1):
-                    pdo = int.from_bytes(read(assign, k)[:2], "little")
-                    entries = [cia402.entry_of(int.from_bytes(read(pdo, j)[:4], "little"))
-                               for j in range(1, read(pdo, 0)[0] + 1)]
-                    out.append(Pdo(direction, pdo, sm, tuple(PdoEntry(i, sub, bits, _type_of(i, bits)) for i, sub, bits in entries)))
-            return out
+            return [Pdo(direction, pdo, sm, tuple(PdoEntry(i, sub, bits, cia402.entry_type(i, bits)) for i, sub, bits in entries))
+                    for direction, assign, sm in (("outputs", cia402.RX_ASSIGN, 2), ("inputs", cia402.TX_ASSIGN, 3))
+                    for pdo, entries in cia402.assigned_pdos(read, assign)]
         pairs: dict[int, int] = {}
 
         def word(address: int) -> int:
@@ -211,7 +200,7 @@ class Bus:
             read, _ = self.access(position)
             value = lambda index, size, signed=False: int.from_bytes(read(index, 0)[:size], "little", signed=signed)  # noqa: E731
             try:
-                scaling = cia402.read_scaling(lambda i, s: read(i, s))
+                scaling = cia402.read_scaling(read)
             except cia402.DriveSetupError as e:
                 raise SdoError(f"slave {position}: {e}") from None
             status, mode = value(cia402.STATUSWORD, 2), value(cia402.MODES_DISPLAY, 1, True)

@@ -198,7 +198,7 @@ class JointIO:
 
 #: the drives' process-data watchdog: with no outputs for this long a drive holds on its own
 WATCHDOG_MS = 50
-#: cycles a start gives the CiA 402 drives to reach "operation enabled"
+#: cycles a start gives the CiA 402 drives to reach "switched on"
 ENABLE_CYCLES = 200
 
 #: what the catalog expects of a CiA 402 drive: its units and how it holds (None: not described)
@@ -413,8 +413,9 @@ class SoemBackend:
         """CiA 402 drives that left "operation enabled" since the last poll, or stay in fault."""
         out = []
         for position, s, j in zip(self.positions, self.drives, self.joints):
-            if j is not None and (j.dropped or j.stuck()):
-                out.append(f"slave {position} ({s.name}): {j.dropped or j.stuck()}")
+            why = j.dropped or j.stuck() if j is not None else ""
+            if why:
+                out.append(f"slave {position} ({s.name}): {why}")
                 j.dropped = ""
         return out
 
