@@ -58,14 +58,20 @@ class Emulator:
             self._last_step, self._next_free = now, now + 2 * self.rig.plant.dt
         return out
 
-    def free_run(self, now: float) -> None:
+    def free_run(self, now: float, frame_waiting=lambda: False) -> None:
         """Without process data the robot does not stop in time: step the plant with the wall
-        clock (at most 50 steps at once), the drives doing what they do without a master."""
+        clock, the drives doing what they do without a master. More than 50 steps behind, the
+        plant skips the rest. A frame that arrives meanwhile is answered first (`frame_waiting`):
+        on a machine too busy to step the plant in real time, the plant lags, not the wire."""
         dt = self.rig.plant.dt
-        steps = min(int((now - self._last_step) / dt), 50)
-        for _ in range(steps):
+        steps = int((now - self._last_step) / dt)
+        if steps > 50:
+            self._last_step, steps = now - 50 * dt, 50
+        done = 0
+        while done < steps and not frame_waiting():
             self._step_plant(now)
-        self._last_step = now if steps == 50 else self._last_step + steps * dt
+            done += 1
+        self._last_step += done * dt
         self._next_free = self._last_step + dt
 
     def _commands(self, now: float) -> tuple[np.ndarray, np.ndarray]:
@@ -246,7 +252,7 @@ class Emulator:
                     ctl.sendto(reply.encode(), peer)
             now = time.monotonic()
             if self.plant and now >= self._next_free:
-                self.free_run(now)
+                self.free_run(now, lambda: bool(select.select([sock], [], [], 0)[0]))
 
 
 def _module(esc) -> str:

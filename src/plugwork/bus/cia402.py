@@ -99,11 +99,7 @@ class Layout:
                 fields[index] = (bit // 8, struct.Struct("<" + (_FORMATS[bits].upper() if index in UNSIGNED else _FORMATS[bits])))
             bit += bits
         object.__setattr__(self, "_fields", fields)
-
-    @property
-    def size(self) -> int:
-        """Bytes of the process image (padding entries count too)."""
-        return (sum(bits for _, _, bits in self.entries) + 7) // 8
+        object.__setattr__(self, "size", (bit + 7) // 8)  # bytes of the process image, padding included
 
     def missing(self, needed: tuple[Entry, ...]) -> list[Entry]:
         """The needed objects this layout does not hold (with the size they need)."""
@@ -148,7 +144,7 @@ class Scaling:
 
     def counts(self, rad: float) -> int:
         """Encoder increments of an output angle."""
-        return int(round(rad * self.counts_per_revolution * self.gear_ratio / (2 * math.pi)))
+        return round(float(rad) * self.counts_per_revolution * self.gear_ratio / (2 * math.pi))  # float(): NumPy's round is slow
 
     def torque(self, permille: int) -> float:
         """N m at the output: thousandths of the rated motor torque, times the transmission."""
@@ -156,7 +152,7 @@ class Scaling:
 
     def permille(self, newton_metres: float) -> int:
         """An output torque in thousandths of the rated motor torque (INT16, saturated)."""
-        value = round(newton_metres * 1000 / (self.rated_torque * self.gear_ratio))
+        value = round(float(newton_metres) * 1000 / (self.rated_torque * self.gear_ratio))
         return max(-32768, min(32767, value))
 
     def disagreements(self, other: "Scaling") -> list[str]:
