@@ -254,3 +254,25 @@ def test_a_fit_worse_than_the_model_is_not_kept(identified):
     worse = dataclasses.replace(result, rms_after=result.rms_before * 1.5)
     with pytest.raises(IdentificationError, match="worse than the model's own on joint"):
         check_fit(worse)
+
+
+@pytest.mark.slow
+def test_a_loop_with_many_late_cycles_excites_again_until_enough_samples_are_usable():
+    """Every sixth cycle late leaves one sample in six usable: the excitation runs again on
+    other trajectories until it has enough, says so, and the fit on them holds; a loop whose
+    every cycle is late is refused, naming why."""
+    import itertools
+
+    _, rt, plugin = identification_rig()
+    calls = itertools.count()
+    plugin.clock = lambda: (k := next(calls)) * rt.period + (0.5 * rt.period if k % 6 == 0 else 0.0)
+    notes: list[str] = []
+    data = excite(rt, plugin, 6.0, note=notes.append)
+    assert len(notes) == 2 and "exciting again (3/4)" in notes[-1], notes
+    assert 500 <= len(data) <= 650
+    result = identify(rt.robot, data)
+    assert np.all(result.rms_after * 3 <= result.rms_before), (result.rms_before, result.rms_after)
+
+    plugin.clock = lambda: 2 * next(calls) * rt.period
+    with pytest.raises(IdentificationError, match="only 0 usable samples in 4 excitations of 6 s: most cycles were late"):
+        excite(rt, plugin, 6.0)

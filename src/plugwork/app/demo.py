@@ -250,7 +250,8 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
     runs.append(_run("5-DOF arm, sheet 2", rt, second, sheet2, draw, strokes, progress, "sheet 2", False))
 
     progress.phase(f"identifying every module of the 5-DOF arm ({identify_s:.0f} s excitation about its home pose)")
-    result = identify_running(rt, excite_plugin, identify_s, progress=lambda x: progress.fraction("excitation", x))
+    result = identify_running(rt, excite_plugin, identify_s, progress=lambda x: progress.fraction("excitation", x),
+                              note=progress.phase)
     store.identified(second.folder.name if second.folder else "v002", "full", result.units.values(), result.summary())
     rt.remodel(f"identified parameters of {len(result.units)} units")
     third = _reconfigured(rt, "remodelling with the identified parameters")

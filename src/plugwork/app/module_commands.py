@@ -113,7 +113,7 @@ def cmd_identify(args) -> int:
             phase(f"exciting for {args.duration:g} s about the home pose to identify {what}")
             rt.run(0.2)
             result = identify_running(rt, excite, args.duration, payload=args.payload, seed=args.seed,
-                                      progress=fraction)
+                                      progress=fraction, note=phase)
         label = rt.reconfigurations[-1].folder.name if rt.reconfigurations[-1].folder else f"plugwork v{rt.version:03d}"
         store.identified(label, "payload" if args.payload else "full", result.units.values(), result.summary())
     finally:

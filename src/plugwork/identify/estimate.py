@@ -13,6 +13,7 @@ linear solution is not, it is refined in log-Cholesky coordinates.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 import pinocchio as pin
@@ -39,9 +40,11 @@ class Dataset:
     a: np.ndarray
     tau: np.ndarray
 
+    EVERY: ClassVar[int] = 5  # one usable sample in so many is kept (neighbours say little more)
+
     @classmethod
     def from_log(cls, q: np.ndarray, v: np.ndarray, tau: np.ndarray, stamps: np.ndarray, cycles: np.ndarray,
-                 period: float, every: int = 5) -> "Dataset":
+                 period: float, every: int = EVERY) -> "Dataset":
         """Accelerations from consecutive velocities (one period apart: the drives sample on
         their own clock), then one sample in `every`. A sample is used only when the cycles
         before and after it were recorded and on time: around a cycle whose data did not come
@@ -55,6 +58,11 @@ class Dataset:
         idx = np.flatnonzero(ok)[::every]
         a = (v[idx + 1] - v[idx]) / period
         return cls(q[idx], v[idx], a, tau[idx])
+
+    @classmethod
+    def concat(cls, parts: list["Dataset"]) -> "Dataset":
+        """Several excitations' samples as one dataset, in the order they were recorded."""
+        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("q", "v", "a", "tau")))
 
     def __len__(self) -> int:
         return len(self.q)

@@ -16,10 +16,12 @@ import pinocchio as pin
 from ..catalog.units import friction_torque
 from ..errors import IdentificationError
 from ..runtime import ControllerPlugin, Plugin, Runtime
-from .estimate import Dataset, Identification, check_fit, identify, identify_payload
+from .estimate import MIN_SAMPLES, Dataset, Identification, check_fit, identify, identify_payload
 from .excitation import Excitation, Workspace, design_excitation
 
 TRACKING_LIMIT = 0.3  # rad: the excitation stops (and the controller holds) beyond this error
+WANTED_SAMPLES = 500  # usable samples an identification wants (at most half what one pass can give)
+MAX_PASSES = 4  # excitations run, each with its own trajectory, until that many are usable
 
 
 class ExcitePlugin(Plugin):
@@ -28,8 +30,11 @@ class ExcitePlugin(Plugin):
     STIFFNESS, DAMPING = 900.0, 60.0  # 1/s², 1/s: joint gains, times the mass matrix
     APPROACH_S = 3.0  # to the excitation's start pose, not recorded
 
-    def __init__(self, control: ControllerPlugin) -> None:
+    def __init__(self, control: ControllerPlugin, clock: Callable[[], float] | None = None) -> None:
+        """`clock` stamps each sample; by default the wall clock for a paced loop (its samples
+        are as far apart as it says) and the loop's own time for an unpaced one."""
         self.control = control
+        self.clock = clock
         self.excitation: Excitation | None = None
         self.aborted = ""
 
@@ -50,8 +55,7 @@ class ExcitePlugin(Plugin):
         n = rt.robot.dof
         self.q, self.v, self.tau = np.zeros((steps, n)), np.zeros((steps, n)), np.zeros((steps, n))
         self.cycles, self.stamps = np.zeros(steps, dtype=np.int64), np.zeros(steps)
-        # a paced loop's samples are as far apart as the wall clock says; an unpaced one's, a period
-        self._clock = time.perf_counter if rt.realtime else (lambda: rt.time)
+        self._clock = self.clock or (time.perf_counter if rt.realtime else (lambda: rt.time))
         self._period = rt.period
         self.model = rt.robot.dynamics.model
         self.data = rt.robot.dynamics.data
@@ -112,11 +116,31 @@ class ExcitePlugin(Plugin):
 
 
 def excite(rt: Runtime, plugin: ExcitePlugin, duration: float, *, seed: int = 0, workspace: Workspace = Workspace(),
-           start: np.ndarray | None = None, progress: Callable[[float], None] | None = None) -> Dataset:
+           start: np.ndarray | None = None, progress: Callable[[float], None] | None = None,
+           note: Callable[[str], None] | None = None) -> Dataset:
     """Design an excitation about `start` (default: the robot's home pose), go there, run it
-    on `rt` and return what it recorded."""
+    on `rt` and return what it recorded. When late or lost cycles leave too few usable
+    samples (a busy machine), it excites again on another trajectory, up to MAX_PASSES."""
     q0 = rt.robot.q_home if start is None else np.asarray(start, float)
-    ex = design_excitation(rt.robot, q0, duration, seed=seed, workspace=workspace)
+    wanted = min(WANTED_SAMPLES, duration / rt.period / Dataset.EVERY / 2)
+    parts: list[Dataset] = []
+    for k in range(MAX_PASSES):
+        parts.append(_excite_once(rt, plugin, design_excitation(rt.robot, q0, duration, seed=seed + k, workspace=workspace),
+                                  progress))
+        data = Dataset.concat(parts)
+        if len(data) >= wanted:
+            return data
+        if note is not None and k + 1 < MAX_PASSES:
+            note(f"{len(data)} usable samples so far, {wanted:.0f} wanted (the others were next to late or lost "
+                 f"cycles): exciting again ({k + 2}/{MAX_PASSES})")
+    if len(data) < MIN_SAMPLES:
+        raise IdentificationError(
+            f"only {len(data)} usable samples in {MAX_PASSES} excitations of {duration:g} s: most cycles were late or "
+            "lost (give the loop real-time priority, a quieter machine or a longer excitation)")
+    return data
+
+
+def _excite_once(rt: Runtime, plugin: ExcitePlugin, ex: Excitation, progress: Callable[[float], None] | None) -> Dataset:
     plugin.begin(rt, ex)
     while plugin.active:
         if rt.holding and rt.time - plugin.start > 1.0:
@@ -132,9 +156,10 @@ def excite(rt: Runtime, plugin: ExcitePlugin, duration: float, *, seed: int = 0,
 
 def identify_running(rt: Runtime, plugin: ExcitePlugin, duration: float, *, payload: bool = False, seed: int = 0,
                      workspace: Workspace = Workspace(), start: np.ndarray | None = None,
-                     progress: Callable[[float], None] | None = None) -> Identification:
+                     progress: Callable[[float], None] | None = None,
+                     note: Callable[[str], None] | None = None) -> Identification:
     """Excite a running robot, identify its units, and check the fit on held-out data."""
-    data = excite(rt, plugin, duration, seed=seed, workspace=workspace, start=start, progress=progress)
+    data = excite(rt, plugin, duration, seed=seed, workspace=workspace, start=start, progress=progress, note=note)
     result = identify_payload(rt.robot, data) if payload else identify(rt.robot, data)
     check_fit(result)
     return result
