@@ -382,7 +382,8 @@ def cmd_catalog(args) -> int:
 def _catalog_import(args) -> int:
     from ..catalog.importing import Mapping, import_modules, write_catalog
 
-    modules, notes = import_modules(args.format, [Path(f) for f in args.files], Mapping.load(args.mapping))
+    modules, notes = import_modules(args.format, [Path(f) for f in args.files], Mapping.load(args.mapping),
+                                    tuple(args.device or ()))
     written = write_catalog(modules, Path(args.out))
     if args.json:
         print(json.dumps({"written": [str(p) for p in written], "notes": notes}))
@@ -624,11 +625,14 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_catalog, action=None)
     actions = p.add_subparsers(dest="action", parser_class=_Parser)
-    imp = actions.add_parser("import", help="convert CONCERT (modular_hhcm YAML) or Timor (JSON) modules into catalog files")
-    imp.add_argument("--format", required=True, choices=("concert", "timor"))
+    imp = actions.add_parser("import", help="convert CONCERT (modular_hhcm YAML) or Timor (JSON) modules, or a vendor's "
+                                            "ESI file (ETG.2000 XML), into catalog files")
+    imp.add_argument("--format", required=True, choices=("concert", "timor", "esi"))
     imp.add_argument("files", nargs="+", metavar="FILE")
     imp.add_argument("--mapping", help="YAML: per source module its identifier and ESC wiring (escs: chain for one ESC "
-                                       "in a chain), optional name, acceleration limit, home; connector sizes and types")
+                                       "in a chain), optional name, acceleration limit, home; connector sizes and types. "
+                                       "For ESI: per device type its identifier, ports, connectors, bodies, joint")
+    imp.add_argument("--device", action="append", metavar="TYPE", help="ESI: import this device type only (repeatable)")
     imp.add_argument("--out", required=True, help="folder for the catalog files (use it with --catalog DIR)")
     imp.add_argument("--json", action="store_true")
     imp.set_defaults(func=cmd_catalog, action="import")

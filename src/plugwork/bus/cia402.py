@@ -68,7 +68,9 @@ CSP_HOLD: Entry = (TARGET_POSITION, 0, 32)
 OBJECT_NAMES = {CONTROLWORD: "controlword", STATUSWORD: "statusword", MODES: "modes of operation",
                 MODES_DISPLAY: "modes of operation display", TARGET_TORQUE: "target torque",
                 TARGET_POSITION: "target position", POSITION: "position actual value",
-                VELOCITY: "velocity actual value", TORQUE: "torque actual value", ERROR_CODE: "error code"}
+                VELOCITY: "velocity actual value", TORQUE: "torque actual value", ERROR_CODE: "error code",
+                RATED_TORQUE: "motor rated torque", ENCODER_RESOLUTION: "position encoder resolution",
+                GEAR_RATIO: "gear ratio"}
 _FORMATS = {8: "b", 16: "h", 32: "i"}
 UNSIGNED = {CONTROLWORD, STATUSWORD, ERROR_CODE}  # the needed objects of an unsigned type; the others are signed
 

@@ -28,6 +28,7 @@ class SiiIdentity:
     alias: int = 0
     process_data: bool = False  # a joint drive: torque out; position, velocity, torque in
     mailbox: bool = False  # a CoE mailbox (SM0/SM1) with an SDO server over its object dictionary
+    serial_in_sii: bool = True  # False: the SII's serial is 0, object 0x1018:04 has it (many commercial drives)
 
 
 #: process image of a drive, (name, CoE object, data type, bits): outputs (master -> slave)
@@ -96,7 +97,7 @@ def sii_image(identity: SiiIdentity, drive: Cia402Device | None = None) -> bytes
         (R.SII_VENDOR_ID, identity.vendor_id),
         (R.SII_PRODUCT_CODE, identity.product_code),
         (R.SII_REVISION, identity.revision),
-        (R.SII_SERIAL, identity.serial),
+        (R.SII_SERIAL, identity.serial if identity.serial_in_sii else 0),
     ):
         words[addr], words[addr + 1] = value & 0xFFFF, value >> 16
     if identity.mailbox:

@@ -179,6 +179,8 @@ class ObjectDictionary:
         return decode(entry.dtype, entry.data)
 
 
+#: CiA 301 identity object; its subindex 4 is the serial (a commercial drive's SII often says 0)
+IDENTITY, IDENTITY_SERIAL = 0x1018, 4
 #: CiA 301 device type 0x1000 of a module without a device profile
 NO_PROFILE = 0x00000000
 #: manufacturer-specific area: a unit's notes, free text a lab may keep on the module itself
@@ -196,7 +198,7 @@ def module_objects(vendor_id: int, product_code: int, revision: int, serial: int
     od.add(0x1008, 0, STR, name)
     od.add(0x1009, 0, STR, f"rev {revision}")
     od.add(0x100A, 0, STR, software)
-    od.record(0x1018, U32, [vendor_id, product_code, revision, serial])
+    od.record(IDENTITY, U32, [vendor_id, product_code, revision, serial])
     od.record(0x1C00, U8, [1, 2])  # SM0 mailbox receive, SM1 mailbox send; no process data
     od.add(UNIT_NOTES, 0, STR, "", access="rw", max_length=UNIT_NOTES_MAX)
     return od

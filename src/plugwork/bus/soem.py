@@ -20,7 +20,7 @@ import numpy as np
 from ..errors import BusFault, PlugworkError
 from . import cia402, probe
 from .esc import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT
-from .objects import ObjectError, emergency_text
+from .objects import IDENTITY, IDENTITY_SERIAL, ObjectError, emergency_text
 from . import registers as R
 from .snapshot import BusSnapshot, SlaveRecord
 
@@ -168,7 +168,8 @@ def _fits(master, snapshot: BusSnapshot) -> str:
 
 
 def _open_enumerated(ifname: str, scan_timeout: float):
-    """A SOEM master whose enumeration matches a believed snapshot, and that snapshot."""
+    """A SOEM master whose enumeration matches a believed snapshot, and that snapshot (with
+    the unit serials of slaves whose SII says 0 read from their identity object)."""
     deadline = time.monotonic() + scan_timeout
     snapshot = scan(ifname, scan_timeout)
     _configure_soem()
@@ -178,7 +179,7 @@ def _open_enumerated(ifname: str, scan_timeout: float):
             found = master.config_init()
             why = _fits(master, snapshot) if found > 0 else "no slave answered SOEM"
             if not why:
-                return master, snapshot
+                return master, _serials_from_objects(master, snapshot)
             if time.monotonic() >= deadline:
                 raise SoemError(f"{ifname}: SOEM's enumeration did not match the bus within {scan_timeout:g} s ({why})")
     except BaseException:
@@ -227,6 +228,20 @@ def sdo_access(slave, tries: int = 3) -> tuple[cia402.Read, cia402.Write]:
 
     return (lambda index, sub: again(lambda: slave.sdo_read(index, sub, UPLOAD_BUFFER)),
             lambda index, sub, data: again(lambda: slave.sdo_write(index, sub, data)))
+
+
+def _serials_from_objects(master, snapshot: BusSnapshot) -> BusSnapshot:
+    """A slave whose SII serial is 0 (many commercial drives) gives its unit's in 0x1018:04."""
+    slaves = []
+    for s, rec in zip(master.slaves, snapshot.slaves):
+        if rec.serial == 0 and "CoE" in mailbox_protocols(s):
+            read, _ = sdo_access(s)
+            try:
+                rec = rec.model_copy(update={"serial": int.from_bytes(read(IDENTITY, IDENTITY_SERIAL)[:4], "little")})
+            except ObjectError:  # it has none: a unit without identity
+                pass
+        slaves.append(rec)
+    return BusSnapshot(slaves=tuple(slaves))
 
 
 def is_cia402(slave) -> bool:

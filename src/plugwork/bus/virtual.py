@@ -13,6 +13,7 @@ from .assembly import Assembly
 from .cia402 import Scaling
 from .cia402_device import Cia402Device
 from .esc import Esc, SiiIdentity
+from .objects import IDENTITY, IDENTITY_SERIAL
 from .snapshot import BusSnapshot, SlaveRecord
 
 
@@ -43,6 +44,9 @@ class VirtualBus:
         slaves = []
         for position, esc in enumerate(self.ring(), start=1):
             esc.write(R.STATION_ADDRESS, (0x1000 + position).to_bytes(2, "little"))
+            serial = esc.read_sii_u32(R.SII_SERIAL)
+            if serial == 0 and esc.objects is not None:  # as a master reads it then: the identity object
+                serial = esc.objects.value(IDENTITY, IDENTITY_SERIAL)
             slaves.append(
                 SlaveRecord(
                     position=position,
@@ -51,7 +55,7 @@ class VirtualBus:
                     vendor_id=esc.read_sii_u32(R.SII_VENDOR_ID),
                     product_code=esc.read_sii_u32(R.SII_PRODUCT_CODE),
                     revision=esc.read_sii_u32(R.SII_REVISION),
-                    serial=esc.read_sii_u32(R.SII_SERIAL),
+                    serial=serial,
                 )
             )
         return BusSnapshot(slaves=tuple(slaves))
@@ -60,11 +64,13 @@ class VirtualBus:
 def _escs_of(desc: ModuleDescription, label: str, serial: int) -> list[Esc]:
     escs = []
     for k, spec in enumerate(desc.escs):
+        vendor_id, product_code, revision = desc.bus_identity
         identity = SiiIdentity(
-            vendor_id=desc.vendor_id,
-            product_code=desc.identifier.product_code,
-            revision=desc.identifier.revision,
+            vendor_id=vendor_id,
+            product_code=product_code,
+            revision=revision,
             serial=serial,
+            serial_in_sii=desc.match is None,  # a commercial drive's SII says 0; its 0x1018:04 has it
             name=desc.name if k == 0 else f"{desc.name}/esc{k}",
             process_data=k == 0 and desc.joint is not None,
             mailbox=spec.mailbox == "coe",
@@ -91,7 +97,7 @@ def cia402_expectation(catalog):
     units and how it holds, by the slave's product code (None where it says nothing)."""
     def expect(slave: SlaveRecord) -> tuple[Scaling, str] | None:
         now = catalog.current() if hasattr(catalog, "current") else catalog  # a LiveCatalog as it is now
-        desc = now.by_code.get(slave.product_code)
+        desc = now.find(slave.vendor_id, slave.product_code, slave.revision)
         device = cia402_device(desc) if desc is not None else None
         return (device.scaling, desc.joint.drive.cia402.hold) if device is not None else None
 

@@ -50,7 +50,7 @@ def group_modules(tree: NetworkTree, catalog: Catalog, mounts: dict[int, float] 
         s = node.slave
         pos = node.position
         if node.parent == 0:
-            desc = _lookup(catalog, s.product_code, s.vendor_id, pos)
+            desc = _lookup(catalog, s, pos)
             if not desc.is_base:
                 raise ModelError(f"slave {pos}: the first slave is a {desc.name} ({desc.identifier.type}); a base must face the master")
             _check_ports(desc, 0, s.ports_implemented, pos)
@@ -66,7 +66,7 @@ def group_modules(tree: NetworkTree, catalog: Catalog, mounts: dict[int, float] 
             raise ModelError(f"{where}: that port serves no connector of {pdesc.name}")
         if target.startswith("esc") and target[3:].isdigit():
             j = int(target[3:])
-            if s.product_code != pdesc.identifier.product_code or s.serial != parent["serial"]:
+            if s.product_code != pdesc.bus_identity[1] or s.serial != parent["serial"]:
                 raise ModelError(
                     f"{where}: expected ESC {j} of the same {pdesc.name} (serial {parent['serial']}), "
                     f"found {_ident(s.product_code)} serial {s.serial}"
@@ -75,7 +75,7 @@ def group_modules(tree: NetworkTree, catalog: Catalog, mounts: dict[int, float] 
             owner[pos] = (mi, j)
             parent["slaves"].append(pos)
             continue
-        desc = _lookup(catalog, s.product_code, s.vendor_id, pos)
+        desc = _lookup(catalog, s, pos)
         if desc.is_base:
             raise ModelError(f"{where}: a base ({desc.name}) cannot hang on another module")
         theirs, mine = pdesc.connector(target), desc.input
@@ -108,12 +108,11 @@ def group_modules(tree: NetworkTree, catalog: Catalog, mounts: dict[int, float] 
     return ModuleTree(modules=tuple(modules))
 
 
-def _lookup(catalog: Catalog, code: int, vendor: int, pos: int) -> ModuleDescription:
-    desc = catalog.lookup(code, where=f"slave {pos}")
-    if desc.vendor_id != vendor:
-        raise CatalogError(
-            f"slave {pos}: vendor id 0x{vendor:08X} does not match {desc.name}'s 0x{desc.vendor_id:08X}"
-        )
+def _lookup(catalog: Catalog, s, pos: int) -> ModuleDescription:
+    desc = catalog.lookup_slave(s.vendor_id, s.product_code, s.revision, where=f"slave {pos}")
+    vendor = desc.bus_identity[0]
+    if vendor != s.vendor_id:
+        raise CatalogError(f"slave {pos}: vendor id 0x{s.vendor_id:08X} does not match {desc.name}'s 0x{vendor:08X}")
     return desc
 
 

@@ -1,6 +1,6 @@
 """Module descriptions from other tools, as plugwork catalog files.
 
-Two sources:
+Three sources:
 
 - ``timor``: TUM Timor's JSON module database. It is a list of modules, each with a
   `header`, `bodies` and `joints`. A body has its `mass`, `r_com` and an `inertia` about its
@@ -12,7 +12,11 @@ Two sources:
   - The YAML ones have a `type`, `kinematics` (joint proximal and distal poses, or a link's
     pose), `actuator_data` and `dynamics` for body_1 and body_2.
 
-Neither source describes what a plugwork catalog needs to recognise a module on the bus:
+- ``esi``: a vendor's EtherCAT Slave Information file (ETG.2000 XML), read by `esi`: the
+  electronics of each device (identity, ports, mailbox, PDOs, CiA 402 units), to which the
+  mapping adds the mechanics; the description matches the slave by vendor and product code.
+
+Neither mechanical source describes what a plugwork catalog needs to recognise a module on the bus:
 its identifier (product code) and its ESC wiring. A mapping file supplies them, per source
 module; `escs: chain` wires one ESC with port 0 on the input and the outputs on ports 1, 2,
 3. Neither gives an acceleration limit either. Anything missing, and anything with no
@@ -43,7 +47,7 @@ from ..errors import CatalogError
 from ..spatial import transform, xyz_rpy
 from .schema import ModuleDescription
 
-FORMATS = ("timor", "concert")
+FORMATS = ("timor", "concert", "esi")
 _FLIP = np.diag([1.0, -1.0, -1.0, 1.0])  # π about X
 
 
@@ -82,13 +86,17 @@ class _Problems:
         self.errors.append(f"{where}: {why}")
 
 
-def import_modules(fmt: str, files: list[Path], mapping: Mapping) -> tuple[list[ModuleDescription], list[str]]:
-    """The plugwork descriptions of every module in `files`, and notes on defaults taken.
-    Raises CatalogError listing every problem (file and field) when any module cannot be
-    converted whole."""
+def import_modules(fmt: str, files: list[Path], mapping: Mapping,
+                   devices: tuple[str, ...] = ()) -> tuple[list[ModuleDescription], list[str]]:
+    """The plugwork descriptions of every module in `files` (of an ESI file: of `devices`,
+    by type name; none given: every device), and notes on defaults taken. Raises
+    CatalogError listing every problem (file and field) when any module cannot be converted
+    whole."""
     if fmt not in FORMATS:
         raise CatalogError(f"format {fmt!r}: one of {', '.join(FORMATS)}")
     problems = _Problems()
+    if fmt == "esi":
+        return _validated(_esi(list(map(Path, files)), mapping, devices, problems), problems)
     raw: list[tuple[str, str, dict]] = []  # (where, source ID, converted dict)
     for path in map(Path, files):
         try:
@@ -119,12 +127,18 @@ def import_modules(fmt: str, files: list[Path], mapping: Mapping) -> tuple[list[
                 converted = _concert(data, str(path), path.stem, mapping, problems)
             if converted is not None:
                 raw.append((str(path), path.stem, converted))
-    out = []
+    complete = []
     for where, source_id, d in raw:
         before = len(problems.errors)
         _complete(d, where, source_id, mapping, problems)
-        if len(problems.errors) > before:
-            continue  # validation would only repeat what is missing
+        if len(problems.errors) == before:  # else validation would only repeat what is missing
+            complete.append((where, d))
+    return _validated(complete, problems)
+
+
+def _validated(raw: list[tuple[str, dict]], problems: _Problems) -> tuple[list[ModuleDescription], list[str]]:
+    out = []
+    for where, d in raw:
         try:
             out.append(ModuleDescription.model_validate(d))
         except Exception as e:  # pydantic's ValidationError: field by field
@@ -134,6 +148,47 @@ def import_modules(fmt: str, files: list[Path], mapping: Mapping) -> tuple[list[
     if problems.errors:
         raise CatalogError("cannot import:\n  " + "\n  ".join(problems.errors))
     return out, problems.notes
+
+
+def _esi(files: list[Path], mapping: Mapping, wanted: tuple[str, ...], problems: _Problems) -> list[tuple[str, dict]]:
+    """Each chosen device of the ESI files, described with its mapping entry. Of a type listed
+    in several revisions, the revisions the mapping names (TYPE@0xREV), else the newest."""
+    from .esi import EsiError, describe, read_esi
+
+    out, seen = [], set()
+    for path in files:
+        try:
+            devices = read_esi(path)
+        except EsiError as e:
+            problems.errors.append(str(e))
+            continue
+        types: dict[str, list] = {}
+        for d in devices:
+            if not wanted or d.type in wanted:
+                types.setdefault(d.type, []).append(d)
+        seen |= set(types)
+        for kind, revisions in types.items():
+            chosen = [d for d in revisions if d.key in mapping.modules]
+            if not chosen:
+                chosen = [max(revisions, key=lambda d: d.revision)]
+                if len(revisions) > 1:
+                    problems.notes.append(
+                        f"{path}: {kind}: revisions {', '.join(f'0x{d.revision:08X}' for d in revisions)}; the description "
+                        f"is the newest's (0x{chosen[0].revision:08X}) and matches only it (map {kind}@0xREVISION for another)")
+            for d in chosen:
+                where = f"{path}: {d.key}"
+                given = mapping.modules.get(d.key, mapping.modules.get(d.type))
+                if given is None:
+                    problems.need(where, f"not in the mapping file: describe it under modules.{d.type} (identifier, ports, "
+                                  "connectors, bodies, joint), or choose other devices with --device")
+                    continue
+                before = len(problems.errors)
+                desc = describe(d, given, where, problems.need, problems.notes.append)
+                if len(problems.errors) == before:
+                    out.append((where, desc))
+    for kind in sorted(set(wanted) - seen):
+        problems.errors.append(f"--device {kind}: no device of that type in {', '.join(map(str, files))}")
+    return out
 
 
 # mapping and wiring -----------------------------------------------------------------------------

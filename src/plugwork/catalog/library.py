@@ -8,7 +8,7 @@ from typing import Iterable
 
 from ..documents import read_document, validate
 from ..errors import CatalogError
-from .schema import Identifier, ModuleDescription
+from .schema import PLUGWORK_VENDOR_ID, BusMatch, Identifier, ModuleDescription
 
 DEFAULT_DIR = Path(__file__).with_name("modules")
 
@@ -47,6 +47,32 @@ class Catalog:
     by_code: dict[int, ModuleDescription]
     sources: dict[int, Path]
     folders: tuple[Path, ...] = field(default=())
+
+    @property
+    def _matches(self) -> list[tuple[BusMatch, ModuleDescription]]:
+        return [(d.match, d) for d in self.by_code.values() if d.match is not None]
+
+    def find(self, vendor_id: int, product_code: int, revision: int) -> ModuleDescription | None:
+        """The description a slave's identity names: a third-party `match` (one that names
+        the revision first), else plugwork's identifier encoding; None: neither."""
+        hits = [(m, d) for m, d in self._matches
+                if (m.vendor_id, m.product_code) == (vendor_id, product_code) and m.revision in (None, revision)]
+        if hits:
+            return min(hits, key=lambda h: h[0].revision is None)[1]
+        return self.by_code.get(product_code)
+
+    def lookup_slave(self, vendor_id: int, product_code: int, revision: int, *, where: str = "") -> ModuleDescription:
+        """The description of a slave by its identity; a clear error for an unknown one."""
+        desc = self.find(vendor_id, product_code, revision)
+        if desc is not None:
+            return desc
+        if vendor_id == PLUGWORK_VENDOR_ID:
+            return self.lookup(product_code, where=where)  # says why the code names no module
+        prefix = f"{where}: " if where else ""
+        folders = ", ".join(str(f) for f in self.folders)
+        raise CatalogError(f"{prefix}unknown slave: vendor 0x{vendor_id:08X} product 0x{product_code:08X} revision "
+                           f"0x{revision:08X} is not plugwork's encoding and no description matches it ({folders}); "
+                           "a third-party module needs `match:` (plugwork catalog import --format esi writes one)")
 
     def lookup(self, product_code: int, *, where: str = "") -> ModuleDescription:
         """The description of a slave's product code; a clear error for an unknown module."""
@@ -91,6 +117,13 @@ def load_catalog(folders: Iterable[Path | str] = (), *, include_default: bool = 
             seen[code] = path
             by_code[code] = desc
             sources[code] = path
+    matched: dict[tuple, int] = {}
+    for code, desc in by_code.items():
+        if desc.match is not None:
+            key = (desc.match.vendor_id, desc.match.product_code, desc.match.revision)
+            if key in matched:
+                raise CatalogError(f"{sources[code]}: match ({desc.match}) is already {sources[matched[key]]}'s")
+            matched[key] = code
     names = [d.name for d in by_code.values()]
     for name in set(names):
         if names.count(name) > 1:

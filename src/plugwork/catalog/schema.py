@@ -283,11 +283,26 @@ class Tcp(_Strict):
     pose: Pose
 
 
+class BusMatch(_Strict):
+    """How a slave that does not use plugwork's identifier encoding is recognised (a
+    commercial drive): its vendor id and product code, and its revision if given."""
+
+    vendor_id: int = Field(ge=0, le=0xFFFFFFFF)
+    product_code: int = Field(ge=0, le=0xFFFFFFFF)
+    revision: int | None = Field(None, ge=0, le=0xFFFFFFFF, description="none: any revision")
+
+    def __str__(self) -> str:
+        rev = "any revision" if self.revision is None else f"revision 0x{self.revision:08X}"
+        return f"vendor 0x{self.vendor_id:08X} product 0x{self.product_code:08X} {rev}"
+
+
 class ModuleDescription(_Strict):
     """One module type of the catalog: identity, ESC wiring, connectors, bodies, joint or TCP."""
 
     identifier: Identifier
     vendor_id: int = PLUGWORK_VENDOR_ID
+    match: BusMatch | None = Field(None, description="a third-party slave: the identity it reports instead of "
+                                   "plugwork's encoding (the identifier then only names the module in the catalog)")
     name: str = Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*$")
     kind: str = Field(description="semantic purpose: joint, link, base, hub, gripper, tool_exchanger, pen, ...")
     summary: str = ""
@@ -298,6 +313,13 @@ class ModuleDescription(_Strict):
     bodies: list[Body] = Field(min_length=1)
     joint: Joint | None = None
     tcp: Tcp | None = None
+
+    @property
+    def bus_identity(self) -> tuple[int, int, int]:
+        """(vendor id, product code, revision) its slaves report."""
+        if self.match is not None:
+            return self.match.vendor_id, self.match.product_code, self.match.revision or 0
+        return self.vendor_id, self.identifier.product_code, self.identifier.revision
 
     @property
     def is_base(self) -> bool:
@@ -336,6 +358,8 @@ class ModuleDescription(_Strict):
             if c.body is not None and c.body not in bodies:
                 raise ValueError(f"connector {c.name!r} is on body {c.body!r}, which is not among {bodies}")
         self._check_escs(set(names))
+        if self.match is not None and len(self.escs) > 1:
+            raise ValueError("match: a third-party module has one ESC (its own slave controller)")
         kind = self.identifier.type
         if (kind == "joint") != (self.joint is not None):
             raise ValueError("a joint module needs a 'joint' section, and only a joint module may have one")

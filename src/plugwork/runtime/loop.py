@@ -350,7 +350,7 @@ class Runtime:
     def _describe(self, snapshot: BusSnapshot, network=None) -> str:
         """What changed since the model's snapshot (`network`: the new snapshot's tree, if built)."""
         def name(slave) -> str:
-            desc = self.catalog.by_code.get(slave.product_code)
+            desc = self.catalog.find(slave.vendor_id, slave.product_code, slave.revision)
             return desc.name if desc is not None else f"unknown product 0x{slave.product_code:08X}"
 
         if snapshot == self._modelled:
