@@ -245,6 +245,7 @@ def test_serve_over_soem(catalog):
                 s = client.get("/api/v1/state", headers=auth).json()
                 assert s["mode"] == "running" and s["loop"]["cycles"] > first["loop"]["cycles"] + 200
                 assert s["controller"]["mode"] == "qp" and len(s["q"]) == 4
+                assert 0 <= s["loop"]["dc_sync_error_ns"] < 1000  # the clocks as the last poll read them
         finally:
             host.stop()
             host.rt.backend.close()

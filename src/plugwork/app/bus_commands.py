@@ -32,10 +32,12 @@ def cmd_slaves(args) -> int:
     if info is None:
         return 0
     print(f"{'pos':>3}  {'vendor':>10}  {'product':>10}  {'revision':>10}  {'serial':>8}  {'state':<8}  {'mailbox':<8}  {'DC':<3}"
-          f"  {'out B':>5}  {'in B':>5}  name")
+          f"  {'sync ns':>7}  {'out B':>5}  {'in B':>5}  name")
     for s in info:
+        sync = "ref" if s.dc_reference else "-" if s.sync_ns is None else str(s.sync_ns)
         print(f"{s.position:>3}  0x{s.vendor_id:08X}  0x{s.product_code:08X}  0x{s.revision:08X}  {s.serial:>8}  {s.state:<8}  "
-              f"{','.join(s.mailbox) or '-':<8}  {'yes' if s.dc else 'no':<3}  {s.outputs_bytes:>5}  {s.inputs_bytes:>5}  {s.name}")
+              f"{','.join(s.mailbox) or '-':<8}  {'yes' if s.dc else 'no':<3}  {sync:>7}  {s.outputs_bytes:>5}  {s.inputs_bytes:>5}  "
+              f"{s.name}")
     return 0
 
 

@@ -312,7 +312,7 @@ def cmd_emulate(args) -> int:
     assembly = load_assembly(args.assembly) if args.assembly else load_example(args.example)
     rig = VirtualRig(assembly, _catalog(args), PlantConfig(drive_loop=args.drive_loop))
     faults = Faults(drop=args.drop, delay=args.delay, delay_ms=args.delay_ms, bad_wkc=args.bad_wkc,
-                    stuck=set(args.stuck or ()), seed=args.seed)
+                    stuck=set(args.stuck or ()), seed=args.seed, no_dc=args.no_dc)
     emulator = Emulator(rig, faults, plant=args.plant == "mujoco")
     control = Path(args.control) if args.control else None
     if args.realtime:  # modules answer in hardware: a busy machine must not delay them
@@ -606,6 +606,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--bad-wkc", type=bounded(0.0, 0.99), default=0.0, help="fraction of frames with a wrong working counter")
     p.add_argument("--stuck", type=count(1, 65535), action="append", help="ring position of a slave that never reaches OP")
     p.add_argument("--seed", type=count(0, 2**32 - 1), default=0)
+    p.add_argument("--no-dc", action="store_true", help="ESCs without distributed clocks (the bus runs in free run)")
     _drive_loop(p)
     p.add_argument("--realtime", action="store_true",
                    help="serve under real-time priority where allowed, as hardware answers: a busy machine does not delay it")

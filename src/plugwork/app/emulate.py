@@ -131,7 +131,7 @@ class Emulator:
         """plug LABEL MODULE PARENT CONNECTOR | insert … | unplug LABEL | reassemble ASSEMBLY.yaml
         | load ASSEMBLY.yaml | power-cycle LABEL | stuck POS | unstuck POS | emergency POS CODE [REGISTER]
         | fault POS CODE [sticky] | device POS fixed-mapping|lacks INDEX|assignable
-        | drop F | bad-wkc F | delay F | mark | motion"""
+        | drop F | bad-wkc F | delay F | mark | motion | clocks"""
         words = text.split()
         reset: set[str] = set()
         try:
@@ -184,6 +184,8 @@ class Emulator:
                 return "ok"
             elif words == ["motion"]:
                 return json.dumps(self.motion())
+            elif words == ["clocks"]:  # the distributed clocks as they are, against the reference
+                return json.dumps(self.ring.clocks())
             else:
                 return f"error: unknown command {text!r}"
         except Exception as e:  # a bad command must not stop the bus

@@ -52,4 +52,77 @@ def bench_ethercat(args) -> dict[str, tuple[float, str]]:
             out[f"pdo_roundtrip_us_median{suffix}"] = (float(np.median(rt) * 1e6), "us")
             out[f"pdo_roundtrip_us_p99{suffix}"] = (float(np.percentile(rt, 99) * 1e6), "us")
             out[f"pdo_lost_frames{suffix}"] = (float(backend.lost_frames), "of 5000")
+    out.update(_bench_drives(catalog, repeat))
+    return out
+
+
+def _seven_drives(catalog) -> dict:
+    """arm7_gripper with a CiA 402 drive in each of its seven joints (a bus benchmark: the
+    straight medium joints take the medium elbow's drive module)."""
+    from ..examples import load_example
+
+    variant = {"joint_straight_m": "joint_elbow_m_cia402",
+               **{d.variant_of: d.name for d in catalog.by_code.values() if d.variant_of and d.joint is not None}}
+    a = load_example("arm7_gripper").model_dump(mode="json")
+    for m in a["modules"]:
+        m["module"] = variant.get(m["module"], m["module"])
+    a["name"] = "arm7_cia402"
+    return a
+
+
+def _bench_drives(catalog, repeat: int) -> dict[str, tuple[float, str]]:
+    """Seven CiA 402 drives: SDO round trips, their mapping, the way to "operation enabled",
+    and the distributed clocks while the process data runs."""
+    from ..bus import cia402, soem
+    from ..bus.sdo import Bus
+    from ..bus.virtual import cia402_expectation
+
+    out: dict[str, tuple[float, str]] = {}
+    soem.SOEM_TIMEOUTS["ret"] = max(soem.SOEM_TIMEOUTS["ret"], 20_000)  # the Python emulator's mailbox
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "arm7_cia402.yaml"
+        path.write_text(yaml.safe_dump(_seven_drives(catalog), sort_keys=False))
+        with emulated_link("--assembly", str(path)) as link:
+            with Bus(link.iface) as bus:
+                drives = [p for p in range(1, len(bus.master.slaves) + 1) if soem.is_cia402(bus.slave(p))]
+                if len(drives) != 7:
+                    raise PlugworkError(f"bench ethercat: {len(drives)} CiA 402 drives found, 7 built")
+                read, write = soem.sdo_access(bus.slave(drives[0]))
+                samples = []
+                for _ in range(200):
+                    t0 = time.perf_counter()
+                    read(cia402.STATUSWORD, 0)
+                    samples.append(time.perf_counter() - t0)
+                out["sdo_expedited_ms"] = (statistics.median(samples) * 1e3, "ms (median of 200 uploads of 0x6041)")
+                mapping = []
+                for p in drives:
+                    read, write = soem.sdo_access(bus.slave(p))
+                    t0 = time.perf_counter()
+                    cia402.set_up(read, write)
+                    mapping.append(time.perf_counter() - t0)
+                out["pdo_mapping_ms_per_slave"] = (statistics.median(mapping) * 1e3, "ms (written and read back, median of 7)")
+            to_op, errors = [], []
+            for _ in range(repeat):
+                t0 = time.perf_counter()
+                backend = SoemBackend(link.iface, cycle_timeout_us=20_000, expect=cia402_expectation(catalog),
+                                      watchdog_ms=250)
+                try:
+                    n = len(backend.drives)
+                    for _ in range(1000):
+                        if all(j.state == cia402.ENABLED for j in backend.joints):
+                            break
+                        backend.write(np.zeros(n))
+                        backend.advance()
+                    else:
+                        raise PlugworkError("bench ethercat: the drives did not reach operation enabled in 1000 cycles")
+                    to_op.append(time.perf_counter() - t0)
+                    for k in range(2000):
+                        backend.write(np.zeros(n), np.ones(n, dtype=bool))
+                        backend.advance()
+                        if k % 20 == 19:
+                            errors.append(max(soem.sync_errors(backend.master, backend._dc_slaves).values()))
+                finally:
+                    backend.close()
+    out["time_to_op_s_cia402_7"] = (statistics.median(to_op), "s (open master to operation enabled, seven drives)")
+    out["dc_sync_error_ns_p99"] = (float(np.percentile(errors, 99)), "ns (0x092C of every DC slave while the process data runs)")
     return out

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from . import cia402 as P
+from . import dc as D
 from .objects import I8, I16, I32, U8, U16, U32, ObjectDictionary, ObjectError
 
 #: the drive's default mapping, as drives ship (position control); a torque joint remaps it
@@ -34,6 +35,8 @@ MAPPABLE_RX = {P.CONTROLWORD: U16, P.MODES: I8, P.TARGET_TORQUE: I16, P.TARGET_P
 MAPPABLE_TX = {P.STATUSWORD: U16, P.MODES_DISPLAY: I8, P.POSITION: I32, P.VELOCITY: I32, P.TORQUE: I16,
                P.ERROR_CODE: U16}
 SM_OUTPUTS_WRONG, SM_INPUTS_WRONG = 0x001D, 0x001E  # AL status codes: invalid output / input configuration
+DC_INVALID_SYNC, DC_INVALID_CYCLE = 0x0030, 0x0035  # AL status codes: invalid DC SYNC configuration / cycle time
+MIN_CYCLE_NS = 125_000  # the shortest SYNC0 cycle the drive runs (0x1C32:05)
 
 
 @dataclass(frozen=True)
@@ -87,6 +90,12 @@ class Cia402Drive:
         od.record(P.TX_ASSIGN, U16, [P.TX_PDO], access=access)
         for key in ((P.RX_ASSIGN, 0), (P.TX_ASSIGN, 0)):
             od.entries[key].access = access
+        for index in (D.SM_OUTPUT_PARAMETER, D.SM_INPUT_PARAMETER):  # ETG.1020: free run until a master asks
+            od.add(index, 0, U8, 0x20)
+            od.add(index, D.SYNC_MODE, U16, D.FREE_RUN, access="rw")
+            od.add(index, D.CYCLE_TIME, U32, 0)
+            od.add(index, D.SYNC_MODES_SUPPORTED, U16, 0x0007)  # free run, SM synchronous, DC SYNC0
+            od.add(index, D.MIN_CYCLE_TIME, U32, MIN_CYCLE_NS)
         od.guard = self._guard
         self.sticky = False  # a fault that a reset does not clear
         self._last_control = 0
@@ -147,6 +156,11 @@ class Cia402Drive:
                 raise ObjectError(0x06090030)  # value range exceeded: no such PDO for this sync manager
         elif (index, sub) == (P.MODES, 0) and value not in (0, P.CSP, P.CSV, P.CST):
             raise ObjectError(0x06090030)
+        elif index in (D.SM_OUTPUT_PARAMETER, D.SM_INPUT_PARAMETER) and sub == D.SYNC_MODE:
+            if self._al_state() != 0x02:
+                raise ObjectError(0x08000022)  # the sync mode is chosen in PRE-OP
+            if value not in (D.FREE_RUN, D.SM_SYNCHRONOUS, D.DC_SYNC0):
+                raise ObjectError(0x06090030)
 
     def layouts(self) -> tuple[P.Layout, P.Layout]:
         """The assigned mapping: (outputs, inputs)."""
@@ -154,13 +168,21 @@ class Cia402Drive:
         self.rx, self.tx = P.read_mapping(read, P.RX_ASSIGN), P.read_mapping(read, P.TX_ASSIGN)
         return self.rx, self.tx
 
-    def check_sync_managers(self, outputs_bytes: int, inputs_bytes: int) -> int:
-        """Before SAFE-OP: the AL status code when the sync managers do not fit the mapping (0 if they do)."""
+    def check_sync_managers(self, outputs_bytes: int, inputs_bytes: int, sync0_cycle_ns: int) -> int:
+        """Before SAFE-OP: the AL status code when the sync managers do not fit the mapping,
+        or the sync mode asks for a SYNC0 the ESC does not run (0 if all is well)."""
         rx, tx = self.layouts()
         if outputs_bytes != rx.size:
             return SM_OUTPUTS_WRONG
         if inputs_bytes != tx.size:
             return SM_INPUTS_WRONG
+        if self.od.value(D.SM_OUTPUT_PARAMETER, D.SYNC_MODE) == D.DC_SYNC0:
+            if not sync0_cycle_ns:
+                return DC_INVALID_SYNC  # SYNC0 asked for and not activated (or its start time passed)
+            if sync0_cycle_ns < MIN_CYCLE_NS:
+                return DC_INVALID_CYCLE
+            for index in (D.SM_OUTPUT_PARAMETER, D.SM_INPUT_PARAMETER):
+                self.od.entries[(index, D.CYCLE_TIME)].data = sync0_cycle_ns.to_bytes(4, "little")
         return 0
 
     # the state machine --------------------------------------------------------------------

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 from . import frames as F
 from . import registers as R
+from .dc_clock import wire_times
 from .esc import Esc
 
 
@@ -28,6 +29,7 @@ class Faults:
     bad_wkc: float = 0.0  # fraction of frames with one working counter off by one
     stuck: set[int] = field(default_factory=set)  # ring positions that never reach OP
     seed: int = 0
+    no_dc: bool = False  # ESCs without distributed clocks (register 0x0008 says so)
 
     def __post_init__(self) -> None:
         self.rng = random.Random(self.seed)
@@ -48,6 +50,22 @@ class EmulatedRing:
         self.ring = ring
         for pos, esc in enumerate(ring, start=1):
             esc.refuse_op = pos in self.faults.stuck
+            if self.faults.no_dc:
+                esc.mem[R.FEATURES] &= ~R.DC_SUPPORTED & 0xFF
+        wire = wire_times(ring[0]) if ring else {}
+        for esc in ring:
+            esc.clock.times = wire[id(esc)]
+
+    def clocks(self) -> list[dict]:
+        """Each DC slave's system time against the reference's (the first slave's) at one
+        instant, as no master can measure it, and its SYNC0 cycle (0: not running)."""
+        if self.faults.no_dc or not self.ring:
+            return []
+        now = time.monotonic_ns()
+        reference = self.ring[0].clock.system(now)
+        return [{"position": pos, "label": esc.label, "sync0_cycle_ns": esc.clock.sync0_cycle_ns,
+                 "difference_ns": (esc.clock.system(now) - reference + (1 << 63)) % (1 << 64) - (1 << 63)}
+                for pos, esc in enumerate(self.ring, start=1)]
 
     def handle(self, frame: bytes) -> bytes | None:
         """The frame as it comes back to the master, or None when it is lost."""
@@ -61,12 +79,17 @@ class EmulatedRing:
             return None
         if self.faults.delay and self.faults.rng.random() < self.faults.delay:
             time.sleep(self.faults.delay_ms / 1000)
+        now = time.monotonic_ns()  # when the frame reached the first ESC: the clocks' wire time
+        for esc in self.ring:
+            esc.clock.now = now
         for d in datagrams:
             self.datagram(d)
         if any(d.cmd in (F.LRD, F.LWR, F.LRW) for d in datagrams):
             self.process_frames += 1
         if self.faults.bad_wkc and datagrams and self.faults.rng.random() < self.faults.bad_wkc:
-            datagrams[self.faults.rng.randrange(len(datagrams))].wkc += 1
+            # the process data's counter where the frame has process data (beside it may ride a DC datagram)
+            process = [d for d in datagrams if d.cmd in (F.LRD, F.LWR, F.LRW)]
+            (process[0] if process else datagrams[self.faults.rng.randrange(len(datagrams))]).wkc += 1
         # the first ESC marks the source MAC as locally administered, as real ESCs do
         header = header[:6] + bytes([header[6] | 0x02]) + header[7:]
         return F.build(header, datagrams)

@@ -7,12 +7,15 @@ everything a master learns comes from reading registers, never from Python attri
 from __future__ import annotations
 
 import struct
+import time
+import zlib
 from collections import deque
 from dataclasses import dataclass
 
 from . import registers as R
 from .cia402_device import Cia402Device, Cia402Drive
 from .coe import SdoServer
+from .dc_clock import DcClock
 from .objects import module_objects
 
 
@@ -30,6 +33,13 @@ class SiiIdentity:
     mailbox: bool = False  # a CoE mailbox (SM0/SM1) with an SDO server over its object dictionary
     serial_in_sii: bool = True  # False: the SII's serial is 0, object 0x1018:04 has it (many commercial drives)
 
+
+_DC_END = R.DC_SYNC0_CYCLE + 4  # the DC registers an ESC models
+#: what a master's write leaves alone: DL and AL status, the port descriptor, and the mailbox
+#: sync managers' status and PDI control (they belong to the ESC and its application)
+_READ_ONLY = frozenset({R.DL_STATUS, R.DL_STATUS + 1, R.AL_STATUS, R.AL_STATUS + 1, R.PORT_DESCRIPTOR}
+                       | {R.SM0 + R.SM_LENGTH * k + b for k in range(2) for b in (R.SM_STATUS, R.SM_PDI_CONTROL)})
+_READ_ONLY_FIRST, _READ_ONLY_LAST = min(_READ_ONLY), max(_READ_ONLY)
 
 #: process image of a drive, (name, CoE object, data type, bits): outputs (master -> slave)
 #: and inputs. REAL is an IEEE float; the controlword's halt bit asks the drive to hold.
@@ -152,6 +162,7 @@ class Esc:
         self.outputs_written = False  # set when process data reached the outputs (the watchdog's trigger)
         identity = self.identity
         self.mem = bytearray(R.REGISTER_SPACE)
+        self.clock = DcClock(self.mem, zlib.crc32(self.label.encode()) ^ identity.serial, time.monotonic_ns())
         descriptor = sum(0b11 << (2 * p) for p in self.implemented)
         self.mem[R.TYPE : R.PORT_DESCRIPTOR + 1] = bytes([0x11, 0x01, 0, 0, 8, 8, 8, descriptor])
         struct.pack_into("<H", self.mem, R.FEATURES, 0x01FC)
@@ -172,6 +183,7 @@ class Esc:
         """Become the unit `old` modelled (the rig was rebuilt around a unit that stayed
         plugged): its registers, mailbox, objects and drive, as they are."""
         self.mem[:] = old.mem
+        self.clock, self.clock.mem = old.clock, self.mem
         self.objects, self.sdo, self.device, self.sii = old.objects, old.sdo, old.device, old.sii
         self._replies, self._last_reply, self.outputs_written = old._replies, old._last_reply, old.outputs_written
         self.drive = old.drive
@@ -212,6 +224,8 @@ class Esc:
             raise ValueError(f"{self.label}: register read 0x{address:04X}+{length} outside the ESC")
         if address <= R.DL_STATUS + 1 and address + length > R.DL_STATUS:
             self._refresh()
+        if address < _DC_END and address + length > R.DC_RECEIVE_TIME:
+            self.clock.refresh(address, length)
         data = bytes(self.mem[address : address + length])
         lo, hi = self._sm_area(1)
         if self.sdo is not None and lo < hi and address < hi <= address + length:
@@ -234,15 +248,18 @@ class Esc:
         """Write registers, as a datagram does (the AL control and EEPROM interfaces act on it)."""
         if address < 0 or address + len(data) > R.REGISTER_SPACE:
             raise ValueError(f"{self.label}: register write 0x{address:04X}+{len(data)} outside the ESC")
-        read_only = {R.DL_STATUS, R.DL_STATUS + 1, R.AL_STATUS, R.AL_STATUS + 1, R.PORT_DESCRIPTOR}
-        # a sync manager's status and PDI control belong to the ESC and its application
-        read_only |= {R.SM0 + R.SM_LENGTH * k + b for k in range(2) for b in (R.SM_STATUS, R.SM_PDI_CONTROL)}
+        end = address + len(data)
         repeat_before = self.mem[R.SM0 + R.SM_LENGTH + R.SM_ACTIVATE] & R.SM_REPEAT
-        for i, byte in enumerate(data):
-            if address + i not in read_only:
-                self.mem[address + i] = byte
+        if address > _READ_ONLY_LAST or end <= _READ_ONLY_FIRST:
+            self.mem[address:end] = data
+        else:
+            for i, byte in enumerate(data):
+                if address + i not in _READ_ONLY:
+                    self.mem[address + i] = byte
         if address <= R.EEPROM_CONTROL + 1 and address + len(data) > R.EEPROM_CONTROL:
             self._eeprom_command()
+        if address < _DC_END and address + len(data) > R.DC_RECEIVE_TIME:
+            self.clock.written(address, data)
         if self.sdo is not None:
             self._mailbox_written(address, len(data), repeat_before)
         if address <= R.AL_CONTROL and address + len(data) > R.AL_CONTROL:
@@ -263,7 +280,7 @@ class Esc:
         elif state == R.AL_OP and self.refuse_op:
             self._al_error(R.AL_SAFEOP, 0x001B)  # sync manager watchdog
         elif state == R.AL_SAFEOP and current == R.AL_PREOP and self.drive is not None and (
-                code := self.drive.check_sync_managers(self._sm_length(2), self._sm_length(3))):
+                code := self.drive.check_sync_managers(self._sm_length(2), self._sm_length(3), self.clock.sync0_cycle_ns)):
             self._al_error(R.AL_PREOP, code)  # the sync managers do not fit the mapping
         else:
             struct.pack_into("<HxxH", self.mem, R.AL_STATUS, state, 0)

@@ -22,6 +22,21 @@ EEPROM_CONTROL = 0x0502
 EEPROM_ADDRESS = 0x0504
 EEPROM_DATA = 0x0508
 
+# distributed clocks (ETG.1000.4 §6.8, ESC datasheets)
+DC_RECEIVE_TIME = 0x0900  # port 0..3, 32 bits each, latched by a write to 0x0900
+DC_SYSTEM_TIME = 0x0910  # 64 bits; a write is compared with the local copy (the time control loop)
+DC_RECEIVE_TIME_PU = 0x0918  # 64 bits: the frame at the processing unit, latched with the ports
+DC_SYSTEM_TIME_OFFSET = 0x0920  # 64 bits
+DC_SYSTEM_TIME_DELAY = 0x0928  # 32 bits
+DC_SYSTEM_TIME_DIFFERENCE = 0x092C  # 32 bits: bit 31 set when the local copy is smaller
+DC_SPEED_COUNTER_START = 0x0930  # 16 bits: a write resets the time control loop
+DC_CYCLIC_UNIT_CONTROL = 0x0980
+DC_ACTIVATION = 0x0981  # bit 0 cyclic operation, bit 1 SYNC0, bit 2 SYNC1
+DC_SYNC0_STATUS = 0x098E
+DC_START_TIME = 0x0990  # 64 bits: written, the first SYNC0; read, the next one
+DC_SYNC0_CYCLE = 0x09A0  # 32 bits, ns
+DC_SUPPORTED = 0x0004  # FEATURES bit 2
+
 FMMU0 = 0x0600
 SM0 = 0x0800
 PROCESS_RAM = 0x1000

@@ -14,7 +14,8 @@ from ..errors import PlugworkError
 from . import registers as R
 from . import cia402
 from .objects import ABORT_CODES, DATA_TYPES, TYPE_CODES, ObjectError, decode, encode
-from .soem import STATE_NAMES, SoemError, _again, _open_enumerated, is_cia402, mailbox_protocols, sdo_access
+from .soem import (STATE_NAMES, SoemError, _again, _open_enumerated, dc_slaves, is_cia402, lock_clocks,
+                   mailbox_protocols, sdo_access, sync_errors)
 
 #: what `--type` takes: the CiA 301 types by their short names
 TYPE_NAMES = tuple(TYPE_CODES)
@@ -76,6 +77,8 @@ class SlaveInfo:
     dc: bool
     outputs_bytes: int
     inputs_bytes: int
+    sync_ns: int | None = None  # |system time − the reference's| after the clocks locked (None: no DC)
+    dc_reference: bool = False  # the first DC slave: the time the others follow
 
     def json(self) -> dict:
         """As `--json` prints it."""
@@ -137,10 +140,19 @@ class Bus:
         SOEM maps them, the way slaveinfo does: the slaves go to SAFE-OP, where SDOs work too)."""
         import pysoem
 
+        clocks = dc_slaves(self.master)
+        distributed = bool(clocks) and self.master.config_dc()
         try:
             self.master.config_map()
         except pysoem.ConfigMapError as e:
             raise SdoError(f"{self.ifname}: the process data could not be mapped: {e}") from None
+        sync: dict[int, int] = {}
+        if distributed:
+            try:
+                lock_clocks(self.master, clocks, 20_000, self.ifname)
+            except SoemError:  # what did not lock is shown as it is
+                pass
+            sync = {clocks[0]: 0, **sync_errors(self.master, clocks)}
         out = []
         for position, (slave, record) in enumerate(zip(self.master.slaves, self.snapshot.slaves), start=1):
             features = struct.unpack("<H", _again(lambda: slave._fprd(R.FEATURES, 2)))[0]
@@ -148,7 +160,8 @@ class Bus:
             name = state & 0x0F
             out.append(SlaveInfo(position, slave.name, record.vendor_id, record.product_code, record.revision,
                                  record.serial, STATE_NAMES.get(name, f"0x{name:X}") + (" + ERROR" if state & R.AL_ERROR else ""),
-                                 self.mailbox(position), bool(features & 0x0004), len(slave.output), len(slave.input)))
+                                 self.mailbox(position), bool(features & R.DC_SUPPORTED), len(slave.output), len(slave.input),
+                                 sync.get(position - 1), distributed and position - 1 == clocks[0]))
         return out
 
     def pdos(self, position: int) -> list:

@@ -18,7 +18,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import BusFault, PlugworkError
-from . import cia402, probe
+from . import cia402, dc, probe
 from .esc import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT
 from .objects import IDENTITY, IDENTITY_SERIAL, ObjectError, emergency_text
 from . import registers as R
@@ -202,6 +202,9 @@ WATCHDOG_MS = 50
 #: cycles a start gives the CiA 402 drives to reach "switched on"
 ENABLE_CYCLES = 200
 
+#: the start's burst of process data locks every DC slave to the reference within LOCK_NS, or fails after LOCK_S
+LOCK_NS, LOCK_S, LOCK_BATCH = 100, 2.0, 20
+
 #: what the catalog expects of a CiA 402 drive: its units and how it holds (None: not described)
 DriveExpectation = Callable[[SlaveRecord], "tuple[cia402.Scaling, str] | None"]
 
@@ -255,6 +258,41 @@ def is_cia402(slave) -> bool:
         return False
 
 
+def dc_slaves(master) -> list[int]:
+    """Indices of the slaves whose ESC has distributed clocks (register 0x0008); the first is
+    the reference clock."""
+    return [i for i, s in enumerate(master.slaves)
+            if struct.unpack("<H", _again(lambda: s._fprd(R.FEATURES, 2)))[0] & R.DC_SUPPORTED]
+
+
+def sync_errors(master, slaves: list[int]) -> dict[int, int]:
+    """|system time − the reference's| (ns, 0x092C) of each DC slave but the reference, by index."""
+    out = {}
+    for i in slaves[1:]:
+        raw = struct.unpack("<I", _again(lambda: master.slaves[i]._fprd(R.DC_SYSTEM_TIME_DIFFERENCE, 4)))[0]
+        out[i] = abs(dc.difference_ns(raw))
+    return out
+
+
+def lock_clocks(master, slaves: list[int], timeout_us: int, ifname: str) -> int:
+    """The burst after configdc, in SAFE-OP before any drive is enabled: process data (each
+    frame carries the reference clock's time to the others) until every DC slave follows the
+    reference within LOCK_NS, their control loops having taken the drift out. Returns the
+    largest difference; raises SoemError naming the slave that does not lock in LOCK_S."""
+    deadline = time.monotonic() + LOCK_S
+    while True:
+        for _ in range(LOCK_BATCH):
+            master.send_processdata()
+            master.receive_processdata(timeout_us)
+        errors = sync_errors(master, slaves)
+        worst = max(errors, key=errors.get, default=None)
+        if worst is None or errors[worst] <= LOCK_NS:
+            return errors.get(worst, 0)
+        if time.monotonic() >= deadline:
+            raise SoemError(f"{ifname}: slave {worst + 1} ({master.slaves[worst].name}): its distributed clock did not "
+                            f"lock to the reference within {LOCK_S:g} s (system-time difference {errors[worst]} ns, 0x092C)")
+
+
 class SoemBackend:
     """A runtime backend on SOEM: process data in OP (torque out; position, velocity,
     torque in), the bus watched through each slave's DL status, re-enumerated on a change.
@@ -265,9 +303,14 @@ class SoemBackend:
 
     def __init__(self, ifname: str, *, cycle_timeout_us: int = 2000, scan_timeout: float = 10.0,
                  expect: DriveExpectation | None = None, trust_catalog: bool = False,
-                 watchdog_ms: float = WATCHDOG_MS) -> None:
+                 watchdog_ms: float = WATCHDOG_MS, period_s: float = 1e-3) -> None:
         self.ifname = ifname
         self.watchdog_ms = watchdog_ms
+        self.period_ns = round(period_s * 1e9)  # the loop's period: SYNC0's cycle
+        self.dc = False  # distributed clocks run on this bus
+        self.dc_sync_error_ns: int | None = None  # the largest system-time difference at the last poll
+        self.pace_offset_s = 0.0  # what the loop adds to its next start to stay at its phase of SYNC0
+        self.phase: dc.PhaseLock | None = None
         self.expect = expect  # the catalog's units for the CiA 402 drives (None: the drives' own)
         self.trust_catalog = trust_catalog
         self._warned: set[str] = set()
@@ -296,7 +339,10 @@ class SoemBackend:
         # the snapshot comes from the very enumeration whose process data is mapped below
         self.master, self._snapshot = _open_enumerated(self.ifname, self.scan_timeout)
         master = self.master
+        self._configure_clocks()
         joints = self._set_up_drives()  # in PRE-OP, before SOEM reads the mappings
+        for i in self._sync0:
+            _again(lambda: master.slaves[i].dc_sync(True, self.period_ns))
         master.config_map()
         out_size, in_size = struct.calcsize(OUTPUT_FORMAT), struct.calcsize(INPUT_FORMAT)
         drives = []
@@ -326,6 +372,7 @@ class SoemBackend:
         self._go(4, "SAFE-OP")
         master.send_processdata()
         master.receive_processdata(self.timeout)
+        self._lock_clocks()
         self._go(8, "OP")
         self.expected_wkc = master.expected_wkc
         self.wkc_errors = 0  # frames back with a wrong working counter
@@ -337,6 +384,22 @@ class SoemBackend:
         for _ in range(3):  # the joints' first reading, before anyone controls them
             self.advance()
         self._enable()
+
+    def _configure_clocks(self) -> None:
+        """Distributed clocks where the slaves have them (SOEM's configdc: receive times
+        latched, propagation delays and system-time offsets written; each process-data frame
+        then carries the reference clock's time to the others). Without them, free run."""
+        self._dc_slaves = dc_slaves(self.master)
+        self._sync0: list[int] = []  # slaves whose sync managers run on SYNC0
+        self.dc = bool(self._dc_slaves) and self.master.config_dc()
+        self.phase = dc.PhaseLock(self.period_ns) if self.dc else None
+        self.dc_sync_error_ns = None
+        if not self.dc:
+            self._warn(f"{self.ifname}: no slave supports distributed clocks: the bus runs in free run")
+
+    def _lock_clocks(self) -> None:
+        if self.dc:
+            self.dc_sync_error_ns = lock_clocks(self.master, self._dc_slaves, self.timeout, self.ifname)
 
     def _set_up_drives(self) -> dict[int, cia402.Cia402Joint]:
         """Every CiA 402 drive mapped through SDOs for torque control, by slave index; its units
@@ -361,6 +424,12 @@ class SoemBackend:
                 scaling = expected[0] if self.trust_catalog else setup.scaling
             if setup.mapped == "fixed":
                 self._warn(f"{where}: a fixed PDO mapping, used as it is")
+            if self.dc and i in self._dc_slaves and dc.supports_sync0(read):
+                try:
+                    dc.select_sync0(read, write, self.period_ns)
+                except (ValueError, ObjectError, SoemError) as e:
+                    raise SoemError(f"{where}: cannot synchronise it on SYNC0: {e}") from None
+                self._sync0.append(i)
             joints[i] = cia402.Cia402Joint(setup, scaling, expected[1] if expected is not None else "halt")
         return joints
 
@@ -401,6 +470,7 @@ class SoemBackend:
                 raise SoemError(f"{self.ifname}: slaves did not reach {name}, and their states could not be read "
                                 "(no answer to three state reads)")
             stuck = [f"slave {i} ({s.name}) in {STATE_NAMES.get(s.state & 0x0F, s.state)}, AL status code 0x{s.al_status:04X}"
+                     f" ({_pysoem().al_status_code_to_string(s.al_status)})"
                      for i, s in enumerate(master.slaves, start=1) if s.state & 0x0F != state]
             raise SoemError(f"{self.ifname}: slaves did not reach {name}: " + "; ".join(stuck))
 
@@ -420,8 +490,14 @@ class SoemBackend:
         # one that does not answer while the process data is whole: after three polls
         if changed or (self._unreadable and not self._state.fresh) or self._unreadable >= 3:
             self._restart()  # the slaves are set up afresh: what they reported before is moot
-        elif problems:
+            return self._snapshot
+        if problems:
             raise BusFault("; ".join(problems))
+        if self.dc:
+            try:
+                self.dc_sync_error_ns = max(sync_errors(self.master, self._dc_slaves).values(), default=0)
+            except Exception:  # a lost frame: the figure waits for the next poll
+                pass
         return self._snapshot
 
     def _drive_problems(self) -> list[str]:
@@ -495,6 +571,8 @@ class SoemBackend:
         self.master.send_processdata()
         wkc = self.master.receive_processdata(self.timeout)
         self._state.fresh = wkc == self.expected_wkc
+        if self.phase is not None and wkc > 0:  # the frame brought the reference clock's time back
+            self.pace_offset_s = self.phase.update(self.master.dc_time)
         if not self._state.fresh:  # the last joint states stay, marked stale: the runtime holds
             if wkc < 0:
                 self.lost_frames += 1

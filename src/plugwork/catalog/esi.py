@@ -209,7 +209,7 @@ def describe(device: Device, given: dict, where: str, need, note) -> dict | None
     if identifier.get("type") == "joint":
         _joint(device, d, given, where, hint, need, note)
     if device.dc_modes:
-        note(f"{where}: DC op-modes {', '.join(device.dc_modes)}: plugwork runs the bus in free run (no DC yet)")
+        note(f"{where}: DC op-modes {', '.join(device.dc_modes)} (the master finds DC in the ESC and SYNC0 in 0x1C32)")
     return d
 
 

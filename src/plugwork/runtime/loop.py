@@ -228,7 +228,9 @@ class Runtime:
             self.stats.overruns += spent > self.period
             # an absolute schedule: a late wake-up is made up by the next cycle, not carried on;
             # more than a period late and the schedule starts again from now
-            nxt = (t0 if self._next_start is None else self._next_start) + self.period
+            # a bus with distributed clocks keeps the cycle at its phase of SYNC0 (the backend's phase lock)
+            nxt = (t0 if self._next_start is None else self._next_start) + self.period + getattr(
+                self.backend, "pace_offset_s", 0.0)
             self._last_start = t0
             self._next_start = nxt if nxt > clock() - self.period else t0 + self.period
 

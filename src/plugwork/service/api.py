@@ -56,7 +56,8 @@ def state_json(host: RobotHost) -> dict:
         "tips": {name: {"position": p.tolist(), "rotation": R.tolist()} for name, (p, R) in s.tips.items()},
         "controller": {"mode": s.controller[0], "reason": s.controller[1], "fallbacks": s.controller[2],
                        "stiffness": list(s.stiffness), "damping_ratio": s.damping_ratio},
-        "loop": {"cycles": s.cycles, "overruns": s.overruns, "period_us_p99": s.period_us_p99},
+        "loop": {"cycles": s.cycles, "overruns": s.overruns, "period_us_p99": s.period_us_p99,
+                 "dc_sync_error_ns": s.dc_sync_error_ns},
         "drawing": None if job is None else {"id": job.id, "progress": min(1.0, (s.time - job.started) / job.timeline.duration)},
     }
 

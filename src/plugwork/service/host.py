@@ -70,6 +70,7 @@ class Published:
     overruns: int
     period_us_p99: float
     drawing: str | None
+    dc_sync_error_ns: int | None = None  # a bus with distributed clocks: the largest system-time difference
 
 
 class RobotHost:
@@ -258,7 +259,7 @@ class RobotHost:
             (("held" if rt.holding else "gravity") if (rt.holding or self.control.gravity_only) else st.mode,
              rt.hold_reason if rt.holding else st.reason, st.fallbacks),
             k, z, rt.stats.cycles, rt.stats.overruns, self._p99,
-            self._drawing.id if self._drawing else None,
+            self._drawing.id if self._drawing else None, getattr(rt.backend, "dc_sync_error_ns", None),
         )
 
     def _event(self, kind: str, message: str, **data) -> None:

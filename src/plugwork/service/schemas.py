@@ -259,11 +259,13 @@ class ControllerOut(BaseModel):
 
 
 class LoopOut(BaseModel):
-    """The loop's cycles, overruns and period p99."""
+    """The loop's cycles, overruns and period p99, and the bus's clocks."""
 
     cycles: int
     overruns: int
     period_us_p99: float
+    dc_sync_error_ns: int | None = Field(None, description="with distributed clocks: the largest difference of a "
+                                         "slave's system time from the reference clock's at the last bus poll (0x092C)")
 
 
 class StateOut(BaseModel):

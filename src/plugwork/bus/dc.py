@@ -1,0 +1,66 @@
+"""Distributed clocks on the master's side: the sync modes a slave offers and takes
+(ETG.1020's sync manager parameter objects 0x1C32/0x1C33), the system-time difference an
+ESC reports, and the phase lock that keeps the master's frames at a fixed point of the
+SYNC0 cycle. Pure: reading and writing go through the callables it is given."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from .objects import ObjectError
+
+Read = Callable[[int, int], bytes]
+Write = Callable[[int, int, bytes], None]
+
+# ETG.1020: the output (SM2) and input (SM3) sync manager parameters
+SM_OUTPUT_PARAMETER, SM_INPUT_PARAMETER = 0x1C32, 0x1C33
+SYNC_MODE, CYCLE_TIME, SYNC_MODES_SUPPORTED, MIN_CYCLE_TIME = 1, 2, 4, 5
+FREE_RUN, SM_SYNCHRONOUS, DC_SYNC0 = 0, 1, 2
+SUPPORTS_SYNC0 = 0x0004  # 0x1C32:04 bits 2-3 = 01: DC SYNC0
+SYNC_MODE_NAMES = {FREE_RUN: "free run", SM_SYNCHRONOUS: "synchronous with the sync manager", DC_SYNC0: "DC SYNC0"}
+
+#: the master sends this long after SYNC0 (SOEM's examples' choice): the outputs are in the
+#: drives well before the next pulse, which applies them
+SHIFT_NS = 50_000
+
+
+def supports_sync0(read: Read) -> bool:
+    """Whether a slave's sync manager parameters offer DC SYNC0 (False: it has none)."""
+    try:
+        return bool(int.from_bytes(read(SM_OUTPUT_PARAMETER, SYNC_MODES_SUPPORTED)[:2], "little") & SUPPORTS_SYNC0)
+    except ObjectError:
+        return False
+
+
+def select_sync0(read: Read, write: Write, cycle_ns: int) -> None:
+    """In PRE-OP: both sync managers synchronous with SYNC0 at `cycle_ns`. Raises
+    ValueError when the cycle is shorter than the slave's minimum, ObjectError on an abort."""
+    minimum = int.from_bytes(read(SM_OUTPUT_PARAMETER, MIN_CYCLE_TIME)[:4], "little")
+    if cycle_ns < minimum:
+        raise ValueError(f"its shortest cycle is {minimum / 1e3:g} µs (0x1C32:05), the loop's is {cycle_ns / 1e3:g} µs")
+    for index in (SM_OUTPUT_PARAMETER, SM_INPUT_PARAMETER):
+        write(index, SYNC_MODE, DC_SYNC0.to_bytes(2, "little"))
+
+
+def difference_ns(raw: int) -> int:
+    """Register 0x092C: the ESC's system time minus the reference's (bit 31 the sign)."""
+    return -(raw & 0x7FFFFFFF) if raw & 0x80000000 else raw & 0x7FFFFFFF
+
+
+class PhaseLock:
+    """The master's cycle kept at SHIFT_NS after SYNC0: the PI of SOEM's examples on the
+    reference clock's system time as each frame brought it back. `update` gives the seconds
+    to add to the next cycle's start."""
+
+    def __init__(self, cycle_ns: int, shift_ns: int = SHIFT_NS) -> None:
+        self.cycle, self.shift = cycle_ns, shift_ns
+        self.integral = 0
+        self.error_ns = 0  # the last frame's phase error
+
+    def update(self, reference_ns: int) -> float:
+        delta = (reference_ns - self.shift) % self.cycle
+        if delta > self.cycle // 2:
+            delta -= self.cycle
+        self.integral += (delta > 0) - (delta < 0)
+        self.error_ns = delta
+        return (-(delta / 100) - (self.integral / 20)) * 1e-9

@@ -1,0 +1,173 @@
+"""Distributed clocks: the emulated ESC's DC unit as the silicon behaves (receive times,
+offset, delay, the time control loop, SYNC0), SOEM's configuration of it through plugwork's
+backend, and the master's phase lock on the reference clock."""
+
+from __future__ import annotations
+
+import json
+import logging
+import struct
+
+import numpy as np
+import pytest
+
+from plugwork.app.netns import emulated_link, skip_reason
+from plugwork.bus import dc
+from plugwork.bus import registers as R
+from plugwork.bus.dc_clock import LINK_NS, DcClock, wire_times
+
+needs_netns = pytest.mark.skipif(bool(skip_reason()), reason=skip_reason() or "")
+
+
+def test_the_receive_times_follow_the_frame_through_the_tree():
+    """A frame reaches each ESC later than its parent, and comes back into a parent's port
+    only after it went through everything behind that port."""
+    from plugwork.bus.virtual import build_virtual_bus
+    from plugwork.catalog import load_catalog
+    from plugwork.examples import load_example
+
+    ring = build_virtual_bus(load_example("hub_tree"), load_catalog()).ring()
+    times = wire_times(ring[0])
+    for esc in ring:
+        t = times[id(esc)]
+        for port, child in esc.links.items():
+            c = times[id(child)]
+            assert c[0] >= t[4] + LINK_NS  # it went through the parent's processing unit first
+            assert t[port] > max(times[id(e)][0] for e in _subtree(child))  # back after all of them
+            assert t[port] >= c[0] + LINK_NS
+    assert len({times[id(e)][0] for e in ring}) == len(ring)
+
+
+def _subtree(esc):
+    yield esc
+    for child in esc.links.values():
+        yield from _subtree(child)
+
+
+def test_the_time_control_loop_follows_the_reference_and_sync0_starts_only_in_the_future():
+    """An ESC whose crystal runs 20 ppm fast, given the reference's time every millisecond
+    (as an FRMW does), follows it within a few ns in under a second; SYNC0 then
+    pulses at the start time and every cycle, and a start time already past never comes."""
+    mem = bytearray(R.REGISTER_SPACE)
+    clock = DcClock(mem, seed=1, host_ns=0)
+    clock.drift = 20e-6
+    reference = lambda t: 5_000_000 + t  # noqa: E731  the reference's system time at host time t
+    struct.pack_into("<Q", mem, R.DC_SYSTEM_TIME_OFFSET, (reference(0) - clock.local(0)) % (1 << 64) + 3_000)
+    differences = []
+    for k in range(1, 1000):
+        clock.now = k * 1_000_000
+        mem[R.DC_SYSTEM_TIME:R.DC_SYSTEM_TIME + 8] = struct.pack("<Q", reference(clock.now))
+        clock.written(R.DC_SYSTEM_TIME, bytes(mem[R.DC_SYSTEM_TIME:R.DC_SYSTEM_TIME + 8]))
+        differences.append(dc.difference_ns(struct.unpack_from("<I", mem, R.DC_SYSTEM_TIME_DIFFERENCE)[0]))
+    assert differences[0] == pytest.approx(3_000, abs=50)  # the offset's 3 µs error, seen
+    assert max(abs(d) for d in differences[800:]) < 3, differences[800:810]
+    # SYNC0: a start in the future pulses there, then every cycle
+    now = clock.system(clock.now)
+    struct.pack_into("<Q", mem, R.DC_START_TIME, now + 100_000_000)
+    struct.pack_into("<I", mem, R.DC_SYNC0_CYCLE, 1_000_000)
+    clock.written(R.DC_START_TIME, bytes(mem[R.DC_START_TIME:R.DC_START_TIME + 8]))
+    mem[R.DC_ACTIVATION] = 0x03
+    clock.written(R.DC_ACTIVATION, b"\x03")
+    assert clock.sync0_active and clock.sync0_cycle_ns == 1_000_000
+    clock.now += 150_500_000  # 50.5 cycles after the start
+    clock.refresh(R.DC_START_TIME, 8)
+    assert struct.unpack_from("<Q", mem, R.DC_START_TIME)[0] == now + 100_000_000 + 51 * 1_000_000
+    struct.pack_into("<Q", mem, R.DC_START_TIME, clock.system(clock.now) - 1)  # already past
+    clock.written(R.DC_START_TIME, bytes(mem[R.DC_START_TIME:R.DC_START_TIME + 8]))
+    clock.written(R.DC_ACTIVATION, b"\x03")
+    assert not clock.sync0_active
+
+
+def test_the_phase_lock_brings_the_masters_frames_to_their_point_of_the_cycle():
+    """A master whose cycles start at a random phase of SYNC0 and whose clock runs 50 ppm
+    slow reaches SHIFT_NS after SYNC0 and stays there."""
+    cycle = 1_000_000
+    lock = dc.PhaseLock(cycle)
+    t, errors = 731_000.0, []  # the reference clock's time of the first frame
+    for _ in range(3000):
+        t += cycle * (1 + 50e-6) + lock.update(int(t)) * 1e9
+        errors.append(lock.error_ns)
+    assert abs(errors[0]) > 100_000
+    assert max(abs(e) for e in errors[-1000:]) < 2_000, errors[-5:]
+
+
+def test_a_drive_set_to_sync0_refuses_safe_op_while_sync0_does_not_run():
+    """ETG.1020: 0x1C32:01 = 2 (DC SYNC0) asks for SYNC0; without it the drive refuses SAFE-OP
+    with AL status 0x0030, and with a cycle shorter than 0x1C32:05 with 0x0035."""
+    from plugwork.bus.virtual import build_virtual_bus
+    from plugwork.catalog import load_catalog
+    from plugwork.examples import load_example
+
+    esc = next(e for e in build_virtual_bus(load_example("arm4_cia402"), load_catalog()).ring() if e.drive is not None)
+
+    def request(state: int) -> tuple[int, int]:
+        esc.write(R.AL_CONTROL, struct.pack("<H", state))
+        return esc.read_u16(R.AL_STATUS), esc.read_u16(R.AL_STATUS_CODE)
+
+    assert request(R.AL_PREOP) == (R.AL_PREOP, 0)
+    esc.objects.write(dc.SM_OUTPUT_PARAMETER, dc.SYNC_MODE, struct.pack("<H", dc.DC_SYNC0))
+    sizes = esc.drive.shipped_layouts(esc.device)
+    for sm, layout in ((2, sizes[0]), (3, sizes[1])):
+        struct.pack_into("<H", esc.mem, R.SM0 + R.SM_LENGTH * sm + 2, layout.size)  # the master's SM setup
+        esc.mem[R.SM0 + R.SM_LENGTH * sm + R.SM_ACTIVATE] = 0x01
+    assert request(R.AL_SAFEOP) == (R.AL_PREOP | R.AL_ERROR, 0x0030)
+    clock = esc.clock
+    clock.now = 0
+    esc.write(R.DC_START_TIME, struct.pack("<Q", clock.system(0) + 10**8))
+    esc.write(R.DC_SYNC0_CYCLE, struct.pack("<I", 100_000))  # below the drive's 125 µs
+    esc.write(R.DC_ACTIVATION, b"\x03")
+    assert request(R.AL_SAFEOP) == (R.AL_PREOP | R.AL_ERROR, 0x0035)
+    esc.write(R.DC_SYNC0_CYCLE, struct.pack("<I", 1_000_000))
+    assert request(R.AL_SAFEOP) == (R.AL_SAFEOP, 0)
+    assert esc.objects.value(dc.SM_OUTPUT_PARAMETER, dc.CYCLE_TIME) == 1_000_000  # it says what it runs at
+
+
+@needs_netns
+def test_over_soem_the_clocks_lock_below_a_microsecond_and_the_drives_run_on_sync0(catalog, monkeypatch):
+    """arm4_cia402: SOEM's configdc, the start's burst, SYNC0 on the four drives at the loop
+    period; the system-time differences stay below 1 µs while the loop runs, as the ESCs
+    report them (0x092C) and as they are (the emulator's own clocks)."""
+    from plugwork.bus import soem as S
+    from plugwork.bus.soem import SoemBackend
+    from plugwork.bus.virtual import cia402_expectation
+
+    monkeypatch.setitem(S.SOEM_TIMEOUTS, "ret", 20_000)
+    with emulated_link("--example", "arm4_cia402") as link:
+        backend = SoemBackend(link.iface, cycle_timeout_us=20_000, expect=cia402_expectation(catalog), watchdog_ms=250)
+        try:
+            assert backend.dc and backend.dc_sync_error_ns is not None and backend.dc_sync_error_ns <= S.LOCK_NS
+            reported = []
+            for k in range(1500):
+                backend.write(np.zeros(4), np.ones(4, dtype=bool))
+                backend.advance()
+                if k % 100 == 99:
+                    backend.snapshot()
+                    reported.append(backend.dc_sync_error_ns)
+            clocks = json.loads(link.send("clocks"))
+            assert max(reported) < 1000, reported
+            assert max(abs(c["difference_ns"]) for c in clocks) < 1000, clocks
+            running = {c["position"]: c["sync0_cycle_ns"] for c in clocks if c["sync0_cycle_ns"]}
+            assert running == {2: 1_000_000, 3: 1_000_000, 5: 1_000_000, 7: 1_000_000}, clocks
+            s = backend.master.slaves[1]
+            assert s._fprd(R.DC_ACTIVATION, 1)[0] == 0x03
+            assert struct.unpack("<I", s._fprd(R.DC_SYNC0_CYCLE, 4))[0] == 1_000_000
+            assert all(abs(backend.phase.error_ns) < 500_000 for _ in range(1))
+        finally:
+            backend.close()
+
+
+@needs_netns
+def test_without_distributed_clocks_the_bus_runs_in_free_run_and_says_so_once(catalog, caplog):
+    from plugwork.bus.soem import SoemBackend
+
+    with emulated_link("--example", "arm4_pen", "--no-dc") as link, caplog.at_level(logging.WARNING):
+        backend = SoemBackend(link.iface, cycle_timeout_us=20_000)
+        try:
+            assert not backend.dc and backend.dc_sync_error_ns is None and backend.phase is None
+            backend._restart()  # enumerated again: not said again
+            backend.advance()
+            assert backend._state.fresh
+        finally:
+            backend.close()
+    said = [r.message for r in caplog.records if "distributed clocks" in r.message]
+    assert len(said) == 1 and "no slave supports distributed clocks: the bus runs in free run" in said[0]
