@@ -232,7 +232,7 @@ def cmd_run(args) -> int:
         from ..bus.virtual import cia402_expectation
 
         backend = SoemBackend(ifname, scan_timeout=args.scan_timeout, expect=cia402_expectation(catalog),
-                              trust_catalog=args.trust_catalog)
+                              trust_catalog=args.trust_catalog, period_s=1.0 / args.rate)
     else:
         rig_catalog = load_catalog([*(args.catalog or ()), *args.rig_catalog]) if args.rig_catalog else catalog
         assembly = load_example(args.example)
@@ -664,6 +664,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="one JSON object instead of key: value lines")
     p.add_argument("--repeat", type=count(0, 10_000), default=0, help="repetitions (0: the benchmark's default)")
     p.add_argument("--case", help="faults: one case only (loss, hotplug, cable, power, frames, changes, unknown)")
+    p.add_argument("--example", metavar="NAME", help="faults: the arm, arm4_pen (default) or arm4_cia402 (CiA 402 drives)")
     p.set_defaults(func=cmd_bench)
     return top
 

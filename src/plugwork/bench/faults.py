@@ -161,9 +161,19 @@ def _yaml(folder: Path, assembly: Assembly) -> Path:
     return path
 
 
+#: the arms the campaign runs on (`--example`): plugwork's own process data, or CiA 402 drives
+ARMS = ("arm4_pen", "arm4_cia402")
+
+
+def _elbow(arm: str) -> str:
+    """The module the arm's elbow is (what a hot-plug inserts: one more of it)."""
+    return next(m.module for m in load_example(arm).modules if m.name == "elbow")
+
+
 # the cases ------------------------------------------------------------------------------------
-def case_loss(catalog: Catalog, scans: int) -> Figures:
-    """Frame loss at several rates: every scan right or refused, and how long it took."""
+def case_loss(catalog: Catalog, arm: str, scans: int = 20) -> Figures:
+    """Frame loss at several rates: every scan right or refused, and how long it took (on the
+    7-DOF arm, whichever arm the campaign runs on: discovery reads the SII, not the drives)."""
     example = "arm7_gripper"
     truth = read_assembly(load_example(example), catalog).snapshot
     out: Figures = {}
@@ -193,13 +203,14 @@ def case_loss(catalog: Catalog, scans: int) -> Figures:
     return out
 
 
-def case_hotplug(catalog: Catalog) -> Figures:
+def case_hotplug(catalog: Catalog, arm: str) -> Figures:
     """A module inserted and unplugged through SOEM while the robot holds its pose."""
     out: Figures = {}
-    with _robot("arm4_pen", catalog) as robot:
+    with _robot(arm, catalog) as robot:
         robot.until(_settled(4))
         # an insertion in the middle of the arm, then the wrist and its pen unplugged
-        for name, command, dof in (("insert", "insert extra joint_elbow_m fore_link output", 5), ("unplug", "unplug wrist", 4)):
+        inserted = f"insert extra {_elbow(arm)} fore_link output"
+        for name, command, dof in (("insert", inserted, 5), ("unplug", "unplug wrist", 4)):
             robot.send("mark")
             took = _change(robot, command, dof)
             m = robot.motion()
@@ -214,12 +225,12 @@ def case_hotplug(catalog: Catalog) -> Figures:
     return out
 
 
-def case_cable(catalog: Catalog) -> Figures:
+def case_cable(catalog: Catalog, arm: str) -> Figures:
     """A cable pulled, then put back."""
     out: Figures = {}
-    arm = load_example("arm4_pen")
-    with _robot("arm4_pen", catalog) as robot:
-        whole = _yaml(robot.out, arm)
+    assembly = load_example(arm)
+    with _robot(arm, catalog) as robot:
+        whole = _yaml(robot.out, assembly)
         robot.until(_settled(4))
         robot.send("mark")
         _change(robot, "unplug elbow", 2)  # the cable at the upper link's output: elbow, forearm, wrist, pen gone
@@ -236,10 +247,10 @@ def case_cable(catalog: Catalog) -> Figures:
     return out
 
 
-def case_power_and_stuck(catalog: Catalog) -> Figures:
+def case_power_and_stuck(catalog: Catalog, arm: str) -> Figures:
     """A module power-cycled; a slave stuck below OP."""
     out: Figures = {}
-    with _robot("arm4_pen", catalog) as robot:
+    with _robot(arm, catalog) as robot:
         robot.until(_settled(4))
         versions = robot.rt.version
         robot.send("mark")
@@ -270,10 +281,10 @@ def case_power_and_stuck(catalog: Catalog) -> Figures:
     return out
 
 
-def case_frames(catalog: Catalog) -> Figures:
+def case_frames(catalog: Catalog, arm: str) -> Figures:
     """Wrong working counters and late frames."""
     out: Figures = {}
-    with _robot("arm4_pen", catalog) as robot:
+    with _robot(arm, catalog) as robot:
         robot.until(_settled(4))
         for name, command in (("bad_wkc_2", "bad-wkc 0.02"), ("late_2", "delay 0.02")):
             robot.send("mark")
@@ -294,24 +305,24 @@ def case_frames(catalog: Catalog) -> Figures:
     return out
 
 
-def case_changes(catalog: Catalog) -> Figures:
+def case_changes(catalog: Catalog, arm: str) -> Figures:
     """Two changes within one poll, and a change while the bus is being read again."""
     out: Figures = {}
-    arm = load_example("arm4_pen")
+    assembly = load_example(arm)
     side = ("plug", "side", "joint_straight_m", "base", "branch_2")
-    extra = ("insert", "extra", "joint_elbow_m", "fore_link", "output")
-    both = changed(changed(arm, *side), *extra)
-    with _robot("arm4_pen", catalog) as robot:
+    extra = ("insert", "extra", _elbow(arm), "fore_link", "output")
+    both = changed(changed(assembly, *side), *extra)
+    with _robot(arm, catalog) as robot:
         robot.until(_settled(4))
         robot.send(" ".join(side))
         _change(robot, " ".join(extra), 6)
         out["two_changes_model_matches_bus"] = (_matches(robot, both, catalog), "")
         # a change while the bus is being read again after the one before
-        back = _yaml(robot.out, arm)
+        back = _yaml(robot.out, assembly)
         robot.send(f"reassemble {back}")
         robot.until(lambda rt: rt.holding)
         _change(robot, " ".join(side), 5)
-        out["change_during_rediscovery_model_matches_bus"] = (_matches(robot, changed(arm, *side), catalog), "")
+        out["change_during_rediscovery_model_matches_bus"] = (_matches(robot, changed(assembly, *side), catalog), "")
         out["changes_files"] = (_files(robot, catalog), "")
         _say(f"two changes in one poll: {out['two_changes_model_matches_bus'][0]}; "
              f"a change during rediscovery: {out['change_during_rediscovery_model_matches_bus'][0]}")
@@ -327,7 +338,7 @@ def _matches(robot: Robot, assembly: Assembly, catalog: Catalog) -> str:
     return "yes" if BusSnapshot.model_validate_json(current) == truth else "NO"
 
 
-def case_unknown(catalog: Catalog) -> Figures:
+def case_unknown(catalog: Catalog, arm: str) -> Figures:
     """An unknown module plugged in live; then its description put into the runtime's catalog
     folder while it runs: first one that fails validation, then a good one."""
     out: Figures = {}
@@ -337,7 +348,7 @@ def case_unknown(catalog: Catalog) -> Figures:
         desc["name"], desc["identifier"]["id"] = "mystery_joint", 9
         (Path(rig_dir) / "mystery_joint.yaml").write_text(yaml.safe_dump(desc))
         live = LiveCatalog([live_dir])
-        with _robot("arm4_pen", live, rig_catalog=(rig_dir,)) as robot:
+        with _robot(arm, live, rig_catalog=(rig_dir,)) as robot:
             robot.until(_settled(4))
             before = (robot.rt.out / "current").resolve()
             robot.send("mark")
@@ -378,5 +389,8 @@ def bench_faults(args) -> Figures:
     chosen = CASES if not getattr(args, "case", None) else {args.case: CASES[args.case]}
     for name, case in chosen.items():
         _say(f"case {name}")
-        out.update(case(catalog, args.repeat or 20) if name == "loss" else case(catalog))
+        arm = getattr(args, "example", None) or ARMS[0]
+        if arm not in ARMS:
+            raise PlugworkError(f"bench faults --example {arm}: one of {', '.join(ARMS)}")
+        out.update(case(catalog, arm, args.repeat or 20) if name == "loss" else case(catalog, arm))
     return out

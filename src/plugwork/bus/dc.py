@@ -42,6 +42,12 @@ def select_sync0(read: Read, write: Write, cycle_ns: int) -> None:
         write(index, SYNC_MODE, DC_SYNC0.to_bytes(2, "little"))
 
 
+def select_free_run(write: Write) -> None:
+    """In PRE-OP: both sync managers free running (the outputs taken as they come)."""
+    for index in (SM_OUTPUT_PARAMETER, SM_INPUT_PARAMETER):
+        write(index, SYNC_MODE, FREE_RUN.to_bytes(2, "little"))
+
+
 def difference_ns(raw: int) -> int:
     """Register 0x092C: the ESC's system time minus the reference's (bit 31 the sign)."""
     return -(raw & 0x7FFFFFFF) if raw & 0x80000000 else raw & 0x7FFFFFFF
@@ -58,6 +64,7 @@ class PhaseLock:
         self.error_ns = 0  # the last frame's phase error
 
     def update(self, reference_ns: int) -> float:
+        """The reference clock's time as this cycle's frame passed it; the correction (s)."""
         delta = (reference_ns - self.shift) % self.cycle
         if delta > self.cycle // 2:
             delta -= self.cycle

@@ -14,7 +14,7 @@ from ..errors import PlugworkError
 from . import registers as R
 from . import cia402
 from .objects import ABORT_CODES, DATA_TYPES, TYPE_CODES, ObjectError, decode, encode
-from .soem import (STATE_NAMES, SoemError, _again, _open_enumerated, dc_slaves, is_cia402, lock_clocks,
+from .soem import (STATE_NAMES, SoemError, _again, _open_enumerated, configure_clocks, dc_slaves, is_cia402, lock_clocks,
                    mailbox_protocols, sdo_access, sync_errors)
 
 #: what `--type` takes: the CiA 301 types by their short names
@@ -141,7 +141,7 @@ class Bus:
         import pysoem
 
         clocks = dc_slaves(self.master)
-        distributed = bool(clocks) and self.master.config_dc()
+        distributed = configure_clocks(self.master, clocks)
         try:
             self.master.config_map()
         except pysoem.ConfigMapError as e:

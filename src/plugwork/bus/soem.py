@@ -274,6 +274,22 @@ def sync_errors(master, slaves: list[int]) -> dict[int, int]:
     return out
 
 
+def configure_clocks(master, slaves: list[int]) -> bool:
+    """SOEM's configdc on the DC slaves `slaves` (receive times latched, propagation delays
+    and system-time offsets written), then each offset moved by its slave's delay, as other
+    masters set it: SOEM's offset puts a slave's clock behind the reference by the time the
+    frame took to reach it, which the drift loop would otherwise take long to remove. Done just
+    before the lock: the crystals drift apart from then on. False: no DC on this bus."""
+    if not slaves or not master.config_dc():
+        return False
+    for i in slaves[1:]:
+        s = master.slaves[i]
+        offset = struct.unpack("<Q", _again(lambda: s._fprd(R.DC_SYSTEM_TIME_OFFSET, 8)))[0]
+        delay = struct.unpack("<I", _again(lambda: s._fprd(R.DC_SYSTEM_TIME_DELAY, 4)))[0]
+        _again(lambda: s._fpwr(R.DC_SYSTEM_TIME_OFFSET, struct.pack("<Q", (offset + delay) % (1 << 64))))
+    return True
+
+
 def lock_clocks(master, slaves: list[int], timeout_us: int, ifname: str) -> int:
     """The burst after configdc, in SAFE-OP before any drive is enabled: process data (each
     frame carries the reference clock's time to the others) until every DC slave follows the
@@ -339,10 +355,10 @@ class SoemBackend:
         # the snapshot comes from the very enumeration whose process data is mapped below
         self.master, self._snapshot = _open_enumerated(self.ifname, self.scan_timeout)
         master = self.master
-        self._configure_clocks()
+        self._dc_slaves = dc_slaves(master)
+        self._sync0: list[int] = []  # slaves whose sync managers run on SYNC0
         joints = self._set_up_drives()  # in PRE-OP, before SOEM reads the mappings
-        for i in self._sync0:
-            _again(lambda: master.slaves[i].dc_sync(True, self.period_ns))
+        self._configure_clocks()
         master.config_map()
         out_size, in_size = struct.calcsize(OUTPUT_FORMAT), struct.calcsize(INPUT_FORMAT)
         drives = []
@@ -386,16 +402,19 @@ class SoemBackend:
         self._enable()
 
     def _configure_clocks(self) -> None:
-        """Distributed clocks where the slaves have them (SOEM's configdc: receive times
-        latched, propagation delays and system-time offsets written; each process-data frame
-        then carries the reference clock's time to the others). Without them, free run."""
-        self._dc_slaves = dc_slaves(self.master)
-        self._sync0: list[int] = []  # slaves whose sync managers run on SYNC0
-        self.dc = bool(self._dc_slaves) and self.master.config_dc()
+        """Distributed clocks where the slaves have them (see `configure_clocks`; each
+        process-data frame then carries the reference clock's time to the others), SYNC0 on
+        the drives set up for it. Without them, free run."""
+        self.dc = configure_clocks(self.master, self._dc_slaves)
         self.phase = dc.PhaseLock(self.period_ns) if self.dc else None
         self.dc_sync_error_ns = None
         if not self.dc:
+            for i in self._sync0:  # set up for SYNC0 before SOEM found no clock: back to free run
+                dc.select_free_run(sdo_access(self.master.slaves[i])[1])
+            self._sync0 = []
             self._warn(f"{self.ifname}: no slave supports distributed clocks: the bus runs in free run")
+        for i in self._sync0:
+            _again(lambda: self.master.slaves[i].dc_sync(True, self.period_ns))
 
     def _lock_clocks(self) -> None:
         if self.dc:
@@ -424,7 +443,7 @@ class SoemBackend:
                 scaling = expected[0] if self.trust_catalog else setup.scaling
             if setup.mapped == "fixed":
                 self._warn(f"{where}: a fixed PDO mapping, used as it is")
-            if self.dc and i in self._dc_slaves and dc.supports_sync0(read):
+            if i in self._dc_slaves and dc.supports_sync0(read):
                 try:
                     dc.select_sync0(read, write, self.period_ns)
                 except (ValueError, ObjectError, SoemError) as e:

@@ -55,7 +55,8 @@ def host_for(example: str | None, bus: str | None, catalog: Catalog, opts: Serve
         from ..bus.soem import SoemBackend
         from ..bus.virtual import cia402_expectation
 
-        backend = SoemBackend(bus.partition(":")[2], scan_timeout=opts.scan_timeout, expect=cia402_expectation(catalog))
+        backend = SoemBackend(bus.partition(":")[2], scan_timeout=opts.scan_timeout, expect=cia402_expectation(catalog),
+                              period_s=1.0 / opts.rate_hz)
         return RobotHost(backend, catalog, out=opts.out, mounts=mounts, rate_hz=opts.rate_hz, watch_hz=opts.watch_hz,
                          store=opts.store)
     if bus and not bus.startswith("virtual:"):
