@@ -169,3 +169,57 @@ def test_imported_drives_over_soem_enabled_holding_the_pose_with_serials_from_th
         finally:
             rt.stop()
             backend.close()
+
+
+@pytest.mark.slow
+def test_a_drive_that_answers_complete_access_wrongly_and_one_without_any_serial(tmp_path, monkeypatch, caplog):
+    """Two commercial faults on the imported XD1-40s: their firmware advertises SDO complete
+    access and answers it with a wrong frame (SOEM's own mapping read fails on it), and slave 7
+    has no serial in its SII nor in 0x1018:04. The robot runs; each is said once; the module
+    store keeps nothing of the unit without identity."""
+    import logging
+
+    import pysoem
+
+    from plugwork.app.netns import emulated_link, skip_reason
+    from plugwork.bus import soem as S
+    from plugwork.bus.sdo import Bus
+    from plugwork.bus.soem import SoemBackend
+    from plugwork.bus.snapshot import is_anonymous
+    from plugwork.bus.virtual import cia402_expectation
+    from plugwork.control import PAPER_STACK
+    from plugwork.runtime import ControllerPlugin, HistoryPlugin, Runtime
+    from plugwork.store import ModuleStore
+
+    if skip_reason():
+        pytest.skip(skip_reason())
+    out = tmp_path / "catalog"
+    assert main(["catalog", "import", "--format", "esi", str(ESI), "--mapping", str(MAPPING), "--out", str(out)]) == 0
+    catalog = load_catalog([out])
+    monkeypatch.setitem(S.SOEM_TIMEOUTS, "ret", 20_000)
+    with emulated_link("--assembly", str(_arm(tmp_path)), catalog=(str(out),)) as link, caplog.at_level(logging.WARNING):
+        for command in ("device 5 broken-complete-access", "device 7 broken-complete-access", "no-serial 7"):
+            assert link.send(command) == "ok"
+        with Bus(link.iface) as bus:  # SOEM alone: the mapping read gets an unexpected frame
+            with pytest.raises(pysoem.ConfigMapError) as e:
+                bus.master.config_map()
+            assert {x.slave_pos for x in e.value.error_list if isinstance(x, pysoem.PacketError)} == {5, 7}
+        backend = SoemBackend(link.iface, cycle_timeout_us=20_000, expect=cia402_expectation(catalog), watchdog_ms=250)
+        store = ModuleStore(tmp_path / "modules.sqlite")
+        try:
+            rt = Runtime(backend, catalog, [ControllerPlugin(PAPER_STACK), HistoryPlugin(store)], store=store).start()
+            assert rt.robot.dof == 4 and len(backend.joints) == 4
+            assert [(s.position, is_anonymous(s.serial)) for s in backend._snapshot.slaves if s.vendor_id == VENDOR] == [
+                (5, False), (7, True)]
+            backend._restart()  # enumerated again: nothing said twice
+            rt.run(0.3)
+        finally:
+            rt.stop()
+            backend.close()
+    said = [r.message for r in caplog.records if r.levelno >= logging.WARNING]
+    for position in (5, 7):
+        assert sum(f"slave {position} (elbow_xd1) advertises SDO complete access and answers it with an unexpected frame"
+                   in m for m in said) == 1, said
+    assert sum("slave 7 (elbow_xd1) has no unit serial (0 in its SII and in 0x1018:04)" in m for m in said) == 1, said
+    kept = {u.serial for u in store.units()}
+    assert 1005 in kept and not any(is_anonymous(s) for s in kept), kept

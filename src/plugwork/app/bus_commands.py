@@ -35,7 +35,8 @@ def cmd_slaves(args) -> int:
           f"  {'sync ns':>7}  {'out B':>5}  {'in B':>5}  name")
     for s in info:
         sync = "ref" if s.dc_reference else "-" if s.sync_ns is None else str(s.sync_ns)
-        print(f"{s.position:>3}  0x{s.vendor_id:08X}  0x{s.product_code:08X}  0x{s.revision:08X}  {s.serial:>8}  {s.state:<8}  "
+        serial = "-" if s.serial is None else str(s.serial)
+        print(f"{s.position:>3}  0x{s.vendor_id:08X}  0x{s.product_code:08X}  0x{s.revision:08X}  {serial:>8}  {s.state:<8}  "
               f"{','.join(s.mailbox) or '-':<8}  {'yes' if s.dc else 'no':<3}  {sync:>7}  {s.outputs_bytes:>5}  {s.inputs_bytes:>5}  "
               f"{s.name}")
     return 0

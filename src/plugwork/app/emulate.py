@@ -25,6 +25,7 @@ from ..bus import frames as F
 from ..bus import registers as R
 from ..bus.emulator import EmulatedRing, Faults
 from ..bus.esc import sii_image
+from ..bus.objects import IDENTITY, IDENTITY_SERIAL
 from ..errors import PlugworkError
 from ..sim.rig import VirtualRig
 
@@ -130,7 +131,8 @@ class Emulator:
     def command(self, text: str) -> str:
         """plug LABEL MODULE PARENT CONNECTOR | insert … | unplug LABEL | reassemble ASSEMBLY.yaml
         | load ASSEMBLY.yaml | power-cycle LABEL | stuck POS | unstuck POS | emergency POS CODE [REGISTER]
-        | fault POS CODE [sticky] | device POS fixed-mapping|lacks INDEX|assignable
+        | fault POS CODE [sticky] | device POS fixed-mapping|lacks INDEX|broken-complete-access|assignable
+        | no-serial POS
         | drop F | bad-wkc F | delay F | mark | motion | clocks"""
         words = text.split()
         reset: set[str] = set()
@@ -169,12 +171,20 @@ class Emulator:
                 return "ok"
             elif words[0] == "device" and len(words) in (3, 4):  # another kind of drive in its place
                 esc = self._drive_at(int(words[1]))
-                quirk = {"fixed-mapping": {"fixed_mapping": True, "lacks": ()}, "assignable": {"fixed_mapping": False, "lacks": ()},
-                         "lacks": {"lacks": tuple(int(w, 16) for w in words[3:])}}[words[2]]
+                quirk = {"fixed-mapping": {"fixed_mapping": True, "lacks": ()},
+                         "assignable": {"fixed_mapping": False, "lacks": (), "broken_complete_access": False},
+                         "lacks": {"lacks": tuple(int(w, 16) for w in words[3:])},
+                         "broken-complete-access": {"broken_complete_access": True}}[words[2]]
                 esc.device = replace(esc.device, **quirk)
                 esc.sii = sii_image(esc.identity, esc.device)
                 esc.power_up()
                 self._last_output.pop(esc.identity.serial, None)
+                return "ok"
+            elif words[0] == "no-serial" and len(words) == 2:  # POS: a unit whose SII and 0x1018:04 both say 0
+                esc = self.ring.ring[int(words[1]) - 1]
+                esc.sii = sii_image(replace(esc.identity, serial_in_sii=False), esc.device)
+                if esc.objects is not None:
+                    esc.objects.entries[(IDENTITY, IDENTITY_SERIAL)].data = bytes(4)
                 return "ok"
             elif words[0] in ("drop", "bad-wkc", "delay") and len(words) == 2:
                 setattr(self.ring.faults, words[0].replace("-", "_"), float(words[1]))

@@ -13,7 +13,7 @@ import struct
 from dataclasses import dataclass
 from typing import Callable
 
-from .objects import ObjectError, error_meaning
+from .objects import UNSUPPORTED_ACCESS, ObjectError, error_meaning
 
 # objects (CiA 402)
 ERROR_CODE, CONTROLWORD, STATUSWORD = 0x603F, 0x6040, 0x6041
@@ -241,7 +241,7 @@ def set_up(read: Read, write: Write, *, csp_hold: bool = False) -> DriveSetup:
         write_mapping(write, TX_ASSIGN, TX_PDO, TX_NEEDED)
         mapped = "written"
     except ObjectError as e:
-        if e.code not in (0x06010002, 0x06010000, 0x08000022):  # read only, unsupported: a fixed mapping
+        if e.code not in (0x06010002, UNSUPPORTED_ACCESS, 0x08000022):  # read only, unsupported: a fixed mapping
             raise DriveSetupError(f"refused the mapping: {e}") from None
         mapped = "fixed"
     try:

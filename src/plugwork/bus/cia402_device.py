@@ -46,6 +46,9 @@ class Cia402Device:
     scaling: P.Scaling
     fixed_mapping: bool = False
     lacks: tuple[int, ...] = ()  # objects this drive does not have (a fixed mapping without them)
+    # it advertises SDO complete access (SII CoE details) and answers it wrongly: a response whose
+    # index and subindex are zero, as some firmware does
+    broken_complete_access: bool = False
 
     @property
     def fixed(self) -> bool:

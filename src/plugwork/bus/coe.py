@@ -13,7 +13,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 
-from .objects import TOO_LONG, ObjectDictionary, ObjectError
+from .objects import TOO_LONG, UNSUPPORTED_ACCESS, ObjectDictionary, ObjectError
 
 MAILBOX_HEADER = struct.Struct("<HHBB")  # length, address, channel | priority << 6, type | counter << 4
 MBX_ERROR, MBX_COE = 0x00, 0x03
@@ -26,7 +26,6 @@ COMPLETE_ACCESS = 0x10
 TOGGLE = 0x10
 ABORT_COMMAND = 0x80
 TOGGLE_NOT_ALTERNATED, COMMAND_UNKNOWN = 0x05030000, 0x05040001
-CA_UNSUPPORTED = 0x06010000
 
 
 @dataclass
@@ -44,9 +43,12 @@ class _Transfer:
 class SdoServer:
     """One slave's SDO server over its object dictionary, for mailboxes of `mailbox_size` bytes."""
 
-    def __init__(self, objects: ObjectDictionary, mailbox_size: int) -> None:
+    def __init__(self, objects: ObjectDictionary, mailbox_size: int, broken_complete_access: bool = False) -> None:
+        """`broken_complete_access`: a device that advertises complete access and answers it
+        with a response whose index and subindex are zero (a firmware fault masters meet)."""
         self.objects = objects
         self.mailbox_size = mailbox_size
+        self.broken_complete_access = broken_complete_access
         self.last_counter = 0
         self._sent = 0  # this slave's own mailbox counter, 1..7
         self._transfer: _Transfer | None = None
@@ -79,7 +81,9 @@ class SdoServer:
     def _sdo(self, command: int, index: int, sub: int, sdo: bytes) -> bytes:
         ccs = command >> 5
         if ccs in (CCS_UPLOAD, CCS_DOWNLOAD) and command & COMPLETE_ACCESS:
-            raise ObjectError(CA_UNSUPPORTED)  # this server does not advertise complete access
+            if self.broken_complete_access and ccs == CCS_UPLOAD:
+                return struct.pack("<BHB", 0x4F, 0, 0) + self.objects.read(index, 0)[:1].ljust(4, b"\0")
+            raise ObjectError(UNSUPPORTED_ACCESS)  # this server does not advertise complete access
         if ccs == CCS_UPLOAD:
             return self._upload(index, sub)
         if ccs == CCS_UPLOAD_SEGMENT:

@@ -119,6 +119,7 @@ def sii_image(identity: SiiIdentity, drive: Cia402Device | None = None) -> bytes
     strings = bytes([1, len(name)]) + name
     # group, image, order, name string indices, a reserved byte, then CoE details (SDO only)
     coe = (R.COE_DETAILS_SDO | (0 if drive is None or drive.fixed else R.COE_DETAILS_PDO_ASSIGN | R.COE_DETAILS_PDO_CONFIG)
+           | (R.COE_DETAILS_COMPLETE_ACCESS if drive is not None and drive.broken_complete_access else 0)
            if identity.mailbox else 0)
     general = bytes([0, 0, 0, 1, 0, coe]) + bytes(10)
     sm = _sync_managers(identity, drive) if identity.mailbox or identity.process_data else b""
@@ -172,12 +173,16 @@ class Esc:
         struct.pack_into("<H", self.mem, R.WATCHDOG_TIME_PD, 1000)  # 100 ms, the ESC default
         # the mailbox's SDO server keeps the object dictionary (it lives in the slave's memory,
         # which a power cycle does not clear); what is in flight is lost
-        self.sdo = SdoServer(self.objects, R.MAILBOX_SIZE) if self.objects is not None else None
+        self.sdo = SdoServer(self.objects, R.MAILBOX_SIZE, self._broken_ca) if self.objects is not None else None
         self._replies: deque[bytes] = deque()  # responses waiting for the read mailbox
         self._last_reply = b""
         # a drive's settings are volatile: at power-up it has its shipped mapping and no fault
         self.drive = (Cia402Drive(self.device, self.objects, self.al_state, self.emergency)
                       if self.device is not None else None)
+
+    @property
+    def _broken_ca(self) -> bool:
+        return self.device is not None and self.device.broken_complete_access
 
     def take_state(self, old: "Esc") -> None:
         """Become the unit `old` modelled (the rig was rebuilt around a unit that stayed
@@ -272,7 +277,7 @@ class Esc:
         if state not in order:
             return
         if state == R.AL_INIT and self.sdo is not None:  # the mailbox starts afresh: counter, replies, buffers
-            self.sdo = SdoServer(self.objects, R.MAILBOX_SIZE)
+            self.sdo = SdoServer(self.objects, R.MAILBOX_SIZE, self._broken_ca)
             self._replies.clear()
             self._set_full(1, False)
         if order[state] > order.get(current, 0) + 1:

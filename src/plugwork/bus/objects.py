@@ -86,6 +86,7 @@ def emergency_text(code: int, register: int) -> str:
 
 NO_OBJECT, NO_SUBINDEX, READ_ONLY, TYPE_MISMATCH = 0x06020000, 0x06090011, 0x06010002, 0x06070010
 TOO_LONG, TOO_SHORT = 0x06070012, 0x06070013
+UNSUPPORTED_ACCESS = 0x06010000  # e.g. a complete access to a slave without it
 
 
 @dataclass

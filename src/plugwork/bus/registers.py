@@ -51,6 +51,7 @@ SM_REPEAT = 0x02  # activate bit 1: repeat request; PDI control bit 1: repeat ac
 SM0_MAILBOX_CONTROL, SM1_MAILBOX_CONTROL = 0x26, 0x22  # mailbox mode, written / read by the master
 MAILBOX_PROTOCOL_COE = 0x0004
 COE_DETAILS_SDO, COE_DETAILS_PDO_ASSIGN, COE_DETAILS_PDO_CONFIG = 0x01, 0x04, 0x08  # SII general category
+COE_DETAILS_COMPLETE_ACCESS = 0x20
 
 # process image of a joint module: outputs through SM2, inputs through SM3
 SM2_OUTPUTS = 0x1100

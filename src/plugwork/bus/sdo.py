@@ -7,6 +7,7 @@ and subindex, and the SDO abort code with its meaning.
 
 from __future__ import annotations
 
+import logging
 import struct
 from dataclasses import asdict, dataclass
 
@@ -14,8 +15,11 @@ from ..errors import PlugworkError
 from . import registers as R
 from . import cia402
 from .objects import ABORT_CODES, DATA_TYPES, TYPE_CODES, ObjectError, decode, encode
+from .snapshot import is_anonymous
 from .soem import (STATE_NAMES, SoemError, _again, _open_enumerated, configure_clocks, dc_slaves, is_cia402, lock_clocks,
-                   mailbox_protocols, sdo_access, sync_errors)
+                   mailbox_protocols, map_process_data, sdo_access, sync_errors)
+
+log = logging.getLogger(__name__)
 
 #: what `--type` takes: the CiA 301 types by their short names
 TYPE_NAMES = tuple(TYPE_CODES)
@@ -71,7 +75,7 @@ class SlaveInfo:
     vendor_id: int
     product_code: int
     revision: int
-    serial: int
+    serial: int | None  # None: the unit has no serial (0 in its SII and in 0x1018:04)
     state: str
     mailbox: list[str]
     dc: bool
@@ -143,7 +147,8 @@ class Bus:
         clocks = dc_slaves(self.master)
         distributed = configure_clocks(self.master, clocks)
         try:
-            self.master.config_map()
+            if map_process_data(self.master, lambda text: log.warning("%s: %s", self.ifname, text)) and distributed:
+                configure_clocks(self.master, clocks)  # the first try waited out mailbox timeouts: offsets anew
         except pysoem.ConfigMapError as e:
             raise SdoError(f"{self.ifname}: the process data could not be mapped: {e}") from None
         sync: dict[int, int] = {}
@@ -159,7 +164,7 @@ class Bus:
             state = struct.unpack("<H", _again(lambda: slave._fprd(R.AL_STATUS, 2)))[0]
             name = state & 0x0F
             out.append(SlaveInfo(position, slave.name, record.vendor_id, record.product_code, record.revision,
-                                 record.serial, STATE_NAMES.get(name, f"0x{name:X}") + (" + ERROR" if state & R.AL_ERROR else ""),
+                                 None if is_anonymous(record.serial) else record.serial, STATE_NAMES.get(name, f"0x{name:X}") + (" + ERROR" if state & R.AL_ERROR else ""),
                                  self.mailbox(position), bool(features & R.DC_SUPPORTED), len(slave.output), len(slave.input),
                                  sync.get(position - 1), distributed and position - 1 == clocks[0]))
         return out

@@ -18,6 +18,20 @@ from .registers import implemented_ports, open_ports
 
 U32 = Field(ge=0, le=0xFFFFFFFF)
 
+#: a slave with no unit serial at all (0 in its SII and in 0x1018:04) runs under one made of
+#: this and its ring position: the robot works, the module store keeps nothing of it
+ANONYMOUS_SERIAL = 0xFFFF0000
+
+
+def unit_serial(serial: int, position: int) -> int:
+    """The serial a unit runs under: its own, or an anonymous one by ring position."""
+    return serial or ANONYMOUS_SERIAL | position
+
+
+def is_anonymous(serial: int) -> bool:
+    """Whether a serial is one of a unit without identity (not kept by the module store)."""
+    return serial & 0xFFFF0000 == ANONYMOUS_SERIAL
+
 
 class SlaveRecord(BaseModel):
     """One slave as the bus showed it: identity (SII), DL status and port descriptor."""

@@ -20,9 +20,9 @@ import numpy as np
 from ..errors import BusFault, PlugworkError
 from . import cia402, dc, probe
 from .esc import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT
-from .objects import IDENTITY, IDENTITY_SERIAL, ObjectError, emergency_text
+from .objects import IDENTITY, IDENTITY_SERIAL, UNSUPPORTED_ACCESS, ObjectError, emergency_text
 from . import registers as R
-from .snapshot import BusSnapshot, SlaveRecord
+from .snapshot import BusSnapshot, SlaveRecord, is_anonymous, unit_serial
 
 log = logging.getLogger("plugwork.bus")
 
@@ -234,15 +234,19 @@ def sdo_access(slave, tries: int = 3) -> tuple[cia402.Read, cia402.Write]:
 
 
 def _serials_from_objects(master, snapshot: BusSnapshot) -> BusSnapshot:
-    """A slave whose SII serial is 0 (many commercial drives) gives its unit's in 0x1018:04."""
+    """A slave whose SII serial is 0 (many commercial drives) gives its unit's in 0x1018:04;
+    one that has none there either runs as a unit without identity (`unit_serial`)."""
     slaves = []
-    for s, rec in zip(master.slaves, snapshot.slaves):
-        if rec.serial == 0 and "CoE" in mailbox_protocols(s):
-            read, _ = sdo_access(s)
-            try:
-                rec = rec.model_copy(update={"serial": int.from_bytes(read(IDENTITY, IDENTITY_SERIAL)[:4], "little")})
-            except ObjectError:  # it has none: a unit without identity
-                pass
+    for position, (s, rec) in enumerate(zip(master.slaves, snapshot.slaves), start=1):
+        if rec.serial == 0:
+            serial = 0
+            if "CoE" in mailbox_protocols(s):
+                read, _ = sdo_access(s)
+                try:
+                    serial = int.from_bytes(read(IDENTITY, IDENTITY_SERIAL)[:4], "little")
+                except ObjectError:  # it has no such object
+                    pass
+            rec = rec.model_copy(update={"serial": unit_serial(serial, position)})
         slaves.append(rec)
     return BusSnapshot(slaves=tuple(slaves))
 
@@ -256,6 +260,36 @@ def is_cia402(slave) -> bool:
         return int.from_bytes(read(cia402.DEVICE_TYPE, 0)[:4], "little") & 0xFFFF == cia402.PROFILE
     except (ObjectError, SoemError):
         return False
+
+
+def map_process_data(master, warn: Callable[[str], None]) -> bool:
+    """SOEM's config_map. A slave that advertises SDO complete access and answers it wrongly
+    (an unexpected frame: a packet error) or refuses it (abort 0x06010000) is mapped again
+    with single-subindex access, and `warn` says so. Other mailbox errors raise ConfigMapError.
+    (SOEM takes the SII of the first slave of an identity for all of them: units of one
+    product and revision share the fault.) Returns whether it mapped twice (the first try can
+    take seconds of mailbox timeouts)."""
+    pysoem = _pysoem()
+    try:
+        master.config_map()
+        return False
+    except pysoem.ConfigMapError as e:
+        errors = e.error_list
+    why = {}
+    for err in errors:
+        if isinstance(err, pysoem.PacketError):
+            why.setdefault(err.slave_pos, "with an unexpected frame")
+        elif isinstance(err, pysoem.SdoError) and err.abort_code == UNSUPPORTED_ACCESS:
+            why.setdefault(err.slave_pos, f"with abort 0x{UNSUPPORTED_ACCESS:08X} ({err.desc})")
+        else:
+            raise pysoem.ConfigMapError(errors)
+    for position, how in sorted(why.items()):
+        slave = master.slaves[position - 1]
+        slave._disable_complete_access()
+        warn(f"slave {position} ({slave.name}) advertises SDO complete access and answers it {how}: "
+             "its mapping is read one subindex at a time")
+    master.config_map()
+    return True
 
 
 def dc_slaves(master) -> list[int]:
@@ -355,11 +389,16 @@ class SoemBackend:
         # the snapshot comes from the very enumeration whose process data is mapped below
         self.master, self._snapshot = _open_enumerated(self.ifname, self.scan_timeout)
         master = self.master
+        for rec, s in zip(self._snapshot.slaves, master.slaves):
+            if is_anonymous(rec.serial):
+                self._warn(f"{self.ifname}: slave {rec.position} ({s.name}) has no unit serial (0 in its SII and in "
+                           "0x1018:04): it runs as a unit without identity, and the module store keeps nothing of it")
         self._dc_slaves = dc_slaves(master)
         self._sync0: list[int] = []  # slaves whose sync managers run on SYNC0
         joints = self._set_up_drives()  # in PRE-OP, before SOEM reads the mappings
         self._configure_clocks()
-        master.config_map()
+        if map_process_data(master, lambda text: self._warn(f"{self.ifname}: {text}")) and self.dc:
+            configure_clocks(master, self._dc_slaves)  # the crystals drifted apart while it waited: offsets anew
         out_size, in_size = struct.calcsize(OUTPUT_FORMAT), struct.calcsize(INPUT_FORMAT)
         drives = []
         for i, s in enumerate(master.slaves):

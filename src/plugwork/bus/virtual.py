@@ -14,7 +14,7 @@ from .cia402 import Scaling
 from .cia402_device import Cia402Device
 from .esc import Esc, SiiIdentity
 from .objects import IDENTITY, IDENTITY_SERIAL
-from .snapshot import BusSnapshot, SlaveRecord
+from .snapshot import BusSnapshot, SlaveRecord, unit_serial
 
 
 @dataclass
@@ -47,6 +47,7 @@ class VirtualBus:
             serial = esc.read_sii_u32(R.SII_SERIAL)
             if serial == 0 and esc.objects is not None:  # as a master reads it then: the identity object
                 serial = esc.objects.value(IDENTITY, IDENTITY_SERIAL)
+            serial = unit_serial(serial, position)
             slaves.append(
                 SlaveRecord(
                     position=position,

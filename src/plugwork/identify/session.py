@@ -46,6 +46,7 @@ class ExcitePlugin(Plugin):
     def begin(self, rt: Runtime, excitation: Excitation) -> None:
         """Move from where the robot is to the excitation's start (smoothly, in APPROACH_S), then excite."""
         self.excitation, self.aborted = excitation, ""
+        self.control.yielded = True  # its torque is replaced every cycle: the stack's QP would be wasted time
         self._from = rt.api.q.copy()
         self.start = rt.time + self.APPROACH_S
         self._i = 0
@@ -68,6 +69,7 @@ class ExcitePlugin(Plugin):
         """A change of the robot aborts an excitation under way."""
         if self.active:
             self.aborted = "the robot changed during the excitation"
+            self.control.resume(rt)
 
     def run(self, rt: Runtime, t: float) -> None:
         """Track the excitation (after the approach to its start) and record the joints."""
@@ -109,6 +111,12 @@ class ExcitePlugin(Plugin):
         """Fraction of the excitation done."""
         return self._i / len(self.q) if self.excitation is not None else 0.0
 
+    def timing(self) -> tuple[int, int, int]:
+        """(cycles recorded, cycles more than 15 % off the period, cycles lost) of the last excitation."""
+        k = self._i
+        steps, gaps = np.diff(self.cycles[:k]), np.diff(self.stamps[:k])
+        return k, int(np.sum(np.abs(gaps - self._period) >= 0.15 * self._period)), int(np.sum(steps - 1))
+
     def dataset(self) -> Dataset:
         """The recorded samples, those near a lost or late cycle left out."""
         k = self._i
@@ -134,9 +142,11 @@ def excite(rt: Runtime, plugin: ExcitePlugin, duration: float, *, seed: int = 0,
             note(f"{len(data)} usable samples so far, {wanted:.0f} wanted (the others were next to late or lost "
                  f"cycles): exciting again ({k + 2}/{MAX_PASSES})")
     if len(data) < MIN_SAMPLES:
+        recorded, late, lost = plugin.timing()
         raise IdentificationError(
             f"only {len(data)} usable samples in {MAX_PASSES} excitations of {duration:g} s: most cycles were late or "
-            "lost (give the loop real-time priority, a quieter machine or a longer excitation)")
+            f"lost (the last: {late} of {recorded} cycles more than 15 % off the period, {lost} lost; give the loop "
+            "real-time priority, a quieter machine or a longer excitation)")
     return data
 
 
@@ -144,6 +154,7 @@ def _excite_once(rt: Runtime, plugin: ExcitePlugin, ex: Excitation, progress: Ca
     plugin.begin(rt, ex)
     while plugin.active:
         if rt.holding and rt.time - plugin.start > 1.0:
+            plugin.control.resume(rt)
             raise IdentificationError(f"the robot is held ({rt.hold_reason}): identification stopped")
         rt.cycle()
         if progress is not None and rt.stats.cycles % 1000 == 0:

@@ -38,6 +38,7 @@ class ControllerPlugin(Plugin):
         self.spec = spec
         self.controller: Controller | None = None
         self.gravity_only = False
+        self.yielded = False  # another plugin writes the torque (an excitation): the stack waits
         self.damping = self.TEACH_DAMPING
 
     def free(self, damping: float = TEACH_DAMPING) -> None:
@@ -46,7 +47,7 @@ class ControllerPlugin(Plugin):
 
     def resume(self, rt: "Runtime") -> None:
         """Back to the stack, holding where the robot is now."""
-        self.gravity_only = False
+        self.gravity_only = self.yielded = False
         self.controller.hold(rt.api.q)
         self.controller.set_posture(rt.api.q)
 
@@ -60,7 +61,9 @@ class ControllerPlugin(Plugin):
         self.controller.reshape(rt.robot, rt.api.q)
 
     def run(self, rt: "Runtime", t: float) -> None:
-        """This cycle's torques (gravity compensation only while `free`)."""
+        """This cycle's torques (gravity compensation only while `free`; none while yielded)."""
+        if self.yielded:
+            return
         if self.gravity_only:
             rt.command[:] = self.controller.gravity_compensation(rt.api.q, rt.api.v, self.damping)
         else:

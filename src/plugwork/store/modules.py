@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Iterator
 
+from ..bus.snapshot import is_anonymous
 from ..catalog.units import UnitParameters
 from ..errors import StoreError
 
@@ -153,7 +154,7 @@ class ModuleStore:
         """These units are part of `robot` (a model version) now."""
         now = time.time() if when is None else when
         with self._db(write=True) as con:
-            for u in units:
+            for u in _kept(units, lambda u: u.serial):
                 con.execute("INSERT INTO units (serial, product_code, module, first_seen, last_seen) VALUES (?,?,?,?,?) "
                             "ON CONFLICT(serial) DO UPDATE SET product_code=excluded.product_code, "
                             "module=excluded.module, last_seen=excluded.last_seen",
@@ -164,7 +165,7 @@ class ModuleStore:
         """`seconds` more in operation for every unit in `peaks` (serial -> |τ|/limit peak)."""
         now = time.time() if when is None else when
         with self._db(write=True) as con:
-            for serial, peak in peaks.items():
+            for serial, peak in _kept(peaks.items(), lambda item: item[0]):
                 con.execute("UPDATE units SET operation_s = operation_s + ?, last_seen = ?, "
                             "peak_torque_ratio = MAX(peak_torque_ratio, ?) WHERE serial = ?",
                             (seconds, now, float(peak), serial))
@@ -173,13 +174,13 @@ class ModuleStore:
         """Record a fault seen on a unit."""
         now = time.time() if when is None else when
         with self._db(write=True) as con:
-            con.executemany("INSERT INTO faults VALUES (?,?,?)", [(s, now, what) for s in serials])
+            con.executemany("INSERT INTO faults VALUES (?,?,?)", [(s, now, what) for s in _kept(serials, int)])
 
     def identified(self, robot: str, kind: str, units: Iterable[UnitParameters], fit: dict) -> None:
         """Keep an identification's results; from now on models use them for these serials."""
         now = time.time()
         with self._db(write=True) as con:
-            for u in units:
+            for u in _kept(units, lambda u: u.serial):
                 con.execute("INSERT INTO identifications (serial, time, robot, kind, parameters, fit) VALUES (?,?,?,?,?,?)",
                             (u.serial, now, robot, kind, u.model_dump_json(), json.dumps(fit)))
 
@@ -258,3 +259,8 @@ def _explain(path: Path, e: sqlite3.DatabaseError) -> str:
     if "not a database" in text or "malformed" in text or "plugwork module store" in text or "newer plugwork" in text:
         return f"{path}: not a usable plugwork module store ({text}); move it away to start a new one"
     return f"{path}: module store error: {text}"
+
+
+def _kept(items, serial_of) -> list:
+    """The items of units with an identity: one without (no serial on the bus) is not kept."""
+    return [x for x in items if not is_anonymous(serial_of(x))]
