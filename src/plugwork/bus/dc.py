@@ -17,7 +17,6 @@ SM_OUTPUT_PARAMETER, SM_INPUT_PARAMETER = 0x1C32, 0x1C33
 SYNC_MODE, CYCLE_TIME, SYNC_MODES_SUPPORTED, MIN_CYCLE_TIME = 1, 2, 4, 5
 FREE_RUN, SM_SYNCHRONOUS, DC_SYNC0 = 0, 1, 2
 SUPPORTS_SYNC0 = 0x0004  # 0x1C32:04 bits 2-3 = 01: DC SYNC0
-SYNC_MODE_NAMES = {FREE_RUN: "free run", SM_SYNCHRONOUS: "synchronous with the sync manager", DC_SYNC0: "DC SYNC0"}
 
 #: the master sends this long after SYNC0 (SOEM's examples' choice): the outputs are in the
 #: drives well before the next pulse, which applies them
