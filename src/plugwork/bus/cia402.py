@@ -250,10 +250,14 @@ def set_up(read: Read, write: Write, *, csp_hold: bool = False) -> DriveSetup:
         raise DriveSetupError(f"cannot read its mapping back: {e}") from None
     missing = outputs.missing(rx) + inputs.missing(TX_NEEDED)
     if missing:
-        i, s, bits = missing[0]
-        raise DriveSetupError(f"its {mapped} mapping lacks {object_name(i, s)} ({bits} bits)"
-                              + (f" and {len(missing) - 1} more" if len(missing) > 1 else ""))
+        raise DriveSetupError(f"its {mapped} mapping lacks {lacking(missing)}")
     return DriveSetup(outputs, inputs, read_scaling(read), mapped)
+
+
+def lacking(missing: list[Entry]) -> str:
+    """What a mapping lacks, for a message: '0x6071:00 (target torque) (16 bits) and 1 more'."""
+    i, s, bits = missing[0]
+    return f"{object_name(i, s)} ({bits} bits)" + (f" and {len(missing) - 1} more" if len(missing) > 1 else "")
 
 
 #: fault resets a master tries before it says the drive stays in fault

@@ -96,16 +96,15 @@ class DcClock:
     def written(self, address: int, data: bytes) -> None:
         """After a write: latch receive times, compare a system time, take a start time."""
         end = address + len(data)
-        if address == R.DC_SYSTEM_TIME and end >= R.DC_SYSTEM_TIME + 4:  # each process frame's FRMW: the fast path
-            self._compare(int.from_bytes(data[:8], "little"), len(data) >= 8)
-            return
+        if address <= R.DC_SYSTEM_TIME and end >= R.DC_SYSTEM_TIME + 4:  # reads give the live time again
+            wide = end >= R.DC_SYSTEM_TIME + 8
+            self._compare(int.from_bytes(self.mem[R.DC_SYSTEM_TIME:R.DC_SYSTEM_TIME + (8 if wide else 4)], "little"), wide)
+            if address == R.DC_SYSTEM_TIME and end <= R.DC_SYSTEM_TIME + 8:
+                return  # each process frame's FRMW: nothing else written
         if address <= R.DC_RECEIVE_TIME < end:
             t = self.now
             struct.pack_into("<4I", self.mem, R.DC_RECEIVE_TIME, *(self.local(t + d) & 0xFFFFFFFF for d in self.times[:4]))
             struct.pack_into("<Q", self.mem, R.DC_RECEIVE_TIME_PU, self.local(t + self.times[4]) % U64)
-        if address < R.DC_SYSTEM_TIME and end >= R.DC_SYSTEM_TIME + 4:  # reads give the live time again
-            wide = end >= R.DC_SYSTEM_TIME + 8
-            self._compare(int.from_bytes(self.mem[R.DC_SYSTEM_TIME:R.DC_SYSTEM_TIME + (8 if wide else 4)], "little"), wide)
         if address <= R.DC_SYSTEM_TIME_OFFSET < end:
             self._last_write = None  # a new time base: the loop starts afresh
         if address <= R.DC_SPEED_COUNTER_START < end:  # the time control loop is reset
@@ -124,7 +123,7 @@ class DcClock:
         the delay, filtered into the clock's rate."""
         t = self.now + self.times[4]
         offset, delay = struct.unpack_from("<QI", self.mem, R.DC_SYSTEM_TIME_OFFSET)
-        local = self._local + round((t - self._host) * (1.0 + self.drift + self._correction))
+        local = self.local(t)
         if wide:
             diff = (local + offset - received - delay + (1 << 63)) % U64 - (1 << 63)
         else:  # a 32-bit write compares the low 32 bits

@@ -147,8 +147,7 @@ class Bus:
         clocks = dc_slaves(self.master)
         distributed = configure_clocks(self.master, clocks)
         try:
-            if map_process_data(self.master, lambda text: log.warning("%s: %s", self.ifname, text)) and distributed:
-                configure_clocks(self.master, clocks)  # the first try waited out mailbox timeouts: offsets anew
+            map_process_data(self.master, lambda text: log.warning("%s: %s", self.ifname, text), clocks if distributed else [])
         except pysoem.ConfigMapError as e:
             raise SdoError(f"{self.ifname}: the process data could not be mapped: {e}") from None
         sync: dict[int, int] = {}
@@ -160,12 +159,11 @@ class Bus:
             sync = {clocks[0]: 0, **sync_errors(self.master, clocks)}
         out = []
         for position, (slave, record) in enumerate(zip(self.master.slaves, self.snapshot.slaves), start=1):
-            features = struct.unpack("<H", _again(lambda: slave._fprd(R.FEATURES, 2)))[0]
             state = struct.unpack("<H", _again(lambda: slave._fprd(R.AL_STATUS, 2)))[0]
             name = state & 0x0F
             out.append(SlaveInfo(position, slave.name, record.vendor_id, record.product_code, record.revision,
                                  None if is_anonymous(record.serial) else record.serial, STATE_NAMES.get(name, f"0x{name:X}") + (" + ERROR" if state & R.AL_ERROR else ""),
-                                 self.mailbox(position), bool(features & R.DC_SUPPORTED), len(slave.output), len(slave.input),
+                                 self.mailbox(position), position - 1 in clocks, len(slave.output), len(slave.input),
                                  sync.get(position - 1), distributed and position - 1 == clocks[0]))
         return out
 

@@ -262,17 +262,17 @@ def is_cia402(slave) -> bool:
         return False
 
 
-def map_process_data(master, warn: Callable[[str], None]) -> bool:
+def map_process_data(master, warn: Callable[[str], None], clocks: list[int] = ()) -> None:
     """SOEM's config_map. A slave that advertises SDO complete access and answers it wrongly
     (an unexpected frame: a packet error) or refuses it (abort 0x06010000) is mapped again
     with single-subindex access, and `warn` says so. Other mailbox errors raise ConfigMapError.
     (SOEM takes the SII of the first slave of an identity for all of them: units of one
-    product and revision share the fault.) Returns whether it mapped twice (the first try can
-    take seconds of mailbox timeouts)."""
+    product and revision share the fault.) The first try can take seconds of mailbox
+    timeouts: `clocks`, the DC slaves already configured, get their offsets anew after it."""
     pysoem = _pysoem()
     try:
         master.config_map()
-        return False
+        return
     except pysoem.ConfigMapError as e:
         errors = e.error_list
     why = {}
@@ -289,7 +289,8 @@ def map_process_data(master, warn: Callable[[str], None]) -> bool:
         warn(f"slave {position} ({slave.name}) advertises SDO complete access and answers it {how}: "
              "its mapping is read one subindex at a time")
     master.config_map()
-    return True
+    if clocks:
+        configure_clocks(master, clocks)  # the crystals drifted apart while it waited
 
 
 def dc_slaves(master) -> list[int]:
@@ -397,8 +398,7 @@ class SoemBackend:
         self._sync0: list[int] = []  # slaves whose sync managers run on SYNC0
         joints = self._set_up_drives()  # in PRE-OP, before SOEM reads the mappings
         self._configure_clocks()
-        if map_process_data(master, lambda text: self._warn(f"{self.ifname}: {text}")) and self.dc:
-            configure_clocks(master, self._dc_slaves)  # the crystals drifted apart while it waited: offsets anew
+        map_process_data(master, lambda text: self._warn(f"{self.ifname}: {text}"), self._dc_slaves if self.dc else [])
         out_size, in_size = struct.calcsize(OUTPUT_FORMAT), struct.calcsize(INPUT_FORMAT)
         drives = []
         for i, s in enumerate(master.slaves):

@@ -64,8 +64,8 @@ class VirtualBus:
 
 def _escs_of(desc: ModuleDescription, label: str, serial: int) -> list[Esc]:
     escs = []
+    vendor_id, product_code, revision = desc.bus_identity
     for k, spec in enumerate(desc.escs):
-        vendor_id, product_code, revision = desc.bus_identity
         identity = SiiIdentity(
             vendor_id=vendor_id,
             product_code=product_code,

@@ -261,9 +261,6 @@ def _check_pdos(device: Device, where: str, need, csp: bool) -> None:
         if device.pdo_config and (not pdos or not all(p.fixed for p in pdos)):
             continue  # the master writes its own mapping
         usable = [p for p in pdos if device.pdo_assign or p.sm is not None]
-        have = {(i, s): bits for p in usable for i, s, bits in p.entries}
-        missing = [(i, s, bits) for i, s, bits in needed if have.get((i, s), 0) < bits]
+        missing = cia402.Layout(tuple(e for p in usable for e in p.entries)).missing(needed)  # the master's own rule
         if missing:
-            i, s, bits = missing[0]
-            more = f" and {len(missing) - 1} more" if len(missing) > 1 else ""
-            need(where, f"{tag}: the fixed mapping lacks {cia402.object_name(i, s)} ({bits} bits){more}")
+            need(where, f"{tag}: the fixed mapping lacks {cia402.lacking(missing)}")

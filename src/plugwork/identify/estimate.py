@@ -41,6 +41,7 @@ class Dataset:
     tau: np.ndarray
 
     EVERY: ClassVar[int] = 5  # one usable sample in so many is kept (neighbours say little more)
+    LATE: ClassVar[float] = 0.15  # a cycle this far off the period (a fraction of it) is late
 
     @classmethod
     def from_log(cls, q: np.ndarray, v: np.ndarray, tau: np.ndarray, stamps: np.ndarray, cycles: np.ndarray,
@@ -51,7 +52,7 @@ class Dataset:
         (the drives held) the torque sent is not the torque applied, and around a late one
         the robot moved longer under it."""
         steps, gaps = np.diff(cycles), np.diff(stamps)
-        good = (steps == 1) & (np.abs(gaps - period) < 0.15 * period)
+        good = (steps == 1) & (np.abs(gaps - period) < cls.LATE * period)
         # two good intervals on each side: a late cycle disturbs the next one's timing too
         ok = np.zeros(len(q), dtype=bool)
         ok[2:-2] = good[:-3] & good[1:-2] & good[2:-1] & good[3:]

@@ -46,7 +46,7 @@ class ExcitePlugin(Plugin):
     def begin(self, rt: Runtime, excitation: Excitation) -> None:
         """Move from where the robot is to the excitation's start (smoothly, in APPROACH_S), then excite."""
         self.excitation, self.aborted = excitation, ""
-        self.control.yielded = True  # its torque is replaced every cycle: the stack's QP would be wasted time
+        self.control.step_aside()  # its torque would be replaced every cycle
         self._from = rt.api.q.copy()
         self.start = rt.time + self.APPROACH_S
         self._i = 0
@@ -112,10 +112,10 @@ class ExcitePlugin(Plugin):
         return self._i / len(self.q) if self.excitation is not None else 0.0
 
     def timing(self) -> tuple[int, int, int]:
-        """(cycles recorded, cycles more than 15 % off the period, cycles lost) of the last excitation."""
+        """(cycles recorded, cycles late by Dataset.LATE of the period or more, cycles lost) of the last excitation."""
         k = self._i
         steps, gaps = np.diff(self.cycles[:k]), np.diff(self.stamps[:k])
-        return k, int(np.sum(np.abs(gaps - self._period) >= 0.15 * self._period)), int(np.sum(steps - 1))
+        return k, int(np.sum(np.abs(gaps - self._period) >= Dataset.LATE * self._period)), int(np.sum(steps - 1))
 
     def dataset(self) -> Dataset:
         """The recorded samples, those near a lost or late cycle left out."""

@@ -45,6 +45,10 @@ class ControllerPlugin(Plugin):
         """Gravity compensation and joint damping only."""
         self.gravity_only, self.damping = True, damping
 
+    def step_aside(self) -> None:
+        """Another plugin writes the torque (an excitation) until `resume`: no QP meanwhile."""
+        self.yielded = True
+
     def resume(self, rt: "Runtime") -> None:
         """Back to the stack, holding where the robot is now."""
         self.gravity_only = self.yielded = False
