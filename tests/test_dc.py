@@ -11,7 +11,7 @@ import struct
 import numpy as np
 import pytest
 
-from plugwork.app.netns import emulated_link, skip_reason
+from plugwork.app.netns import EMULATOR_RET_US, emulated_link, skip_reason
 from plugwork.bus import dc
 from plugwork.bus import registers as R
 from plugwork.bus.dc_clock import LINK_NS, DcClock, wire_times
@@ -131,7 +131,7 @@ def test_over_soem_the_clocks_lock_below_a_microsecond_and_the_drives_run_on_syn
     from plugwork.bus.soem import SoemBackend
     from plugwork.bus.virtual import cia402_expectation
 
-    monkeypatch.setitem(S.SOEM_TIMEOUTS, "ret", 20_000)
+    monkeypatch.setitem(S.SOEM_TIMEOUTS, "ret", EMULATOR_RET_US)
     with emulated_link("--example", "arm4_cia402") as link:
         backend = SoemBackend(link.iface, cycle_timeout_us=20_000, expect=cia402_expectation(catalog), watchdog_ms=250)
         try:

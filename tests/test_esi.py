@@ -135,7 +135,7 @@ def test_a_robot_of_imported_drives_is_built_and_its_units_keep_the_serial_of_th
 
 @pytest.mark.slow
 def test_imported_drives_over_soem_enabled_holding_the_pose_with_serials_from_their_objects(tmp_path, monkeypatch):
-    from plugwork.app.netns import emulated_link, skip_reason
+    from plugwork.app.netns import EMULATOR_RET_US, emulated_link, skip_reason
     from plugwork.bus import cia402 as P
     from plugwork.bus import soem as S
     from plugwork.bus.soem import SoemBackend
@@ -148,7 +148,7 @@ def test_imported_drives_over_soem_enabled_holding_the_pose_with_serials_from_th
     out = tmp_path / "catalog"
     assert main(["catalog", "import", "--format", "esi", str(ESI), "--mapping", str(MAPPING), "--out", str(out)]) == 0
     catalog = load_catalog([out])
-    monkeypatch.setitem(S.SOEM_TIMEOUTS, "ret", 20_000)  # the Python emulator's mailbox, on a busy machine
+    monkeypatch.setitem(S.SOEM_TIMEOUTS, "ret", EMULATOR_RET_US)
     with emulated_link("--assembly", str(_arm(tmp_path)), "--plant", "mujoco", catalog=(str(out),)) as link:
         backend = SoemBackend(link.iface, cycle_timeout_us=20_000, expect=cia402_expectation(catalog), watchdog_ms=250)
         try:
@@ -181,7 +181,7 @@ def test_a_drive_that_answers_complete_access_wrongly_and_one_without_any_serial
 
     import pysoem
 
-    from plugwork.app.netns import emulated_link, skip_reason
+    from plugwork.app.netns import EMULATOR_RET_US, emulated_link, skip_reason
     from plugwork.bus import soem as S
     from plugwork.bus.sdo import Bus
     from plugwork.bus.soem import SoemBackend
@@ -196,7 +196,7 @@ def test_a_drive_that_answers_complete_access_wrongly_and_one_without_any_serial
     out = tmp_path / "catalog"
     assert main(["catalog", "import", "--format", "esi", str(ESI), "--mapping", str(MAPPING), "--out", str(out)]) == 0
     catalog = load_catalog([out])
-    monkeypatch.setitem(S.SOEM_TIMEOUTS, "ret", 20_000)
+    monkeypatch.setitem(S.SOEM_TIMEOUTS, "ret", EMULATOR_RET_US)
     with emulated_link("--assembly", str(_arm(tmp_path)), catalog=(str(out),)) as link, caplog.at_level(logging.WARNING):
         for command in ("device 5 broken-complete-access", "device 7 broken-complete-access", "no-serial 7"):
             assert link.send(command) == "ok"

@@ -25,8 +25,9 @@ def test_hot_plug_through_soem_moves_the_arm_by_a_fraction_of_the_target(catalog
     f = faults.case_hotplug(catalog, "arm4_pen")
     for name in ("insert", "unplug"):
         assert _v(f, f"hotplug_{name}_state") == "recovered"
-        assert _v(f, f"hotplug_{name}_joint_mrad") < 1.0  # target 2; measured ~0.1
-        assert _v(f, f"hotplug_{name}_tip_mm") < 0.7  # target 1; measured ~0.2
+        # the targets; measured ~0.1-0.2 mrad and ~0.2-0.3 mm idle, 1.2 mrad and 0.9 mm with both cores busy
+        assert _v(f, f"hotplug_{name}_joint_mrad") < 2.0
+        assert _v(f, f"hotplug_{name}_tip_mm") < 1.0
     assert _v(f, "hotplug_files") == "whole"
 
 

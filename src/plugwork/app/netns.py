@@ -13,6 +13,11 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
+#: how long SOEM waits for a frame on a link whose mailboxes are answered by the Python
+#: emulator (see soem.frame_patience)
+EMULATOR_RET_US = 20_000
+
+
 def skip_reason() -> str | None:
     """Why this machine cannot make an emulated link, or None."""
     if sys.platform != "linux":

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..app.netns import emulated_link, skip_reason
+from ..app.netns import EMULATOR_RET_US, emulated_link, skip_reason
 from ..bus.random_assembly import random_assembly_of_size
 from ..bus.soem import SoemBackend, measure_config_init, measure_roundtrip, read_soem
 from ..catalog import load_catalog
@@ -78,8 +78,7 @@ def _bench_drives(catalog, repeat: int) -> dict[str, tuple[float, str]]:
     from ..bus.virtual import cia402_expectation
 
     out: dict[str, tuple[float, str]] = {}
-    soem.SOEM_TIMEOUTS["ret"] = max(soem.SOEM_TIMEOUTS["ret"], 20_000)  # the Python emulator's mailbox
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, soem.frame_patience(EMULATOR_RET_US):
         path = Path(tmp) / "arm7_cia402.yaml"
         path.write_text(yaml.safe_dump(_seven_drives(catalog), sort_keys=False))
         with emulated_link("--assembly", str(path)) as link:

@@ -19,10 +19,10 @@ from pathlib import Path
 
 import yaml
 
-from ..app.netns import emulated_link, skip_reason
+from ..app.netns import EMULATOR_RET_US, emulated_link, skip_reason
 from ..bus.assembly import Assembly, changed
 from ..bus.backends import read_assembly
-from ..bus.soem import SoemBackend, SoemError, read_soem
+from ..bus.soem import SoemBackend, SoemError, frame_patience, read_soem
 from ..bus.virtual import cia402_expectation
 from ..catalog import Catalog, LiveCatalog, load_catalog
 from ..control import PAPER_STACK
@@ -114,7 +114,7 @@ class Robot:
 
 @contextmanager
 def _robot(example: str, catalog: Catalog | LiveCatalog, *emulator_args: str, rig_catalog: tuple[str, ...] = ()):
-    with tempfile.TemporaryDirectory() as tmp, \
+    with tempfile.TemporaryDirectory() as tmp, frame_patience(EMULATOR_RET_US), \
             emulated_link("--example", example, "--plant", "mujoco", *emulator_args, catalog=rig_catalog) as link:
         robot = Robot(link, catalog, Path(tmp) / "models")
         try:
@@ -126,7 +126,7 @@ def _robot(example: str, catalog: Catalog | LiveCatalog, *emulator_args: str, ri
 
 def _files(robot: Robot, catalog: Catalog) -> str:
     """'whole' when every model version written during the case loads and is its own."""
-    robot.rt.files_written()
+    robot.rt.files_written(timeout=60)  # the writer thread shares the cores with the loop (and, in CI, more)
     out = robot.rt.out
     for folder in sorted(p for p in out.iterdir() if p.name.startswith("v")):
         try:

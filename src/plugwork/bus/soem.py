@@ -12,6 +12,7 @@ import logging
 import struct
 import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Callable
 
@@ -90,11 +91,32 @@ def _open(ifname: str):
     return master
 
 
+class MappingReadError(SoemError):
+    """SOEM's process-data sizes for a drive are not those of the mapping written into it: SOEM
+    reads 0x1C12/0x1C13 back over SDO and leaves out an entry whose answer came too late."""
+
+
+MAPPING_READS = 3  # enumerations tried before such a drive is refused
+
 #: SOEM's timeouts (µs), shorter than its defaults (made for long rings and slow EEPROMs):
 #: SOEM does not send a lost datagram again, it waits out the timeout, so these decide how
 #: long a lost frame stalls an enumeration
 SOEM_TIMEOUTS = {"ret": 2000, "safe": 5000, "eeprom": 2000, "state": 500_000}
 
+
+
+@contextmanager
+def frame_patience(ret_us: int):
+    """SOEM waits up to `ret_us` for each frame while inside: a drive returns a frame in
+    microseconds, the Python emulator on a busy machine in milliseconds, and SOEM takes a
+    mailbox answer that comes too late for a lost one (a PDO entry left out, a false packet
+    error)."""
+    before = SOEM_TIMEOUTS["ret"]
+    SOEM_TIMEOUTS["ret"] = max(before, ret_us)
+    try:
+        yield
+    finally:
+        SOEM_TIMEOUTS["ret"] = before
 
 def _configure_soem() -> None:
     """Shorter timeouts, and the GIL released in every SOEM call (the loop thread runs while
@@ -377,7 +399,14 @@ class SoemBackend:
     def _start(self) -> None:
         with self._busy:
             try:
-                self._enumerate()
+                for attempt in range(1, MAPPING_READS + 1):
+                    try:
+                        self._enumerate()
+                        return
+                    except MappingReadError as e:
+                        if attempt == MAPPING_READS:
+                            raise SoemError(f"{e} ({MAPPING_READS} enumerations read it so)") from None
+                        self._warn(f"{e}: SOEM's reading of the PDO assignment lost a mailbox answer; enumerating again")
             except SoemError:
                 raise
             except Exception as e:  # pysoem's own types (a frame lost or late): the runtime holds and tries again
@@ -404,7 +433,7 @@ class SoemBackend:
         for i, s in enumerate(master.slaves):
             joint = joints.get(i)
             if joint is not None and (len(s.output), len(s.input)) != (joint.setup.outputs.size, joint.setup.inputs.size):
-                raise SoemError(f"{self.ifname}: slave {i + 1} ({s.name}): SOEM mapped {len(s.output)} output and "
+                raise MappingReadError(f"{self.ifname}: slave {i + 1} ({s.name}): SOEM mapped {len(s.output)} output and "
                                 f"{len(s.input)} input bytes, its mapping has {joint.setup.outputs.size} and "
                                 f"{joint.setup.inputs.size}")
             if joint is not None or (len(s.output) >= out_size and len(s.input) >= in_size):
