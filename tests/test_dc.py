@@ -171,3 +171,20 @@ def test_without_distributed_clocks_the_bus_runs_in_free_run_and_says_so_once(ca
             backend.close()
     said = [r.message for r in caplog.records if "distributed clocks" in r.message]
     assert len(said) == 1 and "no slave supports distributed clocks: the bus runs in free run" in said[0]
+
+
+@needs_netns
+def test_a_clock_that_cannot_lock_is_named_and_the_bus_is_left_in_init(catalog, monkeypatch):
+    """A crystal 500 ppm off (the ESC's loop slews 100 ppm at most): the start refuses the bus
+    naming the slave and its register, and takes every slave back to INIT."""
+    from plugwork.bus import soem as S
+    from plugwork.bus.soem import SoemBackend, SoemError
+    from plugwork.bus.virtual import cia402_expectation
+
+    monkeypatch.setitem(S.SOEM_TIMEOUTS, "ret", EMULATOR_RET_US)
+    with emulated_link("--example", "arm4_cia402") as link:
+        assert link.send("crystal 3 500") == "ok"
+        with pytest.raises(SoemError, match=r"slave 3 \(joint_elbow_l_cia402\): its distributed clock did not lock "
+                                            r"to the reference within 2 s \(system-time difference \d+ ns, 0x092C\)"):
+            SoemBackend(link.iface, cycle_timeout_us=20_000, expect=cia402_expectation(catalog), watchdog_ms=250)
+        assert json.loads(link.send("states")) == [R.AL_INIT] * 8

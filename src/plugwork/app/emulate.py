@@ -132,8 +132,8 @@ class Emulator:
         """plug LABEL MODULE PARENT CONNECTOR | insert … | unplug LABEL | reassemble ASSEMBLY.yaml
         | load ASSEMBLY.yaml | power-cycle LABEL | stuck POS | unstuck POS | emergency POS CODE [REGISTER]
         | fault POS CODE [sticky] | device POS fixed-mapping|lacks INDEX|broken-complete-access|assignable
-        | no-serial POS
-        | drop F | bad-wkc F | delay F | mark | motion | clocks"""
+        | no-serial POS | crystal POS PPM
+        | drop F | bad-wkc F | delay F | mark | motion | states | clocks"""
         words = text.split()
         reset: set[str] = set()
         try:
@@ -186,6 +186,9 @@ class Emulator:
                 if esc.objects is not None:
                     esc.objects.entries[(IDENTITY, IDENTITY_SERIAL)].data = bytes(4)
                 return "ok"
+            elif words[0] == "crystal" and len(words) == 3:  # POS PPM: its DC unit's crystal runs off by PPM
+                self.ring.ring[int(words[1]) - 1].clock.set_drift(float(words[2]), time.monotonic_ns())
+                return "ok"
             elif words[0] in ("drop", "bad-wkc", "delay") and len(words) == 2:
                 setattr(self.ring.faults, words[0].replace("-", "_"), float(words[1]))
                 return "ok"
@@ -194,6 +197,8 @@ class Emulator:
                 return "ok"
             elif words == ["motion"]:
                 return json.dumps(self.motion())
+            elif words == ["states"]:  # each slave's AL state (1 INIT, 2 PRE-OP, 4 SAFE-OP, 8 OP)
+                return json.dumps([esc.al_state() for esc in self.ring.ring])
             elif words == ["clocks"]:  # the distributed clocks as they are, against the reference
                 return json.dumps(self.ring.clocks())
             else:

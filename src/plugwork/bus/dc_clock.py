@@ -78,6 +78,11 @@ class DcClock:
         offset = struct.unpack_from("<Q", self.mem, R.DC_SYSTEM_TIME_OFFSET)[0]
         return (self.local(host_ns) + offset) % U64
 
+    def set_drift(self, ppm: float, host_ns: int) -> None:
+        """A crystal off by `ppm` from now on; beyond the loop's MAX_RATE the clock cannot lock."""
+        self._rebase(host_ns)
+        self.drift = ppm * 1e-6
+
     def _rebase(self, host_ns: int) -> None:
         self._local, self._host = self.local(host_ns), host_ns
 

@@ -394,7 +394,11 @@ class SoemBackend:
         self._failed = False
         self._coe: list = []  # (ring position, slave) whose mailboxes are read for emergencies
         self._emergency: list[str] = []
-        self._start()
+        try:
+            self._start()
+        except SoemError:
+            self._close()  # nothing left half-configured: the slaves back in INIT
+            raise
 
     def _start(self) -> None:
         with self._busy:
