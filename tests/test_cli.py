@@ -93,7 +93,7 @@ def test_console_script_runs_as_a_process(tmp_path):
 def test_sim_prints_figures_and_plots(capsys, tmp_path):
     png = tmp_path / "track.png"
     code, out, _ = run(capsys, "sim", "--example", "arm5_pen", "--offset=-0.03,0.0,-0.02", "--duration", "1.2",
-                       "--no-friction", "--plot", str(png), "--json")
+                       "--no-friction", "--plant", "ideal", "--plot", str(png), "--json")
     figures = json.loads(out)
     assert code == 0 and png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
     assert {"final_error_m", "max_error_m", "step_us_median", "step_us_p99", "real_time_factor", "fallbacks"} <= set(figures)

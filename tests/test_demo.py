@@ -19,12 +19,20 @@ def test_quick_demo_replays_the_paper(tmp_path, capsys):
     assert [(r["dof"], r["identified"]) for r in report["runs"]] == [(4, False), (5, False), (4, True), (5, True)]
     assert set(report["runs"][0]) == {"config", "identified", "dof", "discovery_ms", "model_ms", "reshape_ms",
                                       "max_xy_error_mm", "rms_xy_error_mm", "plot"}
-    # the identified model draws better on both sheets (friction compensated, inertias right)
+    # in the realistic world (the default): the identified model draws better on both sheets
+    # (friction compensated, inertias and torque gains right); measured 0.69-0.82 x the
+    # catalog's maximum, 0.57-0.62 x its RMS
+    assert report["plant"] == {"profile": "realistic", "overrides": {}, "drive_loop": False}
     nominal, identified = report["runs"][:2], report["runs"][2:]
     for a, b in zip(nominal, identified):
-        assert b["max_xy_error_mm"] < 0.7 * a["max_xy_error_mm"], (a, b)
+        assert b["max_xy_error_mm"] < 0.9 * a["max_xy_error_mm"], (a, b)
+        assert b["rms_xy_error_mm"] < 0.75 * a["rms_xy_error_mm"], (a, b)
     ident = report["identification"]
     assert all(a * 3 <= b for a, b in zip(ident["rms_after_nm"], ident["rms_before_nm"]))
+    assert ident["outcome"] == "improved" and ident["filter_hz"] == 10.0 and ident["actuators"]["delay_cycles"] >= 1
+    assert set(ident["friction_laws"]) == {"A_m1_joint", "A_m2_joint", "A_m4_joint", "A_m6_joint", "A_m7_joint"}
+    # teaching with noisy encoders: each point recorded within 1 mm of the pen's true tip
+    assert report["teaching"]["points"] == 6 and report["teaching"]["max_error_mm"] < 1.0
     assert (tmp_path / ident["store"]).is_file()
     for r in report["runs"]:
         assert 0 < r["rms_xy_error_mm"] <= r["max_xy_error_mm"] < 5.0

@@ -66,8 +66,10 @@ def _track(catalog, drive_loop: bool):
     joint gains: whatever friction the drive leaves shows as tracking error."""
     from plugwork.sim.plant import Plant
 
-    rig = VirtualRig(load_example("arm5_pen"), catalog, PlantConfig(drive_loop=drive_loop))
-    robot, plant = rig.robot, Plant(rig.robot, PlantConfig(drive_loop=drive_loop))
+    # the model's world: the error measured is the friction the drive leaves, nothing else
+    config = PlantConfig(profile="ideal", drive_loop=drive_loop)
+    rig = VirtualRig(load_example("arm5_pen"), catalog, config)
+    robot, plant = rig.robot, Plant(rig.robot, config)
     q0 = robot.q_home
     v0 = np.zeros(robot.dof)
     v0[0] = 1.0  # on the trajectory from the start
@@ -102,8 +104,8 @@ def test_the_drives_torque_loop_compensates_friction_down_to_a_residual(catalog)
 
 
 def test_the_torque_loop_is_off_by_default_and_changes_nothing_then(catalog):
-    rig = VirtualRig(load_example("arm4_pen"), catalog)
-    assert rig.plant.loops is None
+    assert VirtualRig(load_example("arm4_pen"), catalog).plant.loops is None
+    rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig(profile="ideal"))
     rig.write(np.full(4, 3.0))
     rig.advance()
     np.testing.assert_array_equal(rig.read().tau, np.full(4, 3.0))  # measured = applied, as before

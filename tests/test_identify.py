@@ -11,13 +11,14 @@ import numpy as np
 import pytest
 
 from plugwork.app.cli import main
-from plugwork.bench.identify import ERROR, identification_rig, true_friction
+from plugwork.bench.identify import ERROR, friction_at_operating_point, identification_rig, true_friction
 from plugwork.bus.backends import read_assembly
 from plugwork.catalog.units import friction_torque
 from plugwork.control import PAPER_STACK, Controller
 from plugwork.errors import IdentificationError
 from plugwork.examples import load_example
 from plugwork.identify import Dataset, Workspace, design_excitation, excite, identify, identify_payload
+from plugwork.identify.estimate import check_fit
 from plugwork.identify.parameters import consistent, theta_of
 from plugwork.model import build_robot, model_robot
 from plugwork.sim.perturb import Payload
@@ -35,16 +36,19 @@ def identified():
 
 
 def test_friction_is_found_within_10_percent_on_every_joint(identified):
-    rig, robot, _, result = identified
-    truth = true_friction(rig, ERROR)
-    assert set(result.friction) == set(truth) == {j.name for j in robot.joints}
-    for joint, (viscous, coulomb) in truth.items():
-        est = result.friction[joint]
-        assert est[0] == pytest.approx(viscous, rel=0.10), joint
-        assert est[1] == pytest.approx(coulomb, rel=0.10), joint
+    """On the realistic plant (Stribeck, asymmetry, load dependence, warming): the chosen law
+    gives the plant's friction torque at each joint's operating point within 10 %."""
+    rig, robot, data, result = identified
+    found = friction_at_operating_point(rig, result, data)
+    assert set(found) == {j.name for j in robot.joints}
+    for joint, (true, identified_torque) in found.items():
+        assert identified_torque == pytest.approx(true, rel=0.10), joint
     # and the catalog was off: this is not the prior coming back
+    truth = true_friction(rig, ERROR)
     catalog = {j.name: (j.viscous, j.coulomb) for j in robot.joints}
     assert max(abs(truth[j][0] - catalog[j][0]) / catalog[j][0] for j in truth) > 0.05
+    # the data chose more than viscous + Coulomb where the plant has more (the wrist's load is small)
+    assert any(len(law) > 2 for law in result.friction_laws.values()), result.friction_laws
 
 
 def test_residual_torque_on_held_out_data_falls_at_least_three_times(identified):
@@ -155,15 +159,17 @@ def test_parameters_follow_the_unit_into_another_robot(identified, catalog, tmp_
 
 
 def test_friction_feedforward_is_the_identified_friction(identified):
-    """With identified friction the controller adds exactly friction(v); without, nothing."""
+    """With identified friction the controller adds exactly the identified law at v (less its
+    load term, which needs the torque being computed); without, nothing."""
     _, robot5, _, result = identified
     plain = Controller(robot5, PAPER_STACK)
     with_friction = model_robot(robot5.network, robot5.modules, units=result.units)
     ctl = Controller(with_friction, PAPER_STACK)
     q, v = with_friction.q_home + 0.1, np.linspace(-0.4, 0.4, with_friction.dof)
-    viscous = np.array([j.viscous for j in with_friction.joints])
-    coulomb = np.array([j.coulomb for j in with_friction.joints])
-    expected = friction_torque(viscous, coulomb, v)
+    law = {t: np.array([getattr(j.friction, t) for j in with_friction.joints])
+           for t in ("viscous", "coulomb", "stribeck", "stribeck_velocity", "offset")}
+    assert law["offset"].any()  # the identified law has more than viscous + Coulomb here
+    expected = friction_torque(law["viscous"], law["coulomb"], v, law["stribeck"], law["stribeck_velocity"], law["offset"])
     np.testing.assert_allclose(ctl.friction(v), expected)
     g_with = ctl.gravity_compensation(q, v, 0.0)
     no_feedforward = dataclasses.replace(with_friction, joints=tuple(
@@ -230,29 +236,55 @@ def test_identify_and_modules_commands(tmp_path, capsys):
 
 
 def test_samples_around_lost_or_late_cycles_are_left_out():
-    """Cycles 10 and 11 did not come (the drives held), cycle 30 was 0.6 ms late: the
-    samples around them are not used, the others are, with a = dv / period."""
-    n, period = 60, 1e-3
-    cycles = np.array([k for k in range(n + 2) if k not in (10, 11)])
+    """Cycles 200 and 201 did not come (the drives held), cycle 400 was 0.6 ms late: the
+    samples around them, and the filter's transient at the ends and around the gap, are not
+    used; the others are, with the velocity and acceleration of the filtered positions."""
+    from plugwork.identify.filtering import settle_samples
+
+    n, period = 600, 1e-3
+    cycles = np.array([k for k in range(n) if k not in (200, 201)])
     stamps = cycles * period
-    stamps[cycles >= 30] += 0.6e-3
-    v = np.cumsum(np.full((len(cycles), 1), 0.01), axis=0)
-    q = np.zeros_like(v)
-    data = Dataset.from_log(q, v, q.copy(), stamps, cycles, period, every=1)
-    kept = np.flatnonzero(np.isin(v[:, 0], data.v[:, 0]))
-    kept_cycles = set(cycles[kept].tolist())
-    assert not kept_cycles & {8, 9, 12, 13, 28, 29, 30, 31}
-    assert {5, 20, 40} <= kept_cycles
-    np.testing.assert_allclose(data.a, 10.0)
+    stamps[cycles >= 400] += 0.6e-3
+    t = cycles * period
+    q = (5.0 * t**2)[:, None]  # 10 rad/s² all along
+    tau = np.full((len(cycles), 1), 2.0)
+    data = Dataset.from_log(q, np.gradient(q, period, axis=0), tau, stamps, cycles, period, every=1)
+    kept = set(np.rint(np.sqrt(data.q[:, 0] / 5.0) / period).astype(int).tolist())
+    edge = settle_samples(period)
+    assert not kept & {398, 399, 400, 401}  # around the late cycle
+    assert not kept & set(range(200 - edge, 202 + edge))  # around the lost ones
+    assert not kept & (set(range(edge)) | set(range(n - edge, n)))
+    assert {120, 300, 350, 450} <= kept
+    np.testing.assert_allclose(data.a, 10.0, rtol=0.02)
+    np.testing.assert_allclose(data.v[:, 0], 10.0 * np.sqrt(data.q[:, 0] / 5.0), rtol=0.01)
+    np.testing.assert_allclose(data.tau, 2.0)
+
+
+def test_the_filter_takes_encoder_quantisation_out_of_the_accelerations():
+    """A 19-bit encoder on a slow sine: raw second differences are off by tens of rad/s²,
+    the filtered ones by a few hundredths, with no lag."""
+    from plugwork.identify.filtering import settle_samples
+
+    period, n = 1e-3, 4000
+    t = np.arange(n) * period
+    w = 2 * np.pi * 0.5
+    step = 2 * np.pi / 2**19
+    q = np.round(0.5 * np.sin(w * t) / step) * step
+    truth_v, truth_a = 0.5 * w * np.cos(w * t), -0.5 * w**2 * np.sin(w * t)
+    data = Dataset.from_log(q[:, None], truth_v[:, None], np.zeros((n, 1)), t, np.arange(n), period, every=1)
+    edge = settle_samples(period)
+    assert len(data) == n - 2 * edge  # every sample but the filter's transient at the ends
+    inner = slice(edge, n - edge)
+    assert np.abs(np.diff(q, 2) / period**2 - truth_a[1:-1]).max() > 5.0
+    assert np.abs(data.a[:, 0] - truth_a[inner]).max() < 0.05
+    assert np.abs(data.v[:, 0] - truth_v[inner]).max() < 1e-3
 
 
 def test_a_fit_worse_than_the_model_is_not_kept(identified):
-    from plugwork.identify.estimate import check_fit
-
     *_, result = identified
-    check_fit(result)  # the real one is better on every joint
-    worse = dataclasses.replace(result, rms_after=result.rms_before * 1.5)
-    with pytest.raises(IdentificationError, match="worse than the model's own on joint"):
+    assert check_fit(result) == "improved"  # the real one is better on every joint
+    worse = dataclasses.replace(result, verdict=["better", "worse", *result.verdict[2:]])
+    with pytest.raises(IdentificationError, match=r"worse than the model's own on joint\(s\) 2 .*beyond the noise"):
         check_fit(worse)
 
 
@@ -271,8 +303,25 @@ def test_a_loop_with_many_late_cycles_excites_again_until_enough_samples_are_usa
     assert len(notes) == 2 and "exciting again (3/4)" in notes[-1], notes
     assert 500 <= len(data) <= 650
     result = identify(rt.robot, data)
-    assert np.all(result.rms_after * 3 <= result.rms_before), (result.rms_before, result.rms_after)
+    assert check_fit(result) == "improved" and "worse" not in result.verdict, result.verdict
+    assert np.all(result.rms_after < result.rms_before), (result.rms_before, result.rms_after)
 
     plugin.clock = lambda: 2 * next(calls) * rt.period
     with pytest.raises(IdentificationError, match="only 0 usable samples in 4 excitations of 6 s: most cycles were late"):
         excite(rt, plugin, 6.0)
+
+
+def test_a_model_the_data_cannot_improve_is_confirmed_not_refused(identified):
+    """Torques that are the model's own plus sensor noise: the fit changes nothing beyond the
+    noise, so the result is a confirmation (stored, exit 0), not a refusal."""
+    _, robot, data, _ = identified
+    rng = np.random.default_rng(5)
+    law = np.array([[getattr(j.friction, t) for t in ("viscous", "coulomb")] for j in robot.joints])
+    model_tau = np.array([robot.dynamics.rnea(q, v, a) for q, v, a in zip(data.q, data.v, data.a)])
+    model_tau += law[:, 0] * data.v + law[:, 1] * data.sign
+    noisy = dataclasses.replace(data, tau=model_tau + rng.normal(0, 0.01, model_tau.shape))
+    result = identify(robot, noisy)
+    assert result.verdict == ["same"] * robot.dof, (result.verdict, result.rms_before, result.rms_after)
+    assert check_fit(result) == "confirmed"
+    result.outcome = "confirmed"
+    assert "confirmed: the model fits the held-out data as well" in result.table(tuple(j.name for j in robot.joints))

@@ -176,7 +176,8 @@ def test_run_hold_pose_and_reference(client, host):
     # for 5 task axes and joint friction the joints settle close to the target, not on it
     s = wait(client, lambda s: np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - tip_goal) < 0.003 and still(s),
              move["duration_s"] + 5)
-    assert np.abs(np.array(s["q"]) - target).max() < 0.1
+    # (static friction above Coulomb's, in the realistic plant, stops the null space sooner)
+    assert np.abs(np.array(s["q"]) - target).max() < 0.2
     assert s["controller"]["fallbacks"] == 0
     # the move says how it ended, in the joints' terms, once the robot rests
     report = wait_event(host, "arrived")

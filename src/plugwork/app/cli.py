@@ -27,7 +27,7 @@ from ..model.ros2 import DEFAULT_PLUGIN
 from ..topology import reconstruct
 from ..documents import ensure_folder, publish_files
 from .module_commands import store_of, store_option, units_of
-from .options import bounded, check_plot_path, count, finite_floats, positive
+from .options import bounded, check_plot_path, count, finite_floats, plant_config, plant_option, positive
 
 
 def _catalog(args):
@@ -116,7 +116,7 @@ def cmd_sim(args) -> int:
     """`plugwork sim`: a closed-loop move on the MuJoCo plant."""
     from ..control import PAPER_STACK, load_stack
     from ..model import build_robot
-    from ..sim import ModelErrorSpec, PlantConfig
+    from ..sim import ModelErrorSpec
     from .simulate import plot, simulate
 
     _one_cycle_at_least(args)
@@ -128,8 +128,7 @@ def cmd_sim(args) -> int:
     robot = build_robot(reading.snapshot, catalog, mounts={**reading.mounts, **_mounts(args.mounts)})
     spec = load_stack(args.stack) if args.stack else PAPER_STACK
     error = ModelErrorSpec(mass=args.model_error, inertia=args.model_error, com=args.model_error * 0.1, seed=args.seed)
-    config = PlantConfig(rate_hz=args.rate, friction=not args.no_friction, model_error=error, seed=args.seed,
-                         drive_loop=args.drive_loop)
+    config = plant_config(args, rate_hz=args.rate, friction=not args.no_friction, model_error=error, seed=args.seed)
     result = simulate(robot, spec, config, args.duration, target=target, offset=offset, frame=args.frame)
     if plot_path:
         plot(result, plot_path)
@@ -148,12 +147,15 @@ def cmd_demo(args) -> int:
 
     out = Path(args.out)
     report = run_demo(_catalog(args), out, quick=args.quick, drawing=args.drawing, progress=Progress(enabled=not args.json),
-                      drive_loop=args.drive_loop)
+                      plant=plant_config(args))
     if args.json:
         print(json.dumps(report.to_json()))
     else:
         print(report.table())
         print(f"model error of the plant: {report.model_error}")
+        world = report.plant["profile"] + (f", set for every module: {report.plant['overrides']}" if report.plant["overrides"] else "")
+        print(f"plant: {world}; teaching recorded {report.teaching['points']} points, at most "
+              f"{report.teaching['max_error_mm']:.2f} mm from the pen's true tip")
         ident = report.identification
         print(f"identification: {ident['samples']} samples, condition number {ident['condition_number']:.0f}; "
               f"parameters kept by serial in {out / ident['store']}")
@@ -214,7 +216,6 @@ def cmd_run(args) -> int:
     from ..control import PAPER_STACK, load_stack
     from ..control.controller import warm_up
     from ..runtime import ControllerPlugin, HistoryPlugin, Runtime
-    from ..sim import PlantConfig
     from ..bus.virtual import mounts_of
     from ..sim.rig import VirtualRig
 
@@ -237,7 +238,7 @@ def cmd_run(args) -> int:
         rig_catalog = load_catalog([*(args.catalog or ()), *args.rig_catalog]) if args.rig_catalog else catalog
         assembly = load_example(args.example)
         _check_events(assembly, rig_catalog, events)
-        backend = VirtualRig(assembly, rig_catalog, PlantConfig(rate_hz=args.rate, drive_loop=args.drive_loop))
+        backend = VirtualRig(assembly, rig_catalog, plant_config(args, rate_hz=args.rate))
         mounts = {**mounts_of(assembly), **mounts}  # the rig's own file knows Ω; --mounts overrides
     if args.watch_hz > args.rate:
         raise PlugworkError(f"--watch-hz {args.watch_hz:g}: the bus cannot be polled faster than the loop runs (--rate {args.rate:g})")
@@ -295,7 +296,7 @@ def cmd_serve(args) -> int:
     if args.out:
         ensure_folder(Path(args.out))
     opts = ServeOptions(args.host, args.port, token, Path(args.out) if args.out else None, args.rate, args.watch_hz,
-                        args.scan_timeout, store_of(args).path)
+                        args.scan_timeout, store_of(args).path, plant_config(args))
     host = host_for(args.example, args.bus, _catalog(args), opts, _mounts(args.mounts))
     serve(host, opts, token)
     return 0
@@ -310,10 +311,11 @@ def cmd_emulate(args) -> int:
     from .emulate import Emulator
 
     assembly = load_assembly(args.assembly) if args.assembly else load_example(args.example)
-    rig = VirtualRig(assembly, _catalog(args), PlantConfig(drive_loop=args.drive_loop))
+    profile, overrides = args.plant or ("realistic", {})
+    rig = VirtualRig(assembly, _catalog(args), PlantConfig(profile=profile, overrides=overrides, drive_loop=args.drive_loop))
     faults = Faults(drop=args.drop, delay=args.delay, delay_ms=args.delay_ms, bad_wkc=args.bad_wkc,
                     stuck=set(args.stuck or ()), seed=args.seed, no_dc=args.no_dc)
-    emulator = Emulator(rig, faults, plant=args.plant == "mujoco")
+    emulator = Emulator(rig, faults, plant=args.plant is not None)
     control = Path(args.control) if args.control else None
     if args.realtime:  # modules answer in hardware: a busy machine must not delay them
         from ..runtime.priority import realtime_thread
@@ -461,10 +463,22 @@ def _scan_timeout(p: argparse.ArgumentParser) -> None:
                    help="soem: seconds to read the bus until two readings agree (default 10)")
 
 
-def _drive_loop(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--drive-loop", action="store_true",
-                   help="simulated drives run their own link-torque loop (the catalog's drive section), "
-                        "which compensates joint friction down to a residual")
+def _plant(p: argparse.ArgumentParser, *, drive_loop: bool = True) -> None:
+    p.add_argument("--plant", type=plant_option, default=("realistic", {}), metavar="realistic|ideal|FILE.yaml",
+                   help="the simulated world: realistic (default: encoders, torque sensors, a cycle of delay and "
+                        "friction beyond the model's law, from each module's plant section), ideal (as the model "
+                        "has it), or a YAML file of plant keys set for every module")
+    if drive_loop:
+        p.add_argument("--drive-loop", action="store_true",
+                       help="simulated drives run their own link-torque loop (the catalog's drive section), "
+                            "which compensates joint friction down to a residual")
+
+
+def _emulated_plant(text: str):
+    """emulate's --plant: None (no plant behind the process data) or (profile, overrides)."""
+    if text == "none":
+        return None
+    return plant_option("realistic" if text == "mujoco" else text)
 
 
 def _robot_name(text: str) -> str:
@@ -539,7 +553,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=bounded(MIN_RATE_HZ, MAX_RATE_HZ), default=1000.0, help="control and plant rate (Hz, 10 to 10000)")
     p.add_argument("--model-error", type=bounded(0.0, 0.5), default=0.0, help="relative error of the plant's masses and inertias (0 to 0.5)")
     p.add_argument("--no-friction", action="store_true", help="plant without joint friction")
-    _drive_loop(p)
+    _plant(p)
     p.add_argument("--mounts", help="YAML mapping of unit serial to mount rotation omega in degrees")
     p.add_argument("--seed", type=count(0, 2**32 - 1), default=0)
     p.add_argument("--plot", help="write reference vs actual per axis to this PNG")
@@ -551,7 +565,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="a shorter drawing on half-size sheets (for CI)")
     p.add_argument("--drawing", help="a built-in drawing name or an SVG file")
     p.add_argument("--json", action="store_true", help="print the report as JSON instead of the table")
-    _drive_loop(p)
+    _plant(p)
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("run", help="the runtime on a simulated rig (or a SOEM bus), following modules plugged in and out")
@@ -573,7 +587,7 @@ def parser() -> argparse.ArgumentParser:
                    help="with --bus soem: a CiA 402 drive whose units disagree with its description runs on the "
                         "description's (default: the drive's own, the disagreement reported)")
     p.add_argument("--realtime", action="store_true", help="pace the loop to the wall clock")
-    _drive_loop(p)
+    _plant(p)
     store_option(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_run)
@@ -590,6 +604,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--mounts", help="YAML mapping of unit serial to mount rotation omega in degrees")
     p.add_argument("--rate", type=bounded(MIN_RATE_HZ, MAX_RATE_HZ), default=1000.0, help="loop rate (Hz)")
     p.add_argument("--watch-hz", type=bounded(0.01, MAX_RATE_HZ), default=5.0, help="bus polling rate (Hz)")
+    _plant(p, drive_loop=False)
     store_option(p)
     p.set_defaults(func=cmd_serve)
 
@@ -598,7 +613,9 @@ def parser() -> argparse.ArgumentParser:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--example", choices=example_names(), metavar="NAME")
     src.add_argument("--assembly", help="assembly YAML")
-    p.add_argument("--plant", choices=["none", "mujoco"], default="none", help="couple process data to the MuJoCo plant")
+    p.add_argument("--plant", type=_emulated_plant, default=None, metavar="none|mujoco|realistic|ideal|FILE.yaml",
+                   help="couple process data to the MuJoCo plant: mujoco (or realistic) with real modules' sensors, "
+                        "delay and friction, ideal as the model has them, a YAML file of plant keys (default none)")
     p.add_argument("--control", help="Unix socket for commands: plug/insert/unplug/load/stuck/drop/quit")
     p.add_argument("--drop", type=bounded(0.0, 0.99), default=0.0, help="fraction of frames to drop")
     p.add_argument("--delay", type=bounded(0.0, 0.99), default=0.0, help="fraction of frames to answer late")
@@ -607,7 +624,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--stuck", type=count(1, 65535), action="append", help="ring position of a slave that never reaches OP")
     p.add_argument("--seed", type=count(0, 2**32 - 1), default=0)
     p.add_argument("--no-dc", action="store_true", help="ESCs without distributed clocks (the bus runs in free run)")
-    _drive_loop(p)
+    p.add_argument("--drive-loop", action="store_true", help="the drives run their own link-torque loop")
     p.add_argument("--realtime", action="store_true",
                    help="serve under real-time priority where allowed, as hardware answers: a busy machine does not delay it")
     p.set_defaults(func=cmd_emulate)
@@ -640,7 +657,7 @@ def parser() -> argparse.ArgumentParser:
 
     from . import bus_commands, module_commands
 
-    module_commands.add_parsers(sub, _scan_timeout, _drive_loop)
+    module_commands.add_parsers(sub, _scan_timeout, _plant)
     bus_commands.add_parsers(sub, _scan_timeout)
 
     p = sub.add_parser("design", help="search the catalog for the assemblies that meet a task (points, tool, payload), best first")
@@ -665,6 +682,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--repeat", type=count(0, 10_000), default=0, help="repetitions (0: the benchmark's default)")
     p.add_argument("--case", help="faults: one case only (loss, hotplug, cable, power, frames, changes, unknown)")
     p.add_argument("--example", metavar="NAME", help="faults: the arm, arm4_pen (default) or arm4_cia402 (CiA 402 drives)")
+    p.add_argument("--sweep", action="store_true", help="identify: the error against sensor noise and friction mismatch")
+    p.add_argument("--plot", help="identify --sweep: the plot's file (default identify_sweep.png)")
     p.set_defaults(func=cmd_bench)
     return top
 

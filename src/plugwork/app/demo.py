@@ -69,6 +69,8 @@ class DemoReport:
     model_error: dict
     folders: list[str]
     identification: dict = field(default_factory=dict)
+    plant: dict = field(default_factory=dict)  # the simulated world: its profile and the keys set for every module
+    teaching: dict = field(default_factory=dict)  # how far each recorded point was from where the hand held the pen
 
     def table(self) -> str:
         """The runs as the table the demo prints."""
@@ -93,6 +95,8 @@ class DemoReport:
             "refusals": self.refusals,
             "model_error": self.model_error,
             "identification": self.identification,
+            "plant": self.plant,
+            "teaching": self.teaching,
             "models": self.folders,
         }
 
@@ -132,14 +136,17 @@ def _wait(rt: Runtime, condition: Callable[[], bool], limit: float, what: str, p
         progress.fraction(what, 1.0)
 
 
-def _teach(rt: Runtime, rig: VirtualRig, teach: TeachPlugin, corners) -> Sheet:
+def _teach(rt: Runtime, rig: VirtualRig, teach: TeachPlugin, corners, errors: list[float]) -> Sheet:
     """A person guides the tip to each corner and presses 'record'; the teach plugin sees
-    only the measured joints, so the sheet is where the hand really brought the pen."""
+    only the measured joints, so the sheet is where the hand really brought the pen (each
+    recorded point's distance from the pen's true tip goes into `errors`, m)."""
     teach.begin(rt)
     teach.clear()
+    tip = rig.plant.model.site(teach.frame).id
     for corner in corners:
         guide(rt, rig.hand, teach, corner)
-        teach.record(rt)
+        recorded = teach.record(rt)
+        errors.append(float(np.linalg.norm(recorded - rig.plant.site_position(tip))))
     sheet = teach.sheet()
     # and lifts the pen (held upright all along) off the middle of the sheet before letting go
     guide(rt, rig.hand, teach, sheet.to_base(np.array([[sheet.width / 2, sheet.height / 2]]), LIFT_AFTER_TEACHING)[0])
@@ -184,8 +191,9 @@ def _reconfigured(rt: Runtime, what: str) -> Reconfiguration:
 
 def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str | None = None,
              model_error: ModelErrorSpec = MODEL_ERROR, progress: Progress | None = None,
-             identify_s: float | None = None, drive_loop: bool = False) -> DemoReport:
-    """`drive_loop`: the drives compensate their friction with their own torque loops."""
+             identify_s: float | None = None, plant: PlantConfig = PlantConfig()) -> DemoReport:
+    """`plant`: the simulated world (its model error is `model_error`'s)."""
+    plant = plant.model_copy(update={"model_error": model_error})
     identify_s = identify_s or (QUICK_IDENTIFY_S if quick else IDENTIFY_S)
     progress = progress or Progress(enabled=False)
     strokes = load_drawing(drawing or ("square" if quick else "star_in_circle"))
@@ -200,7 +208,7 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
 
     progress.phase("bolting together the 4-DOF pen arm on the virtual bus")
     arm4 = load_example("arm4_pen")
-    rig = VirtualRig(arm4, catalog, PlantConfig(model_error=model_error, drive_loop=drive_loop))
+    rig = VirtualRig(arm4, catalog, plant)
     control = ControllerPlugin(PAPER_STACK)
     teach = TeachPlugin(control)
     draw = DrawPlugin(control)
@@ -216,7 +224,8 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
         w, h = w / 2, h / 2
     c = np.asarray(corner)
     progress.phase("teaching sheet 1 by hand (gravity compensation only)")
-    sheet1 = _teach(rt, rig, teach, [c, c + [w, 0, 0], c + [0, h, 0]])
+    taught: list[float] = []
+    sheet1 = _teach(rt, rig, teach, [c, c + [w, 0, 0], c + [0, h, 0]], taught)
     progress.phase("drawing on sheet 1")
     runs = [_run("4-DOF arm, sheet 1", rt, first, sheet1, draw, strokes, progress, "sheet 1", False)]
 
@@ -245,7 +254,7 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
     progress.phase(f"rediscovered {rt.robot.dof} DOF and reshaped: {_phases(second)} -> {second.folder}")
     rt.run(0.5)
     progress.phase("teaching sheet 2 by hand (the 5-DOF arm reaches it)")
-    sheet2 = _teach(rt, rig, teach, corners2)
+    sheet2 = _teach(rt, rig, teach, corners2, taught)
     progress.phase("drawing on sheet 2")
     runs.append(_run("5-DOF arm, sheet 2", rt, second, sheet2, draw, strokes, progress, "sheet 2", False))
 
@@ -279,9 +288,11 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
         for r in pair:
             r.plot = name
         _plot(pair, sheet, out / name)
-    report = DemoReport(runs, refusals, {**model_error.model_dump(), "friction_on": True, "drive_loop": drive_loop},
+    report = DemoReport(runs, refusals, {**model_error.model_dump(), "friction_on": True, "drive_loop": plant.drive_loop},
                         [str(x.folder) for x in rt.reconfigurations if x.folder],
-                        {"store": store_path.name, "excitation_s": identify_s, **result.summary()})
+                        {"store": store_path.name, "excitation_s": identify_s, **result.report()},
+                        {"profile": plant.profile, "overrides": plant.overrides, "drive_loop": plant.drive_loop},
+                        {"points": len(taught), "max_error_mm": 1e3 * max(taught), "mean_error_mm": 1e3 * float(np.mean(taught))})
     write_all(out, {"report.json": json.dumps(report.to_json(), indent=2) + "\n"})
     return report
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import PlugworkError
 from ..examples import example_names, load_example
-from .options import bounded, count
+from .options import bounded, count, plant_config
 
 MAX_EXCITATION_S = 600.0
 
@@ -60,7 +60,7 @@ def _rig(args, catalog):
     """The robot to identify: a simulated rig (with the stated plant error and payload) or a SOEM bus."""
     from ..bus.assembly import load_assembly
     from ..bus.virtual import mounts_of
-    from ..sim import ModelErrorSpec, PlantConfig
+    from ..sim import ModelErrorSpec
     from ..sim.perturb import Payload
     from ..sim.rig import VirtualRig
 
@@ -78,7 +78,8 @@ def _rig(args, catalog):
     e = args.model_error
     error = ModelErrorSpec(mass=e, inertia=e, com=0.04 * e, friction=min(0.9, 4 * e), seed=args.seed)
     payload = Payload(mass=args.payload_kg) if args.payload_kg else None
-    return VirtualRig(assembly, catalog, PlantConfig(model_error=error, payload=payload, drive_loop=args.drive_loop)), mounts_of(assembly), False
+    config = plant_config(args, model_error=error, payload=payload)
+    return VirtualRig(assembly, catalog, config), mounts_of(assembly), False
 
 
 def cmd_identify(args) -> int:
@@ -123,7 +124,10 @@ def cmd_identify(args) -> int:
             backend.close()
     joints = tuple(j.name for j in rt.robot.joints)
     report = {"robot": rt.robot.name, "dof": rt.robot.dof, "joints": list(joints), "kind": "payload" if args.payload else "full",
-              "excitation_s": args.duration, "store": str(store.path), **result.report()}
+              "excitation_s": args.duration, "store": str(store.path),
+              # the simulated world (a real bus has its own)
+              "plant": None if realtime else {"profile": args.plant[0], "overrides": args.plant[1]},
+              **result.report()}
     write_all(out, {"identification.json": json.dumps(report, indent=2) + "\n"})
     _plot_fit(result, joints, out / "fit.png")
     if args.json:
@@ -201,7 +205,7 @@ def cmd_modules(args) -> int:
     return 0
 
 
-def add_parsers(sub, scan_timeout, drive_loop) -> None:
+def add_parsers(sub, scan_timeout, plant) -> None:
     """The identify and modules commands."""
     p = sub.add_parser("identify", help="excite the robot and identify each unit's friction and inertias (or a payload), kept by serial")
     g = p.add_mutually_exclusive_group(required=True)
@@ -218,7 +222,7 @@ def add_parsers(sub, scan_timeout, drive_loop) -> None:
                         "friction by 4 times it (per unit, seeded)")
     p.add_argument("--payload-kg", type=bounded(0.0, 20.0), default=0.0, help="simulated rig: a point mass the tool holds")
     p.add_argument("--seed", type=count(0, 2**32 - 1), default=0, help="of the excitation and the simulated rig's error")
-    drive_loop(p)
+    plant(p)
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.set_defaults(func=cmd_identify)
 

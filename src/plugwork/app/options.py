@@ -10,7 +10,10 @@ import argparse
 import math
 import os
 from pathlib import Path
+from typing import Any
 
+from ..catalog.schema import Plant as PlantSection
+from ..documents import read_document, validate
 from ..errors import PlugworkError
 
 #: what `--plot` may write (matplotlib's raster and vector formats)
@@ -85,3 +88,29 @@ def check_plot_path(text: str) -> Path:
     if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise PlugworkError(f"--plot {text}: cannot write there (permission denied)")
     return path
+
+
+def plant_option(text: str) -> tuple[str, dict[str, Any]]:
+    """`--plant realistic|ideal|FILE.yaml` -> (profile, overrides for every module); a file's
+    keys are checked as a module's `plant` section is, each mistake named by file and field."""
+    if text in ("realistic", "ideal"):
+        return text, {}
+    path = Path(text)
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f"{text}: neither realistic, ideal nor a file")
+    try:
+        data = read_document(path, PlugworkError)
+        if not isinstance(data, (dict, type(None))):
+            raise PlugworkError(f"{path}: expected a mapping of plant keys (encoder_bits: 18, ...), got {type(data).__name__}")
+        validate(PlantSection, data or {}, str(path), PlugworkError)
+    except PlugworkError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return "realistic", dict(data or {})
+
+
+def plant_config(args, **kw):
+    """The PlantConfig that a command's --plant and --drive-loop ask for."""
+    from ..sim import PlantConfig
+
+    profile, overrides = args.plant
+    return PlantConfig(profile=profile, overrides=overrides, drive_loop=getattr(args, "drive_loop", False), **kw)

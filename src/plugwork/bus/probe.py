@@ -27,6 +27,8 @@ NODE_OFFSET = 0x1000
 ANSWER_TIMEOUT = 0.005
 #: no answer to a broadcast for this long (s) means no slave is there
 SILENCE_S = 1.0
+#: sends of a datagram whose working counter is not the one slave's it addresses
+WKC_TRIES = 3
 #: SOEM's master MAC (locally administered bit clear); ESCs set that bit in the answer
 MASTER_MAC = bytes.fromhex("010101010101")
 
@@ -97,6 +99,16 @@ class Reader:
     def __init__(self, port: RawPort, deadline: float) -> None:
         self.port, self.deadline = port, deadline
 
+    def _one(self, cmd: int, adp: int, address: int, data: bytes):
+        """A datagram that one slave must answer, sent again (up to WKC_TRIES times) while its
+        working counter says otherwise: a counter corrupted on the wire is a transmission
+        error, a counter that stays wrong is the bus (two slaves with one address, none)."""
+        for _ in range(WKC_TRIES):
+            d = self.port.exchange(cmd, adp, address, data, self.deadline)
+            if d.wkc == 1:
+                break
+        return d
+
     def count(self) -> int:
         """How many slaves answer a broadcast; no frame back for a second means none is there
         (on a lossy link a frame comes back long before)."""
@@ -114,22 +126,22 @@ class Reader:
         """Give the slave at `position` its station address, and check that it took it."""
         adp = (1 - position) & 0xFFFF
         address = struct.pack("<H", NODE_OFFSET + position)
-        if self.port.exchange(F.APWR, adp, R.STATION_ADDRESS, address, self.deadline).wkc != 1:
+        if self._one(F.APWR, adp, R.STATION_ADDRESS, address).wkc != 1:
             raise Unsettled(f"slave {position}: no slave at that ring position took a station address")
-        back = self.port.exchange(F.APRD, adp, R.STATION_ADDRESS, bytes(2), self.deadline)
+        back = self._one(F.APRD, adp, R.STATION_ADDRESS, bytes(2))
         if back.wkc != 1 or bytes(back.data) != address:
             raise Unsettled(f"slave {position}: station address read back as 0x{bytes(back.data).hex()}")
 
     def register(self, position: int, address: int, length: int) -> bytes:
         """Read a register of every slave (sent until the answer comes back)."""
-        d = self.port.exchange(F.FPRD, NODE_OFFSET + position, address, bytes(length), self.deadline)
+        d = self._one(F.FPRD, NODE_OFFSET + position, address, bytes(length))
         if d.wkc != 1:
             raise Unsettled(f"slave {position}: register 0x{address:04X} answered by {d.wkc} slaves")
         return bytes(d.data)
 
     def write(self, position: int, address: int, data: bytes) -> None:
         """Write a register of every slave."""
-        d = self.port.exchange(F.FPWR, NODE_OFFSET + position, address, data, self.deadline)
+        d = self._one(F.FPWR, NODE_OFFSET + position, address, data)
         if d.wkc != 1:
             raise Unsettled(f"slave {position}: register 0x{address:04X} written by {d.wkc} slaves")
 

@@ -211,10 +211,16 @@ class Limits(_Strict):
 
 
 class Friction(_Strict):
-    """Viscous and Coulomb friction at the output (catalog values; identification refines them per unit)."""
+    """Friction at the output: viscous and Coulomb (catalog values; identification refines them
+    per unit), and the terms identification may add where a unit's data asks for them."""
 
     viscous: float = Field(0.0, ge=0, le=1e4, description="N m s / rad at the output")
     coulomb: float = Field(0.0, ge=0, le=1e4, description="N m at the output")
+    offset: float = Field(0.0, ge=-1e4, le=1e4, description="N m while moving, whatever the direction (a torque "
+                          "sensor's offset, or one direction rubbing more)")
+    stribeck: float = Field(0.0, ge=0, le=1e4, description="N m of static friction above Coulomb's")
+    stribeck_velocity: float = Field(0.05, gt=0, le=10, description="rad/s: where the static excess has fallen by 1/e")
+    load: float = Field(0.0, ge=0, lt=1, description="N m of friction per N m the joint transmits")
 
 
 class Cia402(_Strict):
@@ -250,6 +256,49 @@ class Drive(_Strict):
         return self
 
 
+class Plant(_Strict):
+    """How a module's joint behaves in the simulated world beyond its model (what real
+    modules do and no catalog value says): sensors, actuation, friction beyond viscous +
+    Coulomb. The defaults are typical of torque-controlled joint modules of 1-10 kg; a
+    unit's own offsets and errors are drawn from the ranges given here, per serial."""
+
+    encoder_bits: int | None = Field(20, ge=8, le=32, description="link-side encoder resolution in bits per turn "
+                                     "(none: exact positions)")
+    velocity_filter_hz: float = Field(200.0, gt=0, le=1e5, description="bandwidth of the drive's velocity estimate: "
+                                      "the filtered difference of its encoder")
+    velocity_noise: float = Field(1e-3, ge=0, le=10, description="std of further velocity noise (rad/s)")
+    torque_noise: float = Field(0.02, ge=0, le=100, description="std of the torque sensor's noise (N m)")
+    torque_offset: float = Field(0.05, ge=0, le=100, description="a unit's torque-sensor offset, within ± this (N m)")
+    torque_gain_error: float = Field(0.01, ge=0, lt=0.5, description="a unit's torque-sensor gain error, within ± this")
+    delay_cycles: int = Field(1, ge=0, le=10, description="cycles from a torque reference to its action")
+    torque_constant_error: float = Field(0.03, ge=0, lt=0.5, description="a unit's torque-constant error, within ± "
+                                         "this: what it applies against what it is told")
+    stribeck_ratio: float = Field(1.3, ge=1, le=5, description="static friction over Coulomb friction")
+    stribeck_velocity: float = Field(0.05, gt=0, le=10, description="speed at which static friction has fallen "
+                                     "towards Coulomb's (rad/s)")
+    coulomb_asymmetry: float = Field(0.05, ge=0, lt=1, description="Coulomb friction in one direction over the "
+                                     "other, 1 ± this (the direction drawn per unit)")
+    load_friction: float = Field(0.01, ge=0, lt=1, description="friction that grows with the transmitted torque: "
+                                 "N m per N m of it")
+    temperature_drift: float = Field(-0.002, ge=-0.05, le=0.05, description="friction's relative change per "
+                                     "minute of running (the gear's grease warms)")
+    gear_stiffness: float | None = Field(None, gt=0, le=1e7, description="torsional stiffness of the gear (N m/rad); "
+                                         "none: a rigid joint")
+
+    @field_validator("gear_stiffness")
+    @classmethod
+    def _rigid(cls, v: float | None) -> float | None:
+        if v is not None:
+            raise ValueError("elastic gears are not simulated yet: leave gear_stiffness out (a rigid joint)")
+        return v
+
+
+#: the world as the controller's model has it: exact sensors, immediate actuation, the model's friction law
+IDEAL_PLANT = Plant(encoder_bits=None, velocity_noise=0, torque_noise=0, torque_offset=0, torque_gain_error=0,
+                    delay_cycles=0, torque_constant_error=0, stribeck_ratio=1, coulomb_asymmetry=0,
+                    load_friction=0, temperature_drift=0)
+
+
 class Joint(_Strict):
     """A joint module's actuated joint: its frame in the parent body, limits, rotor and friction."""
 
@@ -262,6 +311,7 @@ class Joint(_Strict):
     rotor_inertia: float = Field(0.0, ge=0, le=1.0, description="kg m² on the motor side")
     friction: Friction = Friction()
     drive: Drive = Drive()
+    plant: Plant = Plant()
     home: float = Field(0.0, description="value in the SRDF home state; within the limits")
 
     @model_validator(mode="after")

@@ -66,8 +66,9 @@ class Controller:
         self.limits = JointLimits.of(robot, self.spec)
         # friction feedforward for the joints whose friction was identified on their unit
         known = np.array([j.friction_identified for j in robot.joints], dtype=bool)
-        self._friction = (np.where(known, [j.viscous for j in robot.joints], 0.0),
-                          np.where(known, [j.coulomb for j in robot.joints], 0.0)) if known.any() else None
+        # (viscous, Coulomb, Stribeck, its speed, offset): the identified law, less its load term
+        self._friction = tuple(np.where(known, [getattr(j.friction, t) for j in robot.joints], fill)
+                               for t, fill in FRICTION_TERMS) if known.any() else None
         self._effort_check = self.limits.effort * (1 + 1e-9)
         tips = [c.tip for c in robot.chains]
         self.levels: list[list] = []
@@ -118,14 +119,14 @@ class Controller:
                 index.append(tasks.index(t) if isinstance(t, CartesianTask) else postures.index(t))
             offsets.append(len(kinds))
         lim, j = self.limits, self.robot.joints
-        viscous, coulomb = self._friction if self._friction is not None else (np.zeros(len(j)), np.zeros(len(j)))
+        law = self._friction if self._friction is not None else tuple(np.full(len(j), fill) for _, fill in FRICTION_TERMS)
         self._constants = (
             cart_f, cart_i, np.array([t.spec.damping_ratio for t in tasks], float),
             self._ref_pose, self._ref_motion,
             targets,
             np.array([(t.spec.stiffness, t.spec.damping_ratio) for t in postures], float).reshape(len(postures), 2),
             np.array([len(self.levels), *offsets, *kinds, *index], np.int64),
-            np.array([lim.effort, lim.lower, lim.upper, lim.velocity, lim.acceleration, viscous, coulomb]),
+            np.array([lim.effort, lim.lower, lim.upper, lim.velocity, lim.acceleration, *law]),
             np.array([lim.use_position, lim.use_velocity, lim.use_acceleration, lim.use_torque,
                       self._friction is not None], np.int64),
         )
@@ -272,7 +273,8 @@ class Controller:
         """The identified joint friction at speed v (smooth near zero speed; zero where not identified)."""
         if self._friction is None:
             return np.zeros_like(v)
-        return friction_torque(*self._friction, v)
+        viscous, coulomb, stribeck, speed, offset = self._friction
+        return friction_torque(viscous, coulomb, v, stribeck, speed, offset)
 
     def fallback(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Gravity compensation plus joint damping scaled by each joint's inertia."""
@@ -286,6 +288,11 @@ class Controller:
         if self._friction is not None:
             tau = tau + self.friction(v)
         return np.clip(np.nan_to_num(tau), -self.limits.effort, self.limits.effort)
+
+
+#: the friction law's terms the feedforward uses, in the kernel's order, and what a joint
+#: without identified friction has (the load term needs the torque it is computing: left out)
+FRICTION_TERMS = (("viscous", 0.0), ("coulomb", 0.0), ("stribeck", 0.0), ("stribeck_velocity", 1.0), ("offset", 0.0))
 
 
 def warm_up() -> None:

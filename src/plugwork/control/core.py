@@ -111,12 +111,15 @@ def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_m
     `ref_motion[k]` = (velocity, acceleration) of its reference. Posture task k:
     `posture_target[k]`, `posture_gains[k]` = (stiffness, damping ratio). `levels` = number
     of levels L, L + 1 offsets into the task list, then the tasks' kinds and their indices.
-    `joints` = effort, lower, upper, velocity, acceleration, viscous, coulomb (rows, by
-    joint); `flags` = use position, velocity, acceleration, torque limits; friction.
+    `joints` = effort, lower, upper, velocity, acceleration, then the friction law: viscous,
+    Coulomb, Stribeck, its speed, offset (rows, by joint); `flags` = use position, velocity,
+    acceleration, torque limits; friction.
     """
     n = q.shape[0]
     if flags[4]:
-        nle = nle + joints[5] * v + joints[6] * np.tanh(v / FRICTION_SMOOTHING)
+        sign = np.tanh(v / FRICTION_SMOOTHING)
+        nle = (nle + joints[5] * v + joints[6] * sign + joints[7] * sign * np.exp(-((v / joints[8]) ** 2))
+               + joints[9] * np.abs(sign))
     lower, upper = limit_bounds(q, v, nle, joints[0], joints[1], joints[2], joints[3], joints[4], dt,
                                 flags[0] != 0, flags[1] != 0, flags[2] != 0, flags[3] != 0)
     L = levels[0]

@@ -158,18 +158,25 @@ class TeachPlugin(Plugin):
         self._bind(rt)
 
 
+#: how long a person's eye averages the tip's position when judging that it rests (s)
+LOOK_S = 0.03
+
+
 def guide(rt: Runtime, hand: Callable[[np.ndarray | None], None], teach: TeachPlugin, target: np.ndarray, *,
           settle: float = 0.25, tolerance: float = 0.003, timeout: float = 6.0) -> None:
     """What a person does in simulation: guide the tip to `target` by hand until it rests
-    there, then let go. The teach plugin sees only the measured joints."""
+    there, then let go. The teach plugin sees only the measured joints; the person judges
+    rest as a person would, on the tip as it looks over a few tens of milliseconds (a
+    quantised encoder makes the tip's position jitter by micrometres from cycle to cycle)."""
     hand(np.asarray(target, float))
     start, still = rt.time, None
-    last = teach.tip(rt)
+    seen = teach.tip(rt)
+    blend = min(1.0, rt.period / LOOK_S)
     while True:
         rt.cycle()
-        tip = teach.tip(rt)
-        speed = float(np.linalg.norm(tip - last)) / rt.period
-        last = tip
+        last, seen = seen, seen + blend * (teach.tip(rt) - seen)
+        speed = float(np.linalg.norm(seen - last)) / rt.period
+        tip = seen
         # the tip rests (the arm may still drift slowly in its null space, where no hand holds it)
         near = np.linalg.norm(tip - target) < tolerance and speed < 0.005
         still = (still if still is not None else rt.time) if near else None

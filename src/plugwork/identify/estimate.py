@@ -18,10 +18,13 @@ from typing import ClassVar
 import numpy as np
 import pinocchio as pin
 
-from ..catalog.units import FRICTION_SMOOTHING, BodyEstimate, friction_torque, FrictionEstimate, PayloadEstimate, UnitParameters
+from ..catalog.units import (FRICTION_SMOOTHING, ActuatorEstimate, BodyEstimate, FrictionEstimate, PayloadEstimate,
+                             UnitParameters)
 from ..catalog.schema import Inertia
 from ..errors import IdentificationError
 from ..model.robot import RobotModel
+from . import friction_model as FM
+from .filtering import FILTER_HZ, derivatives, settle_samples, smooth, uniform
 from .parameters import NAMES, body_of, consistent, from_log_cholesky, log_cholesky, moved, theta_of
 
 #: rows of a joint slower than this are left out: near zero speed friction is stiction, not a curve
@@ -29,50 +32,98 @@ MIN_SPEED = 0.05  # rad/s
 #: a parameter counts as identified when the data shrinks its prior spread by this factor
 IDENTIFIED_SHRINK = 0.5
 MIN_SAMPLES = 200
+#: a row whose residual exceeds this many times its joint's noise level is an outlier (a bump, a glitch)
+OUTLIER = 4.0
+#: held-out residuals that differ by less than this (N m, RMS) are the same fit, whatever the statistics say
+NOISE_FLOOR_NM = 1e-3
 
 
 @dataclass
 class Dataset:
-    """Joint data in the model's joint order, one row per sample (commanded torque, as applied)."""
+    """Joint data in the model's joint order, one row per sample (measured torque; positions,
+    velocities and accelerations filtered, see from_log)."""
 
     q: np.ndarray
     v: np.ndarray
     a: np.ndarray
     tau: np.ndarray
+    spacing: float = 0.0  # s between samples (0: unknown; each sample then counts as independent)
+    sign: np.ndarray | None = None  # the direction of motion as the torques saw it: filtered with them
+    steady: np.ndarray | None = None  # per joint: no reversal (nor stiction) within the filter's reach
 
     EVERY: ClassVar[int] = 5  # one usable sample in so many is kept (neighbours say little more)
     LATE: ClassVar[float] = 0.15  # a cycle this far off the period (a fraction of it) is late
 
     @classmethod
     def from_log(cls, q: np.ndarray, v: np.ndarray, tau: np.ndarray, stamps: np.ndarray, cycles: np.ndarray,
-                 period: float, every: int = EVERY) -> "Dataset":
-        """Accelerations from consecutive velocities (one period apart: the drives sample on
-        their own clock), then one sample in `every`. A sample is used only when the cycles
-        before and after it were recorded and on time: around a cycle whose data did not come
-        (the drives held) the torque sent is not the torque applied, and around a late one
-        the robot moved longer under it."""
+                 period: float, every: int = EVERY, cutoff_hz: float = FILTER_HZ) -> "Dataset":
+        """Positions and torques filtered alike without phase lag, velocities and accelerations
+        from the filtered positions (identify.filtering), then one sample in `every`. The
+        direction of motion that Coulomb friction follows is taken from the drives' velocity
+        `v` and goes through the same filter: a torque step at a reversal, smoothed, meets the
+        same smoothed step in the regressor (parallel filtering). A sample
+        is used only when the cycles before and after it were recorded and on time: around a
+        cycle whose data did not come (the drives held) the torque sent is not the torque
+        applied, and around a late one the robot moved longer under it; the filter's
+        transient also keeps the record's ends and the neighbourhood of a lost cycle out."""
+        ok = cls.on_time(stamps, cycles, period)
+        at = cycles - cycles[0]  # each recorded sample's place on the grid of every cycle
+        qf = smooth(uniform(q, cycles), period, cutoff_hz)
+        tf = smooth(uniform(tau, cycles), period, cutoff_hz)
+        sign = smooth(uniform(np.tanh(v / FRICTION_SMOOTHING), cycles), period, cutoff_hz)
+        edge = settle_samples(period, cutoff_hz)
+        # at a reversal a joint sticks, and its friction is no function of its speed: the filter
+        # would carry that into the samples around it
+        slow = (np.abs(uniform(v, cycles)) < MIN_SPEED).astype(float)
+        steady = np.column_stack([np.convolve(slow[:, k], np.ones(2 * edge + 1), mode="same") == 0
+                                  for k in range(slow.shape[1])])
+        v, a = derivatives(qf, period)
+        usable = np.zeros(len(qf), dtype=bool)
+        usable[at[ok]] = True
+        lost = np.ones(len(qf))
+        lost[at] = 0.0
+        usable &= np.convolve(lost, np.ones(2 * edge + 1), mode="same") == 0
+        usable[:edge] = usable[len(qf) - edge:] = False
+        idx = np.flatnonzero(usable)[::every]
+        return cls(qf[idx], v[idx], a[idx], tf[idx], period * every, sign[idx], steady[idx])
+
+    @classmethod
+    def on_time(cls, stamps: np.ndarray, cycles: np.ndarray, period: float) -> np.ndarray:
+        """The recorded rows whose cycles before and after came, on time: two good intervals
+        on each side, as a late cycle disturbs the next one's timing too."""
         steps, gaps = np.diff(cycles), np.diff(stamps)
         good = (steps == 1) & (np.abs(gaps - period) < cls.LATE * period)
-        # two good intervals on each side: a late cycle disturbs the next one's timing too
-        ok = np.zeros(len(q), dtype=bool)
+        ok = np.zeros(len(cycles), dtype=bool)
         ok[2:-2] = good[:-3] & good[1:-2] & good[2:-1] & good[3:]
-        idx = np.flatnonzero(ok)[::every]
-        a = (v[idx + 1] - v[idx]) / period
-        return cls(q[idx], v[idx], a, tau[idx])
+        return ok
 
     @classmethod
     def concat(cls, parts: list["Dataset"]) -> "Dataset":
         """Several excitations' samples as one dataset, in the order they were recorded."""
-        return cls(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("q", "v", "a", "tau")))
+        def joined(name: str):
+            return None if any(getattr(p, name) is None for p in parts) else np.concatenate([getattr(p, name) for p in parts])
+
+        return cls(*(joined(f) for f in ("q", "v", "a", "tau")), parts[0].spacing, joined("sign"), joined("steady"))
 
     def __len__(self) -> int:
         return len(self.q)
 
+    def moving(self) -> np.ndarray:
+        """Per sample and joint: whether its friction is a function of its speed (moving, and
+        no reversal within the filter's reach)."""
+        fast = np.abs(self.v) > MIN_SPEED
+        return fast if self.steady is None else fast & self.steady
+
     def split(self, held_out: float = 0.25) -> tuple["Dataset", "Dataset"]:
         """The first part to fit, the last to judge the fit on."""
         k = int(len(self) * (1 - held_out))
-        return (Dataset(self.q[:k], self.v[:k], self.a[:k], self.tau[:k]),
-                Dataset(self.q[k:], self.v[k:], self.a[k:], self.tau[k:]))
+
+        def part(rows: slice) -> "Dataset":
+            return Dataset(self.q[rows], self.v[rows], self.a[rows], self.tau[rows], self.spacing,
+                           None if self.sign is None else self.sign[rows],
+                           None if self.steady is None else self.steady[rows])
+
+        return part(slice(None, k)), part(slice(k, None))
 
 
 @dataclass(frozen=True)
@@ -99,11 +150,19 @@ class Identification:
     friction: dict[str, tuple[float, float]] = field(default_factory=dict)  # joint -> (viscous, coulomb)
     payload: PayloadEstimate | None = None
     still: list[str] = field(default_factory=list)  # joints that did not move: their friction stays the prior
+    friction_laws: dict[str, dict[str, float]] = field(default_factory=dict)  # joint -> the chosen law's terms
+    verdict: list[str] = field(default_factory=list)  # per joint: better, same or worse than the model (held out)
+    rms_change_se: np.ndarray | None = None  # the standard error of that judgement (fraction of the model's MSE)
+    noise: np.ndarray | None = None  # N m: each joint's residual noise, its weight in the fit
+    stribeck_speed: float | None = None  # rad/s, for the joints whose law has a Stribeck term
+    filter_hz: float | None = None  # the low-pass the data went through
+    outcome: str = ""  # improved or confirmed (check_fit)
+    actuators: object | None = None  # identify.actuators.Calibration of the drives, when they were calibrated
 
     def summary(self) -> dict:
         """The fit in figures (what the store keeps beside each unit's parameters)."""
         return {"samples": self.samples, "parameters": self.parameters, "rank": self.rank, "still": self.still,
-                "condition_number": self.condition,
+                "condition_number": self.condition, "outcome": self.outcome, "verdict": self.verdict,
                 "rms_before_nm": self.rms_before.tolist(), "rms_after_nm": self.rms_after.tolist()}
 
     def report(self) -> dict:
@@ -112,18 +171,34 @@ class Identification:
             **self.summary(),
             "identified": self.identified,
             "friction": {j: {"viscous": v, "coulomb": c} for j, (v, c) in self.friction.items()},
+            "friction_laws": self.friction_laws,
+            "actuators": None if self.actuators is None else {
+                "gain": self.actuators.gain.tolist(), "gain_std": self.actuators.gain_std.tolist(),
+                "sensor_offset_nm": self.actuators.offset.tolist(), "delay_cycles": self.actuators.delay},
+            "stribeck_speed_rad_s": self.stribeck_speed,
+            "filter_hz": self.filter_hz,
+            "noise_nm": None if self.noise is None else self.noise.tolist(),
+            # the held-out judgement's standard error, as a fraction of the model's mean squared residual
+            "rms_change_se": None if self.rms_change_se is None else [None if not np.isfinite(x) else float(x)
+                                                                       for x in self.rms_change_se],
             "payload": None if self.payload is None else self.payload.model_dump(),
             "units": [u.model_dump() for u in self.units.values()],
         }
 
     def table(self, joints: tuple[str, ...]) -> str:
         """The fit per joint, for a person."""
-        rows = [f"{'joint':<14}{'RMS before N m':>16}{'RMS after N m':>15}{'viscous':>10}{'coulomb':>10}"]
-        for j, b, a in zip(joints, self.rms_before, self.rms_after):
+        rows = [f"{'joint':<14}{'RMS before N m':>16}{'RMS after N m':>15}{'':>8}{'viscous':>10}{'coulomb':>10}  more terms"]
+        verdict = self.verdict or [""] * len(joints)
+        for j, b, a, how in zip(joints, self.rms_before, self.rms_after, verdict):
             v, c = self.friction.get(j, (float("nan"), float("nan")))
-            rows.append(f"{j:<14}{b:>16.4f}{a:>15.4f}{v:>10.3f}{c:>10.3f}")
+            law = self.friction_laws.get(j, {})
+            more = ", ".join(f"{t} {law[t]:.3g}" for t in ("offset", "stribeck", "load") if t in law)
+            rows.append(f"{j:<14}{b:>16.4f}{a:>15.4f}{how:>8}{v:>10.3f}{c:>10.3f}  {more}".rstrip())
         rows.append(f"{self.samples} samples, {self.rank} of {self.parameters} parameter directions determined, "
                     f"condition number {self.condition:.1f}")
+        if self.outcome == "confirmed":
+            rows.append("confirmed: the model fits the held-out data as well as the identified parameters do "
+                        "(within the noise); the model was good already")
         if self.still:
             rows.append(f"did not move (friction and what only they carry left as modelled): {', '.join(self.still)}")
         if self.payload is not None:
@@ -186,64 +261,123 @@ def _check_motion(data: Dataset) -> np.ndarray:
 def identify(robot: RobotModel, data: Dataset, *, held_out: float = 0.25) -> Identification:
     """Every moving body's inertial parameters and every joint's friction, by unit serial.
     A joint that did not move keeps its friction and the bodies only it would reveal keep
-    their prior values (listed in `still`)."""
+    their prior values (listed in `still`). Each joint's friction law is viscous + Coulomb,
+    with the optional terms (identify.friction_model) the held-out data asks for."""
     moving = _check_motion(data)
     fit, test = data.split(held_out)
     cols = _columns(robot)
     bodies = robot.bodies.bodies
-    n = robot.dof
+    n, T = robot.dof, len(FM.TERMS)
+    nb = 10 * len(cols)
     theta0 = np.concatenate([theta_of(bodies[c.body].mass, bodies[c.body].com, bodies[c.body].inertia) for c in cols])
-    f0 = np.array([[j.viscous, j.coulomb] for j in robot.joints]).ravel()
-    x0 = np.concatenate([theta0, f0])
-    sigma0 = np.concatenate([*(_prior_sigma(theta0[10 * k:10 * k + 10]) for k in range(len(cols))),
-                             0.5 * f0 + 0.05])
+    f0 = np.array([[getattr(j.friction, t) for t in FM.TERMS] for j in robot.joints])  # the model's law: the prior
+    viscous, coulomb = f0[:, 0], f0[:, 1]
+    fs = np.column_stack([0.5 * viscous + 0.05, 0.5 * coulomb + 0.05, 0.5 * coulomb + 0.05, 0.5 * coulomb + 0.05,
+                          np.full(n, 0.05)])
+    x0 = np.concatenate([theta0, f0.ravel()])
+    sigma0 = np.concatenate([*(_prior_sigma(theta0[10 * k:10 * k + 10]) for k in range(len(cols))), fs.ravel()])
+    # the friction terms' lower bounds: an offset has either sign, the others are friction
+    lower = np.tile([0.0, 0.0, -np.inf, 0.0, 0.0], n)
+    armature = np.array([j.armature for j in robot.joints])
 
-    def design(d: Dataset) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def bodies_part(d: Dataset) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         Yj = _regressor(robot, d)
         Yb = np.hstack([Yj[:, 10 * (c.joint - 1):10 * c.joint] @ c.move for c in cols])
-        A = np.hstack([Yb, _friction_columns(d)])
-        armature = np.array([j.armature for j in robot.joints])
-        y = (d.tau - armature * d.a).ravel()
-        keep = (np.abs(d.v) > MIN_SPEED).ravel()
-        return A, y, keep
+        keep = (d.moving()).ravel()
+        return Yb, (d.tau - armature * d.a).ravel(), keep, np.tile(np.arange(n), len(d))
 
-    A, y, keep = design(fit)
-    A, y = A[keep], y[keep]
-    joint_of_row = np.tile(np.arange(n), len(fit))[keep]
-    noise = np.full(n, 0.05)  # N m, refined from the residuals
-    for _ in range(2):
-        w = 1.0 / noise[joint_of_row]
-        H = np.vstack([A * w[:, None], np.diag(1.0 / sigma0)])
-        rhs = np.concatenate([y * w, x0 / sigma0])
-        x = np.linalg.lstsq(H, rhs, rcond=None)[0]
-        r = A @ x - y
-        noise = np.array([max(1e-3, float(np.sqrt(np.mean(r[joint_of_row == k] ** 2)))) if (joint_of_row == k).any()
-                          else 0.05 for k in range(n)])
-    w = 1.0 / noise[joint_of_row]
-    H = np.vstack([A * w[:, None], np.diag(1.0 / sigma0)])
-    rhs = np.concatenate([y * w, x0 / sigma0])
-    x = np.linalg.lstsq(H, rhs, rcond=None)[0]
-    x = _physical(x, H, rhs, len(cols))
-    post = np.linalg.pinv(H.T @ H)
-    std = np.sqrt(np.maximum(np.diag(post), 0))
+    Yf, yf, kf, jf = bodies_part(fit)
+    Yt, yt, kt, jt = bodies_part(test)
+
+    def design(Yb, d: Dataset, speed: float) -> np.ndarray:
+        return np.hstack([Yb, FM.columns(d.v, d.tau, speed, d.sign)])
+
+    def solve(active: np.ndarray, speed: float, passes: int = 4):
+        """The weighted, regularised least squares over the `active` parameters, rows whose
+        residual is an outlier (beyond OUTLIER noise levels) left out; the rest stay at the
+        prior. `passes`: solves, each with the noise levels of the one before (a trial of a
+        term needs two)."""
+        A = design(Yf, fit, speed)[kf][:, active]
+        y, rows = yf[kf], jf[kf]
+        use = np.ones(len(y), dtype=bool)
+        noise = np.full(n, 0.05)  # N m, refined from the residuals
+        for k in range(passes):
+            w = 1.0 / noise[rows[use]]
+            H = np.vstack([A[use] * w[:, None], np.diag(1.0 / sigma0[active])])
+            rhs = np.concatenate([y[use] * w, x0[active] / sigma0[active]])
+            # the normal equations: the prior makes them well posed, and they cost a tenth of an SVD
+            xa = np.linalg.solve(H.T @ H, H.T @ rhs)
+            if k == passes - 1:
+                break
+            r = A @ xa - y
+            noise = np.array([max(1e-3, float(np.sqrt(np.mean(r[use & (rows == j)] ** 2)))) if (use & (rows == j)).any()
+                              else 0.05 for j in range(n)])
+            if k >= 1:  # once the noise levels are known: outliers out
+                use = np.abs(r) <= OUTLIER * noise[rows]
+        x = x0.copy()
+        x[active] = xa
+        return x, H, rhs, A[use] * (1.0 / noise[rows[use]])[:, None], noise
+
+    def squared(x: np.ndarray, speed: float) -> np.ndarray:
+        r = design(Yt, test, speed) @ x - yt
+        return np.where(kt, r**2, np.nan)
+
+    # viscous + Coulomb everywhere, then each optional term where it is significantly better
+    # the model's own terms stay (an earlier identification chose them)
+    has = (f0 != 0) | (np.arange(T) < len(FM.BASE))
+    active = np.concatenate([np.ones(nb, dtype=bool), has.ravel()])
+    terms = {j: [t for t, on in zip(FM.TERMS, has[j]) if on] for j in range(n)}
+    prior_stribeck = [j.friction.stribeck_velocity for j in robot.joints if j.friction.stribeck]
+    speed = prior_stribeck[0] if prior_stribeck else FM.STRIBECK_SPEEDS[1]
+    x, *_ = solve(active, speed, passes=2)
+    current = squared(x, speed)
+    correlation = _correlation(data)
+    for t, term in enumerate(FM.TERMS[2:], start=2):
+        trial = active.copy()
+        for j in np.flatnonzero(moving):
+            trial[nb + T * j + t] = True
+        if (trial == active).all():
+            continue
+        speeds = FM.STRIBECK_SPEEDS if term == "stribeck" and not prior_stribeck else (speed,)
+        tried = [(np.nansum(e := squared(solve(trial, s, passes=2)[0], s)), s, e) for s in speeds]
+        _, s_best, e_term = min(tried, key=lambda c: c[0])
+        kept = False
+        for j in np.flatnonzero(moving):
+            rows = (jt == j) & kt
+            if term not in terms[j] and FM.better(e_term[rows], current[rows], correlation):
+                active[nb + T * j + t] = True
+                terms[j].append(term)
+                kept = True
+        if kept:
+            speed = s_best if term == "stribeck" else speed
+            x, *_ = solve(active, speed, passes=2)
+            current = squared(x, speed)
+    x, H, rhs, Aw, noise = solve(active, speed)
+    xa = _physical(x[active], H, rhs, len(cols), np.concatenate([np.full(nb, -np.inf), lower])[active])
+    x[active] = xa
+    post = np.zeros(len(x))
+    post[active] = np.sqrt(np.maximum(np.diag(np.linalg.pinv(H.T @ H)), 0))
+    std = post
 
     # what the data determines: singular values of the prior-scaled regressor
-    s = np.linalg.svd((A * w[:, None]) * sigma0, compute_uv=False)
-    rank = int((s > 1e-6 * s[0]).sum())
-    condition = float(s[0] / s[rank - 1]) if rank else float("inf")
+    sv = np.linalg.svd(np.linalg.qr(Aw * sigma0[active], mode="r"), compute_uv=False)  # R has A's singular values
+    rank = int((sv > 1e-6 * sv[0]).sum())
+    condition = float(sv[0] / sv[rank - 1]) if rank else float("inf")
     if rank == 0:
         raise IdentificationError("the data determines no parameter: the joints did not excite the model")
 
-    At, yt, kt = design(test)
-    rt = np.tile(np.arange(n), len(test))
+    before, after = squared(x0, speed), squared(x, speed)
 
-    def rms(xx):
-        r = At @ xx - yt
-        return np.array([float(np.sqrt(np.mean(r[kt & (rt == k)] ** 2))) if (kt & (rt == k)).any() else float("nan")
-                         for k in range(n)])
+    def rms(e: np.ndarray) -> np.ndarray:
+        return np.array([float(np.sqrt(np.nanmean(e[jt == j]))) if (kt & (jt == j)).any() else float("nan")
+                         for j in range(n)])
 
-    result = Identification({}, rms(x0), rms(x), condition, rank, len(x), len(data),
-                            still=[j.name for j, m in zip(robot.joints, moving) if not m])
+    result = Identification({}, rms(before), rms(after), condition, rank, int(active.sum()),
+                            len(data), still=[j.name for j, m in zip(robot.joints, moving) if not m])
+    result.verdict, result.rms_change_se = _verdict(before, after, jt, kt, n, correlation)
+    result.noise = noise
+    result.stribeck_speed = speed
+    result.filter_hz = FILTER_HZ
     units: dict[int, dict] = {}
     codes = {m.serial: m.description.identifier.product_code for m in robot.modules.modules}
     for k, c in enumerate(cols):
@@ -256,31 +390,101 @@ def identify(robot: RobotModel, data: Dataset, *, held_out: float = 0.25) -> Ide
         est = BodyEstimate(part=b.part, mass=m, com=tuple(com), std=tuple(map(float, sd)), identified=ident,
                            inertia=Inertia(ixx=I[0, 0], iyy=I[1, 1], izz=I[2, 2], ixy=I[0, 1], ixz=I[0, 2], iyz=I[1, 2]))
         units.setdefault(b.serial, {"bodies": []})["bodies"].append(est)
-    off = 10 * len(cols)
     for k, j in enumerate(robot.joints):
         if not moving[k]:
             continue  # its friction stays what the model has
-        v, cf = max(0.0, x[off + 2 * k]), max(0.0, x[off + 2 * k + 1])
-        result.friction[j.name] = (float(v), float(cf))
+        at = nb + T * k
+        # a term the bounds brought to nothing is no term
+        terms[k] = [t for i, t in enumerate(FM.TERMS) if t in terms[k] and (t in FM.BASE or abs(x[at + i]) > 1e-9)]
+        values = {term: float(x[at + t]) for t, term in enumerate(FM.TERMS) if term in terms[k]}
+        spread = {term: float(std[at + t]) for t, term in enumerate(FM.TERMS) if term in terms[k]}
+        values["viscous"], values["coulomb"] = max(0.0, values["viscous"]), max(0.0, values["coulomb"])
+        result.friction[j.name] = (values["viscous"], values["coulomb"])
+        result.friction_laws[j.name] = values
         units.setdefault(j.serial, {"bodies": []})["friction"] = FrictionEstimate(
-            viscous=v, coulomb=cf, viscous_std=float(std[off + 2 * k]), coulomb_std=float(std[off + 2 * k + 1]))
+            viscous=values["viscous"], coulomb=values["coulomb"], viscous_std=spread["viscous"],
+            coulomb_std=spread["coulomb"], terms=tuple(terms[k]), offset=values.get("offset", 0.0),
+            offset_std=spread.get("offset", 0.0), stribeck=values.get("stribeck", 0.0),
+            stribeck_std=spread.get("stribeck", 0.0), stribeck_velocity=speed if "stribeck" in terms[k] else None,
+            load=values.get("load", 0.0), load_std=spread.get("load", 0.0))
     result.units = {s: UnitParameters(serial=s, product_code=codes[s], bodies=tuple(u["bodies"]),
                                       friction=u.get("friction")) for s, u in units.items()}
     return result
 
 
-def _physical(x: np.ndarray, H: np.ndarray, rhs: np.ndarray, n_bodies: int) -> np.ndarray:
-    """x if every body is physically consistent; else the best consistent one near it
-    (log-Cholesky coordinates for the bodies, friction kept non-negative)."""
+def _correlation(data: Dataset) -> int:
+    """Samples per independent one: the filter makes neighbours alike over half its period."""
+    return max(1, int(round(1.0 / (2 * FILTER_HZ * data.spacing)))) if data.spacing else 1
+
+
+def _verdict(before: np.ndarray, after: np.ndarray, joints: np.ndarray, kept: np.ndarray, n: int,
+             correlation: int) -> tuple[list[str], np.ndarray]:
+    """Per joint: "better", "same" or "worse", by the paired change of the held-out squared
+    residuals against its standard error; and that error, as a fraction of the model's own
+    mean squared residual."""
+    verdict, se_rel = [], np.full(n, np.nan)
+    for j in range(n):
+        rows = kept & (joints == j)
+        if not rows.any():
+            verdict.append("same")
+            continue
+        d = after[rows] - before[rows]
+        se = float(np.std(d, ddof=1)) / np.sqrt(max(1.0, rows.sum() / correlation)) if rows.sum() > 1 else 0.0
+        base = max(float(np.mean(before[rows])), 1e-12)
+        se_rel[j] = se / base
+        mean = float(np.mean(d))
+        tolerance = max(FM.SIGNIFICANCE * se, NOISE_FLOOR_NM**2)
+        verdict.append("better" if mean < -tolerance else "worse" if mean > tolerance else "same")
+    return verdict, se_rel
+
+
+def with_actuators(result: Identification, robot: RobotModel, calibration) -> Identification:
+    """The result with each moving joint unit's drive calibration (identify.actuators): its
+    torque gain, and its sensor's offset taken out of the friction law's offset (what is
+    left of it is friction, one direction rubbing more)."""
+    units = dict(result.units)
+    for k, j in enumerate(robot.joints):
+        unit = units.get(j.serial)
+        if unit is None or unit.friction is None:
+            continue
+        # the sent torque was already divided by the model's gain: the new gain is the product
+        gain = float(calibration.gain[k] * j.torque_gain)
+        actuator = ActuatorEstimate(gain=min(1.99, max(0.51, gain)), gain_std=float(calibration.gain_std[k]),
+                                    sensor_offset=float(calibration.offset[k]), delay_cycles=calibration.delay)
+        friction = unit.friction
+        if "offset" in friction.terms:
+            friction = friction.model_copy(update={"offset": friction.offset - actuator.sensor_offset})
+            result.friction_laws[j.name]["offset"] = friction.offset
+        units[j.serial] = unit.model_copy(update={"actuator": actuator, "friction": friction})
+    result.units = units
+    result.actuators = calibration
+    return result
+
+
+def _physical(x: np.ndarray, H: np.ndarray, rhs: np.ndarray, n_bodies: int, lower: np.ndarray) -> np.ndarray:
+    """x if every body is physically consistent and every friction term above its `lower`
+    bound; else the best such x near it (log-Cholesky coordinates for the bodies)."""
     thetas = [x[10 * k:10 * k + 10] for k in range(n_bodies)]
-    if all(consistent(t, 1e-12) for t in thetas) and (x[10 * n_bodies:] >= 0).all():
+    floor = lower[10 * n_bodies:]
+    if all(consistent(t, 1e-12) for t in thetas) and (x[10 * n_bodies:] >= floor).all():
         return x
     from scipy.optimize import least_squares
+
+    # the same least squares on H's triangular factor: as many rows as parameters, not samples
+    Q, H = np.linalg.qr(H)
+    rhs = Q.T @ rhs
+    if all(consistent(t, 1e-12) for t in thetas):  # only friction beyond its bounds: a linear problem
+        from scipy.optimize import lsq_linear
+
+        upper = np.full(len(x), np.inf)
+        fixed = lsq_linear(H, rhs, bounds=(np.concatenate([np.full(10 * n_bodies, -np.inf), floor]), upper)).x
+        if all(consistent(fixed[10 * k:10 * k + 10], 1e-12) for k in range(n_bodies)):
+            return fixed
 
     start = []
     for k, t in enumerate(thetas):
         start.append(log_cholesky(t) if consistent(t, 1e-12) else log_cholesky(_nearest_consistent(t)))
-    fr = np.maximum(x[10 * n_bodies:], 0.0)
+    fr = np.maximum(x[10 * n_bodies:], floor)
 
     def unpack(z):
         th = [from_log_cholesky(z[10 * k:10 * k + 10]) for k in range(n_bodies)]
@@ -302,8 +506,9 @@ def _physical(x: np.ndarray, H: np.ndarray, rhs: np.ndarray, n_bodies: int) -> n
         return H @ J
 
     z0 = np.concatenate([*start, fr])
-    lower = np.concatenate([np.full(10 * n_bodies, -np.inf), np.zeros(len(fr))])
-    sol = least_squares(residual, z0, jac=jac, bounds=(lower, np.inf), method="trf", max_nfev=50)
+    lower = np.concatenate([np.full(10 * n_bodies, -np.inf), floor])
+    sol = least_squares(residual, z0, jac=jac, bounds=(lower, np.inf), method="trf", max_nfev=50,
+                        tr_solver="lsmr")  # iterative: a dense SVD per step costs more at this size
     return unpack(sol.x)
 
 
@@ -315,15 +520,18 @@ def _nearest_consistent(theta: np.ndarray) -> np.ndarray:
     return from_pseudo((V * np.maximum(w, 1e-6 * max(w.max(), 1e-9))) @ V.T)
 
 
-def check_fit(result: Identification) -> None:
-    """Refuse a result that would make the model worse on held-out data (bad data: a bus
-    that lost many cycles, a robot pushed during the excitation)."""
-    worse = [k for k, (b, a) in enumerate(zip(result.rms_before, result.rms_after)) if a > b]
+def check_fit(result: Identification) -> str:
+    """"improved" when the result fits the held-out data significantly better than the model
+    on some joint, "confirmed" when on none (the model was good already: beyond the noise,
+    nothing to improve); refused when it fits significantly worse on any joint (bad data: a
+    bus that lost many cycles, a robot pushed during the excitation)."""
+    worse = [k for k, v in enumerate(result.verdict) if v == "worse"]
     if worse:
         raise IdentificationError(
             "the identified parameters fit the held-out data worse than the model's own on joint(s) "
             + ", ".join(str(k + 1) for k in worse) + f" (RMS {np.round(result.rms_after[worse], 3).tolist()} against "
-            f"{np.round(result.rms_before[worse], 3).tolist()} N m): nothing was stored; excite again")
+            f"{np.round(result.rms_before[worse], 3).tolist()} N m, beyond the noise): nothing was stored; excite again")
+    return "improved" if "better" in result.verdict else "confirmed"
 
 
 def identify_payload(robot: RobotModel, data: Dataset) -> Identification:
@@ -338,15 +546,16 @@ def identify_payload(robot: RobotModel, data: Dataset) -> Identification:
     fit, test = data.split()
     model = robot.dynamics.model
     d = model.createData()
-    viscous = np.array([j.viscous for j in robot.joints])
-    coulomb = np.array([j.coulomb for j in robot.joints])
+    law = np.array([[getattr(j.friction, t) for t in FM.TERMS] for j in robot.joints]).ravel()
+    speeds = [j.friction.stribeck_velocity for j in robot.joints if j.friction.stribeck]
 
     def design(ds: Dataset):
         Yj = _regressor(robot, ds)
         A = Yj[:, 10 * (col.joint - 1):10 * col.joint] @ col.move
-        known = np.array([pin.rnea(model, d, ds.q[k], ds.v[k], ds.a[k]) for k in range(len(ds))])
-        y = (ds.tau - known - friction_torque(viscous, coulomb, ds.v)).ravel()
-        keep = (np.abs(ds.v) > MIN_SPEED).ravel()
+        known = np.array([pin.rnea(model, d, ds.q[k], ds.v[k], ds.a[k]) for k in range(len(ds))]).ravel()
+        friction = FM.columns(ds.v, ds.tau, speeds[0] if speeds else 1.0, ds.sign) @ law
+        y = ds.tau.ravel() - known - friction
+        keep = ds.moving().ravel()
         return A[keep], y[keep], np.tile(np.arange(model.nv), len(ds))[keep]
 
     A, y, _ = design(fit)
@@ -360,9 +569,12 @@ def identify_payload(robot: RobotModel, data: Dataset) -> Identification:
     At, yt, rows = design(test)
     n = robot.dof
 
+    def squared(xx):
+        return (At @ xx - yt) ** 2
+
     def rms(xx):
-        r = At @ xx - yt
-        return np.array([float(np.sqrt(np.mean(r[rows == k] ** 2))) for k in range(n)])
+        e = squared(xx)
+        return np.array([float(np.sqrt(np.mean(e[rows == k]))) for k in range(n)])
 
     s = np.linalg.svd(A * sigma, compute_uv=False)
     rank = int((s > 1e-6 * s[0]).sum())
@@ -374,5 +586,7 @@ def identify_payload(robot: RobotModel, data: Dataset) -> Identification:
     unit = UnitParameters(serial=tool_body.serial, product_code=code, payload=payload)
     out = Identification({tool_body.serial: unit}, rms(np.zeros(10)), rms(x), float(s[0] / s[rank - 1]), rank, 10,
                          len(data), payload=payload)
+    out.verdict, out.rms_change_se = _verdict(squared(np.zeros(10)), squared(x), rows, np.ones(len(rows), dtype=bool),
+                                              n, _correlation(data))
     return out
 

@@ -1,8 +1,9 @@
 """Identification on a running robot: the excitation as a runtime plugin, then the estimate.
 
 While it excites, the plugin tracks the trajectory with the robot's own model (computed
-torque with stiff joint gains) and records the measured joints and the torque sent; when
-the trajectory ends the controller takes over again where the robot stopped.
+torque with stiff joint gains) and records the measured joints and torques (the modules'
+torque sensors: what the motors gave, after the bus's delay and through their own torque
+constants); when the trajectory ends the controller takes over again where the robot stopped.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ import pinocchio as pin
 from ..catalog.units import friction_torque
 from ..errors import IdentificationError
 from ..runtime import ControllerPlugin, Plugin, Runtime
-from .estimate import MIN_SAMPLES, Dataset, Identification, check_fit, identify, identify_payload
+from .actuators import Calibration, calibrate
+from .estimate import MIN_SAMPLES, Dataset, Identification, check_fit, identify, identify_payload, with_actuators
 from .excitation import Excitation, Workspace, design_excitation
 
 TRACKING_LIMIT = 0.3  # rad: the excitation stops (and the controller holds) beyond this error
@@ -54,13 +56,14 @@ class ExcitePlugin(Plugin):
         # the whole trajectory at the loop's rate, so that a cycle only indexes it
         self._ref = excitation.sample(np.arange(steps) * rt.period)
         n = rt.robot.dof
-        self.q, self.v, self.tau = np.zeros((steps, n)), np.zeros((steps, n)), np.zeros((steps, n))
+        self.q, self.v, self.tau, self.sent = (np.zeros((steps, n)) for _ in range(4))
         self.cycles, self.stamps = np.zeros(steps, dtype=np.int64), np.zeros(steps)
         self._clock = self.clock or (time.perf_counter if rt.realtime else (lambda: rt.time))
         self._period = rt.period
         self.model = rt.robot.dynamics.model
         self.data = rt.robot.dynamics.data
         self.effort = np.array([j.effort for j in rt.robot.joints])
+        self.gain = np.array([j.torque_gain for j in rt.robot.joints])  # the runtime divides by it
         known = [j.friction_identified for j in rt.robot.joints]
         self.viscous = np.array([j.viscous if k else 0.0 for j, k in zip(rt.robot.joints, known)])
         self.coulomb = np.array([j.coulomb if k else 0.0 for j, k in zip(rt.robot.joints, known)])
@@ -94,7 +97,8 @@ class ExcitePlugin(Plugin):
         if t < self.start:
             return
         i = self._i
-        self.q[i], self.v[i], self.tau[i] = q, v, tau
+        # what the torque sensors measured (what the motors gave), and what the drives were told
+        self.q[i], self.v[i], self.tau[i], self.sent[i] = q, v, rt.api.tau, tau / self.gain
         self.cycles[i], self.stamps[i] = rt.stats.cycles, self._clock()
         self._i += 1
         if self._i == len(self.q):
@@ -116,6 +120,12 @@ class ExcitePlugin(Plugin):
         k = self._i
         steps, gaps = np.diff(self.cycles[:k]), np.diff(self.stamps[:k])
         return k, int(np.sum(np.abs(gaps - self._period) >= Dataset.LATE * self._period)), int(np.sum(steps - 1))
+
+    def calibration(self) -> Calibration:
+        """The drives' torque gains, sensor offsets and delay over the last excitation."""
+        k = self._i
+        return calibrate(self.sent[:k], self.tau[:k], self.cycles[:k], self._period,
+                         Dataset.on_time(self.stamps[:k], self.cycles[:k], self._period))
 
     def dataset(self) -> Dataset:
         """The recorded samples, those near a lost or late cycle left out."""
@@ -171,6 +181,9 @@ def identify_running(rt: Runtime, plugin: ExcitePlugin, duration: float, *, payl
                      note: Callable[[str], None] | None = None) -> Identification:
     """Excite a running robot, identify its units, and check the fit on held-out data."""
     data = excite(rt, plugin, duration, seed=seed, workspace=workspace, start=start, progress=progress, note=note)
-    result = identify_payload(rt.robot, data) if payload else identify(rt.robot, data)
-    check_fit(result)
+    if payload:
+        result = identify_payload(rt.robot, data)
+    else:
+        result = with_actuators(identify(rt.robot, data), rt.robot, plugin.calibration())
+    result.outcome = check_fit(result)
     return result

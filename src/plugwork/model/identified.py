@@ -44,7 +44,9 @@ def apply_units(tree: BodyTree, units: Mapping[int, UnitParameters]) -> tuple[Bo
     for e in tree.edges:
         rec = units.get(e.serial)
         if e.joint is not None and rec is not None and rec.friction is not None:
-            f = Friction(viscous=rec.friction.viscous, coulomb=rec.friction.coulomb)
+            r = rec.friction
+            f = Friction(viscous=r.viscous, coulomb=r.coulomb, offset=r.offset, stribeck=r.stribeck,
+                         stribeck_velocity=r.stribeck_velocity or Friction().stribeck_velocity, load=r.load)
             e = dataclasses.replace(e, joint=e.joint.model_copy(update={"friction": f}))
             used.add(e.serial)
         edges.append(e)

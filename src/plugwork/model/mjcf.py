@@ -86,7 +86,10 @@ def write_mjcf(tree: BodyTree, name: str = "plugwork", timestep: float = 0.001) 
             j = edge.joint
             element(body, "joint", name=edge.name, type="hinge" if j.type == "revolute" else "slide", axis="0 0 1",
                     limited="true", range=[j.limits.lower, j.limits.upper], damping=j.friction.viscous,
-                    frictionloss=j.friction.coulomb, armature=j.armature)
+                    frictionloss=j.friction.coulomb, armature=j.armature,
+                    # a gear at rest holds: friction loss as stiff as the step allows (MuJoCo's
+                    # default, 0.02 s, lets a joint creep at millimetres a second below static friction)
+                    solreffriction=[2 * timestep, 1])
             order.append(j.home)
         for g in b.visual:
             _geom(body, g, False, meshes)

@@ -13,6 +13,7 @@ from ..bus.assembly import Assembly
 from ..bus.backends import read_assembly
 from ..bus.snapshot import BusSnapshot
 from ..catalog import Catalog, Identifier, ModuleTree, group_modules
+from ..catalog.schema import Friction
 from ..catalog.units import UnitParameters
 from ..topology import NetworkTree, reconstruct
 from .bodies import BodyTree, Chain, build_body_tree
@@ -42,6 +43,12 @@ class JointInfo:
     coulomb: float
     serial: int  # the joint module's unit serial
     friction_identified: bool = False  # viscous and coulomb were identified on this unit (not the catalog's)
+    friction: Friction = Friction()  # the whole law (viscous and coulomb above, and the terms identification added)
+    torque_gain: float = 1.0  # what its drive gives per N m it is told (identified on the unit; else 1)
+
+
+def _gain(unit) -> float:
+    return unit.actuator.gain if unit is not None and unit.actuator is not None else 1.0
 
 
 @dataclass(frozen=True)
@@ -225,7 +232,8 @@ def model_robot(network: NetworkTree, modules: ModuleTree, name: str = "plugwork
         joints.append(
             JointInfo(jname, j.type, lim.lower, lim.upper, lim.velocity, lim.acceleration, lim.effort, j.home,
                       j.armature, j.friction.viscous, j.friction.coulomb, edge.serial,
-                      edge.serial in identified and units[edge.serial].friction is not None)
+                      edge.serial in identified and units[edge.serial].friction is not None, j.friction,
+                      _gain(units.get(edge.serial) if edge.serial in identified else None))
         )
     # as the URDF has no rotor inertia, neither has its model: the catalog's reflected rotor inertia
     dynamics.model.armature = np.array([j.armature for j in joints])

@@ -31,6 +31,7 @@ class HistoryPlugin(Plugin):
         self._fault = ""
         self._faults_seen = 0
         self._stale = 0
+        self._serials: tuple[int, ...] = ()  # the units of the robot last bound (none before the start)
 
     def start(self, rt: "Runtime") -> None:
         """Record the first robot's units."""
@@ -79,6 +80,8 @@ class HistoryPlugin(Plugin):
             self._stale = rt.stats.stale
 
     def _flush(self, rt: "Runtime") -> None:
+        if not self._serials:  # never bound: the robot did not start
+            return
         peaks = {s: 0.0 for s in self._serials}
         for s, p in zip(self._joint_serials, self._peak):
             peaks[s] = max(peaks[s], float(p))

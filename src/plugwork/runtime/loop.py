@@ -215,7 +215,8 @@ class Runtime:
             for p in self.plugins:
                 p.run(self, self.time)
             out = np.zeros(n)
-            out[self._index] = self.command  # model order -> backend order (a permutation)
+            # model order -> backend order (a permutation); each drive told what makes it give the command
+            out[self._index] = self.command / self._gain
             self.backend.write(out)
         self.backend.advance()
         self._k += 1
@@ -427,6 +428,7 @@ class Runtime:
         self.robot = robot
         self.api = RobotAPI(robot)
         self.command = np.zeros(robot.dof)
+        self._gain = np.array([j.torque_gain for j in robot.joints])
         self._index: np.ndarray | None = None
         self._index_serials: tuple[int, ...] = ()
 

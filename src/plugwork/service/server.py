@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..catalog import Catalog
+from ..sim.plant import PlantConfig
 from .host import RobotHost
 
 ENV_TOKEN = "PLUGWORK_TOKEN"
@@ -30,6 +31,7 @@ class ServeOptions:
     watch_hz: float = 5.0
     scan_timeout: float = 10.0  # soem: seconds to read the bus until two readings agree
     store: Path | None = None  # the module store (identified parameters, history); None: none
+    plant: PlantConfig = PlantConfig()  # the simulated rig's world (not a real bus's)
 
 
 def make_token(given: str | None) -> str:
@@ -48,7 +50,6 @@ def host_for(example: str | None, bus: str | None, catalog: Catalog, opts: Serve
     from ..bus.virtual import mounts_of
     from ..errors import PlugworkError
     from ..examples import load_example
-    from ..sim import PlantConfig
     from ..sim.rig import VirtualRig
 
     if bus and bus.startswith("soem:"):
@@ -62,7 +63,7 @@ def host_for(example: str | None, bus: str | None, catalog: Catalog, opts: Serve
     if bus and not bus.startswith("virtual:"):
         raise PlugworkError(f"--bus {bus!r}: expected virtual:ASSEMBLY.yaml or soem:IFNAME")
     assembly = load_assembly(bus.partition(":")[2]) if bus else load_example(example or "arm4_pen")
-    rig = VirtualRig(assembly, catalog, PlantConfig(rate_hz=opts.rate_hz))
+    rig = VirtualRig(assembly, catalog, opts.plant.model_copy(update={"rate_hz": opts.rate_hz}))
     return RobotHost(rig, catalog, rig=rig, out=opts.out, mounts={**mounts_of(assembly), **mounts},
                      rate_hz=opts.rate_hz, watch_hz=opts.watch_hz, store=opts.store)
 

@@ -82,7 +82,7 @@ def run(
         log.q[k], log.v[k] = state.q, state.v
         log.tau_commanded[k] = tau
         state = plant.step(tau)
-        log.tau_applied[k] = state.tau
+        log.tau_applied[k] = plant.applied
         for f, sid in sites:
             log.actual[f][k] = plant.site_position(sid)
     log.wall_s = clock() - t_start

@@ -73,7 +73,7 @@ class TorqueLoops:
     against the motion); the sensor measures it with noise, through a first-order filter.
     """
 
-    def __init__(self, drives, effort: np.ndarray, period: float, rng: np.random.Generator) -> None:
+    def __init__(self, drives, effort: np.ndarray, period: float, rng: np.random.Generator, errors) -> None:
         hz = max(d.loop_hz for d in drives)
         self.substeps = max(1, int(round(hz * period)))
         dt = period / self.substeps
@@ -82,6 +82,7 @@ class TorqueLoops:
         self.integral_gain = np.array([d.integral for d in drives])
         self.alpha = np.array([1 - np.exp(-2 * np.pi * d.sensor_bandwidth_hz * dt) for d in drives])
         self.noise = np.array([d.sensor_noise for d in drives])
+        self.gain, self.offset = errors.torque_gain, errors.torque_offset  # the sensor's own (sim.sensors.UnitErrors)
         self.effort = effort
         self.rng = rng
         n = len(drives)
@@ -96,7 +97,7 @@ class TorqueLoops:
         noise = self.rng.normal(0.0, 1.0, (self.substeps, len(reference))) * self.noise
         for k in range(self.substeps):
             link = m + friction
-            self.sensed += self.alpha * (link + noise[k] - self.sensed)
+            self.sensed += self.alpha * (self.gain * link + self.offset + noise[k] - self.sensed)
             e = reference - self.sensed
             self.integrator += self.integral_gain * e * self.dt
             m = np.minimum(np.maximum(reference + self.gain * e + self.integrator, -self.effort), self.effort)
@@ -105,5 +106,5 @@ class TorqueLoops:
         if direct.any():
             out[direct] = reference[direct]
             self.integrator[direct] = 0.0
-            self.sensed[direct] = reference[direct] + friction[direct]
+            self.sensed[direct] = self.gain[direct] * (reference[direct] + friction[direct]) + self.offset[direct]
         return out

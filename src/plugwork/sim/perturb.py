@@ -13,7 +13,6 @@ import zlib
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..catalog.schema import Friction
 from ..model.bodies import BodyTree
 from ..model.identified import combine
 
@@ -65,7 +64,7 @@ def perturb(tree: BodyTree, spec: ModelErrorSpec) -> BodyTree:
             rng = _rng(spec.seed, e.serial, "friction")
             f = e.joint.friction
             k = 1 + rng.uniform(-spec.friction, spec.friction, 2)
-            friction = Friction(viscous=f.viscous * k[0], coulomb=f.coulomb * k[1])
+            friction = f.model_copy(update={"viscous": f.viscous * k[0], "coulomb": f.coulomb * k[1]})
             e = dataclasses.replace(e, joint=e.joint.model_copy(update={"friction": friction}))
         edges.append(e)
     return dataclasses.replace(tree, bodies=tuple(bodies), edges=tuple(edges))

@@ -3,20 +3,29 @@
 The plant is built from the same body tree as the controller's model (optionally
 perturbed), through the MJCF writer. Torques beyond the motors' limits are clamped
 and counted (`saturated_steps`); the closed loop logs commanded and applied torque.
+
+By default (`profile="realistic"`) it is measured and driven as real modules are (each
+module's `plant` section: see sim.sensors and sim.friction); `profile="ideal"` is the world
+the controller's model describes: exact sensors, immediate actuation, viscous + Coulomb.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, Literal
 
 import mujoco
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..catalog.schema import IDEAL_PLANT
+from ..catalog.schema import Plant as PlantSection
 from ..model.mjcf import write_mjcf
 from ..model.robot import RobotModel
 from .drives import TorqueLoops
+from .friction import FrictionLaw
 from .perturb import ModelErrorSpec, Payload, add_payload, perturb
+from .sensors import Actuators, Encoders, TorqueSensors, UnitErrors
 
 
 class PlantConfig(BaseModel):
@@ -30,12 +39,22 @@ class PlantConfig(BaseModel):
                                                 "compensates the joint friction down to a residual; off, the drive "
                                                 "applies the reference as it is and the friction acts on the link")
     contacts: bool = Field(False, description="collisions with environment geoms (none by default; costs time)")
-    noise_q: float = Field(0.0, ge=0, description="std of position noise (rad)")
-    noise_v: float = Field(0.0, ge=0, description="std of velocity noise (rad/s)")
-    noise_tau: float = Field(0.0, ge=0, description="std of torque-sensor noise (N m)")
+    profile: Literal["realistic", "ideal"] = Field(
+        "realistic", description="realistic: sensors, actuation and friction as each module's `plant` section says; "
+                                 "ideal: as the controller's model has them")
+    overrides: dict[str, Any] = Field(default_factory=dict, description="`plant` keys set for every module "
+                                      "(a --plant FILE.yaml; realistic profile only)")
     model_error: ModelErrorSpec = ModelErrorSpec()
     payload: Payload | None = Field(None, description="a load the tool holds (not in the controller's model)")
     seed: int = 0
+
+    def sections(self, robot: RobotModel) -> list[PlantSection]:
+        """Each joint's plant section, in joint order."""
+        if self.profile == "ideal":
+            return [IDEAL_PLANT] * robot.dof
+        edges = {e.name: e.joint for e in robot.bodies.actuated}
+        return [PlantSection.model_validate({**edges[j.name].plant.model_dump(), **self.overrides}) if self.overrides
+                else edges[j.name].plant for j in robot.joints]
 
 
 @dataclass
@@ -62,36 +81,50 @@ class Plant:
         if not config.contacts:
             self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
         self.data = mujoco.MjData(self.model)
-        self._noisy = bool(config.noise_q or config.noise_v or config.noise_tau)
+        self._dt = float(self.model.opt.timestep)
         names = [j.name for j in robot.joints]
         self.qadr = np.array([self.model.jnt_qposadr[self.model.joint(n).id] for n in names], dtype=int)
         self.vadr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in names], dtype=int)
         self.act = np.array([self.model.actuator(n).id for n in names], dtype=int)
         self.effort = np.array([j.effort for j in robot.joints])
-        self.rng = np.random.default_rng(config.seed)
+        self._effort_tolerance = self.effort * (1 + 1e-9)
         self._applied = np.zeros(len(names))
         self._push: tuple[int, np.ndarray, np.ndarray | None] | None = None
         self.saturated_steps = 0  # steps whose commanded torque the motors could not give
         self._damping = self.model.dof_damping[self.vadr].copy()
-        self._braked = np.zeros(len(names), dtype=bool)
+        self._braked, self._brake = np.zeros(len(names), dtype=bool), 0.0
+        self.sections = config.sections(robot)
+        errors = UnitErrors.draw(self.sections, [j.serial for j in robot.joints], config.seed)
+        self.errors = errors
+        self.encoders = Encoders(self.sections, self.dt, np.random.default_rng([config.seed, 1]))
+        self.torque_sensors = TorqueSensors(self.sections, errors, np.random.default_rng([config.seed, 2]))
+        self.actuators = Actuators(self.sections, errors)
+        self.law = FrictionLaw(self._damping, self.model.dof_frictionloss[self.vadr].copy(), self.sections,
+                               errors.asymmetry)
         drives = {e.name: e.joint.drive for e in robot.bodies.actuated}
-        self.loops = (TorqueLoops([drives[n] for n in names], self.effort, self.dt, np.random.default_rng([config.seed, 402]))
-                      if config.drive_loop else None)
-
+        self.loops = (TorqueLoops([drives[n] for n in names], self.effort, self.dt, np.random.default_rng([config.seed, 402]),
+                                  errors) if config.drive_loop else None)
+        self._state = JointState(np.zeros(len(names)), np.zeros(len(names)), np.zeros(len(names)), 0.0)
 
     def joints(self) -> tuple[np.ndarray, np.ndarray]:
-        """Position and velocity as the drives' own encoders see them (no sensor noise)."""
+        """The joints' true position and velocity (what no sensor gives: for the simulation's own checks)."""
         return self.data.qpos[self.qadr].copy(), self.data.qvel[self.vadr].copy()
 
     def brake(self, engaged: np.ndarray, damping: float) -> None:
         """Joint brakes: `engaged` joints get `damping` (N m s/rad), the others their own."""
-        self.model.dof_damping[self.vadr] = np.where(engaged, damping, self._damping)
-        self._braked = np.asarray(engaged, dtype=bool).copy()
+        engaged = np.asarray(engaged, dtype=bool)
+        if damping == self._brake and np.array_equal(engaged, self._braked):
+            return  # as it is (the usual case, every step)
+        self._braked, self._brake = engaged.copy(), damping
+        self.model.dof_damping[self.vadr] = np.where(self._braked, damping, self._viscous())
+
+    def _viscous(self) -> np.ndarray:
+        return self.law.warmth(float(self.data.time)) * self._damping if self.law.varies else self._damping
 
     def friction(self) -> np.ndarray:
         """The friction torque acting on each joint now (damping and friction loss; brakes excluded)."""
         d = self.data
-        f = -self._damping * d.qvel[self.vadr]
+        f = -self._viscous() * d.qvel[self.vadr]
         rows = d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF
         if rows.any():
             loss = np.zeros(self.model.nv)
@@ -100,9 +133,14 @@ class Plant:
         return f
 
     @property
+    def applied(self) -> np.ndarray:
+        """The torque the motors gave over the last step (after delay, torque constant, limits)."""
+        return self._applied.copy()
+
+    @property
     def dt(self) -> float:
         """The simulation step (s)."""
-        return self.model.opt.timestep
+        return self._dt
 
     def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> JointState:
         """Put the robot at `q`, at rest."""
@@ -112,33 +150,34 @@ class Plant:
             self.data.qvel[self.vadr] = v
         mujoco.mj_forward(self.model, self.data)
         self._applied[:] = 0
+        self.actuators.reset()
         if self.loops is not None:
             self.loops.sensed[:] = 0
             self.loops.integrator[:] = 0
+        qm, vm = self.encoders.reset(self.data.qpos[self.qadr], self.data.qvel[self.vadr])
+        self._state = JointState(qm, vm, self._sensed(), float(self.data.time))
         return self.state()
 
     def state(self) -> JointState:
-        """The joints as the drives report them (with sensor noise, if configured)."""
-        c = self.config
-        q = self.data.qpos[self.qadr].copy()
-        v = self.data.qvel[self.vadr].copy()
-        tau = self._applied.copy() if self.loops is None else self.loops.sensed.copy()
-        if not self._noisy:
-            return JointState(q, v, tau, float(self.data.time))
-        if c.noise_q:
-            q += self.rng.normal(0, c.noise_q, q.shape)
-        if c.noise_v:
-            v += self.rng.normal(0, c.noise_v, v.shape)
-        if c.noise_tau:
-            tau += self.rng.normal(0, c.noise_tau, tau.shape)
-        return JointState(q, v, tau, float(self.data.time))
+        """The joints as the drives reported them at the last step (one sample per step;
+        each step makes new arrays, so what a caller holds stays what it was)."""
+        return self._state
 
-    def step(self, tau: np.ndarray) -> JointState:
-        """Apply a torque for one period (clamped to the motors' limits, and logged)."""
-        applied = np.clip(tau, -self.effort, self.effort)
-        if (np.abs(tau) > self.effort * (1 + 1e-9)).any():
+    def _sensed(self) -> np.ndarray:
+        return self.torque_sensors.read(self._applied) if self.loops is None else self.loops.sensed.copy()
+
+    def step(self, tau: np.ndarray, local: np.ndarray | None = None) -> JointState:
+        """Apply a torque for one period (clamped to the motors' limits, and logged); `local`
+        joints' torques come from their own drives, not over the bus (no transport delay)."""
+        reference = np.minimum(np.maximum(tau, -self.effort), self.effort)
+        if not np.array_equal(reference, tau) and (np.abs(tau) > self._effort_tolerance).any():
             self.saturated_steps += 1
+        applied = self.actuators.apply(reference, local)
         self._applied = applied
+        if self.law.varies:
+            damping, loss = self.law.levels(self.data.qvel[self.vadr], applied, float(self.data.time))
+            self.model.dof_damping[self.vadr] = np.where(self._braked, self._brake, damping)
+            self.model.dof_frictionloss[self.vadr] = loss
         if self.loops is None:
             self.data.ctrl[self.act] = applied
         else:
@@ -146,6 +185,8 @@ class Plant:
         if self._push is not None:
             self._apply_push()
         mujoco.mj_step(self.model, self.data)
+        qm, vm = self.encoders.read(self.data.qpos[self.qadr], self.data.qvel[self.vadr])
+        self._state = JointState(qm, vm, self._sensed(), float(self.data.time))
         return self.state()
 
     def push(self, site: str, force: np.ndarray | None, torque: np.ndarray | None = None) -> None:

@@ -115,10 +115,10 @@ class VirtualRig:
         """One plant step."""
         if self._hand is not None:
             self._apply_hand()
-        q, v = self.plant.joints()
-        tau = self.drives.torque(self._tau, self._hold, q, v, self.plant.dt)
+        measured = self.plant.state()  # a holding drive keeps its place by its own encoder
+        tau = self.drives.torque(self._tau, self._hold, measured.q, measured.v, self.plant.dt)
         self.plant.brake(self.drives.holding, self.drives.loop.brake)
-        self.plant.step(tau)
+        self.plant.step(tau, local=self.drives.holding)
 
     # a person's hand on the tool (teaching) ---------------------------------------------------
     def hand(self, target: np.ndarray | None, site: str = "ee_A") -> np.ndarray | None:

@@ -64,4 +64,24 @@ joint:
   gear_ratio: 120
   rotor_inertia: 3.4e-05
   friction: {viscous: 1.2, coulomb: 1.0}
+  # the simulated world's module (sim.plant, realistic profile): typical of torque-controlled joints of this size.
+  # Encoder: an 18-20 bit absolute link-side encoder (RLS AksIM-2 class); torque sensor: a strain-gauge
+  # ring, noise and offset ~0.1 % of its range (the IIT/CONCERT and KUKA LWR joint sensors); Kt within
+  # ±3 % of the datasheet's; harmonic-drive friction: static 1.2-1.5 x Coulomb below ~0.05 rad/s, a
+  # load-dependent part of ~1 %, and warming that lowers it by ~10-30 % over the first hour
+  # (Bittencourt & Gunnarsson, "Static friction in a robot joint", IEEE T-RO 2012)
+  plant:
+    encoder_bits: 19
+    velocity_filter_hz: 200
+    velocity_noise: 0.001
+    torque_noise: 0.04
+    torque_offset: 0.15
+    torque_gain_error: 0.01
+    delay_cycles: 1
+    torque_constant_error: 0.03
+    stribeck_ratio: 1.3
+    stribeck_velocity: 0.05
+    coulomb_asymmetry: 0.05
+    load_friction: 0.01
+    temperature_drift: -0.003
   home: 0.5
