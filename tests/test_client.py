@@ -18,7 +18,7 @@ TOKEN = "client-test-token"
 
 @pytest.fixture
 def server():
-    proc, url, line = launch(TOKEN)
+    proc, url, line = launch(TOKEN, "--plant", "ideal")  # the API and its client, in the model's world
     assert f"{url}/?token={TOKEN}" in line, line
     client = Client(url, TOKEN)
     yield client, proc

@@ -23,8 +23,10 @@ AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
 
 def serve(catalog, example="arm4_pen"):
-    """A robot host on a simulated rig of `example` (a generator: stopped when closed)."""
-    rig = VirtualRig(load_example(example), catalog, PlantConfig())
+    """A robot host on a simulated rig of `example` (a generator: stopped when closed), in the
+    model's own world: these tests are of the service (the realistic plant's own are in
+    test_plant, the web app's drag on it in test_browser)."""
+    rig = VirtualRig(load_example(example), catalog, PlantConfig(profile="ideal"))
     h = RobotHost(rig, catalog, rig=rig).start()
     yield h
     h.stop()
@@ -176,8 +178,7 @@ def test_run_hold_pose_and_reference(client, host):
     # for 5 task axes and joint friction the joints settle close to the target, not on it
     s = wait(client, lambda s: np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - tip_goal) < 0.003 and still(s),
              move["duration_s"] + 5)
-    # (static friction above Coulomb's, in the realistic plant, stops the null space sooner)
-    assert np.abs(np.array(s["q"]) - target).max() < 0.2
+    assert np.abs(np.array(s["q"]) - target).max() < 0.1
     assert s["controller"]["fallbacks"] == 0
     # the move says how it ended, in the joints' terms, once the robot rests
     report = wait_event(host, "arrived")

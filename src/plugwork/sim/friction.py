@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..catalog.schema import Plant as PlantSection
+from .kernels import friction_levels
 
 
 class FrictionLaw:
@@ -39,11 +40,18 @@ class FrictionLaw:
 
     def levels(self, v: np.ndarray, transmitted: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(damping N m s/rad, friction loss N m) for joints moving at `v` and passing `transmitted` N m."""
-        k = self.warmth(t)
-        coulomb = k * self.coulomb * (1.0 + self.asymmetry * np.sign(v)) + self.load * np.abs(transmitted)
-        x = v / self.speed
-        level = coulomb * (1.0 + (self.static - 1.0) * np.exp(-x * x))
-        return k * self.viscous, level
+        n = len(self.viscous)
+        damping, loss = np.empty(n), np.empty(n)
+        self.write(np.asarray(v, float), np.arange(n), np.asarray(transmitted, float), t, np.zeros(n, dtype=bool), 0.0,
+                   damping, loss)
+        return damping, loss
+
+    def write(self, qvel: np.ndarray, vadr: np.ndarray, transmitted: np.ndarray, t: float, braked: np.ndarray,
+              brake: float, damping_out: np.ndarray, loss_out: np.ndarray) -> None:
+        """The levels written straight into MuJoCo's dof_damping and dof_frictionloss (at `vadr`);
+        braked joints get the brake's damping."""
+        friction_levels(qvel, vadr, transmitted, self.warmth(t), self.viscous, self.coulomb, self.asymmetry, self.load,
+                        self.static, self.speed, braked, brake, damping_out, loss_out)
 
     def torque(self, v: np.ndarray, transmitted: np.ndarray, t: float) -> np.ndarray:
         """The friction torque on joints moving at `v` (against the motion; 0 at rest)."""

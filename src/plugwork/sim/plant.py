@@ -175,9 +175,8 @@ class Plant:
         applied = self.actuators.apply(reference, local)
         self._applied = applied
         if self.law.varies:
-            damping, loss = self.law.levels(self.data.qvel[self.vadr], applied, float(self.data.time))
-            self.model.dof_damping[self.vadr] = np.where(self._braked, self._brake, damping)
-            self.model.dof_frictionloss[self.vadr] = loss
+            self.law.write(self.data.qvel, self.vadr, applied, float(self.data.time), self._braked, self._brake,
+                           self.model.dof_damping, self.model.dof_frictionloss)
         if self.loops is None:
             self.data.ctrl[self.act] = applied
         else:
@@ -185,9 +184,9 @@ class Plant:
         if self._push is not None:
             self._apply_push()
         mujoco.mj_step(self.model, self.data)
-        qm, vm = self.encoders.read(self.data.qpos[self.qadr], self.data.qvel[self.vadr])
+        qm, vm = self.encoders.read_at(self.data.qpos, self.qadr, self.data.qvel, self.vadr)
         self._state = JointState(qm, vm, self._sensed(), float(self.data.time))
-        return self.state()
+        return self._state
 
     def push(self, site: str, force: np.ndarray | None, torque: np.ndarray | None = None) -> None:
         """A constant external force (world axes, N) and moment (N m) at a site, e.g. a hand on

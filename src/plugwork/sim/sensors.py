@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..catalog.schema import Plant as PlantSection
+from .kernels import encoder_read
 
 
 def unit_rng(seed: int, serial: int, part: str) -> np.random.Generator:
@@ -46,6 +47,23 @@ class UnitErrors:
         return cls(*(a[:, k].copy() for k in range(4)))
 
 
+class Draws:
+    """Standard normal samples, a row per step, drawn a thousand steps at a time (one call to
+    the generator per step costs more than the rest of a sensor's reading)."""
+
+    BLOCK = 1024
+
+    def __init__(self, rng: np.random.Generator, n: int) -> None:
+        self.rng, self.n = rng, n
+        self._block, self._k = np.empty((0, n)), 0
+
+    def next(self) -> np.ndarray:
+        if self._k == len(self._block):
+            self._block, self._k = self.rng.standard_normal((self.BLOCK, self.n)), 0
+        self._k += 1
+        return self._block[self._k - 1]
+
+
 class Encoders:
     """Positions quantised to each encoder's step; velocity as a drive estimates it (the
     difference of consecutive readings through a first-order filter), plus noise. A joint
@@ -62,6 +80,7 @@ class Encoders:
         self.dt, self.rng = dt, rng
         self.ideal = bool(self.exact.all() and not self.noise.any())  # the true state, as it is
         self._mixed, self._exact, self._noisy_v = bool(self.exact.any()), bool(self.exact.all()), bool(self.noise.any())
+        self._draws, self._none = Draws(rng, len(sections)), np.zeros(len(sections))
         self._last = self._velocity = None
 
     def quantised(self, q: np.ndarray) -> np.ndarray:
@@ -73,22 +92,24 @@ class Encoders:
 
     def reset(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """At rest (or moving at `v`): the estimate starts settled."""
-        self._last, self._velocity = self.quantised(q), v.copy()
-        return self._last.copy(), self._noisy(v.copy())
+        self._last, self._velocity = self.quantised(q), np.array(v, dtype=float)
+        return self._last.copy(), self._noisy(self._velocity.copy())
 
     def read(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One sample: (position, velocity) as the drive reports them."""
+        return self.read_at(q, np.arange(len(q)), v, np.arange(len(v)))
+
+    def read_at(self, qpos: np.ndarray, qadr: np.ndarray, qvel: np.ndarray, vadr: np.ndarray):
+        """`read` of the joints at those addresses of MuJoCo's state arrays."""
         if self.ideal:
-            return q.copy(), v.copy()
-        reading = self.quantised(q)
-        raw = (reading - self._last) / self.dt
-        filtered = self._velocity + self.alpha * (raw - self._velocity)
-        self._velocity = np.where(self.exact, v, filtered) if self._mixed else filtered
-        self._last = reading
-        return reading.copy(), self._noisy(self._velocity.copy())
+            return qpos[qadr], qvel[vadr]
+        q_out, v_out = np.empty(len(qadr)), np.empty(len(qadr))
+        encoder_read(qpos, qadr, qvel, vadr, self._per_step, self._unit, self.exact, self.alpha, self.dt, self.noise,
+                     self._draws.next() if self._noisy_v else self._none, self._last, self._velocity, q_out, v_out)
+        return q_out, v_out
 
     def _noisy(self, v: np.ndarray) -> np.ndarray:
-        return v + self.rng.standard_normal(v.shape) * self.noise if self._noisy_v else v
+        return v + self._draws.next() * self.noise if self._noisy_v else v
 
 
 class TorqueSensors:
@@ -98,6 +119,7 @@ class TorqueSensors:
         self.noise = np.array([p.torque_noise for p in sections])
         self.gain, self.offset, self.rng = errors.torque_gain, errors.torque_offset, rng
         self._noisy = bool(self.noise.any())
+        self._draws = Draws(rng, len(sections))
         self.ideal = bool((self.gain == 1).all() and not self.offset.any() and not self._noisy)
 
     def read(self, tau: np.ndarray) -> np.ndarray:
@@ -105,7 +127,7 @@ class TorqueSensors:
         if self.ideal:
             return tau.copy()
         out = self.gain * tau + self.offset
-        return out + self.rng.standard_normal(tau.shape) * self.noise if self._noisy else out
+        return out + self._draws.next() * self.noise if self._noisy else out
 
 
 class Actuators:
