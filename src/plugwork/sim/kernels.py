@@ -41,3 +41,14 @@ def encoder_read(qpos, qadr, qvel, vadr, per_step, unit, exact, alpha, dt, noise
         last[k] = reading
         q_out[k] = reading
         v_out[k] = velocity[k] + draw[k] * noise[k]
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) both kernels now, not in the first cycle of a loop
+    that real time is waiting on: an emulator that stalls for seconds there misses the master's
+    frames."""
+    one, at = np.zeros(1), np.zeros(1, dtype=np.int64)
+    friction_levels(one, at, one, np.ones(1), one, one, one, one, np.ones(1), np.ones(1), np.zeros(1, dtype=np.bool_),
+                    0.0, np.zeros(1), np.zeros(1))
+    encoder_read(one, at, one, at, np.ones(1), np.ones(1), np.zeros(1, dtype=np.bool_), one, 1e-3, one, one,
+                 np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1))

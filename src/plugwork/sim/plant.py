@@ -24,6 +24,7 @@ from ..model.mjcf import write_mjcf
 from ..model.robot import RobotModel
 from .drives import TorqueLoops
 from .friction import FrictionLaw
+from .kernels import warm_up
 from .perturb import ModelErrorSpec, Payload, add_payload, perturb
 from .sensors import Actuators, Encoders, TorqueSensors, UnitErrors
 
@@ -105,6 +106,8 @@ class Plant:
         self.loops = (TorqueLoops([drives[n] for n in names], self.effort, self.dt, np.random.default_rng([config.seed, 402]),
                                   errors) if config.drive_loop else None)
         self._state = JointState(np.zeros(len(names)), np.zeros(len(names)), np.zeros(len(names)), 0.0)
+        if self.law.varies or not self.encoders.ideal:
+            warm_up()  # the kernels ready before any loop steps this plant
 
     def joints(self) -> tuple[np.ndarray, np.ndarray]:
         """The joints' true position and velocity (what no sensor gives: for the simulation's own checks)."""

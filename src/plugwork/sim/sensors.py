@@ -58,6 +58,7 @@ class Draws:
         self._block, self._k = np.empty((0, n)), 0
 
     def next(self) -> np.ndarray:
+        """The next step's samples (one per joint)."""
         if self._k == len(self._block):
             self._block, self._k = self.rng.standard_normal((self.BLOCK, self.n)), 0
         self._k += 1
