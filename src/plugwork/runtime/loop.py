@@ -173,7 +173,7 @@ class Runtime:
         if self._worker is not None:
             self._worker.shutdown(wait=True, cancel_futures=True)
 
-    def files_written(self, timeout: float | None = 10.0) -> None:
+    def files_written(self, timeout: float | None = 60.0) -> None:
         """Wait until the files of the model version last installed are written: after a
         hot-plug the worker writes them once control has resumed. Callable from any thread."""
         writing = self._writing
