@@ -70,19 +70,20 @@ def friction_at_operating_point(rig: VirtualRig, result: Identification, data: D
     return out
 
 
-def _figures(plant: PlantConfig) -> tuple[dict[str, tuple[float, str]], Identification]:
-    """One identification of the 5-DOF arm in one world, against the world's truth."""
+def _figures(plant: PlantConfig, timed: bool = False) -> tuple[dict[str, tuple[float, str]], Identification]:
+    """One identification of the 5-DOF arm in one world, against the world's truth; `timed`:
+    with the excitation's wall time and the estimate's (three more estimates)."""
     rig, rt, plugin = identification_rig(plant=plant)
     t0 = time.perf_counter()
     data = excite(rt, plugin, EXCITATION_S)
     t_excite = time.perf_counter() - t0
     result = identify(rt.robot, data)
-    compute = median_seconds(lambda: identify(rt.robot, data), 3, warmup=0)
     found = friction_at_operating_point(rig, result, data)
     err = [abs(ident - true) / true for true, ident in found.values()]
+    timing = {"excitation_wall_s": (t_excite, "s"),
+              "identify_compute_s": (median_seconds(lambda: identify(rt.robot, data), 3, warmup=0), "s")} if timed else {}
     return {
-        "excitation_wall_s": (t_excite, "s"),
-        "identify_compute_s": (compute, "s"),
+        **timing,
         "samples": (float(len(data)), ""),
         "condition_number": (result.condition, ""),
         "parameter_directions": (float(result.rank), f"of {result.parameters}"),
@@ -99,7 +100,7 @@ def bench_identify(args) -> dict[str, tuple[float, str]]:
     warm_up()
     if getattr(args, "sweep", False):
         return sweep(check_plot_path(args.plot or "identify_sweep.png"))
-    realistic, result = _figures(PlantConfig())
+    realistic, result = _figures(PlantConfig(), timed=True)
     ideal, _ = _figures(PlantConfig(profile="ideal"))
     with tempfile.TemporaryDirectory() as tmp:  # a tool picked up after the units were identified
         store = ModuleStore(Path(tmp) / "modules.sqlite")
@@ -110,7 +111,7 @@ def bench_identify(args) -> dict[str, tuple[float, str]]:
         "excitation_s": (EXCITATION_S, "s"),
         **realistic,
         "identify_s": (EXCITATION_S + realistic["identify_compute_s"][0], "s"),
-        **{f"{k}_ideal": v for k, v in ideal.items() if k not in ("excitation_wall_s", "identify_compute_s")},
+        **{f"{k}_ideal": v for k, v in ideal.items()},
         "payload_mass_error_pct": (100 * abs(payload.mass - PAYLOAD_KG) / PAYLOAD_KG, "%"),
     }
 

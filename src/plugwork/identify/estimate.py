@@ -24,7 +24,8 @@ from ..catalog.schema import Inertia
 from ..errors import IdentificationError
 from ..model.robot import RobotModel
 from . import friction_model as FM
-from .filtering import FILTER_HZ, derivatives, settle_samples, smooth, uniform
+from .actuators import Calibration
+from .filtering import FILTER_HZ, derivatives, near, settle_samples, smooth, uniform
 from .parameters import NAMES, body_of, consistent, from_log_cholesky, log_cholesky, moved, theta_of
 
 #: rows of a joint slower than this are left out: near zero speed friction is stiction, not a curve
@@ -74,15 +75,14 @@ class Dataset:
         edge = settle_samples(period, cutoff_hz)
         # at a reversal a joint sticks, and its friction is no function of its speed: the filter
         # would carry that into the samples around it
-        slow = (np.abs(uniform(v, cycles)) < MIN_SPEED).astype(float)
-        steady = np.column_stack([np.convolve(slow[:, k], np.ones(2 * edge + 1), mode="same") == 0
-                                  for k in range(slow.shape[1])])
+        slow = np.abs(uniform(v, cycles)) < MIN_SPEED
+        steady = np.column_stack([~near(slow[:, k], edge) for k in range(slow.shape[1])])
         v, a = derivatives(qf, period)
         usable = np.zeros(len(qf), dtype=bool)
         usable[at[ok]] = True
-        lost = np.ones(len(qf))
-        lost[at] = 0.0
-        usable &= np.convolve(lost, np.ones(2 * edge + 1), mode="same") == 0
+        lost = np.ones(len(qf), dtype=bool)
+        lost[at] = False
+        usable &= ~near(lost, edge)
         usable[:edge] = usable[len(qf) - edge:] = False
         idx = np.flatnonzero(usable)[::every]
         return cls(qf[idx], v[idx], a[idx], tf[idx], period * every, sign[idx], steady[idx])
@@ -157,7 +157,7 @@ class Identification:
     stribeck_speed: float | None = None  # rad/s, for the joints whose law has a Stribeck term
     filter_hz: float | None = None  # the low-pass the data went through
     outcome: str = ""  # improved or confirmed (check_fit)
-    actuators: object | None = None  # identify.actuators.Calibration of the drives, when they were calibrated
+    actuators: Calibration | None = None  # the drives' calibration, when they were calibrated
 
     def summary(self) -> dict:
         """The fit in figures (what the store keeps beside each unit's parameters)."""
@@ -235,16 +235,6 @@ def _regressor(robot: RobotModel, data: Dataset) -> np.ndarray:
     for k in range(len(data)):
         Y[k * n:(k + 1) * n] = pin.computeJointTorqueRegressor(model, d, data.q[k], data.v[k], data.a[k])
     return Y
-
-
-def _friction_columns(data: Dataset) -> np.ndarray:
-    """(samples·nv) x 2·nv: viscous v and smoothed Coulomb tanh(v/vs), each joint its own rows."""
-    N, n = data.v.shape
-    F = np.zeros((N, n, 2 * n))
-    idx = np.arange(n)
-    F[:, idx, 2 * idx] = data.v
-    F[:, idx, 2 * idx + 1] = np.tanh(data.v / FRICTION_SMOOTHING)
-    return F.reshape(N * n, 2 * n)
 
 
 def _check_motion(data: Dataset) -> np.ndarray:
@@ -355,9 +345,8 @@ def identify(robot: RobotModel, data: Dataset, *, held_out: float = 0.25) -> Ide
     x, H, rhs, Aw, noise = solve(active, speed)
     xa = _physical(x[active], H, rhs, len(cols), np.concatenate([np.full(nb, -np.inf), lower])[active])
     x[active] = xa
-    post = np.zeros(len(x))
-    post[active] = np.sqrt(np.maximum(np.diag(np.linalg.pinv(H.T @ H)), 0))
-    std = post
+    std = np.zeros(len(x))  # the posterior spread; nothing for the terms left out
+    std[active] = np.sqrt(np.maximum(np.diag(np.linalg.pinv(H.T @ H)), 0))
 
     # what the data determines: singular values of the prior-scaled regressor
     sv = np.linalg.svd(np.linalg.qr(Aw * sigma0[active], mode="r"), compute_uv=False)  # R has A's singular values
@@ -438,7 +427,7 @@ def _verdict(before: np.ndarray, after: np.ndarray, joints: np.ndarray, kept: np
     return verdict, se_rel
 
 
-def with_actuators(result: Identification, robot: RobotModel, calibration) -> Identification:
+def with_actuators(result: Identification, robot: RobotModel, calibration: Calibration) -> Identification:
     """The result with each moving joint unit's drive calibration (identify.actuators): its
     torque gain, and its sensor's offset taken out of the friction law's offset (what is
     left of it is friction, one direction rubbing more)."""

@@ -80,7 +80,8 @@ def _bodies_low(robot: RobotModel, data, q: np.ndarray, z_min: float) -> bool:
 def design_excitation(robot: RobotModel, q0: np.ndarray, duration: float, *, seed: int = 0, candidates: int = 24,
                       workspace: Workspace = Workspace()) -> Excitation:
     """The best-conditioned of `candidates` seeded random trajectories that stay safe."""
-    from .estimate import Dataset, _friction_columns, _regressor
+    from . import friction_model as FM
+    from .estimate import Dataset, _regressor
 
     if duration < 2 * RAMP_S + 2:
         raise IdentificationError(f"an excitation of {duration} s is too short: at least {2 * RAMP_S + 2:.0f} s")
@@ -121,7 +122,7 @@ def design_excitation(robot: RobotModel, q0: np.ndarray, duration: float, *, see
             continue
         qp, vp, ap = ex.sample(probe)
         ds = Dataset(qp, vp, ap, np.zeros_like(qp))
-        A = np.hstack([_regressor(robot, ds), _friction_columns(ds)])
+        A = np.hstack([_regressor(robot, ds), FM.columns(ds.v, ds.tau, 1.0)[:, FM.base_columns(robot.dof)]])
         A = A[:, np.abs(A).max(axis=0) > 1e-9]
         s = np.linalg.svd(A / np.linalg.norm(A, axis=0), compute_uv=False)
         rank = int((s > 1e-8 * s[0]).sum())

@@ -53,3 +53,8 @@ def derivatives(q: np.ndarray, period: float) -> tuple[np.ndarray, np.ndarray]:
 def settle_samples(period: float, cutoff_hz: float = FILTER_HZ) -> int:
     """Samples at each end of a record, and around a gap, that the filter's transient spoils."""
     return int(np.ceil(0.5 / (cutoff_hz * period)))
+
+
+def near(marked: np.ndarray, reach: int) -> np.ndarray:
+    """Whether each sample is within `reach` samples of a marked one (what the filter smears)."""
+    return np.convolve(marked.astype(float), np.ones(2 * reach + 1), mode="same") > 0

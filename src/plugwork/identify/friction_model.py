@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..catalog.units import FRICTION_SMOOTHING
+from ..catalog.units import FRICTION_SMOOTHING, friction_torque
 
 BASE = ("viscous", "coulomb")
 OPTIONAL = ("offset", "stribeck", "load")
@@ -41,11 +41,16 @@ def columns(v: np.ndarray, tau: np.ndarray, stribeck_speed: float, sign: np.ndar
 
 
 def torque(params: dict[str, float], v: np.ndarray, tau: np.ndarray, stribeck_speed: float) -> np.ndarray:
-    """A joint's friction torque under one law (the terms it lacks are zero)."""
-    sign = np.tanh(v / FRICTION_SMOOTHING)
-    return (params.get("viscous", 0.0) * v + params.get("coulomb", 0.0) * sign + params.get("offset", 0.0)
-            + params.get("stribeck", 0.0) * sign * np.exp(-((v / stribeck_speed) ** 2))
-            + params.get("load", 0.0) * np.abs(tau) * sign)
+    """A joint's friction torque under one law (the terms it lacks are zero): the controller's
+    feedforward law, and the load term it leaves out."""
+    p = {t: params.get(t, 0.0) for t in TERMS}
+    return (friction_torque(p["viscous"], p["coulomb"], v, p["stribeck"], stribeck_speed, p["offset"])
+            + p["load"] * np.abs(tau) * np.tanh(v / FRICTION_SMOOTHING))
+
+
+def base_columns(n: int) -> np.ndarray:
+    """Which of `columns`' columns are viscous and Coulomb friction (n joints)."""
+    return np.flatnonzero(np.arange(len(TERMS) * n) % len(TERMS) < len(BASE))
 
 
 def better(with_term: np.ndarray, without: np.ndarray, correlation: int) -> bool:

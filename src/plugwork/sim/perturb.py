@@ -8,13 +8,13 @@ changes nothing of the others, as with real parts.
 from __future__ import annotations
 
 import dataclasses
-import zlib
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..model.bodies import BodyTree
 from ..model.identified import combine
+from .sensors import unit_rng
 
 
 class ModelErrorSpec(BaseModel):
@@ -43,17 +43,13 @@ class Payload(BaseModel):
     com: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="in the tool body's frame (m)")
 
 
-def _rng(seed: int, serial: int, part: str) -> np.random.Generator:
-    return np.random.default_rng([seed, serial, zlib.crc32(part.encode())])
-
-
 def perturb(tree: BodyTree, spec: ModelErrorSpec) -> BodyTree:
     """Each body scaled on its own; tensors stay positive definite (scaling keeps the shape)."""
     if spec.is_zero:
         return tree
     bodies = []
     for b in tree.bodies:
-        rng = _rng(spec.seed, b.serial, b.part or b.name)
+        rng = unit_rng(spec.seed, b.serial, b.part or b.name)
         k_mass = 1 + rng.uniform(-spec.mass, spec.mass)
         k_inertia = k_mass * (1 + rng.uniform(-spec.inertia, spec.inertia))
         com = b.com + rng.uniform(-spec.com, spec.com, 3)
@@ -61,7 +57,7 @@ def perturb(tree: BodyTree, spec: ModelErrorSpec) -> BodyTree:
     edges = []
     for e in tree.edges:
         if e.joint is not None and spec.friction:
-            rng = _rng(spec.seed, e.serial, "friction")
+            rng = unit_rng(spec.seed, e.serial, "friction")
             f = e.joint.friction
             k = 1 + rng.uniform(-spec.friction, spec.friction, 2)
             friction = f.model_copy(update={"viscous": f.viscous * k[0], "coulomb": f.coulomb * k[1]})
