@@ -257,15 +257,15 @@ def test_identify_through_soem_on_drives_with_their_own_torque_loop(catalog, tmp
     friction: the fit holds on held-out data, and the friction left for the master to
     compensate is a small part of the catalog's (the drives took the rest). The emulator runs
     at real-time priority, as hardware answers; with two busy loops on both cores the master's
-    late cycles are left out of the data (measured: residual 0.01-0.04 N m, 1.1-1.8 before)."""
+    late cycles, and the filter's reach around its stalls, are left out of the data (measured
+    on the realistic plant: residual 0.015-0.03 N m, 1.2-1.9 before)."""
     import json
 
     from plugwork.app.cli import main
     from plugwork.store import ModuleStore
 
     store = tmp_path / "modules.sqlite"
-    # the ideal plant: over SOEM the realistic one gives residuals of 2-5 N m in a clean clone (docs/NOTES.md)
-    with emulated_link("--example", "arm4_pen", "--plant", "ideal", "--drive-loop", "--realtime") as link:
+    with emulated_link("--example", "arm4_pen", "--plant", "realistic", "--drive-loop", "--realtime") as link:
         code = main(["identify", "--bus", f"soem:{link.iface}", "--duration", "8", "--store", str(store),
                      "--out", str(tmp_path / "id"), "--json"])
     assert code == 0, capsys.readouterr().err

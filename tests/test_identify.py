@@ -236,28 +236,48 @@ def test_identify_and_modules_commands(tmp_path, capsys):
 
 
 def test_samples_around_lost_or_late_cycles_are_left_out():
-    """Cycles 200 and 201 did not come (the drives held), cycle 400 was 0.6 ms late: the
+    """Cycles 300 and 301 did not come (the drives held), cycle 700 was 0.6 ms late: the
     samples around them, and the filter's transient at the ends and around the gap, are not
     used; the others are, with the velocity and acceleration of the filtered positions."""
-    from plugwork.identify.filtering import settle_samples
+    from plugwork.identify.filtering import gap_reach, settle_samples
 
-    n, period = 600, 1e-3
-    cycles = np.array([k for k in range(n) if k not in (200, 201)])
+    n, period = 1000, 1e-3
+    cycles = np.array([k for k in range(n) if k not in (300, 301)])
     stamps = cycles * period
-    stamps[cycles >= 400] += 0.6e-3
+    stamps[cycles >= 700] += 0.6e-3
     t = cycles * period
     q = (5.0 * t**2)[:, None]  # 10 rad/s² all along
     tau = np.full((len(cycles), 1), 2.0)
     data = Dataset.from_log(q, np.gradient(q, period, axis=0), tau, stamps, cycles, period, every=1)
     kept = set(np.rint(np.sqrt(data.q[:, 0] / 5.0) / period).astype(int).tolist())
-    edge = settle_samples(period)
-    assert not kept & {398, 399, 400, 401}  # around the late cycle
-    assert not kept & set(range(200 - edge, 202 + edge))  # around the lost ones
+    edge, reach = settle_samples(period), gap_reach(period)
+    assert 100 < reach < 150  # the filter's step response within 1 %: 120 ms
+    assert not kept & {698, 699, 700, 701}  # around the late cycle
+    assert not kept & set(range(300 - reach, 302 + reach))  # around the lost ones
     assert not kept & (set(range(edge)) | set(range(n - edge, n)))
-    assert {120, 300, 350, 450} <= kept
+    assert {120, 450, 650, 750} <= kept
     np.testing.assert_allclose(data.a, 10.0, rtol=0.02)
     np.testing.assert_allclose(data.v[:, 0], 10.0 * np.sqrt(data.q[:, 0] / 5.0), rtol=0.01)
     np.testing.assert_allclose(data.tau, 2.0)
+
+
+def test_a_stalled_master_is_a_gap_not_one_cycle():
+    """The master stalled for 20 ms after row 300 and counted one cycle; the drives ran on. The
+    20 ms are a gap on the robot's grid, the filter's reach around it is left out, and the
+    accelerations elsewhere are the robot's (counted as one cycle, the filter spread an
+    acceleration of thousands of rad/s² over 100 ms either side)."""
+    from plugwork.identify.filtering import gap_reach
+
+    period, n, stall = 1e-3, 900, 19
+    t = np.arange(n) * period
+    t[301:] += stall * period
+    q = (5.0 * t**2)[:, None]
+    data = Dataset.from_log(q, 10.0 * t[:, None], np.full((n, 1), 2.0), t, np.arange(n), period, every=1)
+    when = np.sqrt(data.q[:, 0] / 5.0)
+    reach = gap_reach(period)
+    assert not ((when > (300 - reach + 0.5) * period) & (when < (301 + stall + reach - 0.5) * period)).any()
+    assert ((when > 0.07) & (when < 0.17)).sum() > 90 and ((when > 0.46) & (when < 0.56)).sum() > 90
+    np.testing.assert_allclose(data.a, 10.0, rtol=0.02)
 
 
 def test_the_filter_takes_encoder_quantisation_out_of_the_accelerations():

@@ -189,9 +189,12 @@ def test_run_hold_pose_and_reference(client, host):
     goal = tip + [-0.04, 0.03, -0.05]
     seq = host.events[-1]["seq"]
     ok(client.post("/api/v1/reference", json={"frame": "ee_A", "position": goal.tolist()}, headers=AUTH))
-    s = wait(client, lambda s: np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - goal) < 0.003 and still(s), 6)
-    report = wait_event(host, "arrived", after=seq)
-    tip_now = np.array(ok(client.get("/api/v1/state", headers=AUTH))["tips"]["ee_A"]["position"])
+    # Coulomb friction holds the tip a few millimetres short of a Cartesian goal (the report says
+    # so): judged once the move says it ended, not by a deadline
+    report = wait_event(host, "arrived", after=seq, timeout=20)
+    s = wait(client, still, 5)
+    tip_now = np.array(s["tips"]["ee_A"]["position"])
+    assert np.linalg.norm(tip_now - goal) < 0.005, tip_now - goal
     assert report["error_mm"] == pytest.approx(np.linalg.norm(tip_now - goal) * 1e3, abs=1.0)
     said = "arrived" if report["error_mm"] <= 2.0 else "stopped short"
     assert report["message"].startswith(f"{said}: {report['error_mm']:.1f} mm from the target"), report
@@ -202,9 +205,12 @@ def test_run_hold_pose_and_reference(client, host):
     assert r.status_code == 422 and "ee_Q" in r.json()["detail"]
     time.sleep(0.3)
     assert np.abs(np.array(ok(client.get("/api/v1/state", headers=AUTH))["q"]) - q).max() < 0.005
+    seq = host.events[-1]["seq"]
     ok(client.post("/api/v1/pose", json={"home": True}, headers=AUTH))
     home_tip = dyn.frame_pose(dyn.frame_id("ee_A"), np.array(robot["home"]))[:3, 3]
-    wait(client, lambda s: np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - home_tip) < 0.003 and still(s), 8)
+    wait_event(host, "arrived", after=seq, timeout=20)
+    s = wait(client, still, 5)
+    assert np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - home_tip) < 0.005
 
 
 def wait_event(host, kind, after: int = 0, timeout: float = 10.0) -> dict:

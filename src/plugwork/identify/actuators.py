@@ -25,13 +25,14 @@ class Calibration:
     delay: int  # cycles, the same for the whole bus
 
 
-def calibrate(sent: np.ndarray, measured: np.ndarray, cycles: np.ndarray, period: float,
+def calibrate(sent: np.ndarray, measured: np.ndarray, at: np.ndarray, period: float,
               usable: np.ndarray) -> Calibration:
-    """`sent` and `measured` one row per recorded cycle; `usable`: the rows to judge on (on
-    time, away from lost cycles). Both go through the identification's filter first."""
-    s = smooth(uniform(sent, cycles), period)
-    m = smooth(uniform(measured, cycles), period)
-    at = (cycles - cycles[0])[usable]
+    """`sent` and `measured` one row per recorded cycle, `at` its place on the robot's cycle
+    grid; `usable`: the grid's cycles to judge on (filtering.judged). Both go through the
+    identification's filter first."""
+    s = smooth(uniform(sent, at), period)
+    m = smooth(uniform(measured, at), period)
+    at = np.flatnonzero(usable)
     at = at[at >= MAX_DELAY]
     best = None
     for d in range(MAX_DELAY + 1):

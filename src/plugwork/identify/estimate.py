@@ -25,7 +25,7 @@ from ..errors import IdentificationError
 from ..model.robot import RobotModel
 from . import friction_model as FM
 from .actuators import Calibration
-from .filtering import FILTER_HZ, derivatives, near, settle_samples, smooth, uniform
+from .filtering import FILTER_HZ, derivatives, judged, near, robot_cycles, settle_samples, smooth, uniform
 from .parameters import NAMES, body_of, consistent, from_log_cholesky, log_cholesky, moved, theta_of
 
 #: rows of a joint slower than this are left out: near zero speed friction is stiction, not a curve
@@ -66,24 +66,19 @@ class Dataset:
         is used only when the cycles before and after it were recorded and on time: around a
         cycle whose data did not come (the drives held) the torque sent is not the torque
         applied, and around a late one the robot moved longer under it; the filter's
-        transient also keeps the record's ends and the neighbourhood of a lost cycle out."""
-        ok = cls.on_time(stamps, cycles, period)
-        at = cycles - cycles[0]  # each recorded sample's place on the grid of every cycle
-        qf = smooth(uniform(q, cycles), period, cutoff_hz)
-        tf = smooth(uniform(tau, cycles), period, cutoff_hz)
-        sign = smooth(uniform(np.tanh(v / FRICTION_SMOOTHING), cycles), period, cutoff_hz)
-        edge = settle_samples(period, cutoff_hz)
+        transient also keeps the record's ends and the neighbourhood of a lost cycle out (a
+        stalled master's missing periods count as lost: filtering.robot_cycles)."""
+        at = robot_cycles(stamps, cycles, period)
+        qf = smooth(uniform(q, at), period, cutoff_hz)
+        tf = smooth(uniform(tau, at), period, cutoff_hz)
+        sign = smooth(uniform(np.tanh(v / FRICTION_SMOOTHING), at), period, cutoff_hz)
         # at a reversal a joint sticks, and its friction is no function of its speed: the filter
         # would carry that into the samples around it
-        slow = np.abs(uniform(v, cycles)) < MIN_SPEED
+        slow = np.abs(uniform(v, at)) < MIN_SPEED
+        edge = settle_samples(period, cutoff_hz)
         steady = np.column_stack([~near(slow[:, k], edge) for k in range(slow.shape[1])])
         v, a = derivatives(qf, period)
-        usable = np.zeros(len(qf), dtype=bool)
-        usable[at[ok]] = True
-        lost = np.ones(len(qf), dtype=bool)
-        lost[at] = False
-        usable &= ~near(lost, edge)
-        usable[:edge] = usable[len(qf) - edge:] = False
+        usable = judged(at, cls.on_time(stamps, cycles, period), period, cutoff_hz)
         idx = np.flatnonzero(usable)[::every]
         return cls(qf[idx], v[idx], a[idx], tf[idx], period * every, sign[idx], steady[idx])
 

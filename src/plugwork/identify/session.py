@@ -18,6 +18,7 @@ from ..catalog.units import friction_torque
 from ..errors import IdentificationError
 from ..runtime import ControllerPlugin, Plugin, Runtime
 from .actuators import Calibration, calibrate
+from .filtering import judged, robot_cycles
 from .estimate import MIN_SAMPLES, Dataset, Identification, check_fit, identify, identify_payload, with_actuators
 from .excitation import Excitation, Workspace, design_excitation
 
@@ -124,8 +125,10 @@ class ExcitePlugin(Plugin):
     def calibration(self) -> Calibration:
         """The drives' torque gains, sensor offsets and delay over the last excitation."""
         k = self._i
-        return calibrate(self.sent[:k], self.tau[:k], self.cycles[:k], self._period,
-                         Dataset.on_time(self.stamps[:k], self.cycles[:k], self._period))
+        stamps, cycles = self.stamps[:k], self.cycles[:k]
+        at = robot_cycles(stamps, cycles, self._period)
+        return calibrate(self.sent[:k], self.tau[:k], at, self._period,
+                         judged(at, Dataset.on_time(stamps, cycles, self._period), self._period))
 
     def dataset(self) -> Dataset:
         """The recorded samples, those near a lost or late cycle left out."""
