@@ -289,3 +289,65 @@ def test_the_design_panel_proposes_builds_and_runs_an_assembly(server):  # noqa:
         page.screenshot(path=SHOTS / "7_design_built.png")
         assert not errors, errors
         browser.close()
+
+
+def test_the_friction_panel_draws_a_units_identified_law_against_the_catalogs(catalog, tmp_path):
+    """A unit identified in the store, the panel opened: its identified law drawn (solid red,
+    where the law puts it at the speeds a joint runs) over the catalog's (dashed), each term
+    with its spread; a unit never identified shows the catalog's law and says so."""
+    from playwright.sync_api import sync_playwright
+
+    from plugwork.bus.backends import read_assembly
+    from plugwork.catalog.units import FrictionEstimate, UnitParameters, friction_torque
+    from plugwork.examples import load_example
+    from plugwork.model import build_robot
+    from plugwork.service.server import launch
+    from plugwork.client import Client
+    from plugwork.store import ModuleStore
+
+    reading = read_assembly(load_example("arm4_pen"), catalog)
+    model = build_robot(reading.snapshot, catalog, mounts=reading.mounts)
+    joint, other = model.joints[1], model.joints[2]
+    code = next(m.description.identifier.product_code for m in model.modules.modules if m.serial == joint.serial)
+    law = FrictionEstimate(viscous=0.8 * joint.viscous, coulomb=1.3 * joint.coulomb, viscous_std=0.01, coulomb_std=0.04,
+                           terms=("viscous", "coulomb", "stribeck"), stribeck=0.5 * joint.coulomb, stribeck_std=0.05,
+                           stribeck_velocity=0.06)
+    store = tmp_path / "modules.sqlite"
+    ModuleStore(store).identified("arm4", "full", [UnitParameters(serial=joint.serial, product_code=code, friction=law)], {})
+    proc, url, _ = launch(TOKEN, "--plant", "ideal", "--store", str(store))
+    robot = Client(url, TOKEN)
+    SHOTS.mkdir(exist_ok=True)
+    try:
+        with sync_playwright() as pw:
+            browser, page, errors = open_app(pw, robot, "window.plugwork && window.plugwork.ready && window.plugwork.frictionReady")
+            page.click("#frictionpanel summary")
+            page.select_option("#fserial", str(joint.serial))
+            page.wait_for_function(f"window.plugwork.friction && window.plugwork.friction.serial === {joint.serial}")
+            legend = page.inner_text("#fplot .u-legend")
+            assert "catalog (joint_" in legend and f"identified on unit {joint.serial}" in legend
+            info = page.inner_text("#finfo")
+            assert f"Coulomb {1.3 * joint.coulomb:.3f} ± 0.040 N m" in info and "Stribeck" in info
+            assert f"Coulomb {joint.coulomb:.3f} N m" in info  # the catalog's line
+            # the red curve passes where the law puts it, at a crawl and at speed
+            for v in (0.05, 0.6 * joint.velocity, -0.6 * joint.velocity):
+                tau = float(friction_torque(law.viscous, law.coulomb, np.array(v), law.stribeck, law.stribeck_velocity))
+                rgb = page.evaluate("""([v, tau]) => {
+                    const p = window.plugwork.frictionPlot, c = p.ctx, r = devicePixelRatio;
+                    const x = Math.round((p.valToPos(v, 'x') + p.bbox.left / r) * r), y = Math.round((p.valToPos(tau, 'y') + p.bbox.top / r) * r);
+                    let best = [0, 0, 0, 0];
+                    for (let dy = -3; dy <= 3; dy++) { const d = c.getImageData(x, y + dy, 1, 1).data; if (d[0] - d[1] > best[0] - best[1]) best = d; }
+                    return [...best];
+                }""", [v, tau])
+                assert rgb[0] > 150 and rgb[1] < 110 and rgb[2] < 110, (v, tau, rgb)
+            page.locator("#frictionpanel").scroll_into_view_if_needed()
+            page.locator("#frictionpanel").screenshot(path=SHOTS / "8_friction_panel.png")
+            page.select_option("#fserial", str(other.serial))
+            page.wait_for_function(f"window.plugwork.friction.serial === {other.serial}")
+            assert "not identified on this unit" in page.inner_text("#finfo")
+            assert "identified on unit" not in page.inner_text("#fplot .u-legend")
+            assert not errors, errors
+            browser.close()
+    finally:
+        robot.close()
+        proc.terminate()
+        proc.communicate(timeout=20)

@@ -69,7 +69,8 @@ ROUTES = [("GET", "/api/v1/robot"), ("GET", "/api/v1/robot/urdf"), ("GET", "/api
           ("PUT", "/api/v1/controller/gains"), ("POST", "/api/v1/pose"), ("POST", "/api/v1/reference"),
           ("POST", "/api/v1/teach/record"), ("GET", "/api/v1/teach"), ("POST", "/api/v1/teach/sheet"),
           ("DELETE", "/api/v1/teach"), ("POST", "/api/v1/drawing"), ("POST", "/api/v1/drawing/x/run"),
-          ("GET", "/api/v1/drawing/x"), ("POST", "/api/v1/rig/plug"), ("POST", "/api/v1/rig/hand"), ("GET", "/api/v1/catalog")]
+          ("GET", "/api/v1/drawing/x"), ("POST", "/api/v1/rig/plug"), ("POST", "/api/v1/rig/hand"), ("GET", "/api/v1/catalog"),
+          ("GET", "/api/v1/modules/1002/friction")]
 
 
 @pytest.mark.parametrize("method, path", ROUTES)
@@ -431,3 +432,47 @@ def test_a_mount_rotation_set_from_the_app_remodels_the_robot(client, host):
     assert client.get("/api/v1/robot/urdf", headers=AUTH).text != urdf  # the mount joint turned by 90°
     ok(client.put(f"/api/v1/modules/{shoulder['serial']}/mount", json={"omega_deg": 0}, headers=AUTH))
     wait(client, lambda s: s["model_version"] > version + 1, 5)
+
+
+def test_a_joint_units_friction_is_shown_against_the_catalogs(catalog, tmp_path, client):
+    """The module panel's curve: for a unit with an identified law in the store, that law and
+    the catalog's, as torque against speed up to the joint's limit, with the spreads; for a
+    unit without, the catalog's alone; a serial that is no joint unit is named back."""
+    from plugwork.catalog.units import FrictionEstimate, UnitParameters, friction_torque
+    from plugwork.store import ModuleStore
+
+    robot = ok(client.get("/api/v1/robot", headers=AUTH))
+    plain = robot["joints"][1]
+    shown = ok(client.get(f"/api/v1/modules/{plain['serial']}/friction", headers=AUTH))
+    assert shown["identified"] is None and shown["identified_torque"] is None
+    assert shown["joint"] == plain["name"] and max(shown["velocity"]) == pytest.approx(plain["velocity"])
+    v, t = np.array(shown["velocity"]), np.array(shown["catalog_torque"])
+    law = shown["catalog"]
+    np.testing.assert_allclose(t, friction_torque(law["viscous"], law["coulomb"], v, law["stribeck"], law["stribeck_velocity"],
+                                                  law["offset"]), atol=1e-12)
+    assert t[-1] > law["coulomb"] > 0 and np.all(np.diff(t) >= 0)
+
+    first = robot["joints"][0]
+    unit = next(m for m in robot["modules"] if m["serial"] == first["serial"])
+    code = catalog.by_name(unit["module"]).identifier.product_code
+    store = ModuleStore(tmp_path / "modules.sqlite")
+    estimate = FrictionEstimate(viscous=0.9, coulomb=1.5, viscous_std=0.02, coulomb_std=0.05,
+                                terms=("viscous", "coulomb", "stribeck"), stribeck=0.6, stribeck_std=0.1,
+                                stribeck_velocity=0.06)
+    store.identified("arm4", "full", [UnitParameters(serial=first["serial"], product_code=code, friction=estimate)], {})
+    rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig(profile="ideal"))
+    h = RobotHost(rig, catalog, rig=rig, store=tmp_path / "modules.sqlite").start()
+    try:
+        with TestClient(create_app(h, TOKEN)) as c:
+            shown = ok(c.get(f"/api/v1/modules/{first['serial']}/friction", headers=AUTH))
+            assert shown["identified"]["terms"] == ["viscous", "coulomb", "stribeck"]
+            assert shown["identified"]["std"]["coulomb"] == 0.05 and shown["identified"]["stribeck"] == 0.6
+            v, t = np.array(shown["velocity"]), np.array(shown["identified_torque"])
+            np.testing.assert_allclose(t, friction_torque(0.9, 1.5, v, 0.6, 0.06), atol=1e-12)
+            slow = np.argmin(np.abs(v - 0.03))  # the Stribeck bump: above Coulomb at a crawl
+            assert t[slow] > 1.5 + 0.9 * v[slow] + 0.3
+            assert shown["catalog"] == ok(client.get(f"/api/v1/modules/{first['serial']}/friction", headers=AUTH))["catalog"]
+            r = c.get("/api/v1/modules/4242/friction", headers=AUTH)
+            assert r.status_code == 404 and f"{first['serial']} ({first['name']})" in r.json()["detail"]
+    finally:
+        h.stop()

@@ -24,7 +24,8 @@ from ..drawing import PAPER_SHEETS
 from .host import RobotHost
 from .modes import Refused
 from .designs import read_task, shipped_tasks
-from .schemas import (DesignBuildRequest, DesignOut, DesignRequest, DrawingOut, DrawingProgress, DrawingRequest, GainsRequest, HandOut, HandRequest, ModeRequest, MountRequest, Ok,
+from .friction import friction_out
+from .schemas import (DesignBuildRequest, DesignOut, DesignRequest, DrawingOut, DrawingProgress, DrawingRequest, FrictionOut, GainsRequest, HandOut, HandRequest, ModeRequest, MountRequest, Ok,
                       PoseRequest, ReferenceRequest, RigModuleRequest, RobotOut, StateOut, TeachOut)
 
 STATIC = Path(__file__).with_name("static")
@@ -141,6 +142,10 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
     @api.put("/modules/{serial}/mount")
     async def mount(serial: int, req: MountRequest) -> dict:
         return await do(host.set_mount, serial, req.omega_deg)
+
+    @api.get("/modules/{serial}/friction", response_model=FrictionOut)
+    async def friction(serial: int):
+        return await do(friction_out, host.rt.robot, serial, host.rt.store)
 
     @api.post("/teach/record")
     async def record() -> dict:

@@ -198,6 +198,35 @@ class ModuleOut(BaseModel):
     omega_deg: float
 
 
+class FrictionLawOut(BaseModel):
+    """A joint's friction law (N m, N m s/rad, rad/s; identify.friction_model's terms), with
+    each term's standard deviation when it was identified on the unit."""
+
+    viscous: float
+    coulomb: float
+    offset: float
+    stribeck: float
+    stribeck_velocity: float
+    load: float
+    terms: list[str]
+    std: dict[str, float]
+
+
+class FrictionOut(BaseModel):
+    """GET /api/v1/modules/{serial}/friction: a joint unit's friction, the catalog's law and the
+    one identified on the unit (null when it has none), and both as torque (N m) against
+    speed (rad/s, up to the joint's limit) with no load transmitted."""
+
+    serial: int
+    joint: str
+    module: str
+    catalog: FrictionLawOut
+    identified: FrictionLawOut | None
+    velocity: list[float]
+    catalog_torque: list[float]
+    identified_torque: list[float] | None
+
+
 class SlaveOut(BaseModel):
     """A slave: position, parent, port, identity."""
 

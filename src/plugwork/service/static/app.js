@@ -17,7 +17,7 @@ const app = {
   jointsEdited: false, history: { ran: false, drawings: [], reconfigured: [], sheets: [] }, drags: [],
 };
 window.plugwork = app;  // for the browser tests and the curious
-export { app, api, act, log, scene };
+export { app, api, act, esc, log, scene };
 
 async function api(method, path, body) {
   const r = await fetch('/api/v1' + path, {
@@ -492,6 +492,7 @@ async function loadRobot() {
     `<option value="${m.serial}">${esc(m.label)} (${esc(m.module)}, serial ${m.serial}, Ω ${m.omega_deg.toFixed(0)}°)</option>`).join('');
   $('gframe').innerHTML = app.robot.chains.map((c) => `<option>${esc(c.tip)}</option>`).join('');
   fillJoints();
+  if (app.onRobot) app.onRobot(app.robot);
   await loadBuild();
 }
 
