@@ -153,3 +153,119 @@ def test_two_modules_of_one_name_are_refused(capsys, tmp_path):
     err = capsys.readouterr().err
     assert code == 2 and "two imported modules would have the same name: ['timor_joint']" in err, err
     assert not out.exists() or not any(out.iterdir())
+
+
+def _stl(path: Path, size: float, binary: bool = True) -> bytes:
+    """An STL box of edge `size` (m), binary or ASCII, as module libraries ship meshes."""
+    import struct
+
+    s = size / 2
+    corners = [np.array([x, y, z]) * s for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+    faces = [(0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1), (2, 3, 7), (2, 7, 6), (0, 2, 6), (0, 6, 4),
+             (1, 5, 7), (1, 7, 3)]
+    triangles = [[corners[i] for i in f] for f in faces]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if binary:
+        path.write_bytes(b"box".ljust(80, b" ") + struct.pack("<I", len(triangles)) + b"".join(
+            struct.pack("<12fH", *np.cross(b - a, c - a), *a, *b, *c, 0) for a, b, c in triangles))
+    else:
+        lines = ["solid box"]
+        for a, b, c in triangles:
+            n = np.cross(b - a, c - a)
+            lines += [f"facet normal {n[0]:g} {n[1]:g} {n[2]:g}", "outer loop",
+                      *(f"vertex {p[0]:g} {p[1]:g} {p[2]:g}" for p in (a, b, c)), "endloop", "endfacet"]
+        path.write_text("\n".join(lines + ["endsolid box"]) + "\n")
+    return path.read_bytes()
+
+
+def _with_meshes(tmp_path: Path) -> tuple[Path, Path, Path, dict]:
+    """The test modules as the libraries publish them, with meshes: the CONCERT JSON and YAML
+    ones by package://modular/... (the YAML one's an ASCII STL), the Timor one by a path
+    beside its file."""
+    package = tmp_path / "ros" / "modular"
+    meshes = {"yaw": _stl(package / "resources" / "meshes" / "yaw_proximal.stl", 0.1),
+              "elbow": _stl(package / "resources" / "meshes" / "elbow_distal.stl", 0.08, binary=False),
+              "timor": _stl(tmp_path / "timor" / "meshes" / "proximal.stl", 0.09)}
+    yaw = json.loads((DATA / "concert_yaw.json").read_text())
+    yaw["Bodies"][0]["Geometry"]["Visual"] = [{"type": "mesh", "pose": np.eye(4).tolist(), "parameters": {
+        "file": "package://modular/resources/meshes/yaw_proximal.stl", "scale": [1, 1, 1]}}]
+    (tmp_path / "concert").mkdir()
+    concert_json = tmp_path / "concert" / "concert_yaw.json"
+    concert_json.write_text(json.dumps(yaw))
+    joint = yaml.safe_load((DATA / "concert_joint.yaml").read_text())
+    joint["visual"] = {"body_2": {"type": "mesh", "pose": {"x": 0, "y": 0, "z": 0, "roll": 0, "pitch": 0, "yaw": 0},
+                                  "parameters": {"file": "package://modular/resources/meshes/elbow_distal.stl",
+                                                 "scale": [1, 1, 1]}}}
+    concert_yaml = tmp_path / "concert" / "concert_joint.yaml"
+    concert_yaml.write_text(yaml.safe_dump(joint))
+    (tmp_path / "concert" / "concert_link.yaml").write_text((DATA / "concert_link.yaml").read_text())
+    timor = json.loads((DATA / "timor_modules.json").read_text())
+    timor[0]["bodies"][0]["visual"] = {"type": "mesh", "parameters": {"file": "meshes/proximal.stl", "scale": 1.0},
+                                       "pose": np.eye(4).tolist()}
+    timor_json = tmp_path / "timor" / "timor_modules.json"
+    timor_json.write_text(json.dumps(timor))
+    return concert_json, concert_yaml, timor_json, meshes
+
+
+def test_published_meshes_are_resolved_copied_and_the_catalog_stands_alone(tmp_path):
+    """Modules whose meshes are package://modular/... (CONCERT) or beside the file (Timor):
+    imported with --package-path, the meshes are copied into the catalog folder (an ASCII
+    STL, which MuJoCo cannot read, as binary STL), which loads moved to another place, builds
+    a robot, and gives MuJoCo those meshes."""
+    import shutil
+
+    import mujoco
+
+    concert_json, concert_yaml, timor_json, meshes = _with_meshes(tmp_path)
+    out = tmp_path / "catalog"
+    mapping = str(DATA / "mapping.yaml")
+    package = f"modular={tmp_path / 'ros' / 'modular'}"
+    assert main(["catalog", "import", "--format", "concert", str(concert_json), str(concert_yaml),
+                 str(concert_json.parent / "concert_link.yaml"), "--mapping", mapping, "--package-path", package,
+                 "--out", str(out)]) == 0
+    assert main(["catalog", "import", "--format", "timor", str(timor_json), "--mapping", mapping, "--out", str(out)]) == 0
+    assert (out / "meshes" / "concert_yaw" / "yaw_proximal.stl").read_bytes() == meshes["yaw"]
+    converted = (out / "meshes" / "concert_joint" / "elbow_distal.stl").read_bytes()
+    assert meshes["elbow"].startswith(b"solid") and len(converted) == 84 + 50 * 12
+    assert (out / "meshes" / "timor_joint" / "proximal.stl").read_bytes() == meshes["timor"]
+    written = yaml.safe_load((out / "concert_yaw.yaml").read_text())
+    assert written["bodies"][0]["visual"][0]["shape"]["mesh"] == "meshes/concert_yaw/yaw_proximal.stl"
+    moved = tmp_path / "elsewhere"
+    shutil.copytree(out, moved)
+    shutil.rmtree(out)
+    shutil.rmtree(tmp_path / "ros")
+    robot, catalog = _robot(moved)
+    model = mujoco.MjModel.from_xml_string(robot.file("robot.mjcf.xml"))
+    assert model.nmesh == 2  # the Timor joint's and the CONCERT joint's (the yaw module is not in this arm)
+    np.testing.assert_allclose(sorted(np.ptp(model.mesh_vert[model.mesh_vertadr[k]:model.mesh_vertadr[k] + model.mesh_vertnum[k]],
+                                             axis=0).max() for k in range(model.nmesh)), [0.08, 0.09], atol=1e-6)
+    assert "meshes/concert_joint/elbow_distal.stl" in robot.file("robot.urdf")
+
+
+@pytest.mark.parametrize("case, said", [
+    ("no package path", "is in package 'modular': say where it is with --package-path modular=DIR"),
+    ("missing file", "no such file"),
+    ("unreadable", "MuJoCo reads binary STL, OBJ and MSH, and trimesh cannot convert this one"),
+])
+def test_a_mesh_that_cannot_be_used_is_named_and_nothing_is_written(tmp_path, capsys, case, said):
+    concert_json, concert_yaml, _, _ = _with_meshes(tmp_path)
+    args = []
+    if case != "no package path":
+        args = ["--package-path", f"modular={tmp_path / 'ros' / 'modular'}"]
+    if case == "missing file":
+        (tmp_path / "ros" / "modular" / "resources" / "meshes" / "elbow_distal.stl").unlink()
+    if case == "unreadable":  # a mesh file that is none
+        bad = tmp_path / "ros" / "modular" / "resources" / "meshes" / "elbow_distal.ply"
+        bad.write_text("not a mesh\n")
+        concert_yaml.write_text(concert_yaml.read_text().replace("elbow_distal.stl", "elbow_distal.ply"))
+    out = tmp_path / "catalog"
+    code = main(["catalog", "import", "--format", "concert", str(concert_json), str(concert_yaml), "--mapping",
+                 str(DATA / "mapping.yaml"), *args, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and said in err, err
+    if case != "unreadable":  # named where the source names it (an unreadable one: by its file)
+        assert f"{concert_yaml}: bodies.1.visual.0.shape.mesh: " in err, err
+    assert not out.exists() or not any(out.rglob("*"))
+    assert main(["catalog", "import", "--format", "concert", str(concert_json), "--package-path", "modular",
+                 "--out", str(out)]) == 2
+    assert "--package-path: expected NAME=DIR" in capsys.readouterr().err

@@ -97,11 +97,11 @@ def ensure_folder(folder: Path, what: str = "output folder") -> Path:
     return folder
 
 
-def _stage(folder: Path, name: str, text: str, mode: int) -> Path:
+def _stage(folder: Path, name: str, content: str | bytes, mode: int) -> Path:
     fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=folder)
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb" if isinstance(content, bytes) else "w") as fh:
+            fh.write(content)
             fh.flush()
             os.fsync(fh.fileno())
         os.chmod(tmp, mode)
@@ -111,22 +111,26 @@ def _stage(folder: Path, name: str, text: str, mode: int) -> Path:
     return Path(tmp)
 
 
-def write_all(folder: Path, files: dict[str, str]) -> list[Path]:
-    """Write every file to a temporary name first, then rename them all into place
-    (modes as an ordinary file gets: 0644 under the usual umask)."""
+def write_all(folder: Path, files: dict[str, str | bytes]) -> list[Path]:
+    """Write every file (text or bytes; a name may hold subfolders) to a temporary name
+    first, then rename them all into place (modes as an ordinary file gets: 0644 under the
+    usual umask)."""
     folder = ensure_folder(Path(folder))
     mode = 0o666 & ~_umask()
     staged: list[tuple[Path, Path]] = []
     try:
-        for name, text in files.items():
-            staged.append((_stage(folder, name, text, mode), folder / name))
+        for name, content in files.items():
+            final = folder / name
+            where = ensure_folder(final.parent) if final.parent != folder else folder
+            staged.append((_stage(where, final.name, content, mode), final))
     except OSError as e:
         for tmp, _ in staged:
             tmp.unlink(missing_ok=True)
         raise PlugworkError(f"{folder}: cannot write: {e.strerror}") from None
     for tmp, final in staged:
         os.replace(tmp, final)
-    _fsync_dir(folder)
+    for where in {final.parent for _, final in staged} | {folder}:
+        _fsync_dir(where)
     return [final for _, final in staged]
 
 

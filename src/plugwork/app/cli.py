@@ -27,7 +27,7 @@ from ..model.ros2 import DEFAULT_PLUGIN
 from ..topology import reconstruct
 from ..documents import ensure_folder, publish_files
 from .module_commands import store_of, store_option, units_of
-from .options import bounded, check_plot_path, count, finite_floats, plant_config, plant_option, positive
+from .options import bounded, check_plot_path, count, finite_floats, package_path, plant_config, plant_option, positive
 
 
 def _catalog(args):
@@ -385,7 +385,7 @@ def _catalog_import(args) -> int:
     from ..catalog.importing import Mapping, import_modules, write_catalog
 
     modules, notes = import_modules(args.format, [Path(f) for f in args.files], Mapping.load(args.mapping),
-                                    tuple(args.device or ()))
+                                    tuple(args.device or ()), dict(args.package_path or ()))
     written = write_catalog(modules, Path(args.out))
     if args.json:
         print(json.dumps({"written": [str(p) for p in written], "notes": notes}))
@@ -651,6 +651,9 @@ def parser() -> argparse.ArgumentParser:
                                        "in a chain), optional name, acceleration limit, home; connector sizes and types. "
                                        "For ESI: per device type its identifier, ports, connectors, bodies, joint")
     imp.add_argument("--device", action="append", metavar="TYPE", help="ESI: import this device type only (repeatable)")
+    imp.add_argument("--package-path", action="append", type=package_path, metavar="NAME=DIR",
+                     help="where package NAME is, for meshes named package://NAME/... (repeatable); the meshes "
+                          "are copied into the catalog folder")
     imp.add_argument("--out", required=True, help="folder for the catalog files (use it with --catalog DIR)")
     imp.add_argument("--json", action="store_true")
     imp.set_defaults(func=cmd_catalog, action="import")

@@ -74,6 +74,16 @@ def finite_floats(text: str, counts: tuple[int, ...], what: str, *, bound: float
     return values
 
 
+def package_path(text: str) -> tuple[str, Path]:
+    """NAME=DIR: where the package that package://NAME/... references name lies."""
+    name, eq, folder = text.partition("=")
+    if not eq or not name or not folder:
+        raise argparse.ArgumentTypeError(f"expected NAME=DIR (a package and its folder), got {text!r}")
+    if not Path(folder).is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r}: {folder} is no folder")
+    return name, Path(folder)
+
+
 def check_plot_path(text: str) -> Path:
     """A file to write a plot to: its folder exists and is writable, its extension a format."""
     path = Path(text)

@@ -45,6 +45,7 @@ import yaml
 
 from ..errors import CatalogError
 from ..spatial import transform, xyz_rpy
+from .meshes import bundled, resolve_all
 from .schema import ModuleDescription
 
 FORMATS = ("timor", "concert", "esi")
@@ -86,18 +87,19 @@ class _Problems:
         self.errors.append(f"{where}: {why}")
 
 
-def import_modules(fmt: str, files: list[Path], mapping: Mapping,
-                   devices: tuple[str, ...] = ()) -> tuple[list[ModuleDescription], list[str]]:
+def import_modules(fmt: str, files: list[Path], mapping: Mapping, devices: tuple[str, ...] = (),
+                   packages: dict[str, Path] | None = None) -> tuple[list[ModuleDescription], list[str]]:
     """The plugwork descriptions of every module in `files` (of an ESI file: of `devices`,
-    by type name; none given: every device), and notes on defaults taken. Raises
-    CatalogError listing every problem (file and field) when any module cannot be converted
-    whole."""
+    by type name; none given: every device), and notes on defaults taken. Meshes are
+    resolved (`packages`: the folder of each package a package:// reference names) to
+    their files, which write_catalog copies. Raises CatalogError listing every problem
+    (file and field) when any module cannot be converted whole."""
     if fmt not in FORMATS:
         raise CatalogError(f"format {fmt!r}: one of {', '.join(FORMATS)}")
     problems = _Problems()
     if fmt == "esi":
         return _validated(_esi(list(map(Path, files)), mapping, devices, problems), problems)
-    raw: list[tuple[str, str, dict]] = []  # (where, source ID, converted dict)
+    raw: list[tuple[str, str, dict, Path]] = []  # (where, source ID, converted dict, its file)
     for path in map(Path, files):
         try:
             text = path.read_text()
@@ -114,7 +116,7 @@ def import_modules(fmt: str, files: list[Path], mapping: Mapping,
                 where = f"{path}: module {k}"
                 converted = _timor(module, where, mapping, problems)
                 if converted is not None:
-                    raw.append((where, str(module.get("header", {}).get("ID", k)), converted))
+                    raw.append((where, str(module.get("header", {}).get("ID", k)), converted, path))
         else:
             try:
                 data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
@@ -126,11 +128,12 @@ def import_modules(fmt: str, files: list[Path], mapping: Mapping,
             else:
                 converted = _concert(data, str(path), path.stem, mapping, problems)
             if converted is not None:
-                raw.append((str(path), path.stem, converted))
+                raw.append((str(path), path.stem, converted, path))
     complete = []
-    for where, source_id, d in raw:
+    for where, source_id, d, path in raw:
         before = len(problems.errors)
         _complete(d, where, source_id, mapping, problems)
+        resolve_all(d, path, packages or {}, where, problems.need)
         if len(problems.errors) == before:  # else validation would only repeat what is missing
             complete.append((where, d))
     return _validated(complete, problems)
@@ -500,12 +503,14 @@ def _concert(data, where: str, stem: str, mapping: Mapping, problems: _Problems)
 
 
 def write_catalog(modules: list[ModuleDescription], out: Path) -> list[Path]:
-    """One YAML file per module into `out`, all or none (files staged, then renamed)."""
+    """One YAML file per module into `out`, and its meshes under meshes/MODULE/, all or none
+    (files staged, then renamed). Returns the YAML files."""
     from ..documents import write_all
 
     names = [m.name for m in modules]
     if len(set(names)) != len(names):  # one file would silently replace the other
         raise CatalogError(f"two imported modules would have the same name: {sorted({n for n in names if names.count(n) > 1})}")
+    modules, meshes = bundled(modules)
     files = {f"{m.name}.yaml": "# imported into the plugwork catalog format\n"
              + yaml.safe_dump(m.model_dump(mode="json", exclude_defaults=True), sort_keys=False) for m in modules}
-    return write_all(Path(out), files)
+    return [p for p in write_all(Path(out), {**files, **meshes}) if p.suffix == ".yaml"]
