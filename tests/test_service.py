@@ -94,6 +94,11 @@ def test_robot_and_its_files(client, host):
     assert [m["module"] for m in robot["modules"]][:2] == ["base_single", "joint_straight_l"]
     assert (robot["modules"][1]["parent"], robot["modules"][1]["connector"]) == ("base", "branch_1")
     assert [s["position"] for s in robot["network"]] == list(range(1, 9)) and robot["network"][1]["parent"] == 1
+    aim = robot["aim"]  # χ as its incidence matrix: each connection's parent port and the child's port 0
+    assert aim["rows"] == list(range(1, 9)) and len(aim["columns"]) == 7
+    for c, (parent, child) in enumerate(aim["columns"]):
+        on = {aim["rows"][r]: row[c] for r, row in enumerate(aim["ports"]) if row[c] is not None}
+        assert on == {parent: robot["network"][child - 1]["parent_port"], child: 0}
     urdf = client.get("/api/v1/robot/urdf", headers=AUTH).text
     assert urdf.startswith("<?xml") and "A_m1_joint" in urdf and urdf == host.rt.robot.urdf
     assert "<group name=\"chain_A\">" in client.get("/api/v1/robot/srdf", headers=AUTH).text

@@ -82,3 +82,49 @@ def test_open_port_that_is_not_implemented():
 def test_empty_ring():
     with pytest.raises(TopologyError, match="no slaves"):
         reconstruct(parse_snapshot({"slaves": []}))
+
+
+def test_the_incidence_matrix_is_chi_in_the_papers_compact_form():
+    """Robots A and B of the paper's Fig. 4 (one ring order, a torso on ports 0, 1, 3 or 0, 1,
+    2): different matrices. In each, a column per connection with the parent's port and the
+    child's port 0, and every open port of a slave on exactly one connection but the
+    master's."""
+    from plugwork.topology import incidence_matrix
+
+    torso_a, torso_b = 0b1011, 0b0111
+    rings = {name: snap(0b0011, torso, 0b0011, 0b0001, 0b0011, 0b0001) for name, torso in (("A", torso_a), ("B", torso_b))}
+    aims = {name: incidence_matrix(reconstruct(s)) for name, s in rings.items()}
+    assert aims["A"].columns == aims["B"].columns == ((1, 2), (2, 3), (3, 4), (2, 5), (5, 6))
+    assert [r[1] for r in aims["A"].ports] == [None, 3, 0, None, None, None]  # A: the first arm on the torso's port 3,
+    assert [r[3] for r in aims["A"].ports] == [None, 1, None, None, 0, None]  # the second on its port 1
+    assert [r[1] for r in aims["B"].ports] == [None, 1, 0, None, None, None]  # B: on ports 1 and 2
+    assert [r[3] for r in aims["B"].ports] == [None, 2, None, None, 0, None]
+    assert aims["A"].ports != aims["B"].ports
+    for name, aim in aims.items():
+        tree = reconstruct(rings[name])
+        for column, ((parent, child), node) in enumerate(zip(aim.columns, tree.nodes[1:])):
+            entries = {aim.rows[r]: row[column] for r, row in enumerate(aim.ports) if row[column] is not None}
+            assert entries == {parent: node.parent_port, child: 0}
+        for r, row in zip(aim.rows, aim.ports):
+            used = sorted(p for p in row if p is not None)
+            assert used == sorted(p for p in tree.node(r).open_ports if not (r == 1 and p == 0))
+    text = aims["A"].text({1: "base"})
+    assert text.splitlines()[0].split() == ["1→2", "2→3", "3→4", "2→5", "5→6"]
+    assert text.splitlines()[1].split() == ["slave", "1", "base", "1", "·", "·", "·", "·"]
+
+
+def test_topology_prints_the_incidence_matrix(tmp_path, capsys):
+    import json
+
+    from plugwork.app.cli import main
+
+    assert main(["snapshot", "--example", "hub_tree"]) == 0
+    path = tmp_path / "hub.json"
+    path.write_text(capsys.readouterr().out)
+    assert main(["topology", str(path), "--aim", "--json"]) == 0
+    aim = json.loads(capsys.readouterr().out)["aim"]
+    assert len(aim["rows"]) == 10 and len(aim["columns"]) == 9
+    hub = next(r for r, row in zip(aim["rows"], aim["ports"]) if sum(p is not None for p in row) == 3)
+    assert sorted(p for p in aim["ports"][hub - 1] if p is not None) == [0, 2, 3]
+    assert main(["topology", str(path), "--aim"]) == 0
+    assert "5→9" in capsys.readouterr().out

@@ -24,7 +24,7 @@ from ..limits import ENV_MAX_MODEL_MB
 from ..model.bodies import JOINT_NAMES
 from ..model.collisions import SAMPLES as COLLISION_SAMPLES
 from ..model.ros2 import DEFAULT_PLUGIN
-from ..topology import reconstruct
+from ..topology import incidence_matrix, reconstruct
 from ..documents import ensure_folder, publish_files
 from .module_commands import store_of, store_option, units_of
 from .options import bounded, check_plot_path, count, finite_floats, package_path, plant_config, plant_option, positive
@@ -70,11 +70,16 @@ def cmd_snapshot(args) -> int:
 
 
 def cmd_topology(args) -> int:
-    """`plugwork topology`: parent and port of every slave of a snapshot."""
-    tree = reconstruct(load_snapshot(args.snapshot))
+    """`plugwork topology`: parent and port of every slave of a snapshot (--aim: χ's incidence matrix)."""
+    snapshot = load_snapshot(args.snapshot)
+    tree = reconstruct(snapshot)
+    aim = incidence_matrix(tree)
     if args.json:
         rows = [{"position": p, "parent": q, "parent_port": k} for p, q, k in tree.edges()]
-        print(json.dumps({"slaves": rows}, indent=2))
+        extra = {"aim": aim.as_json()} if args.aim else {}
+        print(json.dumps({"slaves": rows, **extra}, indent=2))
+    elif args.aim:
+        print(aim.text({s.position: f"0x{s.product_code:08X}" for s in snapshot.slaves}))
     else:
         for n in tree.nodes:
             up = "master" if n.parent == 0 else f"slave {n.parent} port {n.parent_port}"
@@ -517,6 +522,8 @@ def parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("topology", help="rebuild parent and parent port of every slave from a snapshot")
     p.add_argument("snapshot")
+    p.add_argument("--aim", action="store_true", help="print χ as its assembly incidence matrix (the paper's Sec. III-B): "
+                                                   "a row per slave, a column per connection, the slave's port in it")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_topology)
 

@@ -37,6 +37,7 @@ from ..model.naming import name_modules
 from ..runtime import ControllerPlugin, Runtime
 from ..runtime.priority import realtime_thread
 from ..spatial import swing, transform
+from ..topology import incidence_matrix
 from .designs import DesignDesk
 from .drawings import DrawingJob, job_errors, on_sheet, sheet_json, shrink, svg_strokes
 from .modes import Refused, check_transition
@@ -665,6 +666,7 @@ class RobotHost:
             "network": [{"position": s["position"], "parent": s["parent"], "parent_port": s["parent_port"],
                          "open_ports": s["open_ports"], "product_code": s["product_code"], "serial": s["serial"],
                          "module": s["module"]} for s in net],
+            "aim": incidence_matrix(robot.network).as_json(),
             "bodies": [{"name": b.name, "module": b.module, "mass": b.mass} for b in robot.bodies.bodies],
             "edges": [{"name": e.name, "kind": e.kind, "parent": e.parent, "child": e.child} for e in robot.bodies.edges],
             "home": robot.q_home.tolist(),

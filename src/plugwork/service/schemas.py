@@ -256,6 +256,15 @@ class EdgeOut(BaseModel):
     child: str
 
 
+class IncidenceOut(BaseModel):
+    """χ as its assembly incidence matrix (topology.incidence): a row per slave (ring
+    position), a column per connection [parent, child], the row's ESC port on it (null: not on it)."""
+
+    rows: list[int]
+    columns: list[list[int]]
+    ports: list[list[int | None]]
+
+
 class RobotOut(BaseModel):
     """GET /api/v1/robot: the current robot."""
 
@@ -265,6 +274,7 @@ class RobotOut(BaseModel):
     joints: list[JointOut]
     modules: list[ModuleOut]
     network: list[SlaveOut]
+    aim: IncidenceOut
     bodies: list[BodyOut]
     edges: list[EdgeOut]
     home: list[float]
