@@ -177,30 +177,26 @@ def test_run_hold_pose_and_reference(client, host):
     r = client.post("/api/v1/pose", json={"q": [0.3, 0.6, 0.6, 0.3], "duration": 0.01}, headers=AUTH)
     assert r.status_code == 422 and "too short" in r.json()["detail"]
     target = [0.3, 0.6, 0.6, 0.3]
-    dyn = host.rt.robot.dynamics
-    tip_goal = dyn.frame_pose(dyn.frame_id("ee_A"), np.array(target))[:3, 3]
+    tip_goal = tip_at(host, target)
+    seq = host.events[-1]["seq"]
     move = ok(client.post("/api/v1/pose", json={"q": target}, headers=AUTH))
-    # the Cartesian task (top priority) follows the pose's forward kinematics exactly; with 4 DOF
-    # for 5 task axes and joint friction the joints settle close to the target, not on it
-    s = wait(client, lambda s: np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - tip_goal) < 0.003 and still(s),
-             move["duration_s"] + 5)
-    assert np.abs(np.array(s["q"]) - target).max() < 0.1
-    assert s["controller"]["fallbacks"] == 0
-    # the move says how it ended, in the joints' terms, once the robot rests
-    report = wait_event(host, "arrived")
-    assert report["message"].startswith(("arrived: ", "stopped short: ")) and "mrad from the target" in report["message"]
-    assert report["arrived"] == (report["error_mrad"] <= 10.0)
+    # the Cartesian task (top priority) follows the pose's forward kinematics; joint friction
+    # holds a compliant arm short until the move settles (service.settling), then it says so
+    report = wait_event(host, "arrived", after=seq, timeout=move["duration_s"] + 10)
+    s = wait(client, still, 5)
+    assert np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - tip_goal) < 0.001, report["message"]
+    assert np.abs(np.array(s["q"]) - target).max() < 0.01 and s["controller"]["fallbacks"] == 0
+    assert report["arrived"] and report["message"].startswith("arrived: ") and "mrad from the target" in report["message"]
     # a Cartesian reference, then one out of reach (refused, nothing moves)
     tip = np.array(s["tips"]["ee_A"]["position"])
     goal = tip + [-0.04, 0.03, -0.05]
     seq = host.events[-1]["seq"]
     ok(client.post("/api/v1/reference", json={"frame": "ee_A", "position": goal.tolist()}, headers=AUTH))
-    # Coulomb friction holds the tip a few millimetres short of a Cartesian goal (the report says
-    # so): judged once the move says it ended, not by a deadline
+    # judged once the move says it settled, not by a deadline
     report = wait_event(host, "arrived", after=seq, timeout=20)
     s = wait(client, still, 5)
     tip_now = np.array(s["tips"]["ee_A"]["position"])
-    assert np.linalg.norm(tip_now - goal) < 0.005, tip_now - goal
+    assert np.linalg.norm(tip_now - goal) < 0.001, tip_now - goal
     assert report["error_mm"] == pytest.approx(np.linalg.norm(tip_now - goal) * 1e3, abs=1.0)
     said = "arrived" if report["error_mm"] <= 2.0 else "stopped short"
     assert report["message"].startswith(f"{said}: {report['error_mm']:.1f} mm from the target"), report
@@ -213,10 +209,21 @@ def test_run_hold_pose_and_reference(client, host):
     assert np.abs(np.array(ok(client.get("/api/v1/state", headers=AUTH))["q"]) - q).max() < 0.005
     seq = host.events[-1]["seq"]
     ok(client.post("/api/v1/pose", json={"home": True}, headers=AUTH))
-    home_tip = dyn.frame_pose(dyn.frame_id("ee_A"), np.array(robot["home"]))[:3, 3]
-    wait_event(host, "arrived", after=seq, timeout=20)
+    home_tip = tip_at(host, robot["home"])
+    report = wait_event(host, "arrived", after=seq, timeout=20)
     s = wait(client, still, 5)
+    assert report["arrived"] and np.abs(np.array(s["q"]) - robot["home"]).max() < 0.01
     assert np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - home_tip) < 0.005
+
+
+def tip_at(host, q) -> np.ndarray:
+    """ee_A's position at `q`, on a Data of this thread's own (the robot's is the loop's)."""
+    import pinocchio as pin
+
+    model = host.rt.robot.dynamics.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, np.asarray(q, float))
+    return data.oMf[model.getFrameId("ee_A")].translation.copy()
 
 
 def wait_event(host, kind, after: int = 0, timeout: float = 10.0) -> dict:
@@ -481,3 +488,25 @@ def test_a_joint_units_friction_is_shown_against_the_catalogs(catalog, tmp_path,
             assert r.status_code == 404 and f"{first['serial']} ({first['name']})" in r.json()["detail"]
     finally:
         h.stop()
+
+
+def test_a_settled_tip_gives_way_to_a_push_and_comes_back(client, host):
+    """After a move has settled, a hand pushing the tip 30 N sideways moves it (compliance:
+    the settling does not fight a push, and its offsets stay bounded); let go, the tip comes
+    back to the goal and settles there again."""
+    from plugwork.service.settling import REACH
+
+    mode(client, "running")
+    tip = np.array(ok(client.get("/api/v1/state", headers=AUTH))["tips"]["ee_A"]["position"])
+    goal = tip + [0.02, 0.0, -0.02]
+    seq = host.events[-1]["seq"]
+    ok(client.post("/api/v1/reference", json={"frame": "ee_A", "position": goal.tolist()}, headers=AUTH))
+    assert wait_event(host, "arrived", after=seq, timeout=20)["arrived"]
+    ok(client.post("/api/v1/rig/hand", json={"frame": "ee_A", "force": [0.0, 30.0, 0.0]}, headers=AUTH))
+    pushed = wait(client, lambda s: still(s) and np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - goal) > 0.008, 5)
+    time.sleep(1.0)  # held there: the offsets do not wind up against the hand
+    assert max(np.linalg.norm(g.offset) for g in host.motion.settle.goals) < REACH
+    gave = np.linalg.norm(np.array(pushed["tips"]["ee_A"]["position"]) - goal)
+    ok(client.delete("/api/v1/rig/hand", headers=AUTH))
+    s = wait(client, lambda s: still(s, 0.002) and np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - goal) < 0.001, 10)
+    assert gave > 0.008 and s["controller"]["fallbacks"] == 0

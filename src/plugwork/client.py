@@ -83,7 +83,7 @@ class Client:
         return self._do("PUT", "/controller/gains", {"stiffness": list(stiffness), "damping_ratio": damping_ratio})
 
     def pose(self, q: Sequence[float] | None = None, *, home: bool = False, duration: float | None = None) -> dict:
-        """Move a frame to a pose (position, optionally rotation) in `duration` seconds, reach checked first."""
+        """Move the joints to `q` (or home) in `duration` seconds (default: as fast as the limits allow)."""
         return self._do("POST", "/pose", {"q": None if q is None else list(q), "home": home, "duration": duration})
 
     def reference(self, frame: str, position: Sequence[float], rpy: Sequence[float] | None = None,

@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 import select
 import socket
-import struct
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -22,7 +21,6 @@ from pathlib import Path
 import numpy as np
 
 from ..bus import frames as F
-from ..bus import registers as R
 from ..bus.emulator import EmulatedRing, Faults
 from ..bus.esc import sii_image
 from ..bus.objects import IDENTITY, IDENTITY_SERIAL

@@ -231,7 +231,7 @@ class RobotHost:
                         f"x-y error max {e['max_xy_error_mm']:.2f} mm, RMS {e['rms_xy_error_mm']:.2f} mm")
                 self._event("drawing_done", f"drawing done: {said}; mode: drawing → running", id=job.id, **e)
         watch = self._watch
-        if watch is not None and self.state is not None:
+        if watch is not None and self.state is not None and not self.motion.moving:
             tip = self.state.tips.get(watch.frame) if watch.frame else None
             arrival = watch.report(rt.time, rt.api.q, rt.api.v, tip)
             if arrival is not None:

@@ -1,7 +1,8 @@
 """Smooth motions the application asks for: a joint pose, a Cartesian reference, new gains.
 
 Every motion is a minimum-jerk profile within the catalog's limits, fed to the controller
-one sample per cycle, so a request never makes the torque jump.
+one sample per cycle, so a request never makes the torque jump; then it settles
+(service.settling), and its arrival is reported once it has.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..runtime import ControllerPlugin, Plugin, Runtime
+from .settling import Settle, goals_of
 
 #: joint moves use this fraction of each joint's velocity and acceleration limits
 JOINT_SPEED_SCALE = 0.5
@@ -77,15 +79,21 @@ class MotionPlugin(Plugin):
         self.joint: _JointMove | None = None
         self.cartesian: dict[str, _CartesianMove] = {}
         self.ramp: _GainRamp | None = None
+        self.settle: Settle | None = None
 
     @property
     def moving(self) -> bool:
-        """Whether a move is under way."""
-        return self.joint is not None or bool(self.cartesian)
+        """Whether a move is under way, or settling."""
+        return self.joint is not None or bool(self.cartesian) or self.settling
+
+    @property
+    def settling(self) -> bool:
+        """Whether the last move's references still creep towards its goal."""
+        return self.settle is not None and not self.settle.done
 
     def clear(self) -> None:
         """Stop any move (the references stay where they are)."""
-        self.joint, self.cartesian = None, {}
+        self.joint, self.cartesian, self.settle = None, {}, None
 
     def start(self, rt: Runtime) -> None:
         """Bind to the first robot."""
@@ -103,12 +111,13 @@ class MotionPlugin(Plugin):
     # requests (called in the loop thread, between cycles) ----------------------------------
     def move_joints(self, rt: Runtime, q1: np.ndarray, duration: float) -> None:
         """Start a joint move from where the robot is."""
-        self.cartesian = {}
+        self.cartesian, self.settle = {}, None
         self.joint = _JointMove(rt.time, duration, rt.api.q.copy(), np.array(q1, float))
 
     def move_frame(self, rt: Runtime, frame: str, pose: np.ndarray, duration: float) -> None:
-        """Start a Cartesian move of a frame from its reference."""
-        self.joint = None
+        """Start a Cartesian move of a frame from its reference (offset as settling left it:
+        no jump; the new goal is exact)."""
+        self.joint, self.settle = None, None
         ref = self.control.controller.reference(frame).pose
         R0 = ref[:3, :3].copy()
         w = pin.log3(pose[:3, :3] @ R0.T)
@@ -143,6 +152,10 @@ class MotionPlugin(Plugin):
                       R, ds / m.duration * m.axis_angle, dds / m.duration**2 * m.axis_angle)
             if tau >= 1.0:
                 del self.cartesian[frame]
+                if not self.cartesian:  # every frame's reference at its goal: settle them all
+                    self.settle = Settle(t, goals_of(ctl, self.model, self.data))
+        if self.settle is not None:
+            self.settle.step(ctl, self.model, self.data, rt.api.q, rt.api.v, t, rt.period)
 
     def _joint_step(self, ctl, t: float) -> None:
         m = self.joint
@@ -160,6 +173,7 @@ class MotionPlugin(Plugin):
             ctl.track(task.frame, oMf.translation, vel.linear, acc.linear, oMf.rotation, vel.angular, acc.angular)
         if tau >= 1.0:
             self.joint = None
+            self.settle = Settle(t, goals_of(ctl, self.model, self.data, m.q1))
 
 
 #: a move has arrived when every joint is slower than this (rad/s) after its profile's end
