@@ -21,6 +21,9 @@ JOINT_SPEED_SCALE = 0.5
 CARTESIAN_SPEED, CARTESIAN_ACCEL, ANGULAR_SPEED = 0.2, 0.8, 0.8
 #: gains change over this long (s)
 GAIN_RAMP_S = 0.3
+#: a settled move's offsets are kept up this seldom (cycles): a settling step costs about
+#: what a controller step does (44 us median on arm4_pen), and a robot at rest needs it seldom
+SETTLED_EVERY = 10
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -154,8 +157,10 @@ class MotionPlugin(Plugin):
                 del self.cartesian[frame]
                 if not self.cartesian:  # every frame's reference at its goal: settle them all
                     self.settle = Settle(t, goals_of(ctl, self.model, self.data))
-        if self.settle is not None:
-            self.settle.step(ctl, self.model, self.data, rt.api.q, rt.api.v, t, rt.period)
+        if self.settle is not None:  # once settled, the offsets are kept up every SETTLED_EVERY cycles
+            every = SETTLED_EVERY if self.settle.done else 1
+            if every == 1 or rt.stats.cycles % every == 0:
+                self.settle.step(ctl, self.model, self.data, rt.api.q, rt.api.v, t, every * rt.period)
 
     def _joint_step(self, ctl, t: float) -> None:
         m = self.joint
