@@ -17,9 +17,13 @@ band and the robot rests, or after SETTLE_S.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+
+if TYPE_CHECKING:
+    from ..control import Controller
 
 #: each offset grows at this rate (1/s) times its frame's error, up to REACH (m) and REACH_ANGLE (rad)
 RATE, REACH, REACH_ANGLE = 4.0, 0.015, 0.15
@@ -52,7 +56,8 @@ class Settle:
     goals: list[Goal]
     done: bool = False
 
-    def step(self, ctl, model, data, q: np.ndarray, v: np.ndarray, t: float, period: float) -> None:
+    def step(self, ctl: "Controller", model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, t: float,
+             period: float) -> None:
         """One cycle: each frame's reference moved to its goal plus its offsets."""
         pin.framesForwardKinematics(model, data, q)
         close = True
@@ -71,7 +76,7 @@ class Settle:
         self.done = self.done or (close and still) or t - self.start >= SETTLE_S
 
 
-def goals_of(ctl, model, data, q: np.ndarray | None = None) -> list[Goal]:
+def goals_of(ctl: "Controller", model: pin.Model, data: pin.Data, q: np.ndarray | None = None) -> list[Goal]:
     """Every Cartesian task frame's goal: its reference as it is, or its pose at `q`."""
     if q is not None:
         pin.framesForwardKinematics(model, data, q)
