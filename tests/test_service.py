@@ -214,6 +214,16 @@ def test_run_hold_pose_and_reference(client, host):
     s = wait(client, still, 5)
     assert report["arrived"] and np.abs(np.array(s["q"]) - robot["home"]).max() < 0.01
     assert np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - home_tip) < 0.005
+    # from home, a goal the four joints cannot reach with the pen's tilt held: settling spends
+    # its offsets, and the move says that, not friction, holds it short
+    seq = host.events[-1]["seq"]
+    ok(client.post("/api/v1/reference", json={"frame": "ee_A", "position": (home_tip + [0.03, -0.02, 0.04]).tolist()},
+                   headers=AUTH))
+    report = wait_event(host, "arrived", after=seq, timeout=20)
+    assert not report["arrived"] and "settling pushed as far as it may" in report["message"], report
+    seq = host.events[-1]["seq"]
+    ok(client.post("/api/v1/pose", json={"home": True}, headers=AUTH))  # home again, for the tests after this one
+    assert wait_event(host, "arrived", after=seq, timeout=20)["arrived"]
 
 
 def tip_at(host, q) -> np.ndarray:

@@ -233,7 +233,7 @@ class RobotHost:
         watch = self._watch
         if watch is not None and self.state is not None and not self.motion.moving:
             tip = self.state.tips.get(watch.frame) if watch.frame else None
-            arrival = watch.report(rt.time, rt.api.q, rt.api.v, tip)
+            arrival = watch.report(rt.time, rt.api.q, rt.api.v, tip, self.motion.spent)
             if arrival is not None:
                 self._watch = None
                 self._event("arrived", arrival.pop("message"), **arrival)

@@ -90,6 +90,11 @@ class MotionPlugin(Plugin):
         return self.joint is not None or bool(self.cartesian) or self.settling
 
     @property
+    def spent(self) -> bool:
+        """Whether the last move's settling pushed as far as its bounds let it."""
+        return self.settle is not None and self.settle.spent
+
+    @property
     def settling(self) -> bool:
         """Whether the last move's references still creep towards its goal."""
         return self.settle is not None and not self.settle.done
@@ -200,8 +205,11 @@ class MoveWatch:
     frame: str | None = None
     axis: np.ndarray | None = None  # the frame's Z at the target, if the move turned it
 
-    def report(self, t: float, q: np.ndarray, v: np.ndarray, tip: tuple[np.ndarray, np.ndarray] | None) -> dict | None:
-        """None while the move is under way; then the arrival event's fields."""
+    def report(self, t: float, q: np.ndarray, v: np.ndarray, tip: tuple[np.ndarray, np.ndarray] | None,
+               bounded: bool = False) -> dict | None:
+        """None while the move is under way; then the arrival event's fields. `bounded`: its
+        settling spent its offsets (then friction is not what holds it short)."""
+        why = _BOUNDED if bounded else _WHY
         if t < self.end or (np.abs(v).max(initial=0.0) > SETTLED_SPEED and t < self.end + SETTLE_TIMEOUT):
             return None
         if self.kind == "joint":
@@ -209,7 +217,7 @@ class MoveWatch:
             ok = off <= ARRIVED_JOINT
             what = f"{1e3 * off:.1f} mrad from the target on the worst joint"
             return {"arrived": ok, "error_mrad": 1e3 * off,
-                    "message": f"{'arrived' if ok else 'stopped short'}: {what}" + ("" if ok else _WHY)}
+                    "message": f"{'arrived' if ok else 'stopped short'}: {what}" + ("" if ok else why)}
         p, R = tip
         off = float(np.linalg.norm(p - self.target))
         ok = off <= ARRIVED_POSITION
@@ -219,7 +227,9 @@ class MoveWatch:
             deg = float(np.degrees(np.arccos(np.clip(R[:, 2] @ self.axis, -1.0, 1.0))))
             what += f", axis {deg:.1f}° off"
             fields["axis_error_deg"] = deg
-        return {**fields, "message": f"{'arrived' if ok else 'stopped short'}: {what}" + ("" if ok else _WHY)}
+        return {**fields, "message": f"{'arrived' if ok else 'stopped short'}: {what}" + ("" if ok else why)}
 
 
 _WHY = " (the joints' friction holds against the controller's stiffness; a stiffer gain brings it closer)"
+_BOUNDED = (" (settling pushed as far as it may: the joints cannot reach this pose as asked, e.g. with this "
+            "orientation, or something holds the arm)")

@@ -56,6 +56,12 @@ class Settle:
     goals: list[Goal]
     done: bool = False
 
+    @property
+    def spent(self) -> bool:
+        """Whether some frame's offset is at its bound (what is left is no friction's doing)."""
+        return any(np.linalg.norm(g.offset) >= REACH * (1 - 1e-6) or np.linalg.norm(g.turn) >= REACH_ANGLE * (1 - 1e-6)
+                   for g in self.goals)
+
     def step(self, ctl: "Controller", model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, t: float,
              period: float) -> None:
         """One cycle: each frame's reference moved to its goal plus its offsets."""
