@@ -73,12 +73,11 @@ def cmd_topology(args) -> int:
     """`plugwork topology`: parent and port of every slave of a snapshot (--aim: χ's incidence matrix)."""
     snapshot = load_snapshot(args.snapshot)
     tree = reconstruct(snapshot)
-    aim = incidence_matrix(tree)
+    aim = incidence_matrix(tree) if args.aim else None
     if args.json:
         rows = [{"position": p, "parent": q, "parent_port": k} for p, q, k in tree.edges()]
-        extra = {"aim": aim.as_json()} if args.aim else {}
-        print(json.dumps({"slaves": rows, **extra}, indent=2))
-    elif args.aim:
+        print(json.dumps({"slaves": rows, **({"aim": aim.as_json()} if aim else {})}, indent=2))
+    elif aim:
         print(aim.text({s.position: f"0x{s.product_code:08X}" for s in snapshot.slaves}))
     else:
         for n in tree.nodes:

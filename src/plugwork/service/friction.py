@@ -6,6 +6,8 @@ part, and by how much at the speeds the joint runs at.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..catalog.schema import Friction
@@ -15,10 +17,13 @@ from ..model.robot import RobotModel
 from .modes import Refused
 from .schemas import FrictionLawOut, FrictionOut
 
+if TYPE_CHECKING:
+    from ..store import ModuleStore
+
 CURVE_POINTS = 201  # speeds drawn, denser near zero where Coulomb's step and Stribeck's bump are
 
 
-def friction_out(robot: RobotModel, serial: int, store=None) -> FrictionOut:
+def friction_out(robot: RobotModel, serial: int, store: "ModuleStore | None" = None) -> FrictionOut:
     """The friction of the joint unit `serial` on `robot`; `store` (a ModuleStore) gives the
     identified law's spreads. A serial that is no joint unit of this robot is refused (404)."""
     joint = next((j for j in robot.joints if j.serial == serial), None)

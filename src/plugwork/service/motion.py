@@ -206,10 +206,10 @@ class MoveWatch:
     axis: np.ndarray | None = None  # the frame's Z at the target, if the move turned it
 
     def report(self, t: float, q: np.ndarray, v: np.ndarray, tip: tuple[np.ndarray, np.ndarray] | None,
-               bounded: bool = False) -> dict | None:
-        """None while the move is under way; then the arrival event's fields. `bounded`: its
+               spent: bool = False) -> dict | None:
+        """None while the move is under way; then the arrival event's fields. `spent`: its
         settling spent its offsets (then friction is not what holds it short)."""
-        why = _BOUNDED if bounded else _WHY
+        why = _SPENT if spent else _WHY
         if t < self.end or (np.abs(v).max(initial=0.0) > SETTLED_SPEED and t < self.end + SETTLE_TIMEOUT):
             return None
         if self.kind == "joint":
@@ -231,5 +231,5 @@ class MoveWatch:
 
 
 _WHY = " (the joints' friction holds against the controller's stiffness; a stiffer gain brings it closer)"
-_BOUNDED = (" (settling pushed as far as it may: the joints cannot reach this pose as asked, e.g. with this "
+_SPENT = (" (settling pushed as far as it may: the joints cannot reach this pose as asked, e.g. with this "
             "orientation, or something holds the arm)")

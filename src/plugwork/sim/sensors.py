@@ -96,12 +96,9 @@ class Encoders:
         self._last, self._velocity = self.quantised(q), np.array(v, dtype=float)
         return self._last.copy(), self._noisy(self._velocity.copy())
 
-    def read(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One sample: (position, velocity) as the drive reports them."""
-        return self.read_at(q, np.arange(len(q)), v, np.arange(len(v)))
-
     def read_at(self, qpos: np.ndarray, qadr: np.ndarray, qvel: np.ndarray, vadr: np.ndarray):
-        """`read` of the joints at those addresses of MuJoCo's state arrays."""
+        """One sample: (position, velocity) as the drives report them, of the joints at those
+        addresses of MuJoCo's state arrays."""
         if self.ideal:
             return qpos[qadr], qvel[vadr]
         q_out, v_out = np.empty(len(qadr)), np.empty(len(qadr))

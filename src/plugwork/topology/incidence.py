@@ -46,10 +46,10 @@ class IncidenceMatrix:
 def incidence_matrix(tree: NetworkTree) -> IncidenceMatrix:
     """The AIM of χ (a pure function of the tree)."""
     rows = tuple(n.position for n in tree.nodes)
-    columns = tuple((n.parent, n.position) for n in tree.nodes if n.parent != 0)
+    below = [n for n in tree.nodes if n.parent != 0]  # every slave but the first: one connection each
     index = {r: k for k, r in enumerate(rows)}
-    ports = [[None] * len(columns) for _ in rows]
-    for c, ((parent, child), node) in enumerate(zip(columns, (n for n in tree.nodes if n.parent != 0))):
-        ports[index[parent]][c] = node.parent_port
-        ports[index[child]][c] = UPSTREAM_PORT
-    return IncidenceMatrix(rows, columns, tuple(map(tuple, ports)))
+    ports = [[None] * len(below) for _ in rows]
+    for c, node in enumerate(below):
+        ports[index[node.parent]][c] = node.parent_port
+        ports[index[node.position]][c] = UPSTREAM_PORT
+    return IncidenceMatrix(rows, tuple((n.parent, n.position) for n in below), tuple(map(tuple, ports)))
