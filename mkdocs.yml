@@ -13,6 +13,7 @@ nav:
       - Model: api/model.md
       - Control: api/control.md
       - Runtime: api/runtime.md
+      - Recordings: api/record.md
       - Simulation: api/sim.md
       - Identification and the module store: api/identify.md
       - Drawing: api/drawing.md

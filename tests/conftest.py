@@ -51,3 +51,24 @@ def robots(catalog):
 
 def snapshot_of(name: str, catalog):
     return read_assembly(load_example(name), catalog).snapshot
+
+
+@pytest.fixture(scope="session")
+def postgres():
+    """A throw-away PostgreSQL server for the session (skipped, saying why, without one)."""
+    import pg
+
+    if pg.bindir() is None:
+        pytest.skip("no PostgreSQL server binaries (initdb, pg_ctl): Debian's postgresql package provides them")
+    cluster = pg.Cluster.new()
+    yield cluster
+    cluster.close()
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def store_at(request, tmp_path):
+    """Where a module store test keeps its store: an SQLite file, or a database of its own on
+    the session's PostgreSQL server (the same tests, both stores)."""
+    if request.param == "sqlite":
+        return tmp_path / "modules.sqlite"
+    return request.getfixturevalue("postgres").new_database()

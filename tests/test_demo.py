@@ -43,3 +43,14 @@ def test_quick_demo_replays_the_paper(tmp_path, capsys):
     for folder in report["models"]:
         names = sorted(p.name for p in (tmp_path / "models" / folder.split("/")[-1]).iterdir())
         assert {"robot.urdf", "robot.srdf", "robot.mjcf.xml"} <= set(names)
+    # the run is recorded by default, and the recording alone gives the same drawings
+    from plugwork.record.replay import read_recording
+
+    rec = report["recording"]
+    assert rec["path"] == str(tmp_path / "run.mcap") and rec["lost_cycles"] == 0 and rec["stopped"] == ""
+    replay = read_recording(tmp_path / "run.mcap")
+    assert replay.complete and replay.cycle_gaps == 0 and replay.cycles == rec["cycles"]
+    assert [dof for _, dof in replay.models] == [4, 5, 5, 4, 5]  # start, plug, identified, unplug, plug
+    assert len(replay.drawings) == 4
+    for run, drawing in zip(report["runs"], replay.drawings):  # base-frame x-y against the sheet's: within 0.1 mm
+        assert abs(drawing.errors_mm().max() - run["max_xy_error_mm"]) < 0.1, (run, drawing.errors_mm().max())

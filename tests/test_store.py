@@ -44,8 +44,8 @@ def _runtime(catalog, store, flush_s=None):
     return rig, rt.start()
 
 
-def test_history_is_kept_per_serial(catalog, tmp_path):
-    store = ModuleStore(tmp_path / "modules.sqlite")
+def test_history_is_kept_per_serial(catalog, store_at):
+    store = ModuleStore(store_at)
     rig, rt = _runtime(catalog, store, flush_s=0.2)
     rt.run(1.0)
     rt.stop()
@@ -59,8 +59,8 @@ def test_history_is_kept_per_serial(catalog, tmp_path):
     assert wrist.first_seen <= wrist.last_seen
 
 
-def test_faults_are_recorded_for_the_units_that_saw_them(catalog, extra_catalog, tmp_path):
-    store = ModuleStore(tmp_path / "modules.sqlite")
+def test_faults_are_recorded_for_the_units_that_saw_them(catalog, extra_catalog, store_at):
+    store = ModuleStore(store_at)
     rig = VirtualRig(load_example("arm4_pen"), extra_catalog)
     rt = Runtime(rig, catalog, [ControllerPlugin(PAPER_STACK), HistoryPlugin(store)], store=store).start()
     rig.plug("odd", "link_p3", "base", "branch_2")  # exists physically, not in plugwork's catalog: held
@@ -75,9 +75,9 @@ def test_faults_are_recorded_for_the_units_that_saw_them(catalog, extra_catalog,
     assert store.unit(WRIST).robots == ["plugwork v001", "plugwork v002"]
 
 
-def test_parameters_merge_the_newest_record_of_each_kind(catalog, tmp_path):
+def test_parameters_merge_the_newest_record_of_each_kind(catalog, store_at):
     rig = VirtualRig(load_example("arm4_pen"), catalog)
-    store = ModuleStore(tmp_path / "modules.sqlite")
+    store = ModuleStore(store_at)
     first = _record(rig, mass_scale=1.1)
     store.identified("v001", "full", [first], {"rms": 1})
     payload = UnitParameters(serial=1008, product_code=first.product_code, payload=PayloadEstimate(mass=0.5, com=(0, 0, 0), mass_std=0.01))
@@ -90,8 +90,8 @@ def test_parameters_merge_the_newest_record_of_each_kind(catalog, tmp_path):
     assert WRIST not in store.parameters()
 
 
-def test_a_runtime_models_with_the_store_and_remodels_when_it_changes(catalog, tmp_path, caplog):
-    store = ModuleStore(tmp_path / "modules.sqlite")
+def test_a_runtime_models_with_the_store_and_remodels_when_it_changes(catalog, store_at, caplog):
+    store = ModuleStore(store_at)
     rig, rt = _runtime(catalog, store)
     assert rt.robot.identified == ()
     store.identified("v001", "full", [_record(rig)], {})
@@ -102,15 +102,15 @@ def test_a_runtime_models_with_the_store_and_remodels_when_it_changes(catalog, t
     assert "(identified parameters)" in rt.robot.summary()
 
 
-def test_readers_see_a_consistent_store_while_the_runtime_writes(catalog, tmp_path):
-    store = ModuleStore(tmp_path / "modules.sqlite")
+def test_readers_see_a_consistent_store_while_the_runtime_writes(catalog, store_at):
+    store = ModuleStore(store_at)
     store.check_writable()  # the file exists before the readers start
     rig, rt = _runtime(catalog, store, flush_s=0.01)  # a write every 10 cycles
     errors, seen = [], []
     done = threading.Event()
 
     def read():
-        reader = ModuleStore(store.path, timeout=5.0)
+        reader = ModuleStore(store_at, timeout=5.0)
         last = 0.0
         while not done.is_set():
             try:
@@ -151,8 +151,8 @@ def test_a_corrupt_store_is_reported_and_the_robot_runs_on_the_catalog(catalog, 
         rt.stop()
     assert not rt.holding and rt.robot.identified == ()
     text = caplog.text
-    assert str(bad) in text and "catalog's parameters" in text and "history not recorded" in text
-    assert text.count("history not recorded") == 1  # said once, not every write
+    assert str(bad) in text and "catalog's parameters" in text and "history kept here until the store is back" in text
+    assert text.count("history kept here") == 1  # said once, not every write
     assert main(["modules", "--store", str(bad)]) == 2
     assert str(bad) in capsys.readouterr().err
     other = tmp_path / "other.sqlite"

@@ -26,8 +26,9 @@ from ..model.collisions import SAMPLES as COLLISION_SAMPLES
 from ..model.ros2 import DEFAULT_PLUGIN
 from ..topology import incidence_matrix, reconstruct
 from ..documents import ensure_folder, publish_files
-from .module_commands import store_of, store_option, units_of
-from .options import bounded, check_plot_path, count, finite_floats, package_path, plant_config, plant_option, positive
+from .module_commands import store_location, store_of, store_option, units_of
+from .options import (add_record_option, bounded, check_plot_path, count, finite_floats, package_path, plant_config,
+                      plant_option, positive)
 
 
 def _catalog(args):
@@ -121,7 +122,7 @@ def cmd_sim(args) -> int:
     from ..control import PAPER_STACK, load_stack
     from ..model import build_robot
     from ..sim import ModelErrorSpec
-    from .simulate import plot, simulate
+    from .simulate import plot, record, simulate
 
     _one_cycle_at_least(args)
     target = finite_floats(args.target, (3, 6), "--target", bound=10.0) if args.target else None
@@ -136,12 +137,15 @@ def cmd_sim(args) -> int:
     result = simulate(robot, spec, config, args.duration, target=target, offset=offset, frame=args.frame)
     if plot_path:
         plot(result, plot_path)
+    recorded = record(result, args.record) if args.record else None
     if args.json:
-        print(json.dumps(result.figures()))
+        print(json.dumps({**result.figures(), **({"recording": recorded.to_json()} if recorded else {})}))
     else:
         print(f"{reading.label}: {result.summary()}")
         if plot_path:
             print(f"wrote {plot_path}")
+        if recorded:
+            print(recorded.said())
     return 0
 
 
@@ -150,8 +154,9 @@ def cmd_demo(args) -> int:
     from .demo import Progress, run_demo
 
     out = Path(args.out)
+    record = None if args.no_record else (args.record or out / "run.mcap")
     report = run_demo(_catalog(args), out, quick=args.quick, drawing=args.drawing, progress=Progress(enabled=not args.json),
-                      plant=plant_config(args))
+                      plant=plant_config(args), record=record)
     if args.json:
         print(json.dumps(report.to_json()))
     else:
@@ -165,6 +170,8 @@ def cmd_demo(args) -> int:
               f"parameters kept by serial in {out / ident['store']}")
         plots = dict.fromkeys(str(out / r.plot) for r in report.runs)
         print(f"wrote {out / 'report.json'}, plots {', '.join(plots)}, models {', '.join(report.folders)}")
+        if report.recording is not None:
+            print(report.recording["said"] + f" (plugwork replay {report.recording['path']})")
     return 0
 
 
@@ -219,6 +226,7 @@ def cmd_run(args) -> int:
     from ..catalog import LiveCatalog
     from ..control import PAPER_STACK, load_stack
     from ..control.controller import warm_up
+    from ..record import recording
     from ..runtime import ControllerPlugin, HistoryPlugin, Runtime
     from ..bus.virtual import mounts_of
     from ..sim.rig import VirtualRig
@@ -250,8 +258,10 @@ def cmd_run(args) -> int:
     warm_up()
     store = store_of(args)
     # the catalog folders are followed: a module description added or fixed while it runs is used
-    rt = Runtime(backend, LiveCatalog.following(catalog), [control, HistoryPlugin(store)], rate_hz=args.rate,
-                 watch_hz=args.watch_hz, out=args.out, mounts=mounts, realtime=args.realtime, store=store)
+    record = recording(args.record)
+    rt = Runtime(backend, LiveCatalog.following(catalog), [control, HistoryPlugin(store), *filter(None, [record])],
+                 rate_hz=args.rate, watch_hz=args.watch_hz, out=args.out, mounts=mounts, realtime=args.realtime,
+                 store=store)
     # the rig after each event is built before the loop starts: a person bolts a module on
     # in no time, and building it must not stall a loop paced to the wall clock
     changes = _prepared(backend, events) if events else []
@@ -278,6 +288,8 @@ def cmd_run(args) -> int:
              "overruns": rt.stats.overruns, "holding": rt.holding, "hold_reason": rt.hold_reason}
     if args.realtime and rt.stats.period_s:
         stats["jitter_us_p99"] = float(np.percentile(rt.stats.jitter_us(rt.period), 99))
+    if record is not None:
+        stats["recording"] = record.summary.to_json()
     if args.json:
         print(json.dumps({"reconfigurations": rows, "loop": stats, "robot": rt.api.describe()}))
         return 0
@@ -289,7 +301,10 @@ def cmd_run(args) -> int:
           + (f", jitter p99 {stats['jitter_us_p99']:.0f} us, {stats['overruns']} overruns" if "jitter_us_p99" in stats else ""))
     print(f"robot now: {rt.robot.dof} DOF, chains " + ", ".join(f"{c.name} ({c.tip}, {len(c.joints)} joints)" for c in rt.api.chains)
           + (f"; HOLDING: {rt.hold_reason}" if rt.holding else ""))
+    if record is not None:
+        print(stats["recording"]["said"])
     return 0
+
 
 
 def cmd_serve(args) -> int:
@@ -300,7 +315,7 @@ def cmd_serve(args) -> int:
     if args.out:
         ensure_folder(Path(args.out))
     opts = ServeOptions(args.host, args.port, token, Path(args.out) if args.out else None, args.rate, args.watch_hz,
-                        args.scan_timeout, store_of(args).path, plant_config(args))
+                        args.scan_timeout, store_location(args), plant_config(args), args.record, args.foxglove)
     host = host_for(args.example, args.bus, _catalog(args), opts, _mounts(args.mounts))
     serve(host, opts, token)
     return 0
@@ -358,6 +373,23 @@ def cmd_drawing(args) -> int:
     else:
         print(f"{args.drawing}: {info['strokes']} stroke(s), {info['points']} points, "
               f"extent {info['extent'][0]:.4g} x {info['extent'][1]:.4g} (drawing units; scaled into the sheet)")
+        if plot_path:
+            print(f"wrote {plot_path}")
+    return 0
+
+
+def cmd_replay(args) -> int:
+    """`plugwork replay`: what a recording holds, and its drawings plotted."""
+    from ..record.replay import plot_drawings, read_recording
+
+    plot_path = check_plot_path(args.plot) if args.plot else None
+    replay = read_recording(args.file)
+    if plot_path:
+        plot_drawings(replay, plot_path)
+    if args.json:
+        print(json.dumps(replay.to_json()))
+    else:
+        print(replay.summary())
         if plot_path:
             print(f"wrote {plot_path}")
     return 0
@@ -563,6 +595,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--mounts", help="YAML mapping of unit serial to mount rotation omega in degrees")
     p.add_argument("--seed", type=count(0, 2**32 - 1), default=0)
     p.add_argument("--plot", help="write reference vs actual per axis to this PNG")
+    add_record_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON object of figures")
     p.set_defaults(func=cmd_sim)
 
@@ -571,6 +604,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="a shorter drawing on half-size sheets (for CI)")
     p.add_argument("--drawing", help="a built-in drawing name or an SVG file")
     p.add_argument("--json", action="store_true", help="print the report as JSON instead of the table")
+    add_record_option(p, " (default: run.mcap in the output folder)")
+    p.add_argument("--no-record", action="store_true", help="do not record the run")
     _plant(p)
     p.set_defaults(func=cmd_demo)
 
@@ -595,6 +630,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--realtime", action="store_true", help="pace the loop to the wall clock")
     _plant(p)
     store_option(p)
+    add_record_option(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_run)
 
@@ -612,6 +648,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--watch-hz", type=bounded(0.01, MAX_RATE_HZ), default=5.0, help="bus polling rate (Hz)")
     _plant(p, drive_loop=False)
     store_option(p)
+    add_record_option(p)
+    p.add_argument("--foxglove", nargs="?", const=8765, type=count(0, 65535), metavar="PORT",
+                   help="show the robot live in Foxglove (its WebSocket protocol, default port 8765) on the --host "
+                        "address: joint states, /tf, the URDF, events. This protocol has no token: anyone who "
+                        "reaches the port sees the robot (but cannot command it)")
     p.set_defaults(func=cmd_serve)
 
     p = sub.add_parser("emulate", help="serve a simulated robot's EtherCAT ring on a network interface")
@@ -640,6 +681,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", help="draw its strokes into this image file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_drawing)
+
+    p = sub.add_parser("replay", help="what a recording (--record FILE.mcap) holds; --plot draws its drawings")
+    p.add_argument("file", metavar="FILE.mcap")
+    p.add_argument("--plot", help="write each drawing's reference, pen trace and error to this image")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("examples", help="list the shipped example assemblies")
     p.add_argument("--json", action="store_true")

@@ -31,6 +31,7 @@ from ..identify import ExcitePlugin, identify_running
 from ..runtime import ControllerPlugin, HistoryPlugin, Reconfiguration, Runtime
 from ..sim import ModelErrorSpec, PlantConfig
 from ..sim.rig import VirtualRig
+from ..record import recording
 from ..store import ModuleStore
 
 #: the plant's bodies differ from the catalog by this much (seeded, per unit): masses and
@@ -71,6 +72,7 @@ class DemoReport:
     identification: dict = field(default_factory=dict)
     plant: dict = field(default_factory=dict)  # the simulated world: its profile and the keys set for every module
     teaching: dict = field(default_factory=dict)  # how far each recorded point was from where the hand held the pen
+    recording: dict | None = None  # the run's MCAP file and what it holds (None: not recorded)
 
     def table(self) -> str:
         """The runs as the table the demo prints."""
@@ -98,6 +100,7 @@ class DemoReport:
             "plant": self.plant,
             "teaching": self.teaching,
             "models": self.folders,
+            "recording": self.recording,
         }
 
 
@@ -191,8 +194,10 @@ def _reconfigured(rt: Runtime, what: str) -> Reconfiguration:
 
 def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str | None = None,
              model_error: ModelErrorSpec = MODEL_ERROR, progress: Progress | None = None,
-             identify_s: float | None = None, plant: PlantConfig = PlantConfig()) -> DemoReport:
-    """`plant`: the simulated world (its model error is `model_error`'s)."""
+             identify_s: float | None = None, plant: PlantConfig = PlantConfig(),
+             record: Path | None = None) -> DemoReport:
+    """`plant`: the simulated world (its model error is `model_error`'s); `record`: the run
+    as an MCAP file (None: not recorded)."""
     plant = plant.model_copy(update={"model_error": model_error})
     identify_s = identify_s or (QUICK_IDENTIFY_S if quick else IDENTIFY_S)
     progress = progress or Progress(enabled=False)
@@ -213,8 +218,9 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
     teach = TeachPlugin(control)
     draw = DrawPlugin(control)
     excite_plugin = ExcitePlugin(control)
-    rt = Runtime(rig, catalog, [teach, draw, control, excite_plugin, HistoryPlugin(store)], out=out / "models",
-                 name="plugwork", store=store)
+    recorder = recording(record, draw=draw)
+    rt = Runtime(rig, catalog, [teach, draw, control, excite_plugin, HistoryPlugin(store), *filter(None, [recorder])],
+                 out=out / "models", name="plugwork", store=store)
     rt.start()
     first = rt.reconfigurations[0]
     progress.phase(f"discovered {rt.robot.dof} DOF: {_phases(first)} -> {first.folder}")
@@ -292,7 +298,8 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
                         [str(x.folder) for x in rt.reconfigurations if x.folder],
                         {"store": store_path.name, "excitation_s": identify_s, **result.report()},
                         {"profile": plant.profile, "overrides": plant.overrides, "drive_loop": plant.drive_loop},
-                        {"points": len(taught), "max_error_mm": 1e3 * max(taught), "mean_error_mm": 1e3 * float(np.mean(taught))})
+                        {"points": len(taught), "max_error_mm": 1e3 * max(taught), "mean_error_mm": 1e3 * float(np.mean(taught))},
+                        recorder.summary.to_json() if recorder is not None else None)
     write_all(out, {"report.json": json.dumps(report.to_json(), indent=2) + "\n"})
     return report
 

@@ -11,16 +11,23 @@ import numpy as np
 
 from ..errors import PlugworkError
 from ..examples import example_names, load_example
-from .options import bounded, count, plant_config
+from .options import add_record_option, bounded, count, plant_config
 
 MAX_EXCITATION_S = 600.0
 
 
+def store_location(args):
+    """What `--store` names (a file, or a postgresql:// URL), else the default store."""
+    from ..store import default_store
+
+    return args.store if getattr(args, "store", None) else default_store()
+
+
 def store_of(args):
     """The module store `--store` names, else the default one."""
-    from ..store import ModuleStore, default_store
+    from ..store import ModuleStore
 
-    return ModuleStore(Path(args.store) if getattr(args, "store", None) else default_store())
+    return ModuleStore(store_location(args))
 
 
 def units_of(store) -> dict:
@@ -37,8 +44,9 @@ def units_of(store) -> dict:
 
 def store_option(p) -> None:
     """Add --store (the module store's file) to a command."""
-    p.add_argument("--store", help="module store of identified parameters and history "
-                                   "(default: $PLUGWORK_STORE, else ~/.local/share/plugwork/modules.sqlite)")
+    p.add_argument("--store", metavar="FILE|postgresql://…",
+                   help="module store of identified parameters and history: an SQLite file, or a PostgreSQL "
+                        "server a lab shares (default: $PLUGWORK_STORE, else ~/.local/share/plugwork/modules.sqlite)")
 
 
 def _progress(enabled: bool):
@@ -89,6 +97,7 @@ def cmd_identify(args) -> int:
     from ..control.controller import warm_up
     from ..documents import ensure_folder, write_all
     from ..identify import ExcitePlugin, identify_running
+    from ..record import recording
     from ..runtime import ControllerPlugin, HistoryPlugin, Runtime
     from ..runtime.priority import realtime as realtime_priority
 
@@ -102,8 +111,9 @@ def cmd_identify(args) -> int:
     control = ControllerPlugin(PAPER_STACK)
     excite = ExcitePlugin(control)
     warm_up()
-    rt = Runtime(backend, catalog, [control, excite, HistoryPlugin(store)], mounts=mounts, realtime=realtime,
-                 store=store, name="plugwork")
+    record = recording(args.record)
+    rt = Runtime(backend, catalog, [control, excite, HistoryPlugin(store), *filter(None, [record])], mounts=mounts,
+                 realtime=realtime, store=store, name="plugwork")
     try:
         # a real bus: the loop paced to the wall clock at real-time priority, as `run --realtime`
         with realtime_priority(realtime):
@@ -124,17 +134,19 @@ def cmd_identify(args) -> int:
             backend.close()
     joints = tuple(j.name for j in rt.robot.joints)
     report = {"robot": rt.robot.name, "dof": rt.robot.dof, "joints": list(joints), "kind": "payload" if args.payload else "full",
-              "excitation_s": args.duration, "store": str(store.path),
+              "excitation_s": args.duration, "store": store.location,
               # the simulated world (a real bus has its own)
               "plant": None if realtime else {"profile": args.plant[0], "overrides": args.plant[1]},
-              **result.report()}
+              **result.report(), "recording": record.summary.to_json() if record is not None else None}
     write_all(out, {"identification.json": json.dumps(report, indent=2) + "\n"})
     _plot_fit(result, joints, out / "fit.png")
     if args.json:
         print(json.dumps(report))
         return 0
     print(result.table(joints))
-    print(f"stored {len(result.units)} units by serial in {store.path}; wrote {out / 'identification.json'}, {out / 'fit.png'}")
+    print(f"stored {len(result.units)} units by serial in {store.location}; wrote {out / 'identification.json'}, {out / 'fit.png'}")
+    if record is not None:
+        print(record.summary.said())
     return 0
 
 
@@ -194,7 +206,7 @@ def cmd_modules(args) -> int:
     params = store.parameters()
     rows = [{**h.to_json(), "identified": h.serial in params} for h in units]
     if args.json:
-        print(json.dumps({"store": str(store.path), "units": rows}))
+        print(json.dumps({"store": store.location, "units": rows}))
         return 0
     head = f"{'serial':>8}  {'module':<18}{'last seen':<22}{'hours':>7}{'peak %':>8}{'robots':>7}{'faults':>7}  identified"
     print(head)
@@ -223,6 +235,7 @@ def add_parsers(sub, scan_timeout, plant) -> None:
     p.add_argument("--payload-kg", type=bounded(0.0, 20.0), default=0.0, help="simulated rig: a point mass the tool holds")
     p.add_argument("--seed", type=count(0, 2**32 - 1), default=0, help="of the excitation and the simulated rig's error")
     plant(p)
+    add_record_option(p)
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
     p.set_defaults(func=cmd_identify)
 

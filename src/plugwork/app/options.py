@@ -124,3 +124,20 @@ def plant_config(args, **kw):
 
     profile, overrides = args.plant
     return PlantConfig(profile=profile, overrides=overrides, drive_loop=getattr(args, "drive_loop", False), **kw)
+
+
+def add_record_option(p: argparse.ArgumentParser, default: str = "") -> None:
+    """`--record FILE.mcap`: the run as a ROS 2 bag (MCAP)."""
+    p.add_argument("--record", metavar="FILE.mcap", type=_mcap_path, default=None,
+                   help="record the run as an MCAP file that ROS 2 tools read as a bag (joint states, commanded "
+                        "torques, /tf, the URDF after every reconfiguration, events)" + default)
+
+
+def _mcap_path(text: str) -> Path:
+    path = Path(text)
+    if path.suffix.lower() != ".mcap":
+        raise argparse.ArgumentTypeError(f"{text!r}: a recording is an .mcap file")
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder")
+    return path
+

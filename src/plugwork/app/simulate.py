@@ -136,3 +136,17 @@ def plot(result: SimResult, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110, format=path.suffix.lower().lstrip("."))
     plt.close(fig)
+
+
+def record(result: SimResult, path: Path):
+    """The run as a recording, written after it (an unpaced simulation has no loop to
+    disturb): the plant's joints and applied torques, the commanded torques, the links."""
+    from ..record import Recorder
+
+    recorder = Recorder(path)
+    recorder.robot(0.0, result.robot)
+    log = result.log
+    joints = np.stack([log.q, log.v, log.tau_applied, log.tau_commanded], axis=1)  # cycle x (q, v, tau, command) x dof
+    for k, t in enumerate(log.time):
+        recorder.cycle(float(t), joints[k])
+    return recorder.close()

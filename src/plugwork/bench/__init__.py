@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from importlib import import_module
 
-NAMES = ("app", "control", "design", "ethercat", "faults", "identify", "model", "moves", "reconfigure")
+NAMES = ("app", "control", "design", "ethercat", "faults", "identify", "model", "moves", "reconfigure", "record")
 
 
 def run(name: str, args) -> dict[str, tuple[float, str]]:

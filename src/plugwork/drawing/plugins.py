@@ -50,6 +50,13 @@ class DrawPlugin(Plugin):
     def _index(self, t: float) -> int:
         return int(round((t - self.start) / self.timeline.dt))
 
+    def pen_reference(self) -> np.ndarray | None:
+        """The reference given this cycle, while the pen is down on the sheet (else None)."""
+        if not self.active:
+            return None
+        i, tl = self._index(self._now), self.timeline
+        return tl.position[i] if tl.pen_down[i] else None
+
     def run(self, rt: Runtime, t: float) -> None:
         """Move the pen's reference along the timeline and record where the tip is."""
         self._now = t

@@ -1,10 +1,14 @@
 """The module history as a runtime plugin: which units form each robot, their time in
 operation, their peak torque against their limit and the faults they saw, written to the
-module store on a thread of its own so that the control loop never waits for a disk."""
+module store on a thread of its own so that the control loop never waits for a disk or a
+server. What cannot be written (a store that is away) is kept, in order and with its own
+times, and written when the store is back; each is said once."""
 
 from __future__ import annotations
 
 import logging
+import time
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING
 
@@ -24,11 +28,14 @@ class HistoryPlugin(Plugin):
     """Keeps each unit's history in the module store: robots it was in, operating time, peak torque, faults."""
 
     FLUSH_S = 10.0  # seconds of operation between two writes
+    KEPT = 100_000  # records kept while the store is away (the oldest go first beyond)
 
     def __init__(self, store: "ModuleStore") -> None:
         self.store = store
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="plugwork-history")
-        self._fault = ""
+        self._waiting: deque = deque()  # (write, args, time) not yet in the store, oldest first
+        self._away = ""  # why the store could not be written, while it cannot
+        self._dropped = 0
         self._faults_seen = 0
         self._stale = 0
         self._serials: tuple[int, ...] = ()  # the units of the robot last bound (none before the start)
@@ -90,15 +97,31 @@ class HistoryPlugin(Plugin):
         self._cycles = 0
         self._faults(rt)
 
-    def _submit(self, fn, *args) -> None:
-        self._pool.submit(self._guard, fn, args)
+    @property
+    def waiting(self) -> int:
+        """Records not yet written (the store is away)."""
+        return len(self._waiting)
 
-    def _guard(self, fn, args) -> None:
-        try:
-            fn(*args)
-        except StoreError as e:  # the robot runs on; say it once
-            if str(e) != self._fault:
-                self._fault = str(e)
-                log.warning("module history not recorded: %s", e)
-        else:
-            self._fault = ""
+    def _submit(self, fn, *args) -> None:
+        self._pool.submit(self._write, fn, args, time.time())  # each record keeps the time it happened
+
+    def _write(self, fn, args, when: float) -> None:
+        """On the writer thread: this record after every one still waiting, in order."""
+        self._waiting.append((fn, args, when))
+        if len(self._waiting) > self.KEPT:
+            self._waiting.popleft()
+            self._dropped += 1
+        while self._waiting:
+            fn, args, when = self._waiting[0]
+            try:
+                fn(*args, when=when)
+            except StoreError as e:  # the robot runs on; said once, and kept
+                if not self._away:
+                    self._away = str(e)
+                    log.warning("module history kept here until the store is back: %s", e)
+                return
+            self._waiting.popleft()
+        if self._away:
+            lost = f" ({self._dropped} of the oldest records dropped)" if self._dropped else ""
+            log.warning("the module store is back: the history kept meanwhile is written%s", lost)
+            self._away, self._dropped = "", 0

@@ -121,6 +121,7 @@ class Runtime:
         self._live = catalog if isinstance(catalog, LiveCatalog) else None
         self.catalog = catalog.catalog if self._live is not None else catalog
         self.plugins = list(plugins)
+        self._observers = [p for p in self.plugins if type(p).observe is not Plugin.observe]
         self.period = 1.0 / rate_hz
         self.watch_every = max(1, int(round(rate_hz / watch_hz)))
         self.out = Path(out) if out is not None else None
@@ -210,6 +211,7 @@ class Runtime:
         fresh = bool(getattr(self._state, "fresh", True))
         if self.holding or not fresh:  # never a torque from stale data or from a model in doubt
             self.stats.stale += not fresh
+            self.command[:] = 0.0
             self.backend.write(np.zeros(n), np.ones(n, dtype=bool))
         else:
             for p in self.plugins:
@@ -218,6 +220,8 @@ class Runtime:
             # model order -> backend order (a permutation); each drive told what makes it give the command
             out[self._index] = self.command / self._gain
             self.backend.write(out)
+        for p in self._observers:
+            p.observe(self, self.time)
         self.backend.advance()
         self._k += 1
         self.time = self._k * self.period
@@ -427,7 +431,9 @@ class Runtime:
     def _install(self, robot: RobotModel) -> None:
         self.robot = robot
         self.api = RobotAPI(robot)
-        self.command = np.zeros(robot.dof)
+        # measured q, v, torque and the command, one block (4 x dof): a recording copies it at once
+        self.joint_io = np.zeros((4, robot.dof))
+        self.api.q, self.api.v, self.api.tau, self.command = self.joint_io
         self._gain = np.array([j.torque_gain for j in robot.joints])
         self._index: np.ndarray | None = None
         self._index_serials: tuple[int, ...] = ()

@@ -22,6 +22,10 @@ class Plugin:
     def reshape(self, rt: "Runtime") -> None:
         """Called after a reconfiguration, with the new model installed."""
 
+    def observe(self, rt: "Runtime", t: float) -> None:
+        """Called every cycle, held or not, once the torques went out (`rt.command`: what
+        was asked of the drives, zero while they hold); for a plugin that records."""
+
     def stop(self, rt: "Runtime") -> None:
         """Called when the runtime stops."""
 

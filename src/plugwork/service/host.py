@@ -34,6 +34,7 @@ from ..drawing.shapes import Strokes
 from ..errors import PlugworkError
 from ..model.ik import check_line
 from ..model.naming import name_modules
+from ..record import dumps_event, recording
 from ..runtime import ControllerPlugin, Runtime
 from ..runtime.priority import realtime_thread
 from ..spatial import swing, transform
@@ -79,9 +80,11 @@ class RobotHost:
 
     def __init__(self, backend, catalog: Catalog, *, rig=None, out: Path | None = None,
                  mounts: dict[int, float] | None = None, rate_hz: float = 1000.0, watch_hz: float = 5.0,
-                 stack: StackSpec = PAPER_STACK, name: str = "plugwork", store: Path | None = None) -> None:
+                 stack: StackSpec = PAPER_STACK, name: str = "plugwork", store: Path | str | None = None,
+                 record: Path | None = None, foxglove: tuple[str, int] | None = None) -> None:
         """`store`: the module store whose identified parameters the models use and where the
-        units' history is kept."""
+        units' history is kept; `record`: the run as an MCAP file, the service's events with it;
+        `foxglove`: the same live, on a Foxglove WebSocket server at (host, port)."""
         self.control = ControllerPlugin(stack)
         self.teach = TeachPlugin(self.control)
         self.draw = DrawPlugin(self.control)
@@ -94,6 +97,9 @@ class RobotHost:
 
             module_store = ModuleStore(store)
             plugins.append(HistoryPlugin(module_store))
+        self.recording = recording(record, draw=self.draw, live=foxglove)
+        if self.recording is not None:
+            plugins.append(self.recording)
         self.rt = Runtime(backend, LiveCatalog.following(catalog), plugins, rate_hz=rate_hz,
                           watch_hz=watch_hz, out=out, mounts=mounts, name=name, realtime=True,
                           rebuild_in_worker=True, spin_s=1e-4, store=module_store)
@@ -269,6 +275,8 @@ class RobotHost:
         self._seq += 1
         self.events.append({"type": "event", "event": kind, "seq": self._seq, "time": self.rt.time,
                             "message": message, **data})
+        if self.recording is not None:
+            self.recording.recorder.event(self.rt.time, dumps_event(kind, message, **data), "/plugwork/service/events")
 
     def events_since(self, seq: int) -> list[dict]:
         """Events after sequence number `seq` (for the stream)."""

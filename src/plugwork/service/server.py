@@ -30,8 +30,10 @@ class ServeOptions:
     rate_hz: float = 1000.0
     watch_hz: float = 5.0
     scan_timeout: float = 10.0  # soem: seconds to read the bus until two readings agree
-    store: Path | None = None  # the module store (identified parameters, history); None: none
+    store: Path | str | None = None  # the module store (a file or a postgresql:// URL); None: none
     plant: PlantConfig = PlantConfig()  # the simulated rig's world (not a real bus's)
+    record: Path | None = None  # the run as an MCAP file
+    foxglove: int | None = None  # the port of the live view in Foxglove (None: none)
 
 
 def make_token(given: str | None) -> str:
@@ -59,13 +61,19 @@ def host_for(example: str | None, bus: str | None, catalog: Catalog, opts: Serve
         backend = SoemBackend(bus.partition(":")[2], scan_timeout=opts.scan_timeout, expect=cia402_expectation(catalog),
                               period_s=1.0 / opts.rate_hz)
         return RobotHost(backend, catalog, out=opts.out, mounts=mounts, rate_hz=opts.rate_hz, watch_hz=opts.watch_hz,
-                         store=opts.store)
+                         store=opts.store, record=opts.record, foxglove=_live(opts))
     if bus and not bus.startswith("virtual:"):
         raise PlugworkError(f"--bus {bus!r}: expected virtual:ASSEMBLY.yaml or soem:IFNAME")
     assembly = load_assembly(bus.partition(":")[2]) if bus else load_example(example or "arm4_pen")
     rig = VirtualRig(assembly, catalog, opts.plant.model_copy(update={"rate_hz": opts.rate_hz}))
     return RobotHost(rig, catalog, rig=rig, out=opts.out, mounts={**mounts_of(assembly), **mounts},
-                     rate_hz=opts.rate_hz, watch_hz=opts.watch_hz, store=opts.store)
+                     rate_hz=opts.rate_hz, watch_hz=opts.watch_hz, store=opts.store, record=opts.record,
+                     foxglove=_live(opts))
+
+
+def _live(opts: ServeOptions) -> tuple[str, int] | None:
+    """Foxglove's WebSocket server on the address served (loopback unless --host says otherwise)."""
+    return (opts.host, opts.foxglove) if opts.foxglove is not None else None
 
 
 def serve(host: RobotHost, opts: ServeOptions, token: str) -> None:
@@ -83,6 +91,9 @@ def serve(host: RobotHost, opts: ServeOptions, token: str) -> None:
     server = uvicorn.Server(config)
     shown = f"[{opts.host}]" if ":" in opts.host else opts.host
     print(f"plugwork: {host.rt.robot.dof}-DOF robot, serving at http://{shown}:{opts.port}/?token={token}", flush=True)
+    if host.recording is not None and host.recording.recorder.live_port is not None:
+        print(f"plugwork: live in Foxglove at ws://{shown}:{host.recording.recorder.live_port} (no token: "
+              "anyone who reaches it sees the robot)", flush=True)
     # uvicorn stops on SIGINT/SIGTERM and then raises the signal again: let that land here,
     # so the robot is held and the loop stopped before the process ends
     stopped: list[int] = []

@@ -1,49 +1,38 @@
-"""The module store: one SQLite file that keeps, per unit serial, what was identified on the
-unit and its history (first and last seen, the robots it was part of, time in operation,
-peak torque against its limit, faults, identifications).
+"""The module store: per unit serial, what was identified on the unit and its history
+(first and last seen, the robots it was part of, time in operation, peak torque against its
+limit, faults, identifications). In one SQLite file by default (store.sqlite), or on a
+PostgreSQL server a lab shares (store.postgres): the same tables, the same behaviour, the
+same statements here.
 
-Every call opens its own connection, so readers in other processes and threads see a
-consistent file while the runtime writes (write-ahead log). Any failure of the file, a
-file that is not a store, read-only, locked too long, becomes a StoreError naming it; the
-runtime catches those and runs on with the catalog's values.
+Any failure of the store, a file that is not one, read-only, locked too long, a server that
+cannot be reached, becomes a StoreError naming it; the runtime catches those and runs on
+with the catalog's values (its history plugin keeps what it could not write until the
+store comes back).
 """
 
 from __future__ import annotations
 
 import json
 import os
-import sqlite3
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Iterable
 
 from ..bus.snapshot import is_anonymous
 from ..catalog.units import UnitParameters
 from ..errors import StoreError
+from .postgres import PostgresDatabase, is_postgres
+from .sqlite import SqliteDatabase
 
 ENV_STORE = "PLUGWORK_STORE"
-SCHEMA_VERSION = 1
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS units (
-    serial INTEGER PRIMARY KEY, product_code INTEGER NOT NULL, module TEXT NOT NULL,
-    first_seen REAL NOT NULL, last_seen REAL NOT NULL,
-    operation_s REAL NOT NULL DEFAULT 0, peak_torque_ratio REAL NOT NULL DEFAULT 0);
-CREATE TABLE IF NOT EXISTS robots (
-    serial INTEGER NOT NULL, robot TEXT NOT NULL, first_seen REAL NOT NULL, PRIMARY KEY (serial, robot));
-CREATE TABLE IF NOT EXISTS faults (serial INTEGER NOT NULL, time REAL NOT NULL, what TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS identifications (
-    id INTEGER PRIMARY KEY AUTOINCREMENT, serial INTEGER NOT NULL, time REAL NOT NULL, robot TEXT NOT NULL,
-    kind TEXT NOT NULL, parameters TEXT NOT NULL, fit TEXT NOT NULL);
-"""
 
 
-def default_store() -> Path:
-    """$PLUGWORK_STORE, else the user's data folder."""
+def default_store() -> Path | str:
+    """$PLUGWORK_STORE (a file, or a postgresql:// URL), else the user's data folder."""
     if os.environ.get(ENV_STORE):
-        return Path(os.environ[ENV_STORE])
+        given = os.environ[ENV_STORE]
+        return given if is_postgres(given) else Path(given)
     base = Path(os.environ.get("XDG_DATA_HOME") or Path.home() / ".local" / "share")
     return base / "plugwork" / "modules.sqlite"
 
@@ -89,119 +78,86 @@ def _iso(t: float) -> str:
 
 
 class ModuleStore:
-    """The module store (SQLite): identified parameters and history by unit serial."""
+    """The module store: identified parameters and history by unit serial, in an SQLite file
+    (a path) or on a PostgreSQL server (a postgresql:// URL)."""
 
-    def __init__(self, path: Path | str, *, timeout: float = 2.0) -> None:
-        """`timeout`: how long a call waits for another writer before it gives up."""
-        self.path = Path(path)
+    def __init__(self, location: Path | str, *, timeout: float = 2.0) -> None:
+        """`timeout`: how long a call waits (for another writer, or the server) before it gives up."""
+        text = str(location)
+        self._db = PostgresDatabase(text, timeout) if is_postgres(text) else SqliteDatabase(Path(location), timeout)
+        self.location = self._db.location  # how messages name it (a URL without its password)
         self.timeout = timeout
-        self._ready = False
 
-    @contextmanager
-    def _db(self, write: bool = False) -> Iterator[sqlite3.Connection]:
-        if not write and not self.path.exists():
-            raise StoreError(f"{self.path}: no module store here (nothing was identified or recorded yet)")
-        try:
-            if write:
-                self.path.parent.mkdir(parents=True, exist_ok=True)
-            # a file marked read-only is opened read-only, whoever runs (root included)
-            ro = self.path.exists() and not self.path.stat().st_mode & 0o222
-            target = f"file:{self.path}?mode=ro" if ro else str(self.path)
-            con = sqlite3.connect(target, timeout=self.timeout, isolation_level=None, uri=ro)
-        except (sqlite3.Error, OSError) as e:
-            raise StoreError(f"{self.path}: cannot open the module store: {e}") from None
-        try:
-            if not self._ready:
-                self._prepare(con)
-            con.execute("BEGIN IMMEDIATE" if write else "BEGIN")
-            yield con
-            con.execute("COMMIT")
-        except sqlite3.DatabaseError as e:
-            if con.in_transaction:
-                con.rollback()
-            raise StoreError(_explain(self.path, e)) from None
-        finally:
-            con.close()
+    @property
+    def path(self) -> Path | None:
+        """The SQLite file (None on a server)."""
+        return getattr(self._db, "path", None)
 
-    def _prepare(self, con: sqlite3.Connection) -> None:
-        """Check the file is a store this plugwork can use; create the tables in a new file, in
-        one transaction, so that no other connection ever sees half a schema."""
-        version = con.execute("PRAGMA user_version").fetchone()[0]
-        if version == 0:
-            con.execute("BEGIN IMMEDIATE")  # waits for another connection making it right now
-            if con.execute("PRAGMA user_version").fetchone()[0] == 0:
-                if con.execute("SELECT count(*) FROM sqlite_master WHERE type='table'").fetchone()[0]:
-                    raise sqlite3.DatabaseError("the file is an SQLite database, but not a plugwork module store")
-                for statement in _SCHEMA.split(";"):
-                    if statement.strip():
-                        con.execute(statement)
-                con.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
-                con.execute("COMMIT")
-                _write_ahead(con)
-            else:
-                con.execute("COMMIT")
-        elif version > SCHEMA_VERSION:
-            raise sqlite3.DatabaseError(f"written by a newer plugwork (schema {version}, this one knows {SCHEMA_VERSION})")
-        self._ready = True
+    def close(self) -> None:
+        """Let go of the server's connections (a file holds none between calls)."""
+        self._db.close()
 
     def check_writable(self) -> None:
         """Raise StoreError now if results could not be kept (before a robot moves for them)."""
-        with self._db(write=True) as con:
-            con.execute("INSERT OR REPLACE INTO meta VALUES ('checked', ?)", (str(time.time()),))
+        with self._db.transaction(write=True) as run:
+            run("INSERT INTO meta VALUES ('checked', ?) ON CONFLICT (key) DO UPDATE SET value = excluded.value",
+                (str(time.time()),))
 
     # what the runtime writes -------------------------------------------------------------------
     def saw(self, robot: str, units: Iterable[Seen], when: float | None = None) -> None:
         """These units are part of `robot` (a model version) now."""
         now = time.time() if when is None else when
-        with self._db(write=True) as con:
+        with self._db.transaction(write=True) as run:
             for u in _kept(units, lambda u: u.serial):
-                con.execute("INSERT INTO units (serial, product_code, module, first_seen, last_seen) VALUES (?,?,?,?,?) "
-                            "ON CONFLICT(serial) DO UPDATE SET product_code=excluded.product_code, "
-                            "module=excluded.module, last_seen=excluded.last_seen",
-                            (u.serial, u.product_code, u.module, now, now))
-                con.execute("INSERT OR IGNORE INTO robots VALUES (?,?,?)", (u.serial, robot, now))
+                run("INSERT INTO units (serial, product_code, module, first_seen, last_seen) VALUES (?,?,?,?,?) "
+                    "ON CONFLICT (serial) DO UPDATE SET product_code = excluded.product_code, "
+                    "module = excluded.module, last_seen = excluded.last_seen",
+                    (u.serial, u.product_code, u.module, now, now))
+                run("INSERT INTO robots VALUES (?,?,?) ON CONFLICT DO NOTHING", (u.serial, robot, now))
 
     def operated(self, seconds: float, peaks: dict[int, float], when: float | None = None) -> None:
         """`seconds` more in operation for every unit in `peaks` (serial -> |τ|/limit peak)."""
         now = time.time() if when is None else when
-        with self._db(write=True) as con:
+        with self._db.transaction(write=True) as run:
             for serial, peak in _kept(peaks.items(), lambda item: item[0]):
-                con.execute("UPDATE units SET operation_s = operation_s + ?, last_seen = ?, "
-                            "peak_torque_ratio = MAX(peak_torque_ratio, ?) WHERE serial = ?",
-                            (seconds, now, float(peak), serial))
+                run("UPDATE units SET operation_s = operation_s + ?, last_seen = ?, peak_torque_ratio = "
+                    "CASE WHEN peak_torque_ratio < ? THEN ? ELSE peak_torque_ratio END WHERE serial = ?",
+                    (seconds, now, float(peak), float(peak), serial))
 
     def fault(self, serials: Iterable[int], what: str, when: float | None = None) -> None:
         """Record a fault seen on a unit."""
         now = time.time() if when is None else when
-        with self._db(write=True) as con:
-            con.executemany("INSERT INTO faults VALUES (?,?,?)", [(s, now, what) for s in _kept(serials, int)])
+        with self._db.transaction(write=True) as run:
+            for serial in _kept(serials, int):
+                run("INSERT INTO faults VALUES (?,?,?)", (serial, now, what))
 
-    def identified(self, robot: str, kind: str, units: Iterable[UnitParameters], fit: dict) -> None:
+    def identified(self, robot: str, kind: str, units: Iterable[UnitParameters], fit: dict,
+                   when: float | None = None) -> None:
         """Keep an identification's results; from now on models use them for these serials."""
-        now = time.time()
-        with self._db(write=True) as con:
+        now = time.time() if when is None else when
+        with self._db.transaction(write=True) as run:
             for u in _kept(units, lambda u: u.serial):
-                con.execute("INSERT INTO identifications (serial, time, robot, kind, parameters, fit) VALUES (?,?,?,?,?,?)",
-                            (u.serial, now, robot, kind, u.model_dump_json(), json.dumps(fit)))
+                run("INSERT INTO identifications (serial, time, robot, kind, parameters, fit) VALUES (?,?,?,?,?,?)",
+                    (u.serial, now, robot, kind, u.model_dump_json(), json.dumps(fit)))
 
     def forget(self, serial: int) -> int:
         """Drop a unit's identifications (its models go back to the catalog); returns how many."""
-        with self._db(write=True) as con:
-            return con.execute("DELETE FROM identifications WHERE serial = ?", (serial,)).rowcount
+        with self._db.transaction(write=True) as run:
+            return run("DELETE FROM identifications WHERE serial = ?", (serial,)).rowcount
 
     # what models and people read ---------------------------------------------------------------
     def parameters(self) -> dict[int, UnitParameters]:
         """Each unit's newest identified bodies, friction and payload, merged."""
-        if not self.path.exists():
+        if not self._db.exists():
             return {}
-        with self._db() as con:
-            rows = con.execute("SELECT serial, parameters FROM identifications ORDER BY id").fetchall()
+        with self._db.transaction(write=False) as run:
+            rows = run("SELECT serial, parameters FROM identifications ORDER BY id").fetchall()
         merged: dict[int, dict] = {}
         for serial, text in rows:
             try:
                 p = UnitParameters.model_validate_json(text)
             except ValueError as e:
-                raise StoreError(f"{self.path}: identification of serial {serial} does not validate: {e}") from None
+                raise StoreError(f"{self.location}: identification of serial {serial} does not validate: {e}") from None
             cur = merged.setdefault(serial, {"serial": serial, "product_code": p.product_code})
             if cur["product_code"] != p.product_code:  # identified anew on another module type: start over
                 cur.clear()
@@ -214,51 +170,29 @@ class ModuleStore:
 
     def units(self) -> list[UnitHistory]:
         """Every unit seen, by serial, with its whole history (one consistent reading)."""
-        with self._db() as con:
-            rows = con.execute("SELECT serial, product_code, module, first_seen, last_seen, operation_s, "
-                               "peak_torque_ratio FROM units ORDER BY serial").fetchall()
-            return [self._history(con, UnitHistory(*r)) for r in rows]
+        with self._db.transaction(write=False) as run:
+            rows = run("SELECT serial, product_code, module, first_seen, last_seen, operation_s, "
+                       "peak_torque_ratio FROM units ORDER BY serial").fetchall()
+            return [_history(run, UnitHistory(*r)) for r in rows]
 
     def unit(self, serial: int) -> UnitHistory:
         """One unit's record (None if the store never saw it)."""
-        with self._db() as con:
-            row = con.execute("SELECT serial, product_code, module, first_seen, last_seen, operation_s, "
-                              "peak_torque_ratio FROM units WHERE serial = ?", (serial,)).fetchone()
+        with self._db.transaction(write=False) as run:
+            row = run("SELECT serial, product_code, module, first_seen, last_seen, operation_s, "
+                      "peak_torque_ratio FROM units WHERE serial = ?", (serial,)).fetchone()
             if row is None:
-                raise StoreError(f"{self.path}: no unit with serial {serial} has been seen")
-            return self._history(con, UnitHistory(*row))
-
-    @staticmethod
-    def _history(con: sqlite3.Connection, h: UnitHistory) -> UnitHistory:
-        s = h.serial
-        h.robots = [r[0] for r in con.execute("SELECT robot FROM robots WHERE serial = ? ORDER BY first_seen", (s,))]
-        h.faults = con.execute("SELECT time, what FROM faults WHERE serial = ? ORDER BY time", (s,)).fetchall()
-        h.identifications = [{"time": _iso(t), "robot": r, "kind": k, "fit": json.loads(f)} for t, r, k, f in
-                             con.execute("SELECT time, robot, kind, fit FROM identifications WHERE serial = ? "
-                                         "ORDER BY id", (s,))]
-        return h
+                raise StoreError(f"{self.location}: no unit with serial {serial} has been seen")
+            return _history(run, UnitHistory(*row))
 
 
-def _write_ahead(con: sqlite3.Connection) -> None:
-    """Readers beside a writer (persistent in the file). It needs the file to itself a moment:
-    when another connection is in it, the file stays in rollback mode, which works, serialised."""
-    for _ in range(20):
-        try:
-            con.execute("PRAGMA journal_mode=WAL")
-            return
-        except sqlite3.OperationalError:
-            time.sleep(0.01)
-
-
-def _explain(path: Path, e: sqlite3.DatabaseError) -> str:
-    text = str(e)
-    if "readonly" in text:
-        return f"{path}: the module store is read-only ({text}); history and identifications cannot be recorded"
-    if "locked" in text or "busy" in text:
-        return f"{path}: the module store is locked by another program ({text})"
-    if "not a database" in text or "malformed" in text or "plugwork module store" in text or "newer plugwork" in text:
-        return f"{path}: not a usable plugwork module store ({text}); move it away to start a new one"
-    return f"{path}: module store error: {text}"
+def _history(run, h: UnitHistory) -> UnitHistory:
+    s = h.serial
+    h.robots = [r[0] for r in run("SELECT robot FROM robots WHERE serial = ? ORDER BY first_seen, robot", (s,)).fetchall()]
+    h.faults = [tuple(r) for r in run("SELECT time, what FROM faults WHERE serial = ? ORDER BY time", (s,)).fetchall()]
+    h.identifications = [{"time": _iso(t), "robot": r, "kind": k, "fit": json.loads(f)} for t, r, k, f in
+                         run("SELECT time, robot, kind, fit FROM identifications WHERE serial = ? ORDER BY id",
+                             (s,)).fetchall()]
+    return h
 
 
 def _kept(items, serial_of) -> list:

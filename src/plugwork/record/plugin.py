@@ -1,0 +1,80 @@
+"""The recorder as a runtime plugin: every cycle (held or not), every model, every change."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from ..runtime.plugins import Plugin
+from .recorder import Recorder, RecordingSummary, dumps_event
+
+if TYPE_CHECKING:
+    from ..drawing.plugins import DrawPlugin
+    from ..runtime import Runtime
+
+
+class RecordPlugin(Plugin):
+    """Hands the loop's cycles to a recorder; the runtime's reconfigurations and holds go to
+    /plugwork/events. `draw`: the drawing whose reference and tip are recorded."""
+
+    def __init__(self, recorder: Recorder, draw: "DrawPlugin | None" = None) -> None:
+        self.recorder = recorder
+        self.draw = draw
+        self.summary: RecordingSummary | None = None
+        self._robot = None
+        self._seen = 0
+        self._holding = False
+        self._drawing = False
+
+    def start(self, rt: "Runtime") -> None:
+        """The first model; a loop paced to the wall clock never waits for the writer."""
+        self.recorder.lossless = not rt.realtime
+        self._model(rt)
+
+    def reshape(self, rt: "Runtime") -> None:
+        """A new model (a resume after a fault keeps the one recorded)."""
+        if rt.robot is not self._robot:
+            self._model(rt)
+
+    def observe(self, rt: "Runtime", t: float) -> None:
+        """This cycle, and what changed since the last."""
+        pen = self.draw.pen_reference() if self.draw is not None and not rt.holding else None
+        self.recorder.cycle(t, rt.joint_io, pen)
+        if len(rt.reconfigurations) != self._seen:
+            self._changes(rt)
+        if rt.holding != self._holding:
+            self._holding = rt.holding
+            kind, said = ("held", f"held: {rt.hold_reason}") if rt.holding else ("released", "released: the plugins run")
+            self.recorder.event(t, dumps_event(kind, said, reason=rt.hold_reason))
+        if self.draw is not None and self.draw.active != self._drawing:
+            self._drawing = self.draw.active
+            kind = "drawing_started" if self._drawing else "drawing_ended"
+            self.recorder.event(t, dumps_event(kind, f"{kind.replace('_', ' ')} on {self.draw.frame}", frame=self.draw.frame))
+
+    def stop(self, rt: "Runtime") -> None:
+        """Write what is queued and close the file."""
+        self._changes(rt)
+        self.summary = self.recorder.close()
+
+    def _model(self, rt: "Runtime") -> None:
+        self._robot = rt.robot
+        self.recorder.robot(rt.time, rt.robot, self.draw.frame if self.draw is not None else None)
+        self._changes(rt)
+
+    def _changes(self, rt: "Runtime") -> None:
+        for rec in rt.reconfigurations[self._seen:]:
+            kind = ("started" if not rec.dof_before else "reconfigured") if rec.ok else "refused"
+            said = (f"{kind}: {rec.dof_before} -> {rec.dof_after} DOF" + (f" ({rec.change})" if rec.change else "")
+                    + ("" if rec.ok else f": {rec.reason}"))
+            self.recorder.event(rec.time, dumps_event(kind, said, dof_before=rec.dof_before, dof_after=rec.dof_after,
+                                                      phases_ms=rec.phases_ms, change=rec.change, reason=rec.reason))
+        self._seen = len(rt.reconfigurations)
+
+
+def recording(path: Path | None, *, draw: "DrawPlugin | None" = None,
+              live: tuple[str, int] | None = None) -> RecordPlugin | None:
+    """The plugin that records to `path` and shows the run live in Foxglove on `live`
+    (host, port); None when neither is asked for."""
+    if path is None and live is None:
+        return None
+    return RecordPlugin(Recorder(path, live=live), draw=draw)
