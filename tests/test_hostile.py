@@ -511,6 +511,7 @@ def test_readers_never_see_a_mixed_set_while_versions_switch(tmp_path):
 
 
 _WRITER = """
+import os
 import sys
 from pathlib import Path
 from plugwork.bus.backends import read_assembly
@@ -523,18 +524,26 @@ readings = [read_assembly(load_example(n), catalog) for n in ("arm4_pen", "arm5_
 for r in readings:  # their collision matrices into the cache: each version is then written in milliseconds
     rebuild(r.snapshot, catalog, r.mounts, r.label).robot.disabled_collisions()
 print("ready", flush=True)
-k = 0
-while True:  # one reconfiguration after another, as the runtime makes them, until killed
-    r = readings[k % 2]
-    k += 1
-    publish(rebuild(r.snapshot, catalog, r.mounts, r.label), out, next_version_number(out))
+for _ in sys.stdin:  # a fresh writer for each line, forked from this one (imports and cache done once)
+    pid = os.fork()
+    if pid == 0:
+        print(os.getpid(), flush=True)
+        k = 0
+        while True:  # one reconfiguration after another, as the runtime makes them, until killed
+            r = readings[k % 2]
+            k += 1
+            publish(rebuild(r.snapshot, catalog, r.mounts, r.label), out, next_version_number(out))
+    os.waitpid(pid, 0)
+    print("reaped", flush=True)
 """
 
 
 @pytest.mark.slow
 def test_killing_the_writer_at_any_moment_leaves_a_current_version_that_loads(tmp_path, catalog):
     """Kills (SIGKILL, 50 at least) at random moments of back-to-back reconfigurations, each
-    followed by a fresh start of the writer in the same folder."""
+    followed by a fresh start of the writer in the same folder (forked from one process that
+    imported plugwork once: a start costs milliseconds, not the second an import takes)."""
+    import os
     import random
     import signal
     import subprocess
@@ -548,18 +557,25 @@ def test_killing_the_writer_at_any_moment_leaves_a_current_version_that_loads(tm
     leftovers = published = kills = 0
     # at least 50 kills, and on until they fell among 50 reconfigurations and some mid-write
     # (a busy machine publishes fewer versions between two kills)
-    while kills < 50 or (kills < 300 and (published <= 50 or leftovers == 0)):
-        kills += 1
-        child = subprocess.Popen([sys.executable, "-c", _WRITER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
-        assert child.stdout.readline().strip() == "ready"
-        time.sleep(rng.uniform(0.0, 0.08))
-        child.send_signal(signal.SIGKILL)
-        child.wait()
-        child.stdout.close()
-        if (tmp_path / "current").exists():
-            check_version(tmp_path / "current", catalog)
-        published = len([p for p in tmp_path.iterdir() if p.name.startswith("v")])
-        leftovers += len(remove_leftovers(tmp_path))
+    zygote = subprocess.Popen([sys.executable, "-c", _WRITER, str(tmp_path)], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True)
+    assert zygote.stdout.readline().strip() == "ready"
+    try:
+        while kills < 50 or (kills < 300 and (published <= 50 or leftovers == 0)):
+            kills += 1
+            zygote.stdin.write("go\n")
+            zygote.stdin.flush()
+            writer = int(zygote.stdout.readline())
+            time.sleep(rng.uniform(0.0, 0.08))
+            os.kill(writer, signal.SIGKILL)
+            assert zygote.stdout.readline().strip() == "reaped"
+            if (tmp_path / "current").exists():
+                check_version(tmp_path / "current", catalog)
+            published = len([p for p in tmp_path.iterdir() if p.name.startswith("v")])
+            leftovers += len(remove_leftovers(tmp_path))
+    finally:
+        zygote.kill()
+        zygote.wait()
     print(f"kills {kills}, versions published {published}, kills mid-write {leftovers}")
     assert published > 50  # the kills fell among many reconfigurations
     assert leftovers > 0  # and some in the middle of writing one
