@@ -21,14 +21,25 @@ pytestmark = [pytest.mark.slow, pytest.mark.skipif(not Path(CHROMIUM).exists(), 
 
 
 def open_app(pw, robot, ready: str):
-    """Chromium on the app's page, once `ready` (a JS condition) holds; the page's errors collected."""
+    """Chromium on the app's page, once `ready` (a JS condition) holds; the page's errors
+    collected, and the console's (where the page's content security policy reports what it
+    refused)."""
     browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
     page = browser.new_page(viewport={"width": 1500, "height": 950})
     errors: list[str] = []
     page.on("pageerror", lambda e: errors.append(f"{e} {e.stack}"))
+    # (an API refusal the app shows, a 4xx, is logged by the browser too: not an error of the page)
+    page.on("console", lambda m: errors.append(f"console: {m.text}")
+            if m.type == "error" and "the server responded with a status of 4" not in m.text else None)
     page.goto(f"{robot.url}/?token={TOKEN}")
-    page.wait_for_function(ready, timeout=30_000)
+    until(page, ready, timeout=30_000)
     return browser, page, errors
+
+
+def until(page, condition: str, timeout: float = 30_000) -> None:
+    """Wait for a JS condition, passed as a function: Playwright evaluates a bare expression
+    with eval, which the page's content security policy refuses (as it should)."""
+    page.wait_for_function(f"() => ({condition})", timeout=timeout)
 
 
 def wait_js(page, condition: str, timeout: float = 20_000) -> None:
@@ -36,7 +47,7 @@ def wait_js(page, condition: str, timeout: float = 20_000) -> None:
     from playwright.sync_api import TimeoutError
 
     try:
-        page.wait_for_function(condition, timeout=timeout)
+        until(page, condition, timeout=timeout)
     except TimeoutError:
         shown = page.evaluate("({verdict: document.getElementById('verdict').textContent, mode: window.plugwork.state?.mode,"
                               " log: [...document.querySelectorAll('#log li')].slice(0, 12).map(li => li.textContent)})")
@@ -111,7 +122,7 @@ def check_drags(drags: list[dict]) -> None:
 
 def teach_by_dragging(page, robot, corners, shot: str, shift_mm: float = 0.0) -> list:
     page.click("#btn-teach")
-    page.wait_for_function("window.plugwork.state.mode === 'teaching'")
+    until(page, "window.plugwork.state.mode === 'teaching'")
     before = len(page.evaluate("window.plugwork.teach.points"))
     handles = []
     for k, corner in enumerate(corners):
@@ -119,7 +130,7 @@ def teach_by_dragging(page, robot, corners, shot: str, shift_mm: float = 0.0) ->
         assert np.linalg.norm(r["rest"] - r["handle"]) < 0.005, (r["rest"], r["handle"])
         handles.append(r["handle"])
         page.click("#btn-record")
-        page.wait_for_function(f"window.plugwork.teach.points.length === {before + k + 1}")
+        until(page, f"window.plugwork.teach.points.length === {before + k + 1}")
         if k == 1:
             page.screenshot(path=SHOTS / shot)
     check_drags(page.evaluate("window.plugwork.drags"))
@@ -127,22 +138,22 @@ def teach_by_dragging(page, robot, corners, shot: str, shift_mm: float = 0.0) ->
     assert np.linalg.norm(recorded - np.array(handles), axis=1).max() < 0.005, (recorded, handles)
     sheets = page.evaluate("window.plugwork.history.sheets.length")
     page.click("#btn-sheet")
-    page.wait_for_function(f"window.plugwork.history.sheets.length === {sheets + 1}")
+    until(page, f"window.plugwork.history.sheets.length === {sheets + 1}")
     return handles
 
 
 def preview_and_draw(page, shape: str, size_mm: int) -> float:
     page.click("#btn-run")
-    page.wait_for_function("window.plugwork.state.mode === 'running'")
+    until(page, "window.plugwork.state.mode === 'running'")
     page.select_option("#shape", shape)
     page.fill("#size", str(size_mm))
     page.click("#btn-preview")
-    page.wait_for_function("window.plugwork.verdict !== null", timeout=20_000)
+    until(page, "window.plugwork.verdict !== null", timeout=20_000)
     assert page.evaluate("window.plugwork.verdict.reachable"), page.inner_text("#verdict")
     page.click("#btn-draw")
-    page.wait_for_function("window.plugwork.state.mode === 'drawing'", timeout=10_000)
-    page.wait_for_function("window.plugwork.state.mode === 'running'", timeout=90_000)
-    page.wait_for_function("window.plugwork.lastProgress && window.plugwork.lastProgress.state === 'done'", timeout=10_000)
+    until(page, "window.plugwork.state.mode === 'drawing'", timeout=10_000)
+    until(page, "window.plugwork.state.mode === 'running'", timeout=90_000)
+    until(page, "window.plugwork.lastProgress && window.plugwork.lastProgress.state === 'done'", timeout=10_000)
     assert page.evaluate("window.plugwork.lastProgress.actual.filter(p => p[0] !== null).length") > 100
     return page.evaluate("window.plugwork.lastProgress.max_xy_error_mm")
 
@@ -176,7 +187,7 @@ def test_the_papers_experiment_through_the_page_by_dragging(server):  # noqa: F8
 
         # 2-4. run, teach the paper's sheet 1 by dragging in the 3D view, make the sheet
         page.click("#btn-run")
-        page.wait_for_function("window.plugwork.state.mode === 'running'")
+        until(page, "window.plugwork.state.mode === 'running'")
         (x, y, z), w, h = PAPER_SHEETS["sheet 1"]
         corners1 = [[x, y, z], [x + w, y, z], [x, y + h, z]]
         teach_by_dragging(page, robot, corners1, "2_teaching_3d.png")
@@ -190,10 +201,10 @@ def test_the_papers_experiment_through_the_page_by_dragging(server):  # noqa: F8
         assert np.abs(np.array(shown) - tip_mm).max() < 1.0, (shown, tip_mm)
         # a refusal by the server, at its control: a Cartesian target out of reach
         page.click("#btn-run")
-        page.wait_for_function("window.plugwork.state.mode === 'running'")
+        until(page, "window.plugwork.state.mode === 'running'")
         page.fill("#gx", "3000")
         page.click("#btn-go")
-        page.wait_for_function("document.querySelector('.why[data-for=btn-go]')?.textContent.includes('cannot move ee_A to (3000')")
+        until(page, "document.querySelector('.why[data-for=btn-go]')?.textContent.includes('cannot move ee_A to (3000')")
         # 5. draw
         e1 = preview_and_draw(page, "square", 100)
         page.wait_for_timeout(500)
@@ -203,14 +214,14 @@ def test_the_papers_experiment_through_the_page_by_dragging(server):  # noqa: F8
         # move says at its button how it ended): every view follows, the verdict is checked
         # again, the taught points stay
         page.click("#btn-home")
-        page.wait_for_function("/arrived|stopped short/.test(document.querySelector('.why[data-for=btn-home]')?.textContent)",
+        until(page, "/arrived|stopped short/.test(document.querySelector('.why[data-for=btn-home]')?.textContent)",
                                timeout=20_000)
         assert "mrad from the target" in page.inner_text(".why[data-for=btn-home]")
         page.select_option("#bmodule", "joint_elbow_m")
         page.select_option("#bconn", "fore_link.output")
         page.click("#btn-insert")
-        page.wait_for_function("document.getElementById('summary').textContent.startsWith('5-DOF robot')", timeout=15_000)
-        page.wait_for_function("document.querySelectorAll('#chi g.node').length === 9")
+        until(page, "document.getElementById('summary').textContent.startsWith('5-DOF robot')", timeout=15_000)
+        until(page, "document.querySelectorAll('#chi g.node').length === 9")
         wait_js(page, "window.plugwork.verdict && window.plugwork.verdict.version === window.plugwork.robot.model_version")
         assert "5-DOF robot" in page.inner_text("#verdict")
         # Draw waits for the new verdict and for the robot, held after the change, to run again
@@ -240,7 +251,7 @@ def test_the_papers_experiment_through_the_page_by_dragging(server):  # noqa: F8
 
         # the server goes away: the page says so rather than showing the last mode
         proc.terminate()
-        page.wait_for_function("document.getElementById('link').textContent === 'offline'", timeout=20_000)
+        until(page, "document.getElementById('link').textContent === 'offline'", timeout=20_000)
         assert page.inner_text("#mode") == "unknown"
         browser.close()
 
@@ -261,7 +272,7 @@ def test_the_design_panel_proposes_builds_and_runs_an_assembly(server):  # noqa:
         assert "sheet1" in page.inner_text("#dtask") and "regions:" in page.input_value("#dyaml")
         page.fill("#dyaml", "points: [{xyz: [0.5, 0, 0.2]}]\ntool: hammer\n")
         page.click("#btn-design")
-        page.wait_for_function("document.getElementById('dverdict').className === 'bad'", timeout=20_000)
+        until(page, "document.getElementById('dverdict').className === 'bad'", timeout=20_000)
         assert page.locator("#log li", has_text="no module named 'hammer'").count() == 1
         assert "no module named 'hammer'" in page.inner_text(".why[data-for=btn-design]")  # said at the button
 
@@ -269,17 +280,17 @@ def test_the_design_panel_proposes_builds_and_runs_an_assembly(server):  # noqa:
         page.click("#btn-design")
         # a few seconds, but on a machine's first run the search's worker compiles the kernels
         # first (20 s alone, a minute beside the robot's loop and the browser)
-        page.wait_for_function("document.getElementById('dverdict').className === 'ok'", timeout=240_000)
+        until(page, "document.getElementById('dverdict').className === 'ok'", timeout=240_000)
         assert page.locator("#dresults button").count() == 3
         assert page.evaluate("window.plugwork.design.proposals[0].modules") == 5
         page.locator("#design").scroll_into_view_if_needed()
         page.locator("#design").screenshot(path=SHOTS / "6_design_panel.png")
 
         page.locator("#dresults button").first.click()
-        page.wait_for_function("document.getElementById('summary').textContent.startsWith('2-DOF robot')", timeout=20_000)
-        page.wait_for_function("document.querySelectorAll('#chi g.node').length === 5")
+        until(page, "document.getElementById('summary').textContent.startsWith('2-DOF robot')", timeout=20_000)
+        until(page, "document.querySelectorAll('#chi g.node').length === 5")
         page.click("#btn-tour")
-        page.wait_for_function("[...document.querySelectorAll('#log li')].some(li => li.textContent.startsWith('visited'))",
+        until(page, "[...document.querySelectorAll('#log li')].some(li => li.textContent.startsWith('visited'))",
                                timeout=30_000)
         robot.wait(lambda s: max(abs(x) for x in s["v"]) < 0.005, timeout=15)
         last = page.evaluate("window.plugwork.design.targets.at(-1).position")
@@ -322,7 +333,7 @@ def test_the_friction_panel_draws_a_units_identified_law_against_the_catalogs(ca
             browser, page, errors = open_app(pw, robot, "window.plugwork && window.plugwork.ready && window.plugwork.frictionReady")
             page.click("#frictionpanel summary")
             page.select_option("#fserial", str(joint.serial))
-            page.wait_for_function(f"window.plugwork.friction && window.plugwork.friction.serial === {joint.serial}")
+            until(page, f"window.plugwork.friction && window.plugwork.friction.serial === {joint.serial}")
             legend = page.inner_text("#fplot .u-legend")
             assert "catalog (joint_" in legend and f"identified on unit {joint.serial}" in legend
             info = page.inner_text("#finfo")
@@ -342,10 +353,15 @@ def test_the_friction_panel_draws_a_units_identified_law_against_the_catalogs(ca
             page.locator("#frictionpanel").scroll_into_view_if_needed()
             page.locator("#frictionpanel").screenshot(path=SHOTS / "8_friction_panel.png")
             page.select_option("#fserial", str(other.serial))
-            page.wait_for_function(f"window.plugwork.friction.serial === {other.serial}")
+            until(page, f"window.plugwork.friction.serial === {other.serial}")
             assert "not identified on this unit" in page.inner_text("#finfo")
             assert "identified on unit" not in page.inner_text("#fplot .u-legend")
-            assert not errors, errors
+            # the token left the address bar (and so the history); the page works on from its cookie
+            assert "token" not in page.url and page.url.rstrip("/") == url
+            page.reload()
+            until(page, "window.plugwork && window.plugwork.ready && window.plugwork.frictionReady")
+            assert "token" not in page.url and page.evaluate("document.cookie") == ""  # HttpOnly: not for scripts
+            assert not errors, errors  # the app runs under its content security policy: nothing refused
             browser.close()
     finally:
         robot.close()

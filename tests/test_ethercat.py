@@ -230,7 +230,7 @@ def test_serve_over_soem(catalog):
     with emulated_link("--example", "arm4_pen", "--plant", "mujoco") as link:
         host = host_for(None, f"soem:{link.iface}", catalog, ServeOptions(), {}).start()
         try:
-            with TestClient(create_app(host, "soem-token-123")) as client:
+            with TestClient(create_app(host, "soem-token-123"), base_url="http://127.0.0.1") as client:
                 auth = {"Authorization": "Bearer soem-token-123"}
                 robot = client.get("/api/v1/robot", headers=auth).json()
                 assert robot["dof"] == 4 and [j["serial"] for j in robot["joints"]] == [1002, 1003, 1005, 1007]

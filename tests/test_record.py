@@ -158,7 +158,7 @@ def test_a_served_robot_records_the_services_events_and_every_cycle(catalog, tmp
     host = RobotHost(rig, catalog, rig=rig, record=tmp_path / "serve.mcap").start()
     auth = {"Authorization": "Bearer t0ken-for-the-test"}
     try:
-        with TestClient(create_app(host, "t0ken-for-the-test")) as client:
+        with TestClient(create_app(host, "t0ken-for-the-test"), base_url="http://127.0.0.1") as client:
             assert client.post("/api/v1/mode", json={"mode": "running"}, headers=auth).status_code == 200
             assert client.post("/api/v1/rig/plug", json={"label": "side", "module": "joint_straight_m", "parent": "base",
                                                           "connector": "branch_2"}, headers=auth).status_code == 200
@@ -248,3 +248,28 @@ def test_a_live_view_on_a_port_in_use_is_refused_by_name(catalog):
         port = taken.getsockname()[1]
         with pytest.raises(RecordError, match=f"cannot record a live view on 127.0.0.1:{port}"):
             Recorder(None, live=("127.0.0.1", port))
+
+
+def test_a_killed_run_leaves_a_whole_recording_of_what_it_ran(tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    path = tmp_path / "run.mcap"
+    run = subprocess.Popen([sys.executable, "-m", "plugwork", "run", "--example", "arm4_pen", "--duration", "60",
+                            "--realtime", "--record", str(path)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    end = time.monotonic() + 60
+    while not path.exists() or path.stat().st_size < 20_000:  # its first chunk written: the loop runs
+        assert run.poll() is None and time.monotonic() < end, run.stderr.read() if run.poll() is not None else "slow"
+        time.sleep(0.1)
+    time.sleep(1.5)
+    run.send_signal(signal.SIGKILL)  # the loop's process dies at once: no stop, no summary from it
+    run.wait()
+    end = time.monotonic() + 30
+    while True:  # its writer process finishes the file with what the shared ring held
+        replay = read_recording(path)
+        if replay.complete or time.monotonic() > end:
+            break
+        time.sleep(0.2)
+    assert replay.complete and replay.cycles > 1000 and replay.cycle_gaps == 0
+    assert [d for _, d in replay.models] == [4]

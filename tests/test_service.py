@@ -19,6 +19,7 @@ from plugwork.sim import PlantConfig
 from plugwork.sim.rig import VirtualRig
 
 TOKEN = "test-token-0123"
+WS = "ws://127.0.0.1"  # the test client's requests name the loopback address (others are refused)
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 
 
@@ -34,7 +35,7 @@ def serve(catalog, example="arm4_pen"):
 
 def app_client(host):
     """The app over `host`, through Starlette's test client (a generator)."""
-    with TestClient(create_app(host, TOKEN)) as c:
+    with TestClient(create_app(host, TOKEN), base_url="http://127.0.0.1") as c:
         yield c
 
 
@@ -347,7 +348,7 @@ def test_teach_a_sheet_by_hand_and_draw_on_it(client, host):
 
 def test_rig_changes_reconfigure_and_the_stream_says_so(client, host):
     seen = []
-    with client.websocket_connect(f"/api/v1/stream?token={TOKEN}") as ws:
+    with client.websocket_connect(f"{WS}/api/v1/stream?token={TOKEN}") as ws:
         first = ws.receive_json()
         assert first["type"] == "state" and len(first["q"]) == host.rt.robot.dof
         r = client.post("/api/v1/rig/plug", json={"label": "x", "module": "warp_drive", "parent": "base", "connector": "branch_2"},
@@ -395,7 +396,7 @@ def test_taught_points_undo_and_survive_a_reconfiguration(client, host):
 
 
 def test_stream_rate_and_origin_check(client):
-    with client.websocket_connect(f"/api/v1/stream?token={TOKEN}") as ws:
+    with client.websocket_connect(f"{WS}/api/v1/stream?token={TOKEN}") as ws:
         stamps = []
         while len(stamps) < 40:
             if ws.receive_json()["type"] == "state":
@@ -406,10 +407,10 @@ def test_stream_rate_and_origin_check(client):
                          (f"/api/v1/stream?token={TOKEN}&hz=1e6", {}),
                          ("/api/v1/stream", {}), ("/api/v1/stream?token=wrong", {})):
         with pytest.raises(WebSocketDisconnect) as e:
-            with client.websocket_connect(url, headers=headers) as ws:
+            with client.websocket_connect(WS + url, headers=headers) as ws:
                 ws.receive_json()
         assert e.value.code == 1008
-    with client.websocket_connect(f"/api/v1/stream?token={TOKEN}", headers={"origin": "http://testserver"}) as ws:
+    with client.websocket_connect(f"{WS}/api/v1/stream?token={TOKEN}", headers={"origin": "http://127.0.0.1"}) as ws:
         assert ws.receive_json()["type"] == "state"
 
 
@@ -427,7 +428,7 @@ def test_rig_endpoints_are_404_on_a_real_bus(catalog):
     rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig())
     h = RobotHost(rig, catalog, rig=None).start()  # the rig stands for hardware: no hand, no wrench
     try:
-        with TestClient(create_app(h, TOKEN)) as c:
+        with TestClient(create_app(h, TOKEN), base_url="http://127.0.0.1") as c:
             for path, body in (("/api/v1/rig/plug", {"label": "a", "module": "hub", "parent": "base", "connector": "branch_2"}),
                                ("/api/v1/rig/hand", {"frame": "ee_A", "force": [1, 0, 0]})):
                 r = c.post(path, json=body, headers=AUTH)
@@ -485,7 +486,7 @@ def test_a_joint_units_friction_is_shown_against_the_catalogs(catalog, tmp_path,
     rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig(profile="ideal"))
     h = RobotHost(rig, catalog, rig=rig, store=tmp_path / "modules.sqlite").start()
     try:
-        with TestClient(create_app(h, TOKEN)) as c:
+        with TestClient(create_app(h, TOKEN), base_url="http://127.0.0.1") as c:
             shown = ok(c.get(f"/api/v1/modules/{first['serial']}/friction", headers=AUTH))
             assert shown["identified"]["terms"] == ["viscous", "coulomb", "stribeck"]
             assert shown["identified"]["std"]["coulomb"] == 0.05 and shown["identified"]["stribeck"] == 0.6
@@ -520,3 +521,31 @@ def test_a_settled_tip_gives_way_to_a_push_and_comes_back(client, host):
     ok(client.delete("/api/v1/rig/hand", headers=AUTH))
     s = wait(client, lambda s: still(s, 0.002) and np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - goal) < 0.001, 10)
     assert gave > 0.008 and s["controller"]["fallbacks"] == 0
+
+
+def test_the_edges_refuse_foreign_hosts_and_big_bodies_and_keep_the_page_to_its_assets(client, host):
+    r = client.get("/api/v1/health", headers={"host": "evil.example:8321"})  # a DNS-rebinding page's request
+    assert r.status_code == 421 and "evil.example" in r.json()["detail"] and "--allow-host" in r.json()["detail"]
+    assert client.get("/api/v1/state", headers={**AUTH, "host": "localhost:8321"}).status_code == 200
+    with pytest.raises(WebSocketDisconnect):
+        with client.websocket_connect(f"{WS}/api/v1/stream?token={TOKEN}", headers={"host": "evil.example"}) as ws:
+            ws.receive_json()
+    # a body is refused by its length before it is read, or, sent without one, once it passes the bound
+    r = client.post("/api/v1/design", headers={**AUTH, "content-length": str(64 * 1024 * 1024)}, content=b"{}")
+    assert r.status_code == 413 and "over 4 MB" in r.json()["detail"]
+    chunks = (b" " * (1024 * 1024) for _ in range(64))
+    r = client.post("/api/v1/design", headers={**AUTH, "content-type": "application/json"}, content=chunks)
+    assert r.status_code == 413 and "over 4 MB" in r.json()["detail"]
+    # the page: the token moves into a cookie the page's scripts cannot read, which then carries it
+    page = client.get(f"/?token={TOKEN}")
+    cookie = page.headers["set-cookie"]
+    assert "plugwork_token=" in cookie and "HttpOnly" in cookie and "SameSite=strict" in cookie.replace("Strict", "strict")
+    policy = page.headers["content-security-policy"]
+    assert "default-src 'self'" in policy and "script-src 'self' 'sha256-" in policy and "unsafe" not in policy
+    assert page.headers["referrer-policy"] == "no-referrer"
+    client.cookies.set("plugwork_token", TOKEN)
+    try:
+        assert client.get("/").status_code == 200 and client.get("/api/v1/state").status_code == 200
+    finally:
+        client.cookies.clear()
+    assert client.get("/api/v1/state").status_code == 401

@@ -315,7 +315,8 @@ def cmd_serve(args) -> int:
     if args.out:
         ensure_folder(Path(args.out))
     opts = ServeOptions(args.host, args.port, token, Path(args.out) if args.out else None, args.rate, args.watch_hz,
-                        args.scan_timeout, store_location(args), plant_config(args), args.record, args.foxglove)
+                        args.scan_timeout, store_location(args), plant_config(args), args.record, args.foxglove,
+                        tuple(args.allow_host))
     host = host_for(args.example, args.bus, _catalog(args), opts, _mounts(args.mounts))
     serve(host, opts, token)
     return 0
@@ -640,6 +641,9 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--bus", help="virtual:ASSEMBLY.yaml (simulated rig) or soem:IFNAME (a real bus)")
     _scan_timeout(p)
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1: this machine only)")
+    p.add_argument("--allow-host", action="append", default=[], metavar="NAME",
+                   help="a host name requests may give besides --host and the loopback names (a DNS name or an "
+                        "address other machines use); others are refused, against DNS rebinding")
     p.add_argument("--port", type=count(1, 65535), default=8321)
     p.add_argument("--token", help="the access token (default: $PLUGWORK_TOKEN, else a random one)")
     p.add_argument("--out", help="write every model version into this folder")

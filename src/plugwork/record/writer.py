@@ -169,9 +169,10 @@ def run_writer(inbox: Connection, reply: Connection) -> None:
     could start (and the live view's port). Then, until "stop", rows are taken every POLL_S and the inbox
     acted on: ("ring", name, max DOF, capacity, rows of the ring before to take first),
     ("robot", number, t, bodies, name, joints, pen), ("event", t, topic, text), ("stop",
-    rows of the ring). Rows of a model whose message has not come yet wait for it. A disk
-    that fails stops the recording: the status block's first byte 1, then why (the loop
-    says it once)."""
+    rows of the ring). Rows of a model whose message has not come yet wait for it. If the
+    loop's process ends without a stop, the file is finished with what the ring holds. A
+    disk that fails stops the file: the status block's first byte 1 (2: a defect stopped
+    everything, the live view too), then why (the loop says it once)."""
     path, live, origin_ns, tf_every, status_name = inbox.recv()
     status = attach(status_name)
     ring: CycleRing | None = None
@@ -222,7 +223,10 @@ def run_writer(inbox: Connection, reply: Connection) -> None:
         status.buf[0] = 1
 
     while True:
-        msg = inbox.recv() if inbox.poll(POLL_S) else None
+        try:
+            msg = inbox.recv() if inbox.poll(POLL_S) else None
+        except (EOFError, OSError):  # the loop's process is gone (killed, crashed): finish what it left
+            msg = ("stop", None)
         try:
             if live is not None:
                 sinks[-1].tick()
@@ -261,8 +265,11 @@ def run_writer(inbox: Connection, reply: Connection) -> None:
     if ring is not None:
         ring.close()
     status.close()
-    reply.send({"messages": bag.counts, "cycles": bag.cycles, "lost": lost, "stopped": failed,
-                "cpu_s": time.process_time()})
+    try:
+        reply.send({"messages": bag.counts, "cycles": bag.cycles, "lost": lost, "stopped": failed,
+                    "cpu_s": time.process_time()})
+    except OSError:  # nobody to tell
+        pass
 
 
 if __name__ == "__main__":  # python -m plugwork.record.writer, started by recorder.Recorder

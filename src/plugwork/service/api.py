@@ -1,9 +1,12 @@
 """The network API (``/api/v1``), its WebSocket stream, and the web app, over one RobotHost.
 
-Every call but ``health`` needs the token (``Authorization: Bearer`` or ``?token=``); a
-WebSocket upgrade is also refused unless its Origin is this server's own (WebSockets are
-not covered by CORS). Handlers never touch the robot: they hand the host a command and
-await it, so a slow client or a slow request never holds the loop.
+Every call but ``health`` needs the token (``Authorization: Bearer``, ``?token=``, or the
+page's cookie); a WebSocket upgrade is also refused unless its Origin is this server's own
+(WebSockets are not covered by CORS). The page, opened once with ``?token=``, keeps the
+token in an HttpOnly, SameSite=Strict cookie and drops it from the address bar. Requests
+for another host name, and bodies over service.guard.MAX_BODY, are refused before they
+are read. Handlers never touch the robot: they hand the host a command and await it, so
+a slow client or a slow request never holds the loop.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from .host import RobotHost
 from .modes import Refused
 from .designs import read_task, shipped_tasks
 from .friction import friction_out
+from .guard import Guard, inline_script_hashes
 from .schemas import (DesignBuildRequest, DesignOut, DesignRequest, DrawingOut, DrawingProgress, DrawingRequest, FrictionOut, GainsRequest, HandOut, HandRequest, ModeRequest, MountRequest, Ok,
                       PoseRequest, ReferenceRequest, RigModuleRequest, RobotOut, StateOut, TeachOut)
 
@@ -63,23 +67,29 @@ def state_json(host: RobotHost) -> dict:
     }
 
 
-def _given_token(headers, query) -> str | None:
+#: the page's cookie that carries the token after its first load
+COOKIE = "plugwork_token"
+
+
+def _given_token(headers, query, cookies) -> str | None:
     auth = headers.get("authorization", "")
     if auth.lower().startswith("bearer "):
         return auth[7:].strip()
-    return query.get("token")
+    return query.get("token") or cookies.get(COOKIE)
 
 
-def create_app(host: RobotHost, token: str) -> FastAPI:
-    """The FastAPI app over a robot host: typed routes, the event stream and the web app."""
+def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ()) -> FastAPI:
+    """The FastAPI app over a robot host: typed routes, the event stream and the web app.
+    `allowed_hosts`: host names it answers to besides the loopback ones (the address served)."""
     app = FastAPI(title="plugwork", version=__version__,
                   description="A running modular robot: its model, its state, and what it may be asked to do.")
+    app.add_middleware(Guard, allowed_hosts=allowed_hosts, script_hashes=inline_script_hashes(STATIC / "index.html"))
 
     def token_ok(given: str | None) -> bool:
         return bool(given) and secrets.compare_digest(given.encode(), token.encode())
 
     def authorised(request: Request) -> None:
-        if not token_ok(_given_token(request.headers, request.query_params)):
+        if not token_ok(_given_token(request.headers, request.query_params, request.cookies)):
             raise HTTPException(401, "missing or wrong token (Authorization: Bearer TOKEN, or ?token=TOKEN)")
 
     @app.exception_handler(RequestValidationError)
@@ -224,7 +234,7 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
 
     @app.websocket("/api/v1/stream")
     async def stream(ws: WebSocket):
-        if not token_ok(_given_token(ws.headers, ws.query_params)):
+        if not token_ok(_given_token(ws.headers, ws.query_params, ws.cookies)):
             await ws.close(code=1008, reason="missing or wrong token")
             return
         origin = ws.headers.get("origin")
@@ -240,22 +250,33 @@ def create_app(host: RobotHost, token: str) -> FastAPI:
             return
         await ws.accept()
         seq = max((e["seq"] for e in list(host.events)), default=0)
+        # paced by deadlines, so that the rate holds whatever the sending took; a client that
+        # reads slowly gets the newest state when it reads again, never a queue of old ones
+        period, clock = 1.0 / rate, asyncio.get_running_loop().time
+        due = clock()
         try:
             while True:
                 for e in host.events_since(seq):
                     seq = e["seq"]
                     await ws.send_text(json.dumps(e))
                 await ws.send_text('{"type": "state", ' + state_text(host)[1:])
-                await asyncio.sleep(1.0 / rate)
+                due, now = due + period, clock()
+                if due < now - period:  # more than a period behind (a slow client, a busy machine): from now
+                    due = now
+                await asyncio.sleep(max(0.0, due - now))
         except (WebSocketDisconnect, RuntimeError):
             return
 
     @app.get("/", response_class=HTMLResponse)
     async def page(request: Request):
-        if not token_ok(request.query_params.get("token")):
+        given = request.query_params.get("token")
+        if not token_ok(given) and not token_ok(request.cookies.get(COOKIE)):
             return HTMLResponse("<h1>plugwork</h1><p>Open the link with its token, as the server printed it: "
                                 "<code>http://HOST:PORT/?token=…</code></p>", status_code=401)
-        return HTMLResponse((STATIC / "index.html").read_text())
+        page = HTMLResponse((STATIC / "index.html").read_text())
+        if token_ok(given):  # from now on the cookie carries it; the page takes it out of the address bar
+            page.set_cookie(COOKIE, token, httponly=True, samesite="strict", path="/")
+        return page
 
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
     return app

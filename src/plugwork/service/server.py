@@ -34,6 +34,7 @@ class ServeOptions:
     plant: PlantConfig = PlantConfig()  # the simulated rig's world (not a real bus's)
     record: Path | None = None  # the run as an MCAP file
     foxglove: int | None = None  # the port of the live view in Foxglove (None: none)
+    allow_hosts: tuple[str, ...] = ()  # host names requests may name besides the address served and loopback
 
 
 def make_token(given: str | None) -> str:
@@ -85,8 +86,11 @@ def serve(host: RobotHost, opts: ServeOptions, token: str) -> None:
     if opts.host not in ("127.0.0.1", "localhost", "::1"):
         print(f"plugwork: warning: serving on {opts.host}: anyone who can reach it and has the token can move the robot",
               file=sys.stderr)
+    if opts.host in ("0.0.0.0", "::") and not opts.allow_hosts:
+        print(f"plugwork: requests must name this machine as 127.0.0.1 or localhost; give --allow-host NAME for "
+              f"each name or address other machines use to reach it", file=sys.stderr)
     host.start()
-    app = create_app(host, token)
+    app = create_app(host, token, (opts.host, *opts.allow_hosts))
     config = uvicorn.Config(app, host=opts.host, port=opts.port, log_level="warning", lifespan="off")
     server = uvicorn.Server(config)
     shown = f"[{opts.host}]" if ":" in opts.host else opts.host

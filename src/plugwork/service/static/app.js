@@ -1,10 +1,11 @@
 // plugwork web app: topology, 3D robot, controls, teaching by hand, drawing, build panel, events.
-// Talks only to the service's /api/v1 (token from the page's URL) and its WebSocket stream.
+// Talks only to the service's /api/v1 and its WebSocket stream. The token came in the page's
+// URL once; the server keeps it in an HttpOnly cookie, so it leaves the address bar now.
 import * as THREE from 'three';
 import { OrbitControls } from 'three/examples/jsm/controls/OrbitControls.js';
 import URDFLoader from 'urdf-loader';
 
-const token = new URLSearchParams(location.search).get('token');
+if (new URLSearchParams(location.search).has('token')) history.replaceState(null, '', location.pathname + location.hash);
 const $ = (id) => document.getElementById(id);
 const esc = (s) => String(s).replace(/[&<>"']/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;', "'": '&#39;' }[c]));
 const mm = (p) => `(${p.map((x) => (1000 * x).toFixed(1)).join(', ')}) mm`;
@@ -21,7 +22,7 @@ export { app, api, act, esc, log, scene };
 
 async function api(method, path, body) {
   const r = await fetch('/api/v1' + path, {
-    method, headers: { Authorization: 'Bearer ' + token, 'Content-Type': 'application/json' },
+    method, headers: { 'Content-Type': 'application/json' }, credentials: 'same-origin',
     body: body === undefined ? undefined : JSON.stringify(body),
   });
   const type = r.headers.get('content-type') || '';
@@ -450,8 +451,17 @@ function drawTopology() {
     };
   });
   drawTree($('phi'), phi, (b) => parentBody[b.id] ?? null);
-  $('legend').innerHTML = Object.entries(COLOURS).map(([k, c]) => `<span><i style="background:${c}"></i>${k.replace('_', ' ')}</span>`).join('')
-    + '<span class="small">a node: module name, ring position #, serial s; hover for more</span>';
+  const legend = $('legend');  // colours set on the elements: the page's policy allows no inline style attribute
+  legend.replaceChildren(...Object.entries(COLOURS).map(([k, c]) => {
+    const span = document.createElement('span'), swatch = document.createElement('i');
+    swatch.style.background = c;
+    span.append(swatch, k.replace('_', ' '));
+    return span;
+  }));
+  const note = document.createElement('span');
+  note.className = 'small';
+  note.textContent = 'a node: module name, ring position #, serial s; hover for more';
+  legend.append(note);
 }
 
 // ---------------------------------------------------------------- panels
@@ -763,7 +773,7 @@ function guideSteps() {
 
 // ---------------------------------------------------------------- stream
 function connect() {
-  const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/api/v1/stream?token=${encodeURIComponent(token)}`);
+  const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/api/v1/stream`);
   ws.onopen = () => { $('link').textContent = 'live'; $('link').className = 'badge on'; };
   ws.onclose = () => {
     $('link').textContent = 'offline'; $('link').className = 'badge off';
