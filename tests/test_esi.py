@@ -223,3 +223,31 @@ def test_a_drive_that_answers_complete_access_wrongly_and_one_without_any_serial
     assert sum("slave 7 (elbow_xd1) has no unit serial (0 in its SII and in 0x1018:04)" in m for m in said) == 1, said
     kept = {u.serial for u in store.units()}
     assert 1005 in kept and not any(is_anonymous(s) for s in kept), kept
+
+
+def test_meshes_the_mapping_names_are_found_beside_it_and_copied(tmp_path):
+    """An ESI file says nothing of shapes: the mapping's bodies may name meshes, by a path
+    beside the mapping file (or package://, model://); they are copied into the catalog, and
+    one that is missing is named by the mapping's file and entry."""
+    import struct
+
+    from plugwork.catalog import load_catalog
+
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    stl = b"\0" * 80 + struct.pack("<I", 1) + struct.pack("<12f", 0, 0, 1, 0, 0, 0, 0.05, 0, 0, 0, 0.05, 0) + b"\0\0"
+    (meshes / "xd1_proximal.stl").write_bytes(stl)
+
+    def with_mesh(modules):
+        modules["XD1-40"]["bodies"][0]["visual"] = [{"shape": {"mesh": "meshes/xd1_proximal.stl"}}]
+
+    mapping = _mapping(tmp_path, with_mesh)
+    out = tmp_path / "catalog"
+    assert main(["catalog", "import", "--format", "esi", str(ESI), "--mapping", str(mapping), "--out", str(out)]) == 0
+    copied = out / "meshes" / "elbow_xd1" / "xd1_proximal.stl"
+    assert copied.read_bytes() == stl
+    elbow = load_catalog([out]).by_name("elbow_xd1")
+    assert elbow.bodies[0].visual[0].shape.mesh.endswith("meshes/elbow_xd1/xd1_proximal.stl")
+    (meshes / "xd1_proximal.stl").unlink()
+    with pytest.raises(CatalogError, match=r"mapping.yaml: modules.XD1-40: bodies.0.visual.0.shape.mesh: .*no such file"):
+        import_modules("esi", [ESI], Mapping.load(mapping))

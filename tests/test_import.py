@@ -3,6 +3,7 @@ files: a robot built from them has the sources' masses, inertias, joint axes and
 what the sources cannot say is asked for by file and field."""
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -269,3 +270,26 @@ def test_a_mesh_that_cannot_be_used_is_named_and_nothing_is_written(tmp_path, ca
     assert main(["catalog", "import", "--format", "concert", str(concert_json), "--package-path", "modular",
                  "--out", str(out)]) == 2
     assert "--package-path: expected NAME=DIR" in capsys.readouterr().err
+
+
+def test_gazebo_model_uris_are_found_on_the_model_path(tmp_path, capsys, monkeypatch):
+    """A mesh named as Gazebo names it (model://NAME/PATH) is found in model NAME's folder on
+    GZ_SIM_RESOURCE_PATH (or given with --package-path); without either, it is named."""
+    _, _, timor_json, meshes = _with_meshes(tmp_path)
+    models = tmp_path / "gz_models"
+    (models / "timor_parts").mkdir(parents=True)
+    (tmp_path / "timor" / "meshes").rename(models / "timor_parts" / "meshes")
+    timor_json.write_text(timor_json.read_text().replace('"meshes/proximal.stl"', '"model://timor_parts/meshes/proximal.stl"'))
+    args = ["catalog", "import", "--format", "timor", str(timor_json), "--mapping", str(DATA / "mapping.yaml")]
+    monkeypatch.delenv("GZ_SIM_RESOURCE_PATH", raising=False)
+    monkeypatch.delenv("GAZEBO_MODEL_PATH", raising=False)
+    assert main([*args, "--out", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err
+    assert "is in model 'timor_parts': say where it is with --package-path timor_parts=DIR" in err, err
+    assert "GZ_SIM_RESOURCE_PATH" in err and not (tmp_path / "none").exists()
+    monkeypatch.setenv("GZ_SIM_RESOURCE_PATH", f"{tmp_path / 'elsewhere'}{os.pathsep}{models}")
+    assert main([*args, "--out", str(tmp_path / "catalog")]) == 0
+    assert (tmp_path / "catalog" / "meshes" / "timor_joint" / "proximal.stl").read_bytes() == meshes["timor"]
+    monkeypatch.delenv("GZ_SIM_RESOURCE_PATH")
+    assert main([*args, "--package-path", f"timor_parts={models / 'timor_parts'}", "--out", str(tmp_path / "c2")]) == 0
+    assert (tmp_path / "c2" / "meshes" / "timor_joint" / "proximal.stl").read_bytes() == meshes["timor"]

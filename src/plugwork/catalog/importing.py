@@ -61,6 +61,7 @@ class Mapping:
     modules: dict = field(default_factory=dict)
     sizes: dict = field(default_factory=dict)
     types: dict = field(default_factory=dict)
+    source: Path | None = None  # the file: meshes it names by a relative path are beside it
 
     @classmethod
     def load(cls, path: Path | None) -> "Mapping":
@@ -75,7 +76,7 @@ class Mapping:
             raise CatalogError(f"{path}: a mapping file is a YAML mapping (modules, sizes, types)")
         return cls({str(k): v for k, v in (data.get("modules") or {}).items()},
                    {str(k): v for k, v in (data.get("sizes") or {}).items()},
-                   {str(k): v for k, v in (data.get("types") or {}).items()})
+                   {str(k): v for k, v in (data.get("types") or {}).items()}, Path(path))
 
 
 class _Problems:
@@ -98,7 +99,7 @@ def import_modules(fmt: str, files: list[Path], mapping: Mapping, devices: tuple
         raise CatalogError(f"format {fmt!r}: one of {', '.join(FORMATS)}")
     problems = _Problems()
     if fmt == "esi":
-        return _validated(_esi(list(map(Path, files)), mapping, devices, problems), problems)
+        return _validated(_esi(list(map(Path, files)), mapping, devices, problems, packages or {}), problems)
     raw: list[tuple[str, str, dict, Path]] = []  # (where, source ID, converted dict, its file)
     for path in map(Path, files):
         try:
@@ -153,9 +154,11 @@ def _validated(raw: list[tuple[str, dict]], problems: _Problems) -> tuple[list[M
     return out, problems.notes
 
 
-def _esi(files: list[Path], mapping: Mapping, wanted: tuple[str, ...], problems: _Problems) -> list[tuple[str, dict]]:
-    """Each chosen device of the ESI files, described with its mapping entry. Of a type listed
-    in several revisions, the revisions the mapping names (TYPE@0xREV), else the newest."""
+def _esi(files: list[Path], mapping: Mapping, wanted: tuple[str, ...], problems: _Problems,
+         packages: dict[str, Path]) -> list[tuple[str, dict]]:
+    """Each chosen device of the ESI files, described with its mapping entry (its meshes are
+    the mapping's: resolved beside the mapping file). Of a type listed in several revisions,
+    the revisions the mapping names (TYPE@0xREV), else the newest."""
     from .esi import EsiError, describe, read_esi
 
     out, seen = [], set()
@@ -187,6 +190,9 @@ def _esi(files: list[Path], mapping: Mapping, wanted: tuple[str, ...], problems:
                     continue
                 before = len(problems.errors)
                 desc = describe(d, given, where, problems.need, problems.notes.append)
+                if desc is not None:
+                    entry = d.key if d.key in mapping.modules else d.type
+                    resolve_all(desc, mapping.source or path, packages, f"{mapping.source}: modules.{entry}", problems.need)
                 if len(problems.errors) == before:
                     out.append((where, desc))
     for kind in sorted(set(wanted) - seen):

@@ -1,7 +1,9 @@
 """Mesh references of imported module libraries, made files that a catalog folder holds.
 
 Published libraries name meshes as ROS does: `package://NAME/PATH`, found in the folder of
-package NAME (given as `--package-path NAME=DIR`, the ROS package path's convention), a
+package NAME (given as `--package-path NAME=DIR`, the ROS package path's convention); as
+Gazebo does: `model://NAME/PATH`, in model NAME's folder (`--package-path NAME=DIR`, else
+NAME/ in a folder of GZ_SIM_RESOURCE_PATH or GAZEBO_MODEL_PATH, Gazebo's model paths); a
 `file://` URI, or a path relative to the source file. The importer resolves each one and
 refuses one that is missing or that MuJoCo cannot read, naming the file and the field; the
 writer copies them beside the catalog files (meshes/MODULE/FILE), so that the folder
@@ -11,6 +13,7 @@ stands alone on another machine. MuJoCo reads binary STL, OBJ and MSH only; an A
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Callable
 from urllib.parse import unquote, urlsplit
@@ -30,15 +33,34 @@ def resolve(mesh: str, source: Path, packages: dict[str, Path]) -> tuple[Path | 
             return None, (f"{mesh!r} is in package {parts.netloc!r}: say where it is with "
                           f"--package-path {parts.netloc}=DIR{given}")
         path = packages[parts.netloc] / unquote(parts.path).lstrip("/")
+    elif parts.scheme == "model":
+        folder = packages.get(parts.netloc) or _gazebo_model(parts.netloc)
+        if folder is None:
+            return None, (f"{mesh!r} is in model {parts.netloc!r}: say where it is with --package-path "
+                          f"{parts.netloc}=DIR, or put its folder in one of {MODEL_PATHS[0]}")
+        path = folder / unquote(parts.path).lstrip("/")
     elif parts.scheme == "file":
         path = Path(unquote(parts.path))
     elif parts.scheme and len(parts.scheme) > 1:  # (a one-letter scheme is a Windows drive)
-        return None, f"{mesh!r}: a {parts.scheme}:// reference is not read (package://, file:// and paths are)"
+        return None, f"{mesh!r}: a {parts.scheme}:// reference is not read (package://, model://, file:// and paths are)"
     else:
         path = source.parent / mesh
     if not path.is_file():
         return None, f"{mesh!r}: no such file {path}"
     return path.resolve(), ""
+
+
+#: where Gazebo looks for model folders (Gazebo Sim's variable, then Gazebo classic's)
+MODEL_PATHS = ("GZ_SIM_RESOURCE_PATH", "GAZEBO_MODEL_PATH")
+
+
+def _gazebo_model(name: str) -> Path | None:
+    """Model `name`'s folder on Gazebo's model paths (the first that has it)."""
+    for variable in MODEL_PATHS:
+        for folder in filter(None, os.environ.get(variable, "").split(os.pathsep)):
+            if (Path(folder) / name).is_dir():
+                return Path(folder) / name
+    return None
 
 
 def resolve_all(d: dict, source: Path, packages: dict[str, Path], where: str, need: Callable[[str, str], None]) -> None:
