@@ -22,6 +22,7 @@ class DrawPlugin(Plugin):
         self.frame = frame
         self.timeline: Timeline | None = None
         self.aborted = ""
+        self.pen_now: np.ndarray | None = None  # the reference given this cycle while the pen is down (a recording's)
         self._now = 0.0
 
     def begin(self, rt: Runtime, timeline: Timeline) -> None:
@@ -50,22 +51,19 @@ class DrawPlugin(Plugin):
     def _index(self, t: float) -> int:
         return int(round((t - self.start) / self.timeline.dt))
 
-    def pen_reference(self) -> np.ndarray | None:
-        """The reference given this cycle, while the pen is down on the sheet (else None)."""
-        if not self.active:
-            return None
-        i, tl = self._index(self._now), self.timeline
-        return tl.position[i] if tl.pen_down[i] else None
 
     def run(self, rt: Runtime, t: float) -> None:
         """Move the pen's reference along the timeline and record where the tip is."""
         self._now = t
+        self.pen_now = None
         if self.timeline is None or self.aborted:
             return
         i = self._index(t)
         tl = self.timeline
         if i >= len(tl.position):
             return
+        if tl.pen_down[i]:
+            self.pen_now = tl.position[i]
         if i > 0:  # the joints measured now are where the previous sample took the tip
             pin.framesForwardKinematics(self.model, self.data, rt.api.q)
             self.actual[i - 1] = self.data.oMf[self.frame_id].translation

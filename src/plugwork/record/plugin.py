@@ -13,6 +13,10 @@ if TYPE_CHECKING:
     from ..runtime import Runtime
 
 
+#: cycles between two looks at what changes seldom (a reconfiguration, a drawing begun or ended)
+LOOK_EVERY = 50
+
+
 class RecordPlugin(Plugin):
     """Hands the loop's cycles to a recorder; the runtime's reconfigurations and holds go to
     /plugwork/events. `draw`: the drawing whose reference and tip are recorded."""
@@ -25,6 +29,7 @@ class RecordPlugin(Plugin):
         self._seen = 0
         self._holding = False
         self._drawing = False
+        self._left = 0  # cycles until the next look at reconfigurations and drawings
 
     def start(self, rt: "Runtime") -> None:
         """The first model; a loop paced to the wall clock never waits for the writer."""
@@ -37,19 +42,28 @@ class RecordPlugin(Plugin):
             self._model(rt)
 
     def observe(self, rt: "Runtime", t: float) -> None:
-        """This cycle, and what changed since the last."""
-        pen = self.draw.pen_reference() if self.draw is not None and not rt.holding else None
-        self.recorder.cycle(t, rt.joint_io, pen)
+        """This cycle; a hold or a release as it happens; reconfigurations and drawings every
+        LOOK_EVERY cycles (each stamped with its own time)."""
+        holding = rt.holding
+        self.recorder.cycle(t, rt.joint_io, None if holding or self.draw is None else self.draw.pen_now)
+        if holding is not self._holding:
+            self._holding = holding
+            kind, said = ("held", f"held: {rt.hold_reason}") if holding else ("released", "released: the plugins run")
+            self.recorder.event(t, dumps_event(kind, said, reason=rt.hold_reason))
+        self._left -= 1
+        if self._left <= 0:
+            self._left = LOOK_EVERY
+            self._look(rt, t)
+
+    def _look(self, rt: "Runtime", t: float) -> None:
         if len(rt.reconfigurations) != self._seen:
             self._changes(rt)
-        if rt.holding != self._holding:
-            self._holding = rt.holding
-            kind, said = ("held", f"held: {rt.hold_reason}") if rt.holding else ("released", "released: the plugins run")
-            self.recorder.event(t, dumps_event(kind, said, reason=rt.hold_reason))
-        if self.draw is not None and self.draw.active != self._drawing:
-            self._drawing = self.draw.active
+        draw = self.draw
+        if draw is not None and draw.active != self._drawing:
+            self._drawing = draw.active
             kind = "drawing_started" if self._drawing else "drawing_ended"
-            self.recorder.event(t, dumps_event(kind, f"{kind.replace('_', ' ')} on {self.draw.frame}", frame=self.draw.frame))
+            self.recorder.event(draw.start if self._drawing else t,
+                                dumps_event(kind, f"{kind.replace('_', ' ')} on {draw.frame}", frame=draw.frame))
 
     def stop(self, rt: "Runtime") -> None:
         """Write what is queued and close the file."""

@@ -37,7 +37,7 @@ RING_ROWS = 1 << 12
 #: joints a row has room for (4 MB of ring): a robot with more gets a ring of its own when
 #: its model is installed, which costs that reconfiguration a few milliseconds
 RING_DOF = 32
-CHECK_EVERY = 1000  # cycles between two looks whether the writer process still runs
+CHECK_EVERY = 64  # cycles between two looks at the writer (paced: the ring holds 4096)
 STARTUP_S = 30.0  # how long the writer process may take to start (its imports)
 
 
@@ -110,6 +110,7 @@ class Recorder:
         self._models = 0  # models recorded so far (the rows of none before the first)
         self._over = self._behind = False  # each said once
         self._seen_flag = 0
+        self._left = 0  # cycles until the writer's state is looked at again
         self.summary: RecordingSummary | None = None
         self.live_port = self._started()
 
@@ -153,19 +154,30 @@ class Recorder:
 
     def cycle(self, t: float, joints: np.ndarray, pen: np.ndarray | None = None) -> None:
         """One cycle: `joints` the measured q, v and torque and the commanded torque (4 x dof),
-        `pen` the drawing's reference."""
-        ring = self._ring
-        if not self._models or self._over:
+        `pen` the drawing's reference. The writer's state is looked at every CHECK_EVERY
+        cycles (every cycle while lossless): the cycle between is four stores."""
+        self._left -= 1
+        if self._left <= 0 and not self._check():
             return
-        if self._stop_flag[0] != self._seen_flag or (ring.written % CHECK_EVERY == 0 and self._process.poll() is not None):
+        self._ring.push(t, joints, pen)
+
+    def _check(self) -> bool:
+        """Whether this cycle is to be kept: a model is installed and the writer writes (said
+        once when it stopped); lossless, there is room (waited for); else said once when the
+        writer has fallen behind."""
+        self._left = 1 if self.lossless else CHECK_EVERY
+        if not self._models or self._over:
+            self._left = 1
+            return False
+        ring, alive = self._ring, self._process.poll() is None
+        if self._stop_flag[0] != self._seen_flag or not alive:
             self._seen_flag = self._stop_flag[0]
-            dead = self._process.poll() is not None or self._seen_flag == 2
-            self._over = dead or self.live is None  # a live view goes on without its file
+            self._over = not alive or self._seen_flag == 2 or self.live is None  # a live view goes on without its file
             why = self.stopped or f"the writer process ended (exit code {self._process.poll()})"
             log.warning("recording stopped: cannot write %s: %s; %s", self.path or "the live view", why,
                         "the robot runs on" if self._over else "the live view and the robot go on")
-            if not self._over:
-                return
+            if self._over:
+                return False
         if ring.full:
             if self.lossless:
                 while ring.full and self._process.poll() is None:
@@ -173,7 +185,7 @@ class Recorder:
             elif not self._behind:
                 self._behind = True
                 log.warning("the recording fell behind the loop: cycles are dropped (%s)", self.path)
-        ring.push(t, joints, pen)
+        return True
 
     def event(self, t: float, text: str, topic: str = "/plugwork/events") -> None:
         """One event, as one line for a person or JSON for a script."""

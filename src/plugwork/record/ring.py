@@ -1,7 +1,7 @@
 """The loop's cycles in shared memory, for a writer in another process.
 
-One row per cycle (time, the model's number, q, v, torque, command, the drawing's
-reference) in a ring of
+One row per cycle (time, the model's number, the drawing's reference, q, v, torque,
+command) in a ring of
 rows that the loop fills and a writer process empties. The loop only stores numbers: no
 lock, no system call, no interpreter shared with the writer. The loop publishes the count
 of rows written after each row; the writer copies what is new, and a row the loop may
@@ -19,14 +19,17 @@ import numpy as np
 _HEADER = 2  # int64: rows written since the ring was made (by the loop), rows taken (by the writer)
 
 
+_PEN = slice(2, 5)  # the pen's reference in every row, whatever the model: t, model, pen, then the joints
+
+
 def _width(max_dof: int) -> int:
-    """Numbers per row: t, the model's number, q, v, tau, command (dof each), the pen's reference (3)."""
-    return 2 + 4 * max_dof + 3
+    """Numbers per row: t, the model's number, the pen's reference (3), q, v, tau, command (dof each)."""
+    return 5 + 4 * max_dof
 
 
 def _slices(dof: int) -> tuple[slice, ...]:
     """Where q, v, tau, command and the pen's reference are in a row, for `dof` joints."""
-    return (*(slice(2 + k * dof, 2 + (k + 1) * dof) for k in range(4)), slice(2 + 4 * dof, 5 + 4 * dof))
+    return (*(slice(5 + k * dof, 5 + (k + 1) * dof) for k in range(4)), _PEN)
 
 
 class CycleRing:
@@ -34,7 +37,9 @@ class CycleRing:
     the block another process made)."""
 
     def __init__(self, max_dof: int, capacity: int, name: str | None = None) -> None:
-        self.max_dof, self.capacity = max_dof, capacity
+        if capacity & (capacity - 1):
+            raise ValueError(f"a ring's capacity is a power of 2, not {capacity}")
+        self.max_dof, self.capacity, self._mask = max_dof, capacity, capacity - 1
         size = 8 * (_HEADER + capacity * _width(max_dof))
         self._shm = attach(name) if name is not None else shared_memory.SharedMemory(create=True, size=size)
         self.name = self._shm.name
@@ -42,7 +47,7 @@ class CycleRing:
         self._rows = np.ndarray((capacity, _width(max_dof)), np.float64, self._shm.buf, offset=8 * _HEADER)
         if name is None:
             self._count[:] = 0
-            self._rows.fill(0.0)  # every page touched now: none is first written (a page fault) by the loop
+            self._rows.fill(np.nan)  # every page touched now: none is first written (a page fault) by the loop
         self._n = 0  # the loop's side: rows written (a Python int: no shared read per cycle)
         self._taken = 0  # the loop's last look at the rows taken
         self._read = 0  # the reader's side: rows taken so far
@@ -53,8 +58,8 @@ class CycleRing:
         self.model, self.dof = model, dof
         rows = self._rows  # views of every row: a cycle is then four stores, no view made per cycle
         self._t, self._m = rows[:, 0], rows[:, 1]
-        self._joints = rows[:, 2:2 + 4 * dof].reshape(self.capacity, 4, dof)
-        self._pen = rows[:, _slices(dof)[4]]
+        self._joints = rows[:, 5:5 + 4 * dof].reshape(self.capacity, 4, dof)
+        self._pen = rows[:, _PEN]
 
     # the loop's side -----------------------------------------------------------------------
     @property
@@ -72,15 +77,16 @@ class CycleRing:
 
     def push(self, t: float, joints: np.ndarray, pen) -> None:
         """One cycle's row: `joints` q, v, tau and command (4 x dof, C order), `pen` the
-        drawing's reference (None: none, NaN)."""
+        drawing's reference (None: none; the reader leaves NaN in every row it takes)."""
         n = self._n
-        k = n % self.capacity
+        k = n & self._mask
         self._t[k] = t
         self._m[k] = self.model
         self._joints[k] = joints
-        self._pen[k] = np.nan if pen is None else pen
-        self._n = n + 1
-        self._count[0] = n + 1  # after the row: a reader never takes a row before it is whole
+        if pen is not None:
+            self._pen[k] = pen
+        self._n = n = n + 1
+        self._count[0] = n  # after the row: a reader never takes a row before it is whole
 
     # the writer's side ---------------------------------------------------------------------
     def take(self, upto: int | None = None) -> tuple[np.ndarray, int]:
@@ -89,7 +95,9 @@ class CycleRing:
         end = int(self._count[0]) if upto is None else upto
         start = max(self._read, end - self.capacity)
         lost = start - self._read
-        rows = self._rows[np.arange(start, end) % self.capacity].copy()
+        idx = np.arange(start, end) % self.capacity
+        rows = self._rows[idx]  # a copy
+        self._rows[idx, _PEN] = np.nan  # no reference in these rows until the loop writes one
         overtaken = int(self._count[0]) - self.capacity - start  # rows the loop reused while they were copied
         if overtaken > 0:
             rows, lost = rows[overtaken:], lost + overtaken
