@@ -97,7 +97,7 @@ class Recorder:
         self._from = Connection(os.dup(self._process.stdout.fileno()), writable=False)
         self._status = shared_memory.SharedMemory(create=True, size=512)  # [0]: 1 once stopped; then why
         self._status.buf[0] = 0
-        self._stop_flag = self._status.buf  # its first byte, read every cycle
+        self._stop_flag = self._status.buf  # its first byte, read at each look at the writer
         # what is not a row goes through a queue and a thread: the loop never waits on the pipe
         self._outbox: queue.SimpleQueue = queue.SimpleQueue()
         self._feeder = threading.Thread(target=self._feed, name="plugwork-record-feed", daemon=True)
