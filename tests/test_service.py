@@ -549,3 +549,22 @@ def test_the_edges_refuse_foreign_hosts_and_big_bodies_and_keep_the_page_to_its_
     finally:
         client.cookies.clear()
     assert client.get("/api/v1/state").status_code == 401
+
+
+def test_every_route_a_schema_names_is_served():
+    """The request and answer models name their route in their docstrings (the OpenAPI page
+    shows them): each one names a route that exists, with its method."""
+    import inspect
+    import re
+
+    from plugwork.service import schemas
+
+    paths = create_app(None, TOKEN).openapi()["paths"]  # what the OpenAPI page describes
+    served = {(method.upper(), path) for path, ops in paths.items() for method in ops}
+    named = []
+    for name, cls in inspect.getmembers(schemas, inspect.isclass):
+        doc = inspect.getdoc(cls) or ""
+        for method, path in re.findall(r"\b(GET|POST|PUT|DELETE) (/api/v1/[\w/{}\-]+)", doc):
+            named.append((name, method, path))
+            assert (method, path) in served, f"{name} names {method} {path}, which is not served"
+    assert len(named) >= 12

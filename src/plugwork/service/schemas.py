@@ -28,7 +28,7 @@ class ModeRequest(Request):
 
 
 class GainsRequest(Request):
-    """POST /api/v1/gains: Cartesian stiffness (six values) and damping ratio."""
+    """PUT /api/v1/controller/gains: Cartesian stiffness (six values) and damping ratio."""
 
     stiffness: tuple[float, float, float, float, float, float] = Field(
         description="x, y, z (N/m, each 0..5000) and roll, pitch, yaw (N m/rad, each 0..100)")
@@ -36,7 +36,7 @@ class GainsRequest(Request):
 
 
 class PoseRequest(Request):
-    """POST /api/v1/pose: a frame's target position (and rotation) and the move's duration."""
+    """POST /api/v1/pose: a joint target (or home) and the move's duration."""
 
     q: list[float] | None = Field(None, max_length=1000, description="joint positions (rad or m), in the robot's joint order")
     home: bool = False
@@ -44,7 +44,7 @@ class PoseRequest(Request):
 
 
 class ReferenceRequest(Request):
-    """POST /api/v1/reference: a joint target and the move's duration."""
+    """POST /api/v1/reference: a frame's target position (and rotation, or tool axis) and the move's duration."""
 
     frame: str = Field(max_length=64)
     position: Vec3 = Field(description="m, base frame")
@@ -62,7 +62,7 @@ class DrawingRequest(Request):
 
 
 class RigModuleRequest(Request):
-    """POST /api/v1/rig/...: a module to plug, insert or unplug on the simulated rig."""
+    """POST /api/v1/rig/{kind}: a module to plug, insert or unplug on the simulated rig."""
 
     label: str = Field(pattern=r"^[A-Za-z0-9_\-]{1,64}$")
     module: str | None = Field(None, max_length=64)
@@ -72,13 +72,13 @@ class RigModuleRequest(Request):
 
 
 class MountRequest(Request):
-    """POST /api/v1/mount: a unit's mount rotation Ω."""
+    """PUT /api/v1/modules/{serial}/mount: a unit's mount rotation Ω."""
 
     omega_deg: float = Field(ge=-360, le=360, description="rotation about the mated connectors' common Z (deg)")
 
 
 class HandRequest(Request):
-    """POST /api/v1/hand: the simulated hand's push while teaching."""
+    """POST /api/v1/rig/hand: the simulated hand's push while teaching."""
 
     frame: str = Field("ee_A", max_length=64)
     force: Vec3 | None = Field(None, description="N, base frame: a constant push; (0, 0, 0) lets go")
@@ -106,7 +106,7 @@ class DesignRequest(Request):
 
 
 class DesignBuildRequest(Request):
-    """POST /api/v1/design/{id}/build: which proposal the simulated rig becomes."""
+    """POST /api/v1/design/{job_id}/build: which proposal the simulated rig becomes."""
 
     rank: int = Field(1, ge=1, le=20)
 
