@@ -87,8 +87,8 @@ def serve(host: RobotHost, opts: ServeOptions, token: str) -> None:
         print(f"plugwork: warning: serving on {opts.host}: anyone who can reach it and has the token can move the robot",
               file=sys.stderr)
     if opts.host in ("0.0.0.0", "::") and not opts.allow_hosts:
-        print(f"plugwork: requests must name this machine as 127.0.0.1 or localhost; give --allow-host NAME for "
-              f"each name or address other machines use to reach it", file=sys.stderr)
+        print("plugwork: requests must name this machine as 127.0.0.1 or localhost; give --allow-host NAME for "
+              "each name or address other machines use to reach it", file=sys.stderr)
     host.start()
     app = create_app(host, token, (opts.host, *opts.allow_hosts))
     config = uvicorn.Config(app, host=opts.host, port=opts.port, log_level="warning", lifespan="off")
