@@ -568,3 +568,20 @@ def test_every_route_a_schema_names_is_served():
             named.append((name, method, path))
             assert (method, path) in served, f"{name} names {method} {path}, which is not served"
     assert len(named) >= 12
+
+
+def test_every_answer_is_what_its_route_declares(client, host):
+    """Every JSON route declares its answer's model (the OpenAPI page shows it); FastAPI checks
+    each handler's answer against it, and the two hot reads, sent as ready JSON, are checked
+    here against theirs."""
+    from plugwork.service.schemas import RobotOut, StateOut
+
+    paths = create_app(None, TOKEN).openapi()["paths"]
+    for path, ops in paths.items():
+        if not path.startswith("/api/v1/") or path == "/api/v1/robot/{kind}":  # the robot's files are text
+            continue
+        for method, op in ops.items():
+            content = op["responses"]["200"].get("content", {}).get("application/json", {})
+            assert "$ref" in content.get("schema", {}), f"{method.upper()} {path} declares no answer model"
+    RobotOut.model_validate(ok(client.get("/api/v1/robot", headers=AUTH)))
+    StateOut.model_validate(ok(client.get("/api/v1/state", headers=AUTH)))

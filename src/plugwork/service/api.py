@@ -29,8 +29,10 @@ from .modes import Refused
 from .designs import read_task, shipped_tasks
 from .friction import friction_out
 from .guard import Guard, inline_script_hashes
-from .schemas import (DesignBuildRequest, DesignOut, DesignRequest, DrawingOut, DrawingProgress, DrawingRequest, FrictionOut, GainsRequest, HandOut, HandRequest, ModeRequest, MountRequest, Ok,
-                      PoseRequest, ReferenceRequest, RigModuleRequest, RobotOut, StateOut, TeachOut)
+from .schemas import (CatalogOut, DesignBuildRequest, DesignBuiltOut, DesignOut, DesignRequest, DesignTasksOut, DrawingOut,
+                      DrawingProgress, DrawingRequest, DrawingRunOut, FrictionOut, GainsOut, GainsRequest, HandOut,
+                      HandRequest, ModeOut, ModeRequest, MountOut, MountRequest, MoveOut, Ok, PointOut, PoseRequest,
+                      ReferenceRequest, RigModuleRequest, RobotOut, SheetOut, StateOut, TeachOut)
 
 STATIC = Path(__file__).with_name("static")
 #: the stream sends the state this often (Hz)
@@ -109,8 +111,8 @@ def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ())
         """Run a host call off the event loop (it waits for the robot's loop thread)."""
         return await asyncio.get_running_loop().run_in_executor(None, fn, *args)
 
-    @app.get("/api/v1/health")
-    async def health() -> dict:
+    @app.get("/api/v1/health", response_model=Ok)
+    async def health():
         return {"ok": True}
 
     api = APIRouter(prefix="/api/v1", dependencies=[Depends(authorised)])
@@ -133,32 +135,32 @@ def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ())
     async def state():
         return Response(state_text(host), media_type="application/json")
 
-    @api.post("/mode")
-    async def mode(req: ModeRequest) -> dict:
+    @api.post("/mode", response_model=ModeOut)
+    async def mode(req: ModeRequest):
         return await do(host.set_mode, req.mode)
 
-    @api.put("/controller/gains")
-    async def gains(req: GainsRequest) -> dict:
+    @api.put("/controller/gains", response_model=GainsOut)
+    async def gains(req: GainsRequest):
         return await do(host.set_gains, req.stiffness, req.damping_ratio)
 
-    @api.post("/pose")
-    async def pose(req: PoseRequest) -> dict:
+    @api.post("/pose", response_model=MoveOut)
+    async def pose(req: PoseRequest):
         return await do(host.move_joints, req.q, req.home, req.duration)
 
-    @api.post("/reference")
-    async def reference(req: ReferenceRequest) -> dict:
+    @api.post("/reference", response_model=MoveOut)
+    async def reference(req: ReferenceRequest):
         return await do(host.move_frame, req.frame, req.position, req.rpy, req.duration, req.axis)
 
-    @api.put("/modules/{serial}/mount")
-    async def mount(serial: int, req: MountRequest) -> dict:
+    @api.put("/modules/{serial}/mount", response_model=MountOut)
+    async def mount(serial: int, req: MountRequest):
         return await do(host.set_mount, serial, req.omega_deg)
 
     @api.get("/modules/{serial}/friction", response_model=FrictionOut)
     async def friction(serial: int):
         return await do(friction_out, host.rt.robot, serial, host.rt.store)
 
-    @api.post("/teach/record")
-    async def record() -> dict:
+    @api.post("/teach/record", response_model=PointOut)
+    async def record():
         return await do(host.record)
 
     @api.get("/teach", response_model=TeachOut)
@@ -166,13 +168,13 @@ def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ())
         return {"points": host.points(), "sheet": host.sheet_out(),
                 "suggested": [{"name": n, "corner": c, "width": w, "height": h} for n, (c, w, h) in PAPER_SHEETS.items()]}
 
-    @api.post("/teach/sheet")
-    async def sheet() -> dict:
+    @api.post("/teach/sheet", response_model=SheetOut)
+    async def sheet():
         await do(host.make_sheet)
         return host.sheet_out()
 
-    @api.delete("/teach/last")
-    async def undo() -> dict:
+    @api.delete("/teach/last", response_model=PointOut)
+    async def undo():
         return await do(host.undo_point)
 
     @api.delete("/teach", response_model=Ok)
@@ -186,8 +188,8 @@ def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ())
         return {"id": job.id, "preview": [s.tolist() for s in job.strokes_on_sheet], "reachable": job.reachable,
                 "reason": job.reason, "duration_s": job.timeline.duration}
 
-    @api.post("/drawing/{job_id}/run")
-    async def run_drawing(job_id: str) -> dict:
+    @api.post("/drawing/{job_id}/run", response_model=DrawingRunOut)
+    async def run_drawing(job_id: str):
         job = await do(host.run_drawing, job_id)
         return {"id": job.id, "state": job.state, "duration_s": job.timeline.duration}
 
@@ -195,8 +197,8 @@ def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ())
     async def drawing_progress(job_id: str):
         return await do(host.progress, job_id)
 
-    @api.get("/design/tasks")
-    async def design_tasks() -> dict:
+    @api.get("/design/tasks", response_model=DesignTasksOut)
+    async def design_tasks():
         return {"tasks": shipped_tasks()}
 
     @api.post("/design", response_model=DesignOut)
@@ -204,12 +206,12 @@ def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ())
         task = read_task(req.task, req.task_yaml)
         return await do(host.designs.run, task, req.top, req.budget, req.method)
 
-    @api.post("/design/{job_id}/build")
-    async def design_build(job_id: str, req: DesignBuildRequest) -> dict:
+    @api.post("/design/{job_id}/build", response_model=DesignBuiltOut)
+    async def design_build(job_id: str, req: DesignBuildRequest):
         return await do(host.build_design, job_id, req.rank)
 
-    @api.get("/catalog")
-    async def catalog() -> dict:
+    @api.get("/catalog", response_model=CatalogOut)
+    async def catalog():
         mods = [{"name": d.name, "kind": d.kind, "type": d.identifier.type, "summary": d.summary,
                  "input": d.input.name if d.input else None} for d in host.catalog.by_code.values() if not d.is_base]
         return {"modules": sorted(mods, key=lambda m: m["name"]), "rig": host.rig_layout()}
@@ -222,8 +224,8 @@ def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ())
     async def let_go(frame: str = "ee_A"):
         return await do(host.let_go, frame)
 
-    @api.post("/rig/{kind}")
-    async def rig(kind: str, req: RigModuleRequest) -> dict:
+    @api.post("/rig/{kind}", response_model=Ok)
+    async def rig(kind: str, req: RigModuleRequest):
         if host.rig is None:
             raise HTTPException(404, "there is no simulated rig: this robot is on a real bus")
         if kind not in ("plug", "insert", "unplug"):

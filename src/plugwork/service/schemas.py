@@ -369,3 +369,95 @@ class DrawingProgress(BaseModel):
     max_xy_error_mm: float | None
     rms_xy_error_mm: float | None
     reason: str = ""
+
+
+class ModeOut(BaseModel):
+    """POST /api/v1/mode's answer: the mode now."""
+
+    mode: Literal["running", "held", "teaching", "drawing", "fault"]
+
+
+class GainsOut(BaseModel):
+    """PUT /api/v1/controller/gains's answer: the gains the loop ramps to."""
+
+    stiffness: list[float] = Field(min_length=6, max_length=6)
+    damping_ratio: float
+
+
+class MoveOut(BaseModel):
+    """POST /api/v1/pose's and POST /api/v1/reference's answer: how long the move takes (and,
+    for a joint move, its target); its end comes as an `arrived` event."""
+
+    duration_s: float
+    q: list[float] | None = Field(None, description="the joint target (a joint move)")
+
+
+class MountOut(BaseModel):
+    """PUT /api/v1/modules/{serial}/mount's answer: the rotation set (the model is rebuilt)."""
+
+    serial: int
+    omega_deg: float
+
+
+class PointOut(BaseModel):
+    """POST /api/v1/teach/record's and DELETE /api/v1/teach/last's answer: the point (base frame, m)."""
+
+    position: list[float] = Field(min_length=3, max_length=3)
+
+
+class SheetOut(BaseModel):
+    """POST /api/v1/teach/sheet's answer: the sheet the points make, and the robot that taught it."""
+
+    origin: list[float]
+    x: list[float]
+    y: list[float]
+    z: list[float]
+    width: float
+    height: float
+    taught_with: dict | None
+
+
+class DrawingRunOut(BaseModel):
+    """POST /api/v1/drawing/{job_id}/run's answer: the drawing started."""
+
+    id: str
+    state: Literal["planned", "running", "done", "aborted"]
+    duration_s: float
+
+
+class DesignTasksOut(BaseModel):
+    """GET /api/v1/design/tasks's answer: the shipped design tasks."""
+
+    tasks: list[dict]
+
+
+class DesignBuiltOut(BaseModel):
+    """POST /api/v1/design/{job_id}/build's answer: the assembly the simulated rig became."""
+
+    ok: bool = True
+    assembly: str
+    modules: int
+
+
+class CatalogModuleOut(BaseModel):
+    """One module type of the catalog (bases left out: a rig has one)."""
+
+    name: str
+    kind: str
+    type: str
+    summary: str
+    input: str | None
+
+
+class RigLayoutOut(BaseModel):
+    """The simulated rig: its modules and the connectors free for another."""
+
+    modules: list[dict]
+    free_connectors: list[dict]
+
+
+class CatalogOut(BaseModel):
+    """GET /api/v1/catalog's answer: what may be plugged, and the rig it would go on."""
+
+    modules: list[CatalogModuleOut]
+    rig: RigLayoutOut
