@@ -306,7 +306,6 @@ def cmd_run(args) -> int:
     return 0
 
 
-
 def cmd_serve(args) -> int:
     """`plugwork serve`: the robot with its web app and API."""
     from ..service.server import ServeOptions, host_for, make_token, serve

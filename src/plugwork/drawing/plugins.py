@@ -51,7 +51,6 @@ class DrawPlugin(Plugin):
     def _index(self, t: float) -> int:
         return int(round((t - self.start) / self.timeline.dt))
 
-
     def run(self, rt: Runtime, t: float) -> None:
         """Move the pen's reference along the timeline and record where the tip is."""
         self._now = t

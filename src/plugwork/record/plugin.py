@@ -24,7 +24,6 @@ class RecordPlugin(Plugin):
     def __init__(self, recorder: Recorder, draw: "DrawPlugin | None" = None) -> None:
         self.recorder = recorder
         self.draw = draw
-        self.summary: RecordingSummary | None = None
         self._robot = None
         self._seen = 0
         self._holding = False
@@ -65,10 +64,15 @@ class RecordPlugin(Plugin):
             self.recorder.event(draw.start if self._drawing else t,
                                 dumps_event(kind, f"{kind.replace('_', ' ')} on {draw.frame}", frame=draw.frame))
 
+    @property
+    def summary(self) -> RecordingSummary | None:
+        """What the recording holds, once stopped (None before)."""
+        return self.recorder.summary
+
     def stop(self, rt: "Runtime") -> None:
         """Write what is queued and close the file."""
         self._changes(rt)
-        self.summary = self.recorder.close()
+        self.recorder.close()
 
     def _model(self, rt: "Runtime") -> None:
         self._robot = rt.robot

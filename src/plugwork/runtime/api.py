@@ -22,16 +22,15 @@ class ChainInfo:
 class RobotAPI:
     """Joint names, chains, end-effectors, limits and the latest state of the current robot."""
 
-    def __init__(self, robot: RobotModel) -> None:
+    def __init__(self, robot: RobotModel, state: np.ndarray | None = None) -> None:
+        """`state`: where q, v and tau live (3 x dof, rows in that order; default: arrays of its own)."""
         self.dof = robot.dof
         self.joints = tuple(j.name for j in robot.joints)
         self.limits = {j.name: {"lower": j.lower, "upper": j.upper, "velocity": j.velocity,
                                 "acceleration": j.acceleration, "effort": j.effort} for j in robot.joints}
         self.chains = tuple(ChainInfo(c.name, c.tip, c.joints, c.tool_kind) for c in robot.chains)
         self.end_effectors = {c.tip: c.tool_kind for c in robot.chains if c.tool_kind}
-        self.q = np.zeros(self.dof)
-        self.v = np.zeros(self.dof)
-        self.tau = np.zeros(self.dof)
+        self.q, self.v, self.tau = np.zeros((3, self.dof)) if state is None else state
 
     def state(self) -> dict[str, dict[str, float]]:
         """The joints now: position, velocity, torque."""

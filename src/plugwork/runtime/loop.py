@@ -430,10 +430,10 @@ class Runtime:
 
     def _install(self, robot: RobotModel) -> None:
         self.robot = robot
-        self.api = RobotAPI(robot)
         # measured q, v, torque and the command, one block (4 x dof): a recording copies it at once
         self.joint_io = np.zeros((4, robot.dof))
-        self.api.q, self.api.v, self.api.tau, self.command = self.joint_io
+        self.api = RobotAPI(robot, self.joint_io[:3])
+        self.command = self.joint_io[3]
         self._gain = np.array([j.torque_gain for j in robot.joints])
         self._index: np.ndarray | None = None
         self._index_serials: tuple[int, ...] = ()

@@ -51,10 +51,9 @@ class Guard:
             if length is not None and (not length.isdigit() or int(length) > MAX_BODY):
                 return await _refuse(scope, send, 413, f"request body over {MAX_BODY // (1024 * 1024)} MB")
             over = [False]
-            receive, send = _bounded(receive, over), self._with_headers(send, host, over)
-            await self.app(scope, receive, send)
+            await self.app(scope, _bounded(receive, over), self._with_headers(send, host, over))
             if over[0]:  # the app was told the client left; what it answered was not sent
-                await _refuse(scope, send.__wrapped__, 413, f"request body over {MAX_BODY // (1024 * 1024)} MB")
+                await _refuse(scope, send, 413, f"request body over {MAX_BODY // (1024 * 1024)} MB")
             return
         await self.app(scope, receive, send)
 
@@ -71,7 +70,6 @@ class Guard:
             if message["type"] == "http.response.start":
                 message = {**message, "headers": [*message.get("headers", ()), *extra]}
             await send(message)
-        with_headers.__wrapped__ = send
         return with_headers
 
 

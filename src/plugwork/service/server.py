@@ -14,6 +14,7 @@ from pathlib import Path
 
 from ..catalog import Catalog
 from ..sim.plant import PlantConfig
+from .guard import LOOPBACK
 from .host import RobotHost
 
 ENV_TOKEN = "PLUGWORK_TOKEN"
@@ -83,7 +84,7 @@ def serve(host: RobotHost, opts: ServeOptions, token: str) -> None:
 
     from .api import create_app
 
-    if opts.host not in ("127.0.0.1", "localhost", "::1"):
+    if opts.host not in LOOPBACK:
         print(f"plugwork: warning: serving on {opts.host}: anyone who can reach it and has the token can move the robot",
               file=sys.stderr)
     if opts.host in ("0.0.0.0", "::") and not opts.allow_hosts:

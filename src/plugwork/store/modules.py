@@ -86,12 +86,6 @@ class ModuleStore:
         text = str(location)
         self._db = PostgresDatabase(text, timeout) if is_postgres(text) else SqliteDatabase(Path(location), timeout)
         self.location = self._db.location  # how messages name it (a URL without its password)
-        self.timeout = timeout
-
-    @property
-    def path(self) -> Path | None:
-        """The SQLite file (None on a server)."""
-        return getattr(self._db, "path", None)
 
     def close(self) -> None:
         """Let go of the server's connections (a file holds none between calls)."""
