@@ -254,7 +254,7 @@ def test_the_papers_controller_on_cia402_drives_holds_draws_survives_faults_and_
     # the emulator is Python and steps MuJoCo: on a busy machine it answers a mailbox frame later
     # than SOEM's 2 ms wait for one (the drives' set-up is about 120 SDO transfers)
     monkeypatch.setitem(S.SOEM_TIMEOUTS, "ret", EMULATOR_RET_US)
-    with emulated_link("--example", "arm4_cia402", "--plant", "mujoco") as link:
+    with emulated_link("--example", "arm4_cia402", "--plant", "mujoco", "--lockstep") as link:
         # this loop is unpaced and the emulator is Python: a watchdog with margin for a busy machine
         backend = SoemBackend(link.iface, cycle_timeout_us=20_000, expect=cia402_expectation(catalog), watchdog_ms=250)
         try:

@@ -247,7 +247,7 @@ def test_an_emergency_holds_the_robot_naming_slave_code_and_register(catalog):
     from plugwork.control import PAPER_STACK
     from plugwork.runtime import ControllerPlugin, Runtime
 
-    with emulated_link("--example", "arm4_pen", "--plant", "mujoco") as link:
+    with emulated_link("--example", "arm4_pen", "--plant", "mujoco", "--lockstep") as link:
         backend = SoemBackend(link.iface, cycle_timeout_us=20_000)
         try:
             rt = Runtime(backend, catalog, [ControllerPlugin(PAPER_STACK)], watch_hz=20).start()

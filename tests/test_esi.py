@@ -149,7 +149,7 @@ def test_imported_drives_over_soem_enabled_holding_the_pose_with_serials_from_th
     assert main(["catalog", "import", "--format", "esi", str(ESI), "--mapping", str(MAPPING), "--out", str(out)]) == 0
     catalog = load_catalog([out])
     monkeypatch.setitem(S.SOEM_TIMEOUTS, "ret", EMULATOR_RET_US)
-    with emulated_link("--assembly", str(_arm(tmp_path)), "--plant", "mujoco", catalog=(str(out),)) as link:
+    with emulated_link("--assembly", str(_arm(tmp_path)), "--plant", "mujoco", "--lockstep", catalog=(str(out),)) as link:
         backend = SoemBackend(link.iface, cycle_timeout_us=20_000, expect=cia402_expectation(catalog), watchdog_ms=250)
         try:
             rt = Runtime(backend, catalog, [ControllerPlugin(PAPER_STACK)], watch_hz=20).start()

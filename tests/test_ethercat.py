@@ -1,6 +1,7 @@
 """SOEM, a real EtherCAT master, against emulated modules over a veth pair (CI runs as root)."""
 
 import random
+import re
 from contextlib import contextmanager
 
 import numpy as np
@@ -50,7 +51,7 @@ def test_every_example_and_random_trees_through_soem(catalog, tmp_path):
 
 
 def test_process_data_in_op(catalog):
-    with emulated_link("--example", "arm5_pen", "--plant", "mujoco") as link:
+    with emulated_link("--example", "arm5_pen", "--plant", "mujoco", "--lockstep") as link:
         backend = SoemBackend(link.iface, cycle_timeout_us=SLOW_PEER_US)
         try:
             assert len(backend.drives) == 5 and backend.expected_wkc == 15  # 5 drives x (read + write)
@@ -88,8 +89,9 @@ def _until(rt, done, limit_s=5.0):
 @contextmanager
 def _arm_over_soem(catalog):
     """The runtime with the paper's controller over SOEM, on the emulated 4-DOF arm and its
-    MuJoCo twin, after half a second of holding its pose: (link, backend, runtime, controller)."""
-    with emulated_link("--example", "arm4_pen", "--plant", "mujoco") as link:
+    MuJoCo twin, after half a second of holding its pose: (link, backend, runtime, controller).
+    The twin in lockstep: this loop is unpaced, and a busy machine's stalls are not the master's."""
+    with emulated_link("--example", "arm4_pen", "--plant", "mujoco", "--lockstep") as link:
         backend = SoemBackend(link.iface, cycle_timeout_us=SLOW_PEER_US)
         try:
             control = ControllerPlugin(PAPER_STACK)
@@ -128,6 +130,29 @@ def test_drives_hold_when_the_master_stalls_and_follow_again(catalog):
         assert stalled["joint_mrad"] < 2.0, stalled
         rt.run(0.3)
         assert _motion(link)["holding"] == []  # references again: the drives follow them
+
+
+@pytest.mark.parametrize("lockstep", [True, False])
+def test_the_twin_waits_for_a_late_master_only_in_lockstep(catalog, lockstep):
+    """25 cycles 20 ms apart: in lockstep the plant steps once per frame (25 ms of its time);
+    on the wall clock, as hardware, it runs through the gaps (0.5 s)."""
+    import time
+
+    with emulated_link("--example", "arm4_pen", "--plant", "mujoco", *(["--lockstep"] if lockstep else [])) as link:
+        backend = SoemBackend(link.iface, cycle_timeout_us=SLOW_PEER_US)
+        try:
+            t0 = _motion(link)["plant_s"]
+            for _ in range(25):
+                backend.write(np.zeros(4))
+                backend.advance()
+                time.sleep(0.02)
+            ran = _motion(link)["plant_s"] - t0
+        finally:
+            backend.close()
+    if lockstep:  # a lost frame's retry is one more (the bound has room for a few)
+        assert 0.024 <= ran <= 0.032, ran
+    else:
+        assert ran >= 0.45, ran
 
 
 @pytest.mark.slow
@@ -268,7 +293,16 @@ def test_identify_through_soem_on_drives_with_their_own_torque_loop(catalog, tmp
     with emulated_link("--example", "arm4_pen", "--plant", "realistic", "--drive-loop", "--realtime") as link:
         code = main(["identify", "--bus", f"soem:{link.iface}", "--duration", "8", "--store", str(store),
                      "--out", str(tmp_path / "id"), "--json"])
-    assert code == 0, capsys.readouterr().err
+    if code != 0:
+        # a machine that cannot hold a 1 kHz loop (no real-time priority granted, a loaded
+        # host under the VM) must get the refusal that says so, never a fit from such data
+        err = capsys.readouterr().err
+        late = re.search(r"the last: (\d+) of (\d+) cycles more than 15 % off the period", err)
+        assert code == 2 and late, err
+        fraction = int(late[1]) / int(late[2])
+        assert fraction > 0.2, err  # a machine that kept its period must not be refused
+        pytest.skip(f"this machine did not hold the 1 kHz period ({fraction:.0%} of cycles late): identification "
+                    "was refused, as it must be; the fit needs a real-time loop")
     import os
 
     assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the command left its caller as it found it

@@ -1,5 +1,7 @@
 """The fault campaign's cases (`plugwork bench faults`), each with bounds that have margin:
-through SOEM and the emulator on a veth pair (CI runs as root)."""
+through SOEM and the emulator on a veth pair (CI runs as root). The emulated twin runs in
+lockstep: a busy machine's stalls would otherwise move the arm (`bench faults` runs it on
+the wall clock, as hardware)."""
 
 import pytest
 
@@ -22,7 +24,7 @@ def test_frame_loss_never_gives_a_wrong_tree(catalog):
 
 
 def test_hot_plug_through_soem_moves_the_arm_by_a_fraction_of_the_target(catalog):
-    f = faults.case_hotplug(catalog, "arm4_pen")
+    f = faults.case_hotplug(catalog, "arm4_pen", lockstep=True)
     for name in ("insert", "unplug"):
         assert _v(f, f"hotplug_{name}_state") == "recovered"
         # the targets; measured ~0.1-0.2 mrad and ~0.2-0.3 mm idle, 1.2 mrad and 0.9 mm with both cores busy
@@ -32,7 +34,7 @@ def test_hot_plug_through_soem_moves_the_arm_by_a_fraction_of_the_target(catalog
 
 
 def test_a_pulled_cable_holds_names_the_port_and_recovers_when_put_back(catalog):
-    f = faults.case_cable(catalog, "arm4_pen")
+    f = faults.case_cable(catalog, "arm4_pen", lockstep=True)
     assert _v(f, "cable_pull_message") == "slave 4 (link_straight, serial 1004) port 2: link down, 4 slaves gone"
     assert _v(f, "cable_pull_joint_mrad") < 2.0  # the target; measured 0.2 (1.0 once, with both cores busy)
     assert _v(f, "cable_back_state") == "recovered" and _v(f, "cable_back_recovery_s") < 3  # target 1; measured ~0.3
@@ -40,7 +42,7 @@ def test_a_pulled_cable_holds_names_the_port_and_recovers_when_put_back(catalog)
 
 
 def test_power_cycle_and_a_slave_stuck_below_op(catalog):
-    f = faults.case_power_and_stuck(catalog, "arm4_pen")
+    f = faults.case_power_and_stuck(catalog, "arm4_pen", lockstep=True)
     assert _v(f, "power_cycle_state") == "recovered" and _v(f, "power_cycle_stale_cycles") > 0
     assert _v(f, "power_cycle_joint_mrad") < 1.0
     assert "slave 5 (joint_elbow_m) in SAFE-OP, AL status code 0x001B" in _v(f, "stuck_message")
@@ -49,7 +51,7 @@ def test_power_cycle_and_a_slave_stuck_below_op(catalog):
 
 
 def test_wrong_counters_and_late_frames_are_held_for(catalog):
-    f = faults.case_frames(catalog, "arm4_pen")
+    f = faults.case_frames(catalog, "arm4_pen", lockstep=True)
     assert 10 < _v(f, "bad_wkc_2_stale_cycles") < 150  # ~2 % of ~2000 cycles
     for name in ("bad_wkc_2", "late_2"):
         assert _v(f, f"{name}_state") == "recovered" and _v(f, f"{name}_joint_mrad") < 1.0
@@ -57,14 +59,14 @@ def test_wrong_counters_and_late_frames_are_held_for(catalog):
 
 
 def test_changes_in_quick_succession_end_in_the_model_of_the_final_bus(catalog):
-    f = faults.case_changes(catalog, "arm4_pen")
+    f = faults.case_changes(catalog, "arm4_pen", lockstep=True)
     assert _v(f, "two_changes_model_matches_bus") == "yes"
     assert _v(f, "change_during_rediscovery_model_matches_bus") == "yes"
     assert _v(f, "changes_files") == "whole"
 
 
 def test_an_unknown_module_live_then_its_description_broken_then_fixed(catalog):
-    f = faults.case_unknown(catalog, "arm4_pen")
+    f = faults.case_unknown(catalog, "arm4_pen", lockstep=True)
     assert _v(f, "unknown_state") == "held" and _v(f, "unknown_old_model_current") == "yes"
     assert "port 2: link up, 1 slave more" in _v(f, "unknown_message")
     assert "unknown module joint id=9" in _v(f, "unknown_message")
@@ -78,11 +80,11 @@ def test_an_unknown_module_live_then_its_description_broken_then_fixed(catalog):
 def test_the_campaign_on_cia402_drives_a_hot_plug_and_a_pulled_cable(catalog):
     """arm4_cia402: the same bounds as the plugwork-layout arm; each change sets the drives up
     again (mapping, clocks, state machine), so it takes longer (measured ~0.9 s, 1.2 s back)."""
-    f = faults.case_hotplug(catalog, "arm4_cia402")
+    f = faults.case_hotplug(catalog, "arm4_cia402", lockstep=True)
     for name in ("insert", "unplug"):
         assert _v(f, f"hotplug_{name}_state") == "recovered"
         assert _v(f, f"hotplug_{name}_joint_mrad") < 1.0 and _v(f, f"hotplug_{name}_tip_mm") < 0.7
     assert _v(f, "hotplug_files") == "whole"
-    f = faults.case_cable(catalog, "arm4_cia402")
+    f = faults.case_cable(catalog, "arm4_cia402", lockstep=True)
     assert _v(f, "cable_pull_message") == "slave 4 (link_straight, serial 1004) port 2: link down, 4 slaves gone"
     assert _v(f, "cable_pull_joint_mrad") < 2.0 and _v(f, "cable_back_state") == "recovered"

@@ -334,7 +334,7 @@ def cmd_emulate(args) -> int:
     rig = VirtualRig(assembly, _catalog(args), PlantConfig(profile=profile, overrides=overrides, drive_loop=args.drive_loop))
     faults = Faults(drop=args.drop, delay=args.delay, delay_ms=args.delay_ms, bad_wkc=args.bad_wkc,
                     stuck=set(args.stuck or ()), seed=args.seed, no_dc=args.no_dc)
-    emulator = Emulator(rig, faults, plant=args.plant is not None)
+    emulator = Emulator(rig, faults, plant=args.plant is not None, lockstep=args.lockstep)
     control = Path(args.control) if args.control else None
     if args.realtime:  # modules answer in hardware: a busy machine must not delay them
         from ..runtime.priority import realtime_thread
@@ -677,6 +677,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--drive-loop", action="store_true", help="the drives run their own link-torque loop")
     p.add_argument("--realtime", action="store_true",
                    help="serve under real-time priority where allowed, as hardware answers: a busy machine does not delay it")
+    p.add_argument("--lockstep", action="store_true",
+                   help="the plant waits for a late master (up to 0.1 s) and keeps its own time, for tests of the master "
+                        "on a busy machine; hardware never waits (default: the wall clock's time)")
     p.set_defaults(func=cmd_emulate)
 
     p = sub.add_parser("drawing", help="read a drawing (built-in name or SVG file) and say what it holds")
@@ -741,6 +744,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--repeat", type=count(0, 10_000), default=0, help="repetitions (0: the benchmark's default)")
     p.add_argument("--case", help="faults: one case only (loss, hotplug, cable, power, frames, changes, unknown)")
     p.add_argument("--example", metavar="NAME", help="faults: the arm, arm4_pen (default) or arm4_cia402 (CiA 402 drives)")
+    p.add_argument("--lockstep", action="store_true",
+                   help="faults: the emulated twin waits for a late master, as the tests run it (default: the wall clock)")
     p.add_argument("--sweep", action="store_true", help="identify: the error against sensor noise and friction mismatch")
     p.add_argument("--plot", help="identify --sweep: the plot's file (default identify_sweep.png)")
     p.set_defaults(func=cmd_bench)

@@ -5,7 +5,10 @@ of ESC models processes it (bus.emulator), and the frame goes back. With a plant
 process-data frame is one plant step: the drives' torque references in, their position,
 velocity and measured torque out (a hardware-in-the-loop twin). When process data stops
 (a master re-enumerating, or gone) the plant runs on with the wall clock and the drives
-hold on their own (sim.drives), so the motion during a fault can be measured. A Unix
+hold on their own (sim.drives), so the motion during a fault can be measured. In lockstep
+the plant waits for a late master (up to LOCKSTEP_PATIENCE_S) and keeps its own time, so
+that a test on a busy machine measures the master, not the machine's scheduler; hardware
+never waits, which the default keeps. A Unix
 datagram socket takes hot-plug and fault commands while it runs.
 """
 
@@ -27,14 +30,21 @@ from ..bus.objects import IDENTITY, IDENTITY_SERIAL
 from ..errors import PlugworkError
 from ..sim.rig import VirtualRig
 
+#: in lockstep, how long the plant waits for the next process-data frame before it runs on
+#: with the wall clock: longer than a busy machine's stalls, shorter than a re-enumeration
+LOCKSTEP_PATIENCE_S = 0.1
+
 
 class Emulator:
     """The ring and, with `plant`, the physical robot behind it: drives that follow the
     master's torque references while they come and hold on their own when they stop."""
 
-    def __init__(self, rig: VirtualRig, faults: Faults | None = None, plant: bool = False) -> None:
+    def __init__(self, rig: VirtualRig, faults: Faults | None = None, plant: bool = False,
+                 lockstep: bool = False) -> None:
         self.rig = rig
         self.plant = plant
+        self.lockstep = lockstep
+        self._plant_s = 0.0  # the plant's own time, which the drives' watchdogs read in lockstep
         self.ring = EmulatedRing(rig.bus.ring(), faults)
         self._last_output: dict[int, float] = {}  # unit serial -> when the master last wrote its outputs
         self._last_step = self._next_free = time.monotonic()
@@ -54,8 +64,18 @@ class Emulator:
         if self.ring.process_frames > before:
             now = time.monotonic()
             self._step_plant(now)
-            self._last_step, self._next_free = now, now + 2 * self.rig.plant.dt
+            self._wait_from(now)
         return out
+
+    def _wait_from(self, now: float) -> None:
+        """Until `_next_free` the plant waits for the next process-data frame; then it runs on
+        with the wall clock, from `_last_step` (in real time: the frames it missed as well)."""
+        dt = self.rig.plant.dt
+        if self.lockstep:
+            self._next_free = now + LOCKSTEP_PATIENCE_S
+            self._last_step = self._next_free - dt
+        else:
+            self._last_step, self._next_free = now, now + 2 * dt
 
     def free_run(self, now: float, frame_waiting=lambda: False) -> None:
         """Without process data the robot does not stop in time: step the plant with the wall
@@ -85,8 +105,9 @@ class Emulator:
             tau[k], hold[k] = esc.drive_cycle(last is not None, watchdog > 0 and last is not None and now - last > watchdog)
         return tau, hold
 
-    def _step_plant(self, now: float) -> None:
-        tau, hold = self._commands(now)
+    def _step_plant(self, wall: float) -> None:
+        self._plant_s += self.rig.plant.dt
+        tau, hold = self._commands(self._plant_s if self.lockstep else wall)
         if not self.plant:  # the drives' state machines run; the joints stand still
             for esc in self.drives:
                 esc.drive_measured(0.0, 0.0, 0.0)
@@ -120,10 +141,10 @@ class Emulator:
             self.tip_motion = max(self.tip_motion, float(np.linalg.norm(data.site_xpos[sid] - p0)))
 
     def motion(self) -> dict:
-        """How far the joints and tips moved since `mark`."""
+        """How far the joints and tips moved since `mark`, and the plant's time."""
         holding = [int(s) for s, h in zip(self.rig.serials, self.rig.drives.holding) if h]
         return {"joint_mrad": self.joint_motion * 1e3, "tip_mm": self.tip_motion * 1e3, "holding": holding,
-                "dof": len(self.rig.serials)}
+                "dof": len(self.rig.serials), "plant_s": self._plant_s}
 
     # a person's hands, and faults ------------------------------------------------------------
     def command(self, text: str) -> str:
@@ -262,7 +283,7 @@ class Emulator:
                 reply = self.command(text)
                 # building the changed rig takes this process a while; in the world a module
                 # is bolted on in no time, so the plant does not run through that while
-                self._last_step, self._next_free = time.monotonic(), time.monotonic() + 2 * self.rig.plant.dt
+                self._wait_from(time.monotonic())
                 if peer:
                     ctl.sendto(reply.encode(), peer)
             now = time.monotonic()

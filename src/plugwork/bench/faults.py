@@ -113,9 +113,12 @@ class Robot:
 
 
 @contextmanager
-def _robot(example: str, catalog: Catalog | LiveCatalog, *emulator_args: str, rig_catalog: tuple[str, ...] = ()):
+def _robot(example: str, catalog: Catalog | LiveCatalog, *, rig_catalog: tuple[str, ...] = (), lockstep: bool = False):
+    """The emulated arm and its twin; in `lockstep` the twin waits for a late master (tests on
+    a busy machine), else it runs on the wall clock, as hardware does."""
     with tempfile.TemporaryDirectory() as tmp, frame_patience(EMULATOR_RET_US), \
-            emulated_link("--example", example, "--plant", "mujoco", *emulator_args, catalog=rig_catalog) as link:
+            emulated_link("--example", example, "--plant", "mujoco", *(["--lockstep"] if lockstep else []),
+                          catalog=rig_catalog) as link:
         robot = Robot(link, catalog, Path(tmp) / "models")
         try:
             robot.out = Path(tmp)
@@ -203,10 +206,10 @@ def case_loss(catalog: Catalog, arm: str, scans: int = 20) -> Figures:
     return out
 
 
-def case_hotplug(catalog: Catalog, arm: str) -> Figures:
+def case_hotplug(catalog: Catalog, arm: str, *, lockstep: bool = False) -> Figures:
     """A module inserted and unplugged through SOEM while the robot holds its pose."""
     out: Figures = {}
-    with _robot(arm, catalog) as robot:
+    with _robot(arm, catalog, lockstep=lockstep) as robot:
         robot.until(_settled(4))
         # an insertion in the middle of the arm, then the wrist and its pen unplugged
         inserted = f"insert extra {_elbow(arm)} fore_link output"
@@ -225,11 +228,11 @@ def case_hotplug(catalog: Catalog, arm: str) -> Figures:
     return out
 
 
-def case_cable(catalog: Catalog, arm: str) -> Figures:
+def case_cable(catalog: Catalog, arm: str, *, lockstep: bool = False) -> Figures:
     """A cable pulled, then put back."""
     out: Figures = {}
     assembly = load_example(arm)
-    with _robot(arm, catalog) as robot:
+    with _robot(arm, catalog, lockstep=lockstep) as robot:
         whole = _yaml(robot.out, assembly)
         robot.until(_settled(4))
         robot.send("mark")
@@ -247,10 +250,10 @@ def case_cable(catalog: Catalog, arm: str) -> Figures:
     return out
 
 
-def case_power_and_stuck(catalog: Catalog, arm: str) -> Figures:
+def case_power_and_stuck(catalog: Catalog, arm: str, *, lockstep: bool = False) -> Figures:
     """A module power-cycled; a slave stuck below OP."""
     out: Figures = {}
-    with _robot(arm, catalog) as robot:
+    with _robot(arm, catalog, lockstep=lockstep) as robot:
         robot.until(_settled(4))
         versions = robot.rt.version
         robot.send("mark")
@@ -281,10 +284,10 @@ def case_power_and_stuck(catalog: Catalog, arm: str) -> Figures:
     return out
 
 
-def case_frames(catalog: Catalog, arm: str) -> Figures:
+def case_frames(catalog: Catalog, arm: str, *, lockstep: bool = False) -> Figures:
     """Wrong working counters and late frames."""
     out: Figures = {}
-    with _robot(arm, catalog) as robot:
+    with _robot(arm, catalog, lockstep=lockstep) as robot:
         robot.until(_settled(4))
         for name, command in (("bad_wkc_2", "bad-wkc 0.02"), ("late_2", "delay 0.02")):
             robot.send("mark")
@@ -305,14 +308,14 @@ def case_frames(catalog: Catalog, arm: str) -> Figures:
     return out
 
 
-def case_changes(catalog: Catalog, arm: str) -> Figures:
+def case_changes(catalog: Catalog, arm: str, *, lockstep: bool = False) -> Figures:
     """Two changes within one poll, and a change while the bus is being read again."""
     out: Figures = {}
     assembly = load_example(arm)
     side = ("plug", "side", "joint_straight_m", "base", "branch_2")
     extra = ("insert", "extra", _elbow(arm), "fore_link", "output")
     both = changed(changed(assembly, *side), *extra)
-    with _robot(arm, catalog) as robot:
+    with _robot(arm, catalog, lockstep=lockstep) as robot:
         robot.until(_settled(4))
         robot.send(" ".join(side))
         _change(robot, " ".join(extra), 6)
@@ -338,7 +341,7 @@ def _matches(robot: Robot, assembly: Assembly, catalog: Catalog) -> str:
     return "yes" if BusSnapshot.model_validate_json(current) == truth else "NO"
 
 
-def case_unknown(catalog: Catalog, arm: str) -> Figures:
+def case_unknown(catalog: Catalog, arm: str, *, lockstep: bool = False) -> Figures:
     """An unknown module plugged in live; then its description put into the runtime's catalog
     folder while it runs: first one that fails validation, then a good one."""
     out: Figures = {}
@@ -348,7 +351,7 @@ def case_unknown(catalog: Catalog, arm: str) -> Figures:
         desc["name"], desc["identifier"]["id"] = "mystery_joint", 9
         (Path(rig_dir) / "mystery_joint.yaml").write_text(yaml.safe_dump(desc))
         live = LiveCatalog([live_dir])
-        with _robot(arm, live, rig_catalog=(rig_dir,)) as robot:
+        with _robot(arm, live, rig_catalog=(rig_dir,), lockstep=lockstep) as robot:
             robot.until(_settled(4))
             before = (robot.rt.out / "current").resolve()
             robot.send("mark")
@@ -392,5 +395,6 @@ def bench_faults(args) -> Figures:
         arm = getattr(args, "example", None) or ARMS[0]
         if arm not in ARMS:
             raise PlugworkError(f"bench faults --example {arm}: one of {', '.join(ARMS)}")
-        out.update(case(catalog, arm, args.repeat or 20) if name == "loss" else case(catalog, arm))
+        out.update(case(catalog, arm, args.repeat or 20) if name == "loss" else
+                   case(catalog, arm, lockstep=getattr(args, "lockstep", False)))
     return out

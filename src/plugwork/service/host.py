@@ -158,7 +158,8 @@ class RobotHost:
 
     # the one door -------------------------------------------------------------------------------
     def submit(self, fn: Callable[[Runtime], Any]) -> Future:
-        """Run `fn(runtime)` in the loop thread at the start of the next cycle."""
+        """Run `fn(runtime)` in the loop thread at the start of the next cycle; its answer is
+        given once that cycle's state is published, so a read after the answer sees it."""
         future: Future = Future()
         if not self.running:
             future.set_exception(Refused("the robot's loop is not running", 503))
@@ -175,7 +176,7 @@ class RobotHost:
         rt = self.rt
         self.realtime_priority = realtime_thread()
         while not self._stop.is_set():
-            self._drain()
+            answers = self._drain()
             n, holding = len(rt.reconfigurations), rt.holding
             try:
                 rt.cycle()
@@ -183,23 +184,27 @@ class RobotHost:
                 log.exception("cycle failed")
                 self._enter("fault", f"internal error in the loop: {type(e).__name__}: {e}")
                 self._event("fault", f"fault: {self.reason}", reason=self.reason)
+                _answer(answers)
                 time.sleep(rt.period)
                 continue
             self._observe(n, holding)
             self._publish()
+            _answer(answers)
 
-    def _drain(self) -> None:
+    def _drain(self) -> list[tuple[Future, bool, Any]]:
+        """Run the waiting commands; their answers, to be given after the cycle's publish."""
+        answers = []
         while True:
             try:
                 fn, future = self._commands.get_nowait()
             except queue.Empty:
-                return
+                return answers
             if not future.set_running_or_notify_cancel():
                 continue
             try:
-                future.set_result(fn(self.rt))
+                answers.append((future, True, fn(self.rt)))
             except BaseException as e:
-                future.set_exception(e)
+                answers.append((future, False, e))
 
     def _observe(self, n_before: int, was_holding: bool) -> None:
         rt = self.rt
@@ -699,6 +704,14 @@ class RobotHost:
 
 def _mm(p) -> str:
     return "(" + ", ".join(f"{1e3 * x:.1f}" for x in p) + ") mm"
+
+
+def _answer(answers: list[tuple[Future, bool, Any]]) -> None:
+    for future, ok, value in answers:
+        if ok:
+            future.set_result(value)
+        else:
+            future.set_exception(value)
 
 
 def _design_message(data: dict) -> str:
