@@ -341,7 +341,7 @@ def test_torques_equal_the_recording_made_before_identification_existed(robots):
 
 
 def _stacks():
-    from plugwork.control import Posture
+    from plugwork.control import CartesianPosition, PenAxis, Posture
 
     cart = PAPER_STACK.levels[0][0]
     posture = PAPER_STACK.levels[1][0]
@@ -352,6 +352,14 @@ def _stacks():
         "fixed desired mass, full pose": StackSpec(levels=(
             (cart.model_copy(update={"desired_mass": (3.0,) * 3 + (0.1,) * 3, "stiffness": (800.0,) * 3 + (10.0,) * 3}),),
             (posture,))),
+        "weighted tasks of every type on one level": StackSpec(levels=((
+            CartesianPosition(task="cartesian_position", weight=(4.0, 1.0, 0.5)),
+            PenAxis(task="pen_axis", stiffness=15.0, weight=2.0),
+            posture.model_copy(update={"stiffness": 5.0, "weight": {"*": 0.5, "*_m2_joint": 3.0}})),)),
+        "fixed desired mass, weighted axes": StackSpec(levels=(
+            (cart.model_copy(update={"desired_mass": (3.0,) * 3 + (0.1,) * 3, "stiffness": (800.0,) * 3 + (10.0,) * 3,
+                                     "weight": (1.0, 2.0, 3.0, 0.5, 0.5, 1.0)}),),
+            (posture.model_copy(update={"weight": 4.0}),))),
         "three levels, torque limits only": StackSpec(
             levels=((cart.model_copy(update={"stiffness": (1000.0, 1000.0, 1000.0, 0, 0, 0)}),),
                     (cart.model_copy(update={"stiffness": (0, 0, 0, 30.0, 30.0, 0)}),), (Posture(task="posture"),)),
@@ -400,3 +408,153 @@ def test_daqp_is_reached_through_its_c_entry_with_its_own_struct_layout(monkeypa
     monkeypatch.setattr(core, "QUADPROG", ctypes.cast(other_layout, ctypes.c_void_p).value)
     with pytest.raises(ControlError, match=r"install daqp 0.11"):
         core.check_daqp()
+
+
+# --- soft priorities: weights between the tasks of one level -----------------------------------
+
+def _free_stack(*tasks):
+    """One level, no limits that bind: the level's solution is its weighted least squares."""
+    return StackSpec(levels=(tuple(tasks),), constraints=())
+
+
+def _weighted_optimum(blocks, n):
+    """argmin Σ ‖W_i^½ (A_i x − b_i)‖² + ε‖x‖², ε as the step regularises (a direct solve)."""
+    from plugwork.control.qp import REGULARISATION
+
+    H = sum(A.T @ (w[:, None] * A) for A, b, w in blocks)
+    g = sum(A.T @ (w * b) for A, b, w in blocks)
+    return np.linalg.solve(H + REGULARISATION * (np.trace(H) / n + 1.0) * np.eye(n), g)
+
+
+def _state(robot, rng):
+    return robot.q_home + rng.uniform(-0.3, 0.3, robot.dof), rng.uniform(-0.1, 0.1, robot.dof)
+
+
+SOFT = (300.0,) * 3  # N/m: the torques these tests ask stay well inside the limits
+
+
+def test_two_weighted_tasks_on_one_level_give_the_weighted_least_squares_optimum(robots):
+    """Position task and posture on one level: δτ is the direct solve of the weighted sum, and
+    the heavier a task's weight, the less of it is left (the paper's ‖Ax − b‖²_W)."""
+    from plugwork.control import CartesianPosition, Posture
+
+    robot = robots["arm7_gripper"]
+    rng = np.random.default_rng(5)
+    q, v = _state(robot, rng)
+    unweighted = Controller(robot, _free_stack(CartesianPosition(task="cartesian_position", stiffness=SOFT),
+                                         Posture(task="posture")))
+    unweighted.set_posture(robot.q_home + 0.2)
+    goal = unweighted.reference("ee_A").pose.copy()
+    goal[:3, 3] += (0.02, -0.01, 0.015)
+    unweighted.set_reference("ee_A", goal)
+    p = unweighted.problem(q, v)
+    A, b = p.rows[0]
+    A1, b1, A2, b2 = A[:3], b[:3], A[3:], b[3:]
+    left = []
+    for w in (0.1, 1.0, 10.0, 100.0):
+        c = Controller(robot, _free_stack(CartesianPosition(task="cartesian_position", stiffness=SOFT, weight=w),
+                                          Posture(task="posture")))
+        c.set_posture(robot.q_home + 0.2)
+        c.set_reference("ee_A", goal)
+        x = c.step(q, v) - p.nle
+        assert c.status.mode == "qp"
+        direct = _weighted_optimum([(A1, b1, np.full(3, w)), (A2, b2, np.ones(robot.dof))], robot.dof)
+        np.testing.assert_allclose(x, direct, rtol=1e-7, atol=1e-9 * np.abs(direct).max())
+        left.append((np.linalg.norm(A1 @ x - b1), np.linalg.norm(A2 @ x - b2)))
+    cart, post = np.array(left).T
+    assert np.all(np.diff(cart) < 0) and np.all(np.diff(post) > 0), left
+    assert cart[-1] < 0.05 * cart[0]
+
+
+def test_per_axis_and_per_joint_weights_act_on_their_axis_and_joint(robots):
+    """Per-row weights are stated in the task's own coordinates: the tip's x, y, z
+    (J M⁻¹ δτ against its target, however the rows are rotated inside) and each joint's
+    mass-normalised torque M^-½ δτ."""
+    from plugwork.control import CartesianPosition, Posture
+
+    robot = robots["arm7_gripper"]
+    dyn = robot.dynamics
+    rng = np.random.default_rng(6)
+    q, v = _state(robot, rng)
+    axes, joints = np.array([25.0, 1.0, 0.2]), np.array([1.0, 0.1, 1.0, 1.0, 4.0, 1.0, 1.0])
+    pattern = {robot.joints[1].name: 0.1, robot.joints[4].name: 4.0}
+
+    def bound(cart_weight, posture_weight):
+        c = Controller(robot, _free_stack(CartesianPosition(task="cartesian_position", stiffness=SOFT, weight=cart_weight),
+                                          Posture(task="posture", weight=posture_weight)))
+        c.set_posture(robot.q_home - 0.15)
+        goal = c.reference("ee_A").pose.copy()
+        goal[:3, 3] += (0.03, 0.02, -0.02)
+        c.set_reference("ee_A", goal)
+        return c
+
+    plain = bound(1.0, 1.0)
+    p = plain.problem(q, v)
+    A, b = p.rows[0]
+    # the rows' own coordinates, computed apart: J M⁻¹ of the tip (its reachable directions U
+    # are a rotation of x, y, z on a 7-DOF arm) and the symmetric root of M⁻¹
+    M = dyn.mass_matrix(q) if hasattr(dyn, "mass_matrix") else pin.crba(dyn.model, dyn.data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    JM = dyn.frame_jacobian(dyn.frame_id("ee_A"), q)[:3] @ np.linalg.inv(M)
+    U = JM @ np.linalg.pinv(A[:3])
+    np.testing.assert_allclose(U.T @ U, np.eye(3), atol=1e-8)
+    w, V = np.linalg.eigh(M)
+    S = V @ np.diag(w ** -0.5) @ V.T
+    np.testing.assert_allclose(A[3:], S, atol=1e-9 * np.abs(S).max())
+    target = U @ b[:3]
+    x = bound(tuple(axes), pattern).step(q, v) - p.nle
+    direct = _weighted_optimum([(JM, target, axes), (A[3:], b[3:], joints)], robot.dof)
+    np.testing.assert_allclose(x, direct, rtol=1e-7, atol=1e-9 * np.abs(direct).max())
+    # and against equal weights: x, the heavy axis, is met more closely, z, the light one, less
+    equal = plain.step(q, v) - p.nle
+    e_w, e_1 = np.abs(JM @ x - target), np.abs(JM @ equal - target)
+    assert e_w[0] < 0.5 * e_1[0] and e_w[2] > e_1[2], (e_w, e_1)
+
+
+def test_position_and_pen_axis_tasks_leave_free_what_they_do_not_hold(robots):
+    from plugwork.control import CartesianPosition, PenAxis
+
+    robot = robots["arm4_pen"]
+    q, rest = robot.q_home, np.zeros(4)
+    g = robot.dynamics.gravity(q)
+    for task, free, held in (
+            (CartesianPosition(task="cartesian_position"), ("roll", "yaw"), ("x",)),
+            (PenAxis(task="pen_axis"), ("x", "yaw"), ("roll",))):
+        c = Controller(robot, StackSpec(levels=((task,), PAPER_STACK.levels[1])))
+        pose = c.reference("ee_A").pose.copy()
+        moved = {"x": np.eye(4), "roll": np.eye(4), "yaw": np.eye(4)}
+        moved["x"][0, 3] = 0.02
+        moved["roll"][:3, :3] = pin.rpy.rpyToMatrix(0.2, 0, 0)
+        moved["yaw"][:3, :3] = pin.rpy.rpyToMatrix(0, 0, 0.8)
+        for name in free + held:
+            goal = pose.copy()
+            goal[:3, 3] += moved[name][:3, 3]
+            goal[:3, :3] = pose[:3, :3] @ moved[name][:3, :3]
+            c.set_reference("ee_A", goal)
+            tau = c.step(q, rest)
+            if name in free:
+                np.testing.assert_allclose(tau, g, atol=1e-6, err_msg=f"{task.task}: {name}")
+            else:
+                assert np.abs(tau - g).max() > 0.2, (task.task, name)
+    # the API's gains are the Cartesian impedance's: a position task keeps its own
+    c = Controller(robot, StackSpec(levels=((CartesianPosition(task="cartesian_position", stiffness=(900.0,) * 3),),)))
+    c.set_gains((100.0,) * 3 + (0, 0, 0), 0.7)
+    assert c.cartesian_tasks[0].spec.stiffness[:3] == (900.0,) * 3 and c.gains() == ((), 0.0)
+
+
+def test_weights_in_a_stack_file_are_checked_naming_the_field(tmp_path):
+    for text, where in (
+            ("levels:\n  - - {task: cartesian_impedance, weight: [1, 2]}\n", "levels.0.0.cartesian_impedance.weight"),
+            ("levels:\n  - - {task: cartesian_position, weight: -1}\n", "levels.0.0.cartesian_position.weight"),
+            ("levels:\n  - - {task: posture, weight: {'A_*': 0}}\n", "levels.0.0.posture.weight"),
+            ("levels:\n  - - {task: pen_axis, stiffness: 0}\n", "levels.0.0.pen_axis.stiffness")):
+        bad = tmp_path / "bad.yaml"
+        bad.write_text(text)
+        with pytest.raises(ControlError, match=rf"bad.yaml: {where}"):
+            load_stack(bad)
+    good = tmp_path / "good.yaml"
+    good.write_text("levels:\n  - - {task: cartesian_position, frame: ee_A, weight: [4, 1, 1]}\n"
+                    "    - {task: pen_axis, frame: ee_A, stiffness: 15}\n"
+                    "    - {task: posture, weight: {'*': 0.5, '*_m2_joint': 2}}\n")
+    spec = load_stack(good)
+    assert [t.task for t in spec.levels[0]] == ["cartesian_position", "pen_axis", "posture"]

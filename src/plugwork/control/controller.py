@@ -12,7 +12,7 @@ from ..model.robot import RobotModel
 from . import core
 from .limits import JointLimits
 from .qp import level_failure, solve_levels
-from .stack import PAPER_STACK, CartesianImpedance, ControlError, StackSpec
+from .stack import PAPER_STACK, CartesianImpedance, ControlError, Posture, StackSpec
 from .tasks import CartesianTask, PostureTask, Reference
 
 
@@ -75,13 +75,13 @@ class Controller:
         for i, level in enumerate(self.spec.levels, start=1):
             bound = []
             for task in level:
-                if isinstance(task, CartesianImpedance):
-                    for f in (tips if task.frame == "ee_*" else [task.frame]):
-                        if not model.existFrame(f):
-                            raise ControlError(f"level {i}: no frame {f!r} on this robot; chain tips are {tips}")
-                        bound.append(CartesianTask(task, f, model.getFrameId(f)))
-                else:
-                    bound.append(PostureTask(task, start))
+                if isinstance(task, Posture):
+                    bound.append(PostureTask(task, start, [j.name for j in robot.joints]))
+                    continue
+                for f in (tips if task.frame == "ee_*" else [task.frame]):
+                    if not model.existFrame(f):
+                        raise ControlError(f"level {i}: no frame {f!r} on this robot; chain tips are {tips}")
+                    bound.append(CartesianTask(task, f, model.getFrameId(f)))
             self.levels.append(bound)
         # the references live in two stacked arrays that the compiled step reads; each task's
         # Reference is a view of its rows, so every change of a reference is made in place
@@ -103,10 +103,10 @@ class Controller:
         for t in tasks:
             self._tasks_by_frame.setdefault(t.frame, []).append(t)
         self._frame_ids = [t.frame_id for t in tasks]
-        cart_f, cart_i = np.zeros((len(tasks), 3, 6)), np.zeros((len(tasks), 9), np.int64)
+        cart_f, cart_i = np.zeros((len(tasks), 4, 6)), np.zeros((len(tasks), 9), np.int64)
         for k, t in enumerate(tasks):
             m = len(t.select)
-            cart_f[k, 0, :m], cart_f[k, 1, :m], cart_f[k, 2, :m] = t.k, t.gain_d, t.gain_k
+            cart_f[k, 0, :m], cart_f[k, 1, :m], cart_f[k, 2, :m], cart_f[k, 3, :m] = t.k, t.gain_d, t.gain_k, t.root_w
             cart_i[k, :m], cart_i[k, 6:] = t.select, (m, t.free_twist, t.task_mass)
         postures = [t for level in self.levels for t in level if isinstance(t, PostureTask)]
         targets = np.array([t.target for t in postures], float).reshape(len(postures), len(self.robot.joints))
@@ -125,6 +125,7 @@ class Controller:
             self._ref_pose, self._ref_motion,
             targets,
             np.array([(t.spec.stiffness, t.spec.damping_ratio) for t in postures], float).reshape(len(postures), 2),
+            np.array([t.root_w for t in postures], float).reshape(len(postures), len(self.robot.joints)),
             np.array([len(self.levels), *offsets, *kinds, *index], np.int64),
             np.array([lim.effort, lim.lower, lim.upper, lim.velocity, lim.acceleration, *law]),
             np.array([lim.use_position, lim.use_velocity, lim.use_acceleration, lim.use_torque,
@@ -180,10 +181,11 @@ class Controller:
 
     def set_gains(self, stiffness, damping_ratio: float) -> None:
         """New Cartesian stiffness (6 values, as in the spec) and damping ratio for every
-        Cartesian task; references are kept. Ramp them from the caller to avoid a jump."""
+        Cartesian impedance task (position and pen-axis tasks keep theirs); references are
+        kept. Ramp them from the caller to avoid a jump."""
         for level in self.levels:
             for i, t in enumerate(level):
-                if isinstance(t, CartesianTask):
+                if isinstance(t, CartesianTask) and isinstance(t.source, CartesianImpedance):
                     spec = t.spec.model_copy(update={"stiffness": tuple(float(k) for k in stiffness),
                                                      "damping_ratio": float(damping_ratio)})
                     new = CartesianTask(spec, t.frame, t.frame_id)
@@ -192,8 +194,8 @@ class Controller:
         self._pack()
 
     def gains(self) -> tuple[tuple[float, ...], float]:
-        """Stiffness and damping ratio of the first Cartesian task."""
-        tasks = self.cartesian_tasks
+        """Stiffness and damping ratio of the first Cartesian impedance task."""
+        tasks = [t for t in self.cartesian_tasks if isinstance(t.source, CartesianImpedance)]
         if not tasks:
             return (), 0.0
         return tuple(tasks[0].spec.stiffness), tasks[0].spec.damping_ratio

@@ -69,7 +69,7 @@ def quadprog(fn, H, f, A, upper, lower, sense, x, lam, problem, result):
 
 @njit(cache=True)
 def _level_rows(first, last, kinds, index, q, v, M, Minv, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_motion,
-                posture_target, posture_gains):
+                posture_target, posture_gains, posture_weights):
     """The rows of tasks first..last-1 of the stack, stacked."""
     parts_A = []
     parts_b = []
@@ -79,9 +79,11 @@ def _level_rows(first, last, kinds, index, q, v, M, Minv, J, acc, pose, cart_f, 
             m = cart_i[k, 6]
             A, b = cartesian_rows(J[k], acc[k], pose[k, :3, :3], pose[k, :3, 3], ref_pose[k], ref_motion[k, 0],
                                   ref_motion[k, 1], v, Minv, cart_i[k, :m], cart_f[k, 0, :m], zeta[k],
-                                  cart_i[k, 7] != 0, cart_i[k, 8] != 0, cart_f[k, 1, :m], cart_f[k, 2, :m])
+                                  cart_i[k, 7] != 0, cart_i[k, 8] != 0, cart_f[k, 1, :m], cart_f[k, 2, :m],
+                                  cart_f[k, 3, :m])
         else:
-            A, b = posture_rows(q, v, M, Minv, posture_target[k], posture_gains[k, 0], posture_gains[k, 1])
+            A, b = posture_rows(q, v, M, posture_target[k], posture_gains[k, 0], posture_gains[k, 1],
+                                posture_weights[k])
         parts_A.append(A)
         parts_b.append(b)
     if len(parts_A) == 1:
@@ -101,15 +103,16 @@ def _level_rows(first, last, kinds, index, q, v, M, Minv, J, acc, pose, cart_f, 
 
 @njit(cache=True)
 def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_motion, posture_target,
-         posture_gains, levels, joints, flags, dt, tolerance, fn, problem, result):
+         posture_gains, posture_weights, levels, joints, flags, dt, tolerance, fn, problem, result):
     """τ = δτ + n(q, q̇) for one state, and (0, 0); or (level, DAQP exit flag) of the level
     that failed (τ empty); or (-1, 0) when τ is beyond a torque limit or not a number.
 
     Cartesian task k: `J[k]`, `acc[k]` (LOCAL_WORLD_ALIGNED) and `pose[k]` of its frame;
     `cart_i[k]` = selected axes (first cart_i[k, 6] of 6), free twist, task mass;
-    `cart_f[k]` = stiffness, damping gain, stiffness gain of the selected axes; `ref_pose[k]`,
-    `ref_motion[k]` = (velocity, acceleration) of its reference. Posture task k:
-    `posture_target[k]`, `posture_gains[k]` = (stiffness, damping ratio). `levels` = number
+    `cart_f[k]` = stiffness, damping gain, stiffness gain, √weight of the selected axes;
+    `ref_pose[k]`, `ref_motion[k]` = (velocity, acceleration) of its reference. Posture task k:
+    `posture_target[k]`, `posture_gains[k]` = (stiffness, damping ratio), `posture_weights[k]`
+    = √weight by joint. `levels` = number
     of levels L, L + 1 offsets into the task list, then the tasks' kinds and their indices.
     `joints` = effort, lower, upper, velocity, acceleration, then the friction law: viscous,
     Coulomb, Stribeck, its speed, offset (rows, by joint); `flags` = use position, velocity,
@@ -128,7 +131,7 @@ def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_m
     x = np.empty(n)
     for lev in range(L):
         A, b = _level_rows(levels[1 + lev], levels[2 + lev], kinds, index, q, v, M, Minv, J, acc, pose, cart_f,
-                           cart_i, zeta, ref_pose, ref_motion, posture_target, posture_gains)
+                           cart_i, zeta, ref_pose, ref_motion, posture_target, posture_gains, posture_weights)
         H, f = least_squares_terms(A, b, REGULARISATION)
         m = upper.shape[0]
         flag = quadprog(fn, H, f, G, upper, lower, np.zeros(m, np.int32), x, np.empty(m), problem, result)

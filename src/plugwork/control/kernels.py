@@ -153,8 +153,10 @@ def reachable_impedance(W, k, zeta):
 
 
 @njit(cache=True)
-def cartesian_rows(J6, a6, R, p, pose_d, vel_d, acc_d, v, Minv, sel, k, zeta, free_twist, task_mass, gain_d, gain_k):
-    """Rows A δτ ≈ b of a Cartesian impedance task.
+def cartesian_rows(J6, a6, R, p, pose_d, vel_d, acc_d, v, Minv, sel, k, zeta, free_twist, task_mass, gain_d, gain_k,
+                   root_w):
+    """Rows A δτ ≈ b of a Cartesian impedance task, weighted: ‖A δτ − b‖² is the task's
+    ‖J M⁻¹ δτ − ẍ*‖²_W with W = diag(root_w²) over its selected axes.
 
     Task coordinates: linear in base axes, angular in the frame's own axes, so that K is
     diagonal in the frame of J. J M⁻¹ δτ = (ẍ_d − J̇q̇) − Λ⁻¹(D ė + K e), Λ never inverted.
@@ -193,28 +195,63 @@ def cartesian_rows(J6, a6, R, p, pose_d, vel_d, acc_d, v, Minv, sel, k, zeta, fr
         edot[a] = s - full[2, row]
     JM = mm(J, Minv)
     if not task_mass:
-        return JM, target - gain_d * edot - gain_k * e
+        return _weighted(JM, target - gain_d * edot - gain_k * e, root_w)
     U, GD, s = reachable_impedance(mm_nt(JM, J), k, zeta)
     A = mm_tn(U, JM)
     y_dot = mtv(U, edot)
     b = mtv(U, target) - mv(GD, y_dot) - s * mtv(U, k * e)
-    return A, b
+    if _uniform(root_w):
+        return _scaled(A, b, root_w[0])
+    # the rows are in the reachable directions U; per-axis weights act in the task's axes
+    return _weighted(mm(U, A), mv(U, b), root_w)
 
 
 @njit(cache=True)
-def posture_rows(q, v, M, Minv, target, k, zeta):
+def _uniform(w):
+    for i in range(1, w.shape[0]):
+        if w[i] != w[0]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _scaled(A, b, w):
+    if w == 1.0:
+        return A, b
+    return A * w, b * w
+
+
+@njit(cache=True)
+def _weighted(A, b, root_w):
+    """diag(root_w) A, diag(root_w) b."""
+    if _uniform(root_w):
+        return _scaled(A, b, root_w[0])
+    A = A.copy()
+    for i in range(A.shape[0]):
+        A[i] *= root_w[i]
+    return A, b * root_w
+
+
+@njit(cache=True)
+def posture_rows(q, v, M, target, k, zeta, root_w):
     """Joint impedance τ = −k(q − q_t) − D q̇ with D = 2ζ√k·M^½ (double diagonalisation for
-    K = kI), as rows Lᵀ δτ ≈ Lᵀ τ with M⁻¹ = L Lᵀ: least squares weighted by M⁻¹, which
-    makes the task act dynamically consistently below a higher level."""
+    K = kI), as rows W^½ M^-½ δτ ≈ W^½ M^-½ τ: least squares weighted by M⁻¹, which makes the
+    task act dynamically consistently below a higher level, and by joint (W = diag(root_w²),
+    in the mass-normalised coordinates M^-½ δτ of each joint)."""
     n = q.shape[0]
     w, V = np.linalg.eigh(M)
     Vt_v = mtv(V, v)
     for i in range(n):
         Vt_v[i] *= 2.0 * zeta * np.sqrt(k * max(w[i], 0.0))
     tau = -k * (q - target) - mv(V, Vt_v)
-    L = np.linalg.cholesky(Minv)
-    Lt = np.ascontiguousarray(L.T)
-    return Lt, mv(Lt, tau)
+    S = np.empty((n, n))  # M^-½ = V diag(w^-½) Vᵀ, the symmetric root of M⁻¹
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for l in range(n):
+                acc += V[i, l] * V[j, l] / np.sqrt(max(w[l], 1e-300))
+            S[i, j] = acc
+    return _weighted(S, mv(S, tau), root_w)
 
 
 # limits and QP assembly ---------------------------------------------------------------------

@@ -6,9 +6,11 @@ Nothing in a spec names a robot's links or sizes: tasks refer to semantic frames
 
 from __future__ import annotations
 
+from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import Annotated, Literal, Union
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from ..documents import read_document, validate
@@ -21,6 +23,16 @@ class ControlError(PlugworkError):
 
 class _Spec(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _positive(weight, rows: int | None = None):
+    """A task's weight: one value, or one per row (`rows` of them), every one above 0."""
+    values = weight.values() if isinstance(weight, dict) else weight if isinstance(weight, tuple) else (weight,)
+    if any(not w > 0 for w in values):
+        raise ValueError("every weight must be > 0 (a task that should not count belongs on a lower level)")
+    if rows is not None and isinstance(weight, tuple) and len(weight) != rows:
+        raise ValueError(f"one weight, or {rows} (one per axis)")
+    return weight
 
 
 class CartesianImpedance(_Spec):
@@ -36,6 +48,8 @@ class CartesianImpedance(_Spec):
     desired_mass: Literal["task"] | tuple[float, float, float, float, float, float] = Field(
         "task", description="'task': the arm's own Λ(q) (no force sensing needed); or six diagonal values"
     )
+    weight: float | tuple[float, ...] = Field(
+        1.0, description="against the other tasks of its level: one value, or six (x, y, z, roll, pitch, yaw)")
 
     @field_validator("stiffness")
     @classmethod
@@ -43,6 +57,64 @@ class CartesianImpedance(_Spec):
         if any(k < 0 for k in v) or not any(v):
             raise ValueError("stiffness values must be >= 0 and at least one > 0")
         return v
+
+    @field_validator("weight")
+    @classmethod
+    def _weight(cls, v):
+        return _positive(v, 6)
+
+    def impedance(self) -> "CartesianImpedance":
+        """The Cartesian impedance this task is (itself)."""
+        return self
+
+    def axis_weights(self) -> np.ndarray:
+        """The weight of each of the six axes."""
+        return np.broadcast_to(np.asarray(self.weight, float), (6,)).copy()
+
+
+class CartesianPosition(_Spec):
+    """The frame's position only, its orientation free: Cartesian impedance on x, y, z."""
+
+    task: Literal["cartesian_position"]
+    frame: str = Field("ee_*", description="semantic frame; ee_* = one task per chain tip")
+    stiffness: tuple[float, float, float] = Field((2500.0, 2500.0, 2500.0), description="x, y, z (N/m, base axes)")
+    damping_ratio: float = Field(0.7, gt=0)
+    weight: float | tuple[float, ...] = Field(1.0, description="one value, or three (x, y, z)")
+
+    @field_validator("stiffness")
+    @classmethod
+    def _stiffness(cls, v):
+        if any(not k > 0 for k in v):
+            raise ValueError("stiffness values must be > 0 (a free axis: use cartesian_impedance)")
+        return v
+
+    @field_validator("weight")
+    @classmethod
+    def _weight(cls, v):
+        return _positive(v, 3)
+
+    def impedance(self) -> CartesianImpedance:
+        """The same task as a Cartesian impedance with the angular axes free."""
+        w = np.broadcast_to(np.asarray(self.weight, float), (3,))
+        return CartesianImpedance(task="cartesian_impedance", frame=self.frame, stiffness=(*self.stiffness, 0.0, 0.0, 0.0),
+                                  damping_ratio=self.damping_ratio, weight=(*map(float, w), 1.0, 1.0, 1.0))
+
+
+class PenAxis(_Spec):
+    """Keep the tool's Z axis (a pen's) where the reference has it: only its tilt counts, the
+    twist about it and the position are free."""
+
+    task: Literal["pen_axis"]
+    frame: str = Field("ee_*", description="semantic frame; ee_* = one task per chain tip")
+    stiffness: float = Field(20.0, gt=0, description="N m/rad against a tilt of the axis")
+    damping_ratio: float = Field(0.7, gt=0)
+    weight: float = Field(1.0, gt=0, description="against the other tasks of its level")
+
+    def impedance(self) -> CartesianImpedance:
+        """The same task as a Cartesian impedance on roll and pitch, yaw free."""
+        k = self.stiffness
+        return CartesianImpedance(task="cartesian_impedance", frame=self.frame, stiffness=(0.0, 0.0, 0.0, k, k, 0.0),
+                                  damping_ratio=self.damping_ratio, weight=self.weight)
 
 
 class Posture(_Spec):
@@ -52,9 +124,27 @@ class Posture(_Spec):
     task: Literal["posture"]
     stiffness: float = Field(30.0, gt=0, description="N m/rad on every joint")
     damping_ratio: float = Field(0.7, gt=0)
+    weight: float | dict[str, float] = Field(
+        1.0, description="against the other tasks of its level: one value, or by joint-name pattern "
+                         "({'A_*': 1, '*_m9_joint': 0.1}; the last pattern that matches a joint wins, others 1)")
+
+    @field_validator("weight")
+    @classmethod
+    def _weight(cls, v):
+        return _positive(v)
+
+    def joint_weights(self, joints: list[str]) -> np.ndarray:
+        """The weight of each joint, by name."""
+        if not isinstance(self.weight, dict):
+            return np.full(len(joints), float(self.weight))
+        out = np.ones(len(joints))
+        for pattern, w in self.weight.items():
+            out[[fnmatchcase(j, pattern) for j in joints]] = w
+        return out
 
 
-Task = Annotated[Union[CartesianImpedance, Posture], Field(discriminator="task")]
+CartesianTaskSpec = Union[CartesianImpedance, CartesianPosition, PenAxis]
+Task = Annotated[Union[CartesianImpedance, CartesianPosition, PenAxis, Posture], Field(discriminator="task")]
 
 
 class LimitScale(_Spec):

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from .kernels import cartesian_rows, posture_rows
-from .stack import CartesianImpedance, Posture
+from .stack import CartesianTaskSpec, Posture
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -23,14 +23,18 @@ class Reference:
 
 
 class CartesianTask:
-    """Cartesian impedance on one frame: linear rows in base axes, angular rows in the frame's axes."""
+    """Cartesian impedance on one frame: linear rows in base axes, angular rows in the frame's
+    axes. `source` is the task as the spec states it (a position or pen-axis task is an
+    impedance with axes left free); `set_gains` changes only the spec's own impedances."""
 
-    def __init__(self, spec: CartesianImpedance, frame: str, frame_id: int) -> None:
-        self.spec = spec
+    def __init__(self, source: CartesianTaskSpec, frame: str, frame_id: int) -> None:
+        self.source = source
+        self.spec = spec = source.impedance()
         self.frame = frame
         self.frame_id = frame_id
         k = np.asarray(spec.stiffness, dtype=float)
         self.select = np.flatnonzero(k > 0)
+        self.root_w = np.sqrt(spec.axis_weights()[self.select])
         self.k = k[self.select]
         # with yaw free and roll, pitch held, only the tilt of the frame's Z axis is an error
         self.free_twist = bool(k[5] == 0 and k[3] > 0 and k[4] > 0)
@@ -49,6 +53,7 @@ class CartesianTask:
             pin.getFrameClassicalAcceleration(model, data, self.frame_id, _LWA).vector,
             oMf.rotation, oMf.translation, ref.pose, ref.velocity, ref.acceleration, v, Minv,
             self.select, self.k, self.spec.damping_ratio, self.free_twist, self.task_mass, self.gain_d, self.gain_k,
+            self.root_w,
         )
 
     def pose(self, data) -> np.ndarray:
@@ -57,12 +62,13 @@ class CartesianTask:
 
 
 class PostureTask:
-    """Joint-space impedance, weighted by M⁻¹ so that it acts dynamically consistently."""
+    """Joint-space impedance, weighted by M⁻¹ so that it acts dynamically consistently, and by joint."""
 
-    def __init__(self, spec: Posture, target: np.ndarray) -> None:
+    def __init__(self, spec: Posture, target: np.ndarray, joints: list[str]) -> None:
         self.spec = spec
         self.target = np.array(target, dtype=float)
+        self.root_w = np.sqrt(spec.joint_weights(joints))
 
     def rows(self, model, data, q, v, M, Minv) -> tuple[np.ndarray, np.ndarray]:
         """This state's rows A δτ ≈ b (kernels.posture_rows)."""
-        return posture_rows(q, v, M, Minv, self.target, self.spec.stiffness, self.spec.damping_ratio)
+        return posture_rows(q, v, M, self.target, self.spec.stiffness, self.spec.damping_ratio, self.root_w)
