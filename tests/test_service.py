@@ -308,7 +308,7 @@ def test_teach_a_sheet_by_hand_and_draw_on_it(client, host):
     mode(client, "running")
     ok(client.post("/api/v1/pose", json={"home": True}, headers=AUTH))
     r = client.post("/api/v1/drawing", json={"shape": "square"}, headers=AUTH)
-    if host.sheet is None:
+    if host.teaching.sheet is None:
         assert r.status_code == 409 and "no sheet" in r.json()["detail"]
     mode(client, "teaching")
     ok(client.delete("/api/v1/teach", headers=AUTH))
@@ -516,7 +516,7 @@ def test_a_settled_tip_gives_way_to_a_push_and_comes_back(client, host):
     ok(client.post("/api/v1/rig/hand", json={"frame": "ee_A", "force": [0.0, 30.0, 0.0]}, headers=AUTH))
     pushed = wait(client, lambda s: still(s) and np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - goal) > 0.008, 5)
     time.sleep(1.0)  # held there: the offsets do not wind up against the hand
-    assert max(np.linalg.norm(g.offset) for g in host.motion.settle.goals) < REACH
+    assert max(np.linalg.norm(g.offset) for g in host.moves.plugin.settle.goals) < REACH
     gave = np.linalg.norm(np.array(pushed["tips"]["ee_A"]["position"]) - goal)
     ok(client.delete("/api/v1/rig/hand", headers=AUTH))
     s = wait(client, lambda s: still(s, 0.002) and np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - goal) < 0.001, 10)

@@ -59,7 +59,7 @@ def test_one_search_at_a_time(client, host):
 def test_a_proposal_built_on_the_rig_is_discovered_and_runs(client, host, design):
     assert client.post("/api/v1/design/nope/build", json={"rank": 1}, headers=AUTH).status_code == 404
     assert client.post(f"/api/v1/design/{design['id']}/build", json={"rank": 9}, headers=AUTH).status_code == 404
-    before = host.rig.assembly
+    before = host.rig.sim.assembly
     best = design["proposals"][1]  # its elbow is mounted at 180°
     assert any(m["omega_deg"] for m in best["modules_list"])
     ok(client.post(f"/api/v1/design/{design['id']}/build", json={"rank": 2}, headers=AUTH))
@@ -73,8 +73,8 @@ def test_a_proposal_built_on_the_rig_is_discovered_and_runs(client, host, design
     assert [m["module"] for m in robot["modules"]] == [m["module"] for m in best["modules_list"]]
     # the runtime's model has the proposal's mount rotations (no bus shows them), so its tip is the rig's
     assert [m["omega_deg"] for m in robot["modules"]] == pytest.approx([m["omega_deg"] for m in best["modules_list"]])
-    assert host.rig.assembly.serial_of(0) == before.serial_of(0)  # the same base unit
-    assert not {host.rig.assembly.serial_of(i) for i in range(1, best["modules"])} & {
+    assert host.rig.sim.assembly.serial_of(0) == before.serial_of(0)  # the same base unit
+    assert not {host.rig.sim.assembly.serial_of(i) for i in range(1, best["modules"])} & {
         before.serial_of(i) for i in range(len(before.modules))}  # every other module a fresh unit
     ok(client.post("/api/v1/mode", json={"mode": "running"}, headers=AUTH))
     state = ok(client.get("/api/v1/state", headers=AUTH))

@@ -24,10 +24,10 @@ from fastapi.staticfiles import StaticFiles
 
 from .. import __version__
 from ..drawing import PAPER_SHEETS
+from ..errors import PlugworkError
 from .host import RobotHost
 from .modes import Refused
 from .designs import read_task, shipped_tasks
-from .friction import friction_out
 from .guard import Guard, inline_script_hashes
 from .schemas import (CatalogOut, DesignBuildRequest, DesignBuiltOut, DesignOut, DesignRequest, DesignTasksOut, DrawingOut,
                       DrawingProgress, DrawingRequest, DrawingRunOut, FrictionOut, GainsOut, GainsRequest, HandOut,
@@ -56,7 +56,7 @@ def state_json(host: RobotHost) -> dict:
     s = host.state
     if _last[0] is s:
         return _last[1]
-    job = host.drawings.get(s.drawing) if s.drawing else None
+    job = host.drawings.jobs.get(s.drawing) if s.drawing else None
     return {
         "mode": s.mode, "reason": s.reason, "time": s.time, "model_version": s.model_version,
         "q": s.q.tolist(), "v": s.v.tolist(), "tau": s.tau.tolist(),
@@ -107,130 +107,20 @@ def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ())
             body["mode"] = host.mode
         return JSONResponse(body, status_code=e.status)
 
-    async def do(fn, *args):
-        """Run a host call off the event loop (it waits for the robot's loop thread)."""
-        return await asyncio.get_running_loop().run_in_executor(None, fn, *args)
+    @app.exception_handler(PlugworkError)
+    async def _mistake(request: Request, e: PlugworkError):
+        # what the request asks does not hold (a pose out of reach, a module the rig does not
+        # have, a file that does not parse): the message names where
+        return JSONResponse({"detail": str(e)}, status_code=422)
 
     @app.get("/api/v1/health", response_model=Ok)
     async def health():
         return {"ok": True}
 
     api = APIRouter(prefix="/api/v1", dependencies=[Depends(authorised)])
-
-    # the two hot reads answer with ready JSON (their models document them; re-validating a
-    # known-good answer per request would only take interpreter time from the loop)
-    @api.get("/robot", response_model=RobotOut)
-    async def robot():
-        return JSONResponse(host.describe())
-
-    @api.get("/robot/{kind}", response_class=PlainTextResponse)
-    async def robot_file(kind: str):
-        names = {"urdf": "robot.urdf", "srdf": "robot.srdf", "mjcf": "robot.mjcf.xml", "network": "network.json"}
-        if kind not in names:
-            raise HTTPException(404, f"no file {kind!r}; files: {', '.join(names)}")
-        text = await do(host.file, names[kind])
-        return PlainTextResponse(text, media_type="application/xml" if kind != "network" else "application/json")
-
-    @api.get("/state", response_model=StateOut)
-    async def state():
-        return Response(state_text(host), media_type="application/json")
-
-    @api.post("/mode", response_model=ModeOut)
-    async def mode(req: ModeRequest):
-        return await do(host.set_mode, req.mode)
-
-    @api.put("/controller/gains", response_model=GainsOut)
-    async def gains(req: GainsRequest):
-        return await do(host.set_gains, req.stiffness, req.damping_ratio)
-
-    @api.post("/pose", response_model=MoveOut)
-    async def pose(req: PoseRequest):
-        return await do(host.move_joints, req.q, req.home, req.duration)
-
-    @api.post("/reference", response_model=MoveOut)
-    async def reference(req: ReferenceRequest):
-        return await do(host.move_frame, req.frame, req.position, req.rpy, req.duration, req.axis)
-
-    @api.put("/modules/{serial}/mount", response_model=MountOut)
-    async def mount(serial: int, req: MountRequest):
-        return await do(host.set_mount, serial, req.omega_deg)
-
-    @api.get("/modules/{serial}/friction", response_model=FrictionOut)
-    async def friction(serial: int):
-        return await do(friction_out, host.rt.robot, serial, host.rt.store)
-
-    @api.post("/teach/record", response_model=PointOut)
-    async def record():
-        return await do(host.record)
-
-    @api.get("/teach", response_model=TeachOut)
-    async def teach():
-        return {"points": host.points(), "sheet": host.sheet_out(),
-                "suggested": [{"name": n, "corner": c, "width": w, "height": h} for n, (c, w, h) in PAPER_SHEETS.items()]}
-
-    @api.post("/teach/sheet", response_model=SheetOut)
-    async def sheet():
-        await do(host.make_sheet)
-        return host.sheet_out()
-
-    @api.delete("/teach/last", response_model=PointOut)
-    async def undo():
-        return await do(host.undo_point)
-
-    @api.delete("/teach", response_model=Ok)
-    async def clear():
-        await do(host.clear_points)
-        return {"ok": True}
-
-    @api.post("/drawing", response_model=DrawingOut)
-    async def drawing(req: DrawingRequest):
-        job = await do(host.plan, req.shape, req.svg, req.size_mm)
-        return {"id": job.id, "preview": [s.tolist() for s in job.strokes_on_sheet], "reachable": job.reachable,
-                "reason": job.reason, "duration_s": job.timeline.duration}
-
-    @api.post("/drawing/{job_id}/run", response_model=DrawingRunOut)
-    async def run_drawing(job_id: str):
-        job = await do(host.run_drawing, job_id)
-        return {"id": job.id, "state": job.state, "duration_s": job.timeline.duration}
-
-    @api.get("/drawing/{job_id}", response_model=DrawingProgress)
-    async def drawing_progress(job_id: str):
-        return await do(host.progress, job_id)
-
-    @api.get("/design/tasks", response_model=DesignTasksOut)
-    async def design_tasks():
-        return {"tasks": shipped_tasks()}
-
-    @api.post("/design", response_model=DesignOut)
-    async def design(req: DesignRequest):
-        task = read_task(req.task, req.task_yaml)
-        return await do(host.designs.run, task, req.top, req.budget, req.method)
-
-    @api.post("/design/{job_id}/build", response_model=DesignBuiltOut)
-    async def design_build(job_id: str, req: DesignBuildRequest):
-        return await do(host.build_design, job_id, req.rank)
-
-    @api.get("/catalog", response_model=CatalogOut)
-    async def catalog():
-        mods = [{"name": d.name, "kind": d.kind, "type": d.identifier.type, "summary": d.summary,
-                 "input": d.input.name if d.input else None} for d in host.catalog.by_code.values() if not d.is_base]
-        return {"modules": sorted(mods, key=lambda m: m["name"]), "rig": host.rig_layout()}
-
-    @api.post("/rig/hand", response_model=HandOut)  # before /rig/{kind}, which would take it otherwise
-    async def hand(req: HandRequest):
-        return await do(host.push, req.frame, req.force, req.target)
-
-    @api.delete("/rig/hand", response_model=HandOut)
-    async def let_go(frame: str = "ee_A"):
-        return await do(host.let_go, frame)
-
-    @api.post("/rig/{kind}", response_model=Ok)
-    async def rig(kind: str, req: RigModuleRequest):
-        if host.rig is None:
-            raise HTTPException(404, "there is no simulated rig: this robot is on a real bus")
-        if kind not in ("plug", "insert", "unplug"):
-            raise HTTPException(404, f"no rig change {kind!r}: plug, insert or unplug")
-        return await do(host.rig_change, kind, req.label, req.module, req.parent, req.connector, req.omega_deg)
+    for router in (_robot_routes(host), _move_routes(host), _teaching_routes(host), _drawing_routes(host),
+                   _design_routes(host), _rig_routes(host)):
+        api.include_router(router)
 
     app.include_router(api)
 
@@ -283,3 +173,161 @@ def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ())
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
     return app
 
+
+
+# the routes, one router per resource -----------------------------------------------------------
+async def _do(fn, *args):
+    """Run a host call off the event loop (it waits for the robot's loop thread)."""
+    return await asyncio.get_running_loop().run_in_executor(None, fn, *args)
+
+
+def _robot_routes(host: RobotHost) -> APIRouter:
+    """The robot: its model, its state, its mode, its modules' mounts and friction."""
+    r = APIRouter(tags=["robot"])
+
+    # the two hot reads answer with ready JSON (their models document them; re-validating a
+    # known-good answer per request would only take interpreter time from the loop)
+    @r.get("/robot", response_model=RobotOut)
+    async def robot():
+        return JSONResponse(host.model.describe())
+
+    @r.get("/robot/{kind}", response_class=PlainTextResponse)
+    async def robot_file(kind: str):
+        names = {"urdf": "robot.urdf", "srdf": "robot.srdf", "mjcf": "robot.mjcf.xml", "network": "network.json"}
+        if kind not in names:
+            raise HTTPException(404, f"no file {kind!r}; files: {', '.join(names)}")
+        text = await _do(host.model.file, names[kind])
+        return PlainTextResponse(text, media_type="application/xml" if kind != "network" else "application/json")
+
+    @r.get("/state", response_model=StateOut)
+    async def state():
+        return Response(state_text(host), media_type="application/json")
+
+    @r.post("/mode", response_model=ModeOut)
+    async def mode(req: ModeRequest):
+        return await _do(host.set_mode, req.mode)
+
+    @r.put("/modules/{serial}/mount", response_model=MountOut)
+    async def mount(serial: int, req: MountRequest):
+        return await _do(host.model.set_mount, serial, req.omega_deg)
+
+    @r.get("/modules/{serial}/friction", response_model=FrictionOut)
+    async def friction(serial: int):
+        return await _do(host.model.friction, serial)
+
+    return r
+
+
+def _move_routes(host: RobotHost) -> APIRouter:
+    """Moves: gains, joint poses, Cartesian references."""
+    r = APIRouter(tags=["moves"])
+
+    @r.put("/controller/gains", response_model=GainsOut)
+    async def gains(req: GainsRequest):
+        return await _do(host.moves.set_gains, req.stiffness, req.damping_ratio)
+
+    @r.post("/pose", response_model=MoveOut)
+    async def pose(req: PoseRequest):
+        return await _do(host.moves.move_joints, req.q, req.home, req.duration)
+
+    @r.post("/reference", response_model=MoveOut)
+    async def reference(req: ReferenceRequest):
+        return await _do(host.moves.move_frame, req.frame, req.position, req.rpy, req.duration, req.axis)
+
+    return r
+
+
+def _teaching_routes(host: RobotHost) -> APIRouter:
+    """Teaching: points recorded by hand, and the sheet they make."""
+    r = APIRouter(tags=["teaching"])
+
+    @r.post("/teach/record", response_model=PointOut)
+    async def record():
+        return await _do(host.teaching.record)
+
+    @r.get("/teach", response_model=TeachOut)
+    async def teach():
+        return {"points": host.teaching.points(), "sheet": host.teaching.sheet_out(),
+                "suggested": [{"name": n, "corner": c, "width": w, "height": h} for n, (c, w, h) in PAPER_SHEETS.items()]}
+
+    @r.post("/teach/sheet", response_model=SheetOut)
+    async def sheet():
+        return await _do(host.teaching.make_sheet)
+
+    @r.delete("/teach/last", response_model=PointOut)
+    async def undo():
+        return await _do(host.teaching.undo_point)
+
+    @r.delete("/teach", response_model=Ok)
+    async def clear():
+        await _do(host.teaching.clear_points)
+        return {"ok": True}
+
+    return r
+
+
+def _drawing_routes(host: RobotHost) -> APIRouter:
+    """Drawings: planned and checked on the taught sheet, run, followed."""
+    r = APIRouter(tags=["drawing"])
+
+    @r.post("/drawing", response_model=DrawingOut)
+    async def drawing(req: DrawingRequest):
+        job = await _do(host.drawings.plan, req.shape, req.svg, req.size_mm)
+        return {"id": job.id, "preview": [s.tolist() for s in job.strokes_on_sheet], "reachable": job.reachable,
+                "reason": job.reason, "duration_s": job.timeline.duration}
+
+    @r.post("/drawing/{job_id}/run", response_model=DrawingRunOut)
+    async def run_drawing(job_id: str):
+        job = await _do(host.drawings.run, job_id)
+        return {"id": job.id, "state": job.state, "duration_s": job.timeline.duration}
+
+    @r.get("/drawing/{job_id}", response_model=DrawingProgress)
+    async def drawing_progress(job_id: str):
+        return await _do(host.drawings.progress, job_id)
+
+    return r
+
+
+def _design_routes(host: RobotHost) -> APIRouter:
+    """The design assistant: a task in, ranked assemblies out, one built on the rig."""
+    r = APIRouter(tags=["design"])
+
+    @r.get("/design/tasks", response_model=DesignTasksOut)
+    async def design_tasks():
+        return {"tasks": shipped_tasks()}
+
+    @r.post("/design", response_model=DesignOut)
+    async def design(req: DesignRequest):
+        task = read_task(req.task, req.task_yaml)
+        return await _do(host.designs.run, task, req.top, req.budget, req.method)
+
+    @r.post("/design/{job_id}/build", response_model=DesignBuiltOut)
+    async def design_build(job_id: str, req: DesignBuildRequest):
+        return await _do(host.rig.build_design, job_id, req.rank)
+
+    return r
+
+
+def _rig_routes(host: RobotHost) -> APIRouter:
+    """The simulated rig: the catalog's modules and where they plug, changes by hand, a hand on a tip."""
+    r = APIRouter(tags=["rig"])
+
+    @r.get("/catalog", response_model=CatalogOut)
+    async def catalog():
+        mods = [{"name": d.name, "kind": d.kind, "type": d.identifier.type, "summary": d.summary,
+                 "input": d.input.name if d.input else None} for d in host.catalog.by_code.values() if not d.is_base]
+        return {"modules": sorted(mods, key=lambda m: m["name"]), "rig": host.rig.layout()}
+
+    @r.post("/rig/hand", response_model=HandOut)  # before /rig/{kind}, which would take it otherwise
+    async def hand(req: HandRequest):
+        return await _do(host.rig.push, req.frame, req.force, req.target)
+
+    @r.delete("/rig/hand", response_model=HandOut)
+    async def let_go(frame: str = "ee_A"):
+        return await _do(host.rig.let_go, frame)
+
+    @r.post("/rig/{kind}", response_model=Ok)
+    async def rig(kind: str, req: RigModuleRequest):
+        return await _do(host.rig.change, kind, req.label, req.module, req.parent, req.connector, req.omega_deg)
+
+    return r

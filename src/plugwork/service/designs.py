@@ -16,7 +16,6 @@ from ..catalog import Catalog
 from ..design import DesignResult, Task, check_task, design, parse_task
 from ..design.report import assembly_yaml, report_json
 from ..design.workers import LocalPool
-from ..errors import PlugworkError, TaskError
 from ..examples import TASKS, task_names
 from .modes import Refused
 
@@ -48,10 +47,7 @@ def read_task(task: dict | None, text: str | None) -> Task:
             task = yaml.safe_load(text)
         except yaml.YAMLError as e:
             raise Refused(f"task_yaml: not valid YAML: {e}", 422) from None
-    try:
-        return parse_task(task, "task")
-    except TaskError as e:
-        raise Refused(str(e), 422) from None
+    return parse_task(task, "task")  # a TaskError names the field (the app answers 422)
 
 
 class DesignDesk:
@@ -77,10 +73,7 @@ class DesignDesk:
                     self.announce(id=job_id, evaluated=done, budget=of,
                                   best=None if best is None else best.candidate.key)
 
-            try:
-                check_task(task, self.catalog)
-            except PlugworkError as e:
-                raise Refused(str(e), 422) from None
+            check_task(task, self.catalog)
             self.announce(id=job_id, evaluated=0, budget=budget, best=None)
             result = design(task, self.catalog, top=top, budget=budget, method=method, progress=progress,
                             pools=lambda t: LocalPool(t, self.catalog, 1))

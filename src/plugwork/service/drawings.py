@@ -1,15 +1,29 @@
-"""Drawings the application plans and runs: a job per request, what the API shows of it."""
+"""Drawings the application plans and runs: a job per request, what the API shows of it,
+and the drawing desk that plans, checks, runs and watches them."""
 
 from __future__ import annotations
 
 import tempfile
+import uuid
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from ..drawing import Sheet
+from ..drawing import DrawPlugin, Sheet, Unreachable, check_reach, fit, load_drawing, plan_drawing
 from ..drawing.plan import Timeline
 from ..drawing.shapes import Strokes, from_svg
+from ..errors import PlugworkError
+from .modes import Mode, Refused
+
+if TYPE_CHECKING:
+    from ..runtime import Runtime
+    from .host import Door
+
+#: a drawing starts where it was planned: the tip may have moved this much since (m)
+REPLAN_TOLERANCE = 0.002
+#: planned drawings kept (the oldest go first)
+KEPT = 20
 
 
 @dataclass
@@ -77,3 +91,121 @@ def on_sheet(job: DrawingJob, most: int = 2000) -> tuple[list, list]:
         act[ok] = job.sheet.to_sheet(a[ok])
     clean = lambda xy: [[None, None] if np.isnan(p[0]) else [float(p[0]), float(p[1])] for p in xy]  # noqa: E731
     return clean(ref), clean(act)
+
+
+class DrawingDesk:
+    """Drawing: jobs planned on the taught sheet (`sheet` gives it), the one that runs, and
+    what ends it (done, aborted, or a change of mode)."""
+
+    def __init__(self, door: "Door", plugin: DrawPlugin, sheet: Callable[[], Sheet | None]) -> None:
+        self.door, self.plugin, self._sheet = door, plugin, sheet
+        self.jobs: dict[str, DrawingJob] = {}
+        self._running: DrawingJob | None = None
+
+    @property
+    def current_id(self) -> str | None:
+        """The running drawing's id."""
+        return self._running.id if self._running is not None else None
+
+    def plan(self, shape: str | None, svg: str | None, size_mm: float | None) -> DrawingJob:
+        """Plan a drawing on the taught sheet from where the tip is now, and check that the
+        current robot reaches all of it (off the loop: nothing moves)."""
+        if (shape is None) == (svg is None):
+            raise Refused("give either shape or svg", 422)
+        sheet = self._sheet()
+        if sheet is None:
+            raise Refused("no sheet: teach three points (origin, +x, +y) and make a sheet first", 409)
+        try:
+            strokes = load_drawing(shape) if shape else svg_strokes(svg)
+        except PlugworkError as e:
+            raise Refused(f"{'shape' if shape else 'svg'}: {e}", 422) from None
+        placed = fit(strokes, sheet)
+        if size_mm is not None:
+            placed = shrink(placed, sheet, size_mm / 1e3)
+        job = self._plan(placed, sheet, uuid.uuid4().hex[:12])
+        self.jobs[job.id] = job
+        while len(self.jobs) > KEPT:
+            self.jobs.pop(next(iter(self.jobs)))
+        return job
+
+    def _plan(self, placed: Strokes, sheet: Sheet, job_id: str) -> DrawingJob:
+        state, rt = self.door.state, self.door.rt
+        frame = self.plugin.frame
+        start = np.eye(4)
+        start[:3, :3], start[:3, 3] = state.tips[frame][1], state.tips[frame][0]
+        timeline = plan_drawing(sheet, placed, start, rt.period)
+        reachable, reason = True, ""
+        try:
+            check_reach(rt.robot, frame, timeline, state.q, sheet)
+        except Unreachable as e:
+            reachable, reason = False, str(e)
+        return DrawingJob(job_id, placed, sheet, timeline, reachable, reason, state.model_version)
+
+    def run(self, job_id: str) -> DrawingJob:
+        """Draw a planned drawing, if the robot is the one it was planned for."""
+        job = self._job(job_id)
+        self.door.require(Mode.RUNNING)
+        fresh = self._plan(job.strokes_on_sheet, job.sheet, job.id)  # from where the tip is now
+        if not fresh.reachable:
+            raise Refused(fresh.reason, 422)
+        start = fresh.timeline.position[0].copy()
+        frame = self.plugin.frame
+
+        def fn(rt):
+            self.door.require(Mode.RUNNING)
+            if rt.version != fresh.version:
+                raise Refused("the robot changed since the drawing was planned; plan it again")
+            if np.linalg.norm(self.door.state.tips[frame][0] - start) > REPLAN_TOLERANCE:
+                raise Refused("the robot moved since the drawing was planned; run it again")
+            self.door.enter(Mode.DRAWING)
+            self.plugin.begin(rt, fresh.timeline)
+            fresh.state, fresh.started = "running", rt.time
+            fresh.actual = self.plugin.actual
+            self.jobs[job.id] = self._running = fresh
+            self.door.event("drawing", f"mode: running → drawing ({fresh.timeline.duration:.1f} s of drawing)", id=job.id,
+                            duration_s=fresh.timeline.duration, **{"from": Mode.RUNNING, "to": Mode.DRAWING})
+            return fresh
+        return self.door.call(fn)
+
+    def progress(self, job_id: str) -> dict:
+        """A drawing's progress."""
+        job = self._job(job_id)
+        done = 0.0
+        if job.state == "running":
+            done = min(1.0, (self.door.rt.time - job.started) / job.timeline.duration)
+        elif job.state == "done":
+            done = 1.0
+        ref, act = on_sheet(job)
+        return {"id": job.id, "state": job.state, "progress": done, "reference": ref, "actual": act,
+                "reason": job.reason if not job.reachable else "", **job_errors(job)}
+
+    def _job(self, job_id: str) -> DrawingJob:
+        job = self.jobs.get(job_id)
+        if job is None:
+            raise Refused(f"no drawing {job_id!r}", 404)
+        return job
+
+    # the loop's hooks -------------------------------------------------------------------------
+    def observe(self, rt: "Runtime") -> None:
+        """A running drawing that finished, or that the plugin aborted."""
+        job = self._running
+        if job is None or self.door.mode != Mode.DRAWING:
+            return
+        if self.plugin.aborted:
+            self.door.enter(Mode.HELD, self.plugin.aborted)
+            self.door.event("refused", f"drawing aborted: {self.plugin.aborted}; mode: drawing → held",
+                            reason=self.plugin.aborted)
+        elif self.plugin.done:
+            job.state, self._running = "done", None
+            self.door.enter(Mode.RUNNING)
+            e = job_errors(job)
+            said = ("the pen never touched the sheet" if e["max_xy_error_mm"] is None else
+                    f"x-y error max {e['max_xy_error_mm']:.2f} mm, RMS {e['rms_xy_error_mm']:.2f} mm")
+            self.door.event("drawing_done", f"drawing done: {said}; mode: drawing → running", id=job.id, **e)
+
+    def on_mode(self, rt: "Runtime", before: Mode, after: Mode) -> None:
+        """Leaving drawing stops the plugin; a drawing still running is aborted."""
+        if before == Mode.DRAWING and after != Mode.DRAWING:
+            self.plugin.timeline = None
+            if self._running is not None:
+                self._running.state, self._running = "aborted", None

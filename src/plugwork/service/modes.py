@@ -6,17 +6,26 @@ transition the table does not allow is refused and leaves everything as it was.
 
 from __future__ import annotations
 
-from typing import Literal
+from enum import StrEnum
 
-Mode = Literal["held", "running", "teaching", "drawing", "fault"]
+
+class Mode(StrEnum):
+    """The robot's mode in the application (its value is what the API says)."""
+
+    HELD = "held"
+    RUNNING = "running"
+    TEACHING = "teaching"
+    DRAWING = "drawing"
+    FAULT = "fault"
+
 
 #: mode -> modes a request may move it to (``drawing`` is entered by running a drawing)
-ALLOWED: dict[str, frozenset[str]] = {
-    "held": frozenset({"held", "running", "teaching"}),
-    "running": frozenset({"held", "running", "teaching", "drawing"}),
-    "teaching": frozenset({"held", "running", "teaching"}),
-    "drawing": frozenset({"held", "running"}),
-    "fault": frozenset({"held"}),
+ALLOWED: dict[Mode, frozenset[Mode]] = {
+    Mode.HELD: frozenset({Mode.HELD, Mode.RUNNING, Mode.TEACHING}),
+    Mode.RUNNING: frozenset({Mode.HELD, Mode.RUNNING, Mode.TEACHING, Mode.DRAWING}),
+    Mode.TEACHING: frozenset({Mode.HELD, Mode.RUNNING, Mode.TEACHING}),
+    Mode.DRAWING: frozenset({Mode.HELD, Mode.RUNNING}),
+    Mode.FAULT: frozenset({Mode.HELD}),
 }
 
 
@@ -28,7 +37,7 @@ class Refused(Exception):
         self.status = status
 
 
-def check_transition(current: str, target: str) -> None:
+def check_transition(current: Mode, target: Mode) -> None:
     """Refuse a mode change the state machine does not allow, saying which mode the robot is in."""
     if target not in ALLOWED[current]:
         allowed = ", ".join(sorted(ALLOWED[current]))

@@ -11,6 +11,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..limits import MAX_SVG_BYTES
+from .modes import Mode
 
 Vec3 = tuple[float, float, float]
 
@@ -374,7 +375,7 @@ class DrawingProgress(BaseModel):
 class ModeOut(BaseModel):
     """POST /api/v1/mode's answer: the mode now."""
 
-    mode: Literal["running", "held", "teaching", "drawing", "fault"]
+    mode: Mode
 
 
 class GainsOut(BaseModel):
