@@ -262,7 +262,7 @@ def test_the_design_panel_proposes_builds_and_runs_an_assembly(server):  # noqa:
     import yaml
     from playwright.sync_api import sync_playwright
 
-    from test_design import SMALL
+    from test_design import SEVERAL
 
     robot, _ = server
     SHOTS.mkdir(exist_ok=True)
@@ -276,7 +276,7 @@ def test_the_design_panel_proposes_builds_and_runs_an_assembly(server):  # noqa:
         assert page.locator("#log li", has_text="no module named 'hammer'").count() == 1
         assert "no module named 'hammer'" in page.inner_text(".why[data-for=btn-design]")  # said at the button
 
-        page.fill("#dyaml", yaml.safe_dump(SMALL))
+        page.fill("#dyaml", yaml.safe_dump(SEVERAL))
         page.click("#btn-design")
         # a few seconds, but on a machine's first run the search's worker compiles the kernels
         # first (20 s alone, a minute beside the robot's loop and the browser)

@@ -21,7 +21,9 @@ from plugwork.examples import task_path
 from plugwork.model import build_robot
 from plugwork.model.ik import AxisIk
 
-SMALL = SMALL_TASK  # a space brute force covers; the optimum has five modules
+SMALL = SMALL_TASK  # a space brute force covers; the optimum has five modules (one robot of five, up to joint zeros)
+#: the same with a large elbow too: several distinct robots of five modules
+SEVERAL = {**SMALL_TASK, "modules": [*SMALL_TASK["modules"], "joint_elbow_l"]}
 
 
 def run(capsys, *argv):
@@ -147,8 +149,12 @@ def test_no_candidate_a_bound_rules_out_would_have_met_the_task(brute):
 def test_the_exhaustive_search_returns_the_brute_force_top_k(small, catalog, brute, objective):
     task = small.model_copy(update={"objective": objective})
     ev = Evaluator(task, catalog)
-    ranked = sorted((e for e, _ in brute if e.feasible),
-                    key=lambda e: (ev.objective(e.candidate), e.candidate.size, round(e.mass, 9), e.candidate.key))
+    ranked, seen = [], set()  # the brute force's ranking, one per robot (a joint's zero shift is the same robot)
+    for e in sorted((e for e, _ in brute if e.feasible),
+                    key=lambda e: (ev.objective(e.candidate), e.candidate.size, round(e.mass, 9), e.candidate.key)):
+        if ev.space.robot(e.candidate) not in seen:
+            seen.add(ev.space.robot(e.candidate))
+            ranked.append(e)
     result = search(task, catalog, top=5)
     assert result.method == "exhaustive" and result.exhaustive
     assert [e.candidate.key for e in result.best] == [e.candidate.key for e in ranked[:5]]
@@ -203,14 +209,16 @@ def check_independently(path, task, catalog):
     return robot
 
 
-def test_every_proposal_is_an_assembly_discovery_builds_and_that_meets_the_task(capsys, tmp_path, catalog, small):
+def test_every_proposal_is_an_assembly_discovery_builds_and_that_meets_the_task(capsys, tmp_path, catalog):
     task_file = tmp_path / "task.yaml"
-    task_file.write_text(yaml.safe_dump(SMALL))
-    code, out, err = run(capsys, "design", task_file, "--out", tmp_path / "out", "--top", 3, "--json")
+    task_file.write_text(yaml.safe_dump(SEVERAL))
+    code, out, err = run(capsys, "design", task_file, "--out", tmp_path / "out", "--top", 3, "--method", "exhaustive",
+                         "--budget", 8000, "--json")
     assert code == 0, err
     report = json.loads(out)
     assert [p["file"] for p in report["proposals"]] == ["design_1.yaml", "design_2.yaml", "design_3.yaml"]
     assert report["method"] == "exhaustive" and report["exhaustive"] and report["pruned_fraction"] > 0.5
+    small = parse_task(SEVERAL)
     for p in report["proposals"]:
         assert p["feasible"] and p["max_position_error_mm"] < 1.0 and set(p["worst_torque_ratio"]) and p["modules"] == 5
         code, out, err = run(capsys, "discover", "--bus", f"virtual:{tmp_path / 'out' / p['file']}",
@@ -349,3 +357,108 @@ def test_the_readmes_task_files_are_valid_tasks(catalog):
         task = parse_task(yaml.safe_load(block), "README")
         for t in task.branch_tasks() or [task]:
             Evaluator(t, catalog)  # every module it names is in the catalog
+
+
+# proposals that are distinct robots, with a way from home to the task ---------------------
+def _same_up_to_zeros(a, b, angles_deg, rng) -> bool:
+    """Whether b's tip is a's at every q after a shift of b's joints by mount angles (a
+    grid search over the shifts, checked at random q): an independent look at two robots."""
+    if a.dof != b.dof:
+        return False
+    fa, fb = a.dynamics.frame_id(a.chains[0].tip), b.dynamics.frame_id(b.chains[0].tip)
+    qs = [rng.uniform(-1, 1, a.dof) for _ in range(3)]
+    import itertools
+
+    for delta in itertools.product(np.radians(angles_deg), repeat=a.dof):
+        if all(np.allclose(a.dynamics.frame_pose(fa, q), b.dynamics.frame_pose(fb, q + np.array(delta)), atol=1e-9)
+               for q in qs):
+            return True
+    return False
+
+
+def test_no_two_proposals_are_the_same_robot_up_to_a_joints_zero(small, catalog):
+    """A straight joint turned about its axis, or a module turned about the axis of such a
+    joint upstream, is the same robot with a joint's zero shifted: one proposal."""
+    ev = Evaluator(small, catalog)
+    rng = np.random.default_rng(1)
+    angles = sorted({a % 360 for a in small.mount_angles_deg})
+    same = Candidate("base_single", "branch_1", (Part("joint_straight_m", 90.0), Part("link_straight"),
+                                                 Part("joint_elbow_m")), Part("pen_tool"))
+    turned = Candidate("base_single", "branch_1", (Part("joint_straight_m"), Part("link_straight"),
+                                                   Part("joint_elbow_m", 270.0)), Part("pen_tool"))
+    other = Candidate("base_single", "branch_1", (Part("joint_elbow_m", 90.0), Part("link_straight"),
+                                                  Part("joint_straight_m")), Part("pen_tool"))
+    assert ev.space.robot(same) == ev.space.robot(turned)
+    assert _same_up_to_zeros(ev.robot(same), ev.robot(turned), angles, rng)  # the check sees what the key says
+    flipped = Candidate("base_single", "branch_1", (Part("joint_elbow_m"), Part("link_straight"),
+                                                    Part("joint_straight_m")), Part("pen_tool"))
+    assert ev.space.robot(other) != ev.space.robot(flipped)  # an elbow on the base: its Ω turns no joint
+    assert not _same_up_to_zeros(ev.robot(other), ev.robot(flipped), angles, rng)
+    several = parse_task(SEVERAL)
+    result = search(several, catalog, top=5)
+    robots = [Evaluator(several, catalog).robot(e.candidate) for e in result.best]
+    assert len(robots) == 5
+    for i in range(len(robots)):
+        for j in range(i + 1, len(robots)):
+            assert not _same_up_to_zeros(robots[i], robots[j], angles, rng), (result.best[i].candidate.key,
+                                                                                result.best[j].candidate.key)
+
+
+def test_the_way_home_is_the_straight_line_else_through_a_waypoint_else_refused():
+    """design.path on a joint space whose forbidden part is known: a box between home and
+    goal is gone round; a wall across the whole space is refused, saying where it touched."""
+    from plugwork.design.path import STEP, home_path, line
+
+    class Forbidden:
+        def __init__(self, lo, hi):
+            self.lo, self.hi = np.array(lo), np.array(hi)
+
+        def touching(self, q):
+            return "link touches link" if np.all(q >= self.lo) and np.all(q <= self.hi) else ""
+
+        def first(self, qs):
+            for n, q in enumerate(qs):
+                if self.touching(q):
+                    return n, self.touching(q)
+            return -1, ""
+
+    home, goal, lower, upper = np.array([-1.0, 0.0]), np.array([1.0, 0.0]), np.full(2, -2.0), np.full(2, 2.0)
+    box = Forbidden([-0.2, -0.2], [0.2, 0.2])
+    way, why = home_path(box, home, goal, lower, upper)
+    assert why == "" and len(way) == 3 and np.allclose(way[0], home) and np.allclose(way[-1], goal)
+    samples = np.vstack([line(a, b) for a, b in zip(way, way[1:])])
+    assert not any(box.touching(q) for q in samples)  # round the box, not through it
+    assert np.abs(np.diff(line(way[0], way[1]), axis=0)).max() <= STEP + 1e-12
+    way, _ = home_path(Forbidden([5, 5], [6, 6]), home, goal, lower, upper)
+    assert len(way) == 2  # nothing in the way: the straight line
+    way, why = home_path(Forbidden([-0.2, -2.0], [0.2, 2.0]), home, goal, lower, upper)
+    assert way is None and why.startswith("link touches link 4") and "no way through 16 waypoints" in why
+    way, why = home_path(Forbidden([-1.5, -0.5], [-0.5, 0.5]), home, goal, lower, upper)
+    assert way is None and why == "link touches link at the home pose"
+
+
+def test_a_proposal_whose_way_home_is_blocked_is_not_proposed(small, catalog, monkeypatch):
+    """An obstacle across the straight way from the home pose to the first point, clear of
+    every point's solution: without a waypoint round it the candidate is refused, naming
+    the touch; the proposals of the task without it all have their way."""
+    from plugwork.design import path as P
+    from plugwork.design.task import Obstacle
+
+    ev = Evaluator(small, catalog)
+    best = search(small, catalog, top=1).best[0]
+    assert best.stage == "ok"
+    robot = ev.robot(best.candidate)
+    dyn = robot.dynamics
+    first = 0  # the task's first point
+    tool = robot.bodies.bodies[-1]  # the pen, whose collision cylinder is about its body's Z
+    shape = dyn.frame_pose(dyn.frame_id(tool.name), (robot.q_home + best.solutions[first]) / 2) @ np.append(
+        tool.collision[0].origin.xyz, 1.0)
+    blocked = small.model_copy(update={"obstacles": (Obstacle(box=(0.03, 0.03, 0.03), xyz=tuple(shape[:3])),)})
+    monkeypatch.setattr(P, "WAYPOINTS", 0)
+    e = Evaluator(blocked, catalog).evaluate(best.candidate)
+    assert e.stage == "path" and not e.feasible, (e.stage, e.reason)
+    assert e.reason.startswith(f"no way from the home pose to point {first}: ") and "touches obstacle_0" in e.reason
+    monkeypatch.undo()  # with its waypoints, the way goes round the box
+    round_it = Evaluator(blocked, catalog).evaluate(best.candidate)
+    assert round_it.stage == "ok" and len(round_it.way_home) == 3
+    assert len(best.way_home) == 2 and np.allclose(best.way_home[-1], best.solutions[0])  # no box: straight

@@ -8,7 +8,7 @@ import time
 
 import pytest
 import yaml
-from test_design import SMALL
+from test_design import SEVERAL
 from test_service import AUTH, app_client, ok, serve
 
 host = pytest.fixture(scope="module")(serve)  # its own robot: a test here rebuilds the rig
@@ -17,7 +17,8 @@ client = pytest.fixture(scope="module")(app_client)
 
 @pytest.fixture(scope="module")
 def design(client):
-    return ok(client.post("/api/v1/design", json={"task_yaml": yaml.safe_dump(SMALL), "top": 2}, headers=AUTH))
+    return ok(client.post("/api/v1/design", json={"task_yaml": yaml.safe_dump(SEVERAL), "top": 2, "method": "exhaustive",
+                                                  "budget": 8000}, headers=AUTH))
 
 
 def test_a_task_in_gives_ranked_assemblies_out(design, catalog):
@@ -50,7 +51,7 @@ def test_a_bad_task_is_422_naming_the_field(client, body, words):
 def test_one_search_at_a_time(client, host):
     assert host.designs._busy.acquire(blocking=False)
     try:
-        r = client.post("/api/v1/design", json={"task": SMALL}, headers=AUTH)
+        r = client.post("/api/v1/design", json={"task": SEVERAL}, headers=AUTH)
         assert r.status_code == 409 and "running" in r.json()["detail"]
     finally:
         host.designs._busy.release()
@@ -60,7 +61,7 @@ def test_a_proposal_built_on_the_rig_is_discovered_and_runs(client, host, design
     assert client.post("/api/v1/design/nope/build", json={"rank": 1}, headers=AUTH).status_code == 404
     assert client.post(f"/api/v1/design/{design['id']}/build", json={"rank": 9}, headers=AUTH).status_code == 404
     before = host.rig.sim.assembly
-    best = design["proposals"][1]  # its elbow is mounted at 180°
+    best = design["proposals"][1]  # an elbow of it is mounted at 270°
     assert any(m["omega_deg"] for m in best["modules_list"])
     ok(client.post(f"/api/v1/design/{design['id']}/build", json={"rank": 2}, headers=AUTH))
     end = time.monotonic() + 15

@@ -4,8 +4,9 @@ Cheapest first: bounds that need no model (mass, a reach bound from the modules'
 enough joints for the points' spread: none for one point, one if they share a plane, else two), then the model discovery would build from the
 candidate's assembly, inverse kinematics at every point (position within 1 mm, tool axis
 within 1°, joints inside their limits), the static torque at each solution (gravity and
-payload, within `torque_margin` of each effort limit), and last self-collision and
-obstacle collision at the solutions. A failed candidate still gets a `violation` (how far
+payload, within `torque_margin` of each effort limit), self-collision and obstacle
+collision at the solutions, and last a collision-free way from the home pose to the first
+point (design.path): a robot that cannot get to its task from where it starts is no proposal. A failed candidate still gets a `violation` (how far
 it is from meeting the task), which guides the heuristic search.
 """
 
@@ -18,6 +19,8 @@ import numpy as np
 from ..catalog import Catalog
 from ..model.robot import RobotModel, assembled_robot
 from .chain import SerialChain, serial_chain, solve_ik, static_torque
+from .collide import Collider
+from .path import home_path
 from .space import Candidate, Space, design_space
 from .task import Task
 
@@ -37,7 +40,7 @@ class Evaluation:
 
     candidate: Candidate
     feasible: bool
-    stage: str  # bounds | reach | torque | collision | ok
+    stage: str  # bounds | reach | torque | collision | path | ok
     reason: str
     objective: float  # lower is better (torque_margin: the worst torque ratio)
     mass: float
@@ -51,6 +54,8 @@ class Evaluation:
     joint_names: tuple[str, ...] = ()
     torque_ratio: tuple[float, ...] = ()  # worst |τ| / effort per joint over the points
     solutions: np.ndarray | None = field(default=None, repr=False, compare=False)  # (points, dof), task order
+    #: the corners of the way from the home pose to point 0's solution (straight lines between them)
+    way_home: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     @property
     def rank(self) -> tuple:
@@ -211,10 +216,16 @@ class Evaluator:
             why = (f"joint {robot.dynamics.joint_names[j]} needs {worst[j] * 100:.0f} % of its effort limit "
                    f"({chain.effort[j]:.0f} N m), more than {limit * 100:.0f} %")
             return Evaluation(c, False, "torque", why, objective, violation=violation, **common)
-        hit = self._collision(robot, q)
+        collider = Collider(robot, self.obstacles, [o.box for o in self.task.obstacles])
+        n, hit = collider.first(q)
         if hit:
-            return Evaluation(c, False, "collision", hit, objective, violation=1.0, **common)
-        return Evaluation(c, True, "ok", "", objective, violation=0.0, **common)
+            return Evaluation(c, False, "collision", f"{hit} at point {n}", objective, violation=1.0, **common)
+        lower, upper = chain.lower + LIMIT_MARGIN, chain.upper - LIMIT_MARGIN
+        way, why = home_path(collider, np.clip(chain.home, lower, upper), q[0], lower, upper, self.task.seed)
+        if way is None:
+            return Evaluation(c, False, "path", f"no way from the home pose to point 0: {why}", objective,
+                              violation=1.0, **common)
+        return Evaluation(c, True, "ok", "", objective, violation=0.0, way_home=np.array(way), **common)
 
     def _solve(self, chain: SerialChain, warm: np.ndarray | None):
         """IK along the task's path. Each point starts from the previous solution, then the
@@ -259,7 +270,3 @@ class Evaluator:
             for _ in range(RESTARTS):
                 yield rng.uniform(lower, upper)
 
-    def _collision(self, robot: RobotModel, q: np.ndarray) -> str:
-        from .collide import first_collision
-
-        return first_collision(robot, q, self.obstacles, [o.box for o in self.task.obstacles])

@@ -91,10 +91,21 @@ class _Run:
         return self.budget - self.evaluated
 
     def kth(self) -> float:
-        """The objective the K-th best must beat (inf while fewer than K are known)."""
-        if len(self.feasible) < self.top:
+        """The objective the K-th best distinct robot must beat (inf while fewer are known)."""
+        best = self.distinct()
+        if len(best) < self.top:
             return float("inf")
-        return sorted(e.rank for e in self.feasible)[self.top - 1][1]
+        return best[self.top - 1].rank[1]
+
+    def distinct(self) -> list[Evaluation]:
+        """The feasible candidates best first, one per robot (Space.robot)."""
+        seen, out = set(), []
+        for e in sorted(self.feasible, key=lambda e: e.rank):
+            robot = self.space.robot(e.candidate)
+            if robot not in seen:
+                seen.add(robot)
+                out.append(e)
+        return out
 
     def warm(self, c: Candidate) -> np.ndarray | None:
         """The solutions of the chain one part shorter (its parent), if it was evaluated."""
@@ -134,7 +145,7 @@ class _Run:
         return min((e.rank for e in self.feasible), default=None)
 
     def result(self, method: str, exhaustive: bool) -> DesignResult:
-        best = sorted(self.feasible, key=lambda e: e.rank)[: self.top]
+        best = self.distinct()[: self.top]
         misses = sorted(self.misses, key=lambda e: e.guide)[:5]
         return DesignResult(best, misses, method, self.space.size(), self.evaluated, self.pruned, exhaustive,
                             self.left <= 0, time.perf_counter() - self.started, self.to_best, self.history)

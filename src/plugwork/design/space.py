@@ -7,7 +7,11 @@ candidates that are the same robot are counted once: a module that looks the sam
 about its input Z (a straight link: shapes, centre of mass and output all on the axis) is
 always mounted at Ω = 0 and hands its turn on to the next module, which is exact when the
 mount angles are closed under addition (the default quarter turns are); a tool that turns
-freely about its TCP's Z is never turned, the tool axis leaving the twist free.
+freely about its TCP's Z is never turned, the tool axis leaving the twist free. A straight
+joint turned about its axis is the same robot with its zero shifted, and so is a module
+turned about the axis of such a joint upstream (a straight link between them), and straight
+modules in a row in another order: all are searched (the limits move with the zero), and
+the best of them is the one proposal (`Space.robot`).
 """
 
 from __future__ import annotations
@@ -97,6 +101,22 @@ def turns_freely(desc: ModuleDescription) -> bool:
     return True
 
 
+def shifts_zero(desc: ModuleDescription) -> bool:
+    """Whether turning the module about its input Z only shifts its joint's zero: a revolute
+    joint whose axis is the input Z, every output on the moving side. The robot is then the
+    same up to an offset of q (its limits move with it, which the ranking judges)."""
+    j = desc.joint
+    return (j is not None and j.type == "revolute" and _on_axis(j.origin)
+            and all(c.body == j.child for c in desc.outputs) and (desc.tcp is None or desc.tcp.body == j.child))
+
+
+def keeps_axis(desc: ModuleDescription) -> bool:
+    """Whether every output lies on the module's input Z (a straight link or joint): a line
+    along that axis goes on through it."""
+    return (bool(desc.outputs) and all(_on_axis(c.pose) for c in desc.outputs)
+            and (desc.joint is None or shifts_zero(desc)))
+
+
 def _group(angles: tuple[float, ...]) -> bool:
     """Closed under addition mod 360 (then a free turn can be handed on exactly)."""
     s = {round(a % 360, 9) for a in angles}
@@ -113,6 +133,34 @@ class Space:
     max_parts: int
     mass: dict[str, float]
     free: frozenset[str]  # modules mounted at Ω = 0 only
+    shifted: frozenset[str] = frozenset()  # modules whose Ω only shifts their joint's zero (shifts_zero)
+    straight: frozenset[str] = frozenset()  # modules whose output lies on their input Z (keeps_axis)
+
+    def robot(self, c: Candidate) -> str:
+        """The robot a candidate is, up to its joints' zeros: candidates with the same one
+        have the same kinematics after a shift of q, and are one proposal (the best ranked).
+
+        Modules whose outputs lie on their input Z (straight joints and links) in a row turn
+        and move along one line: their order does not change the kinematics (turns about one
+        axis commute), only their set does; with a joint among them every turn about that
+        line, the Ω of the module after them included, is a shift of that joint's zero."""
+        names, run, line = [], [], False  # run: the straight modules in a row; line: a joint among them
+
+        def close() -> None:
+            names.append("(" + " + ".join(sorted(str(Part(p.module) if line else p) for p in run)) + ")")
+
+        for p in (*c.parts, c.tool):
+            if p.module in self.straight:
+                run.append(p)
+                line = line or p.module in self.shifted
+                continue
+            if run:
+                close()
+            names.append(str(Part(p.module) if line or p.module in self.shifted else p))
+            run, line = [], False
+        if run:
+            close()
+        return " > ".join([f"{c.base}.{c.connector}", *names])
 
     def cost(self, task: Task, c: Candidate) -> float:
         """The objective's value where it needs no evaluation (modules, mass, cost)."""
@@ -173,4 +221,6 @@ def design_space(task: Task, catalog: Catalog, source: str = "task") -> Space:
         if name not in descs:
             raise TaskError(f"{source}: costs.{name}: no such module in the pool")
     return Space(bases, parts, tools, task.limits.max_modules - 2,
-                 {n: sum(b.mass for b in d.bodies) for n, d in descs.items()}, free)
+                 {n: sum(b.mass for b in d.bodies) for n, d in descs.items()}, free,
+                 frozenset(n for n, d in descs.items() if shifts_zero(d)),
+                 frozenset(n for n, d in descs.items() if keeps_axis(d)))

@@ -93,6 +93,7 @@ class DesignDesk:
             p["assembly_yaml"] = assembly_yaml(a)
             p["joint_names"] = list(e.joint_names)
             p["solutions"] = e.solutions.tolist()
+            p["way_home"] = e.way_home.tolist() if e.way_home is not None else None
         xyz, axes, constrained = job.task.targets()
         targets = [{"position": p.tolist(), "axis": a.tolist() if c else None} for p, a, c in zip(xyz, axes, constrained)]
         return {"id": job.id, **report, "targets": targets}

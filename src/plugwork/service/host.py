@@ -80,13 +80,17 @@ class Door(Protocol):
     state: Published | None
     mode: Mode
 
-    def call(self, fn: Callable[[Runtime], Any], timeout: float = 5.0) -> Any: ...
+    def call(self, fn: Callable[[Runtime], Any], timeout: float = 5.0) -> Any:
+        """Run `fn(runtime)` in the loop thread at the next cycle; its answer."""
 
-    def event(self, kind: str, message: str, **data) -> None: ...
+    def event(self, kind: str, message: str, **data) -> None:
+        """An event for the stream (loop thread)."""
 
-    def enter(self, mode: Mode, reason: str = "") -> None: ...
+    def enter(self, mode: Mode, reason: str = "") -> None:
+        """Change the mode (loop thread); every desk's `on_mode` sees it."""
 
-    def require(self, *modes: Mode) -> None: ...
+    def require(self, *modes: Mode) -> None:
+        """Refuse unless the robot is in one of `modes`."""
 
 
 class RobotHost:

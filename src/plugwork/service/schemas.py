@@ -130,6 +130,9 @@ class DesignProposal(BaseModel):
     assembly_yaml: str = Field(description="the assembly file, as plugwork discover --bus virtual:FILE reads it")
     joint_names: list[str] = Field(description="the built robot's joints, in the order of q")
     solutions: list[list[float]] = Field(description="q at each of the task's points (the order of targets)")
+    way_home: list[list[float]] | None = Field(
+        None, description="the corners of a collision-free way from the home pose to the first point's q "
+                          "(joint-space straight lines between them)")
 
 
 class DesignMiss(BaseModel):

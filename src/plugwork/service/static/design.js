@@ -69,11 +69,12 @@ async function search() {
 
 async function tour() {
   // the rebuilt robot visits every point of the task at the search's own solutions (a joint
-  // move: a straight line between two points may leave the workspace of a small robot)
+  // move: a straight line between two points may leave the workspace of a small robot),
+  // getting to the first along the way the search found free of collisions
   const d = app.design, p = d && d.proposals[app.built - 1];
   if (!p) return;
   await act('run', () => api('POST', '/mode', { mode: 'running' }));
-  for (const q of p.solutions) {
+  for (const q of [...(p.way_home || []).slice(1, -1), ...p.solutions]) {
     const move = await act('visit', () => api('POST', '/pose', { q }), $('btn-tour'));
     if (!move) return;
     await sleep(1000 * move.duration_s + 300);
