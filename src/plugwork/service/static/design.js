@@ -1,7 +1,7 @@
 // plugwork web app, design panel: a task in (a shipped one or edited YAML), ranked assemblies
 // out, one of them built on the simulated rig, and the task's points visited by the new robot.
 import * as THREE from 'three';
-import { app, api, act, log, scene } from '/static/app.js';
+import { app, api, act, esc, log, scene } from '/static/app.js';
 
 const $ = (id) => document.getElementById(id);
 const markers = new THREE.Group();  // the task's points in the 3D view
@@ -37,7 +37,7 @@ function showResult(d) {
     const worst = Math.max(0, ...Object.values(p.worst_torque_ratio));
     return `<tr><td>${p.rank}</td><td>${p.modules}</td><td>${p.dof}</td><td>${p.mass_kg.toFixed(1)}</td>`
       + `<td>${(100 * worst).toFixed(0)}%</td><td><button data-rank="${p.rank}">build</button></td></tr>`
-      + `<tr><td class="chain" colspan="6">${p.assembly.split(' > ').slice(1).join(' › ')}</td></tr>`;
+      + `<tr><td class="chain" colspan="6">${esc(p.assembly.split(' > ').slice(1).join(' › '))}</td></tr>`;
   });
   $('dresults').innerHTML = '<tr><th>#</th><th>modules</th><th>DOF</th><th>kg</th><th>worst τ</th><th></th></tr>' + rows.join('');
   for (const b of $('dresults').querySelectorAll('button')) b.onclick = () => build(+b.dataset.rank, b);
@@ -89,7 +89,7 @@ app.onDesign = (e) => {
 
 (async () => {
   const t = await api('GET', '/design/tasks');
-  $('dtask').innerHTML = t.tasks.map((x) => `<option>${x.name}</option>`).join('');
+  $('dtask').innerHTML = t.tasks.map((x) => `<option>${esc(x.name)}</option>`).join('');
   const fill = () => { $('dyaml').value = t.tasks.find((x) => x.name === $('dtask').value).yaml; };
   $('dtask').onchange = fill;
   if (t.tasks.length) fill();
