@@ -7,6 +7,7 @@ nav:
   - Engineering notes: NOTES.md
   - API reference:
       - The pipeline: api/pipeline.md
+      - Assembly: api/assembly.md
       - Bus: api/bus.md
       - Topology: api/topology.md
       - Catalog: api/catalog.md

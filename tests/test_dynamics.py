@@ -8,7 +8,7 @@ import yaml
 
 from conftest import EXAMPLES
 from mj import MjProbe
-from plugwork.bus.assembly import parse_assembly
+from plugwork.assembly import parse_assembly
 from plugwork.bus.backends import read_assembly
 from plugwork.catalog import load_catalog
 from plugwork.model import build_robot

@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from plugwork.app.cli import main
-from plugwork.bus.assembly import load_assembly
+from plugwork.assembly import load_assembly
 from plugwork.catalog import load_catalog
 from plugwork.catalog.importing import Mapping, import_modules
 from plugwork.errors import CatalogError

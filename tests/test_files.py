@@ -156,7 +156,7 @@ def test_ros2_control_block_and_moveit_limits_name_exactly_the_joints(capsys, tm
 def test_serial_joint_names_follow_the_unit(catalog):
     """With joint_names="serial" a joint is named by its unit: the same unit moved to another
     place in the tree keeps its name (the depth-based default renames it)."""
-    from plugwork.bus.assembly import changed
+    from plugwork.assembly import changed
 
     from plugwork.bus.backends import read_assembly
     from plugwork.examples import load_example

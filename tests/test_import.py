@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from plugwork.app.cli import main
-from plugwork.bus.assembly import Assembly, Mounted
+from plugwork.assembly import Assembly, Mounted
 from plugwork.bus.backends import read_assembly
 from plugwork.catalog import load_catalog
 from plugwork.model import build_robot

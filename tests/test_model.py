@@ -10,7 +10,8 @@ import pytest
 
 from conftest import EXAMPLES, snapshot_of
 from mj import load_urdf
-from plugwork.bus import build_virtual_bus, mounts_of, parse_assembly, parse_snapshot
+from plugwork.assembly import parse_assembly
+from plugwork.bus import build_virtual_bus, mounts_of, parse_snapshot
 from plugwork.catalog import Identifier
 from plugwork.errors import AssemblyError, CatalogError, ModelError
 from plugwork.examples import load_example

@@ -227,7 +227,7 @@ def test_a_reconfiguration_is_built_while_the_loop_cycles(catalog):
 
 
 def test_a_change_is_described_by_slave_and_port(catalog):
-    from plugwork.bus.assembly import changed
+    from plugwork.assembly import changed
     from plugwork.topology.changes import describe_change
 
     arm = load_example("arm4_pen")

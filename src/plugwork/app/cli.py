@@ -198,7 +198,7 @@ def _event(text: str, duration: float):
 
 def _check_events(assembly, catalog, events) -> None:
     """Apply the events to the assembly on paper first: a mistake is refused before anything runs."""
-    from ..bus.assembly import changed
+    from ..assembly import changed
     from ..bus.virtual import build_virtual_bus
 
     for t, kind, what in events:
@@ -212,7 +212,7 @@ def _check_events(assembly, catalog, events) -> None:
 
 def _prepared(rig, events) -> list:
     """The rig's change for each event, in order, each built on the one before."""
-    from ..bus.assembly import changed
+    from ..assembly import changed
 
     assembly, out = rig.assembly, []
     for _, kind, what in events:
@@ -323,7 +323,7 @@ def cmd_serve(args) -> int:
 
 def cmd_emulate(args) -> int:
     """`plugwork emulate`: a simulated robot's EtherCAT ring on a network interface."""
-    from ..bus.assembly import load_assembly
+    from ..assembly import load_assembly
     from ..bus.emulator import Faults
     from ..sim import PlantConfig
     from ..sim.rig import VirtualRig

@@ -161,11 +161,11 @@ class Emulator:
             elif words[0] == "unplug" and len(words) == 2:
                 self.rig.unplug(words[1])
             elif words[0] == "reassemble" and len(words) == 2:  # e.g. a pulled cable put back
-                from ..bus.assembly import load_assembly
+                from ..assembly import load_assembly
 
                 self.rig.reassemble(load_assembly(words[1]))
             elif words[0] == "load" and len(words) == 2:
-                from ..bus.assembly import load_assembly
+                from ..assembly import load_assembly
 
                 self.rig = VirtualRig(load_assembly(words[1]), self.rig.catalog, self.rig.config)
                 self.ring.set_ring(self.rig.bus.ring())

@@ -66,7 +66,7 @@ def _progress(enabled: bool):
 
 def _rig(args, catalog):
     """The robot to identify: a simulated rig (with the stated plant error and payload) or a SOEM bus."""
-    from ..bus.assembly import load_assembly
+    from ..assembly import load_assembly
     from ..bus.virtual import mounts_of
     from ..sim import ModelErrorSpec
     from ..sim.perturb import Payload

@@ -20,7 +20,7 @@ from pathlib import Path
 import yaml
 
 from ..app.netns import EMULATOR_RET_US, emulated_link, skip_reason
-from ..bus.assembly import Assembly, changed
+from ..assembly import Assembly, changed
 from ..bus.backends import read_assembly
 from ..bus.soem import SoemBackend, SoemError, frame_patience, read_soem
 from ..bus.virtual import cia402_expectation

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..bus.assembly import Assembly, Mounted, plugged, unplugged
+from ..assembly import Assembly, Mounted, plugged, unplugged
 from ..bus.random_assembly import random_assembly_of_size
 from ..bus.virtual import build_virtual_bus
 from ..catalog import Catalog, load_catalog

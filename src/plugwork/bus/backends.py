@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 from ..catalog.library import Catalog
 from ..errors import PlugworkError
-from .assembly import Assembly, load_assembly
+from ..assembly import Assembly, load_assembly
 from .snapshot import BusSnapshot
 from .virtual import build_virtual_bus, mounts_of
 

@@ -6,7 +6,7 @@ import random
 
 from ..catalog.library import Catalog
 from ..errors import PlugworkError
-from .assembly import Assembly, Mounted
+from ..assembly import Assembly, Mounted
 from .virtual import build_virtual_bus
 
 

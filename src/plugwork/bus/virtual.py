@@ -9,7 +9,7 @@ from ..catalog.library import Catalog
 from ..catalog.schema import ModuleDescription
 from ..errors import AssemblyError
 from . import registers as R
-from .assembly import Assembly
+from ..assembly import Assembly
 from .cia402 import Scaling
 from .cia402_device import Cia402Device
 from .esc import Esc, SiiIdentity

@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
-from ..bus.assembly import Assembly, parse_assembly
+from ..assembly import Assembly, parse_assembly
 from ..catalog import Catalog
 from ..catalog.schema import ModuleDescription, Pose
 from ..errors import TaskError

@@ -19,7 +19,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ..bus.assembly import Assembly, parse_assembly
+from ..assembly import Assembly, parse_assembly
 from ..catalog import Catalog
 from ..model.robot import assembled_robot
 from .chain import forward, path_chain

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..bus.assembly import Assembly, load_assembly
+from ..assembly import Assembly, load_assembly
 from ..errors import AssemblyError
 
 FOLDER = Path(__file__).parent

@@ -9,7 +9,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from ..bus.assembly import Assembly
+from ..assembly import Assembly
 from ..bus.backends import read_assembly
 from ..bus.snapshot import BusSnapshot
 from ..catalog import Catalog, Identifier, ModuleTree, group_modules

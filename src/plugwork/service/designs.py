@@ -11,7 +11,7 @@ from typing import Callable
 
 import yaml
 
-from ..bus.assembly import Assembly, parse_assembly
+from ..assembly import Assembly, parse_assembly
 from ..catalog import Catalog
 from ..design import DesignResult, Task, check_task, design, parse_task
 from ..design.report import assembly_yaml, report_json

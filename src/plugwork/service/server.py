@@ -50,7 +50,7 @@ def make_token(given: str | None) -> str:
 
 def host_for(example: str | None, bus: str | None, catalog: Catalog, opts: ServeOptions, mounts: dict[int, float]) -> RobotHost:
     """A simulated rig of an example (arm4_pen by default) or of an assembly file, or a real bus."""
-    from ..bus.assembly import load_assembly
+    from ..assembly import load_assembly
     from ..bus.virtual import mounts_of
     from ..errors import PlugworkError
     from ..examples import load_example

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..bus.assembly import Assembly, changed
+from ..assembly import Assembly, changed
 from ..bus.snapshot import BusSnapshot
 from ..bus.virtual import build_virtual_bus
 from ..catalog import Catalog
