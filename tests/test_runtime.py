@@ -1,6 +1,7 @@
 """The runtime: fixed-rate loop, robot API, and hot-plug end to end on the simulated rig."""
 
 import json
+import time
 
 import numpy as np
 import pytest
@@ -184,16 +185,25 @@ def _missed(periods, period):
     return int(np.sum(np.asarray(periods) > 1.5 * period))
 
 
-def test_a_reconfiguration_is_built_while_the_loop_cycles(catalog):
+def test_a_reconfiguration_is_built_while_the_loop_cycles(catalog, monkeypatch):
     """Paced to the wall clock, the model is built in a worker while the loop keeps cycling.
-    The 7-DOF arm, whose build takes longer than two periods (the 4-DOF arm's no longer does
-    since the model is built without the URDF). What is asserted is that the loop ran while
-    the worker built (a loop that waited for the build would run none); how many cycles came
+    The build is made to last 30 ms, whatever the machine (the 7-DOF arm's takes 2-4 ms
+    here, under two periods on a fast one). What is asserted is that the loop ran while the
+    worker built (a loop that waited for the build would run none); how many cycles came
     late is printed, a wall-clock figure for the benchmark, not a test: on this 2-core
     machine it was 0-1 in most runs, 2 and 7 in two clean-clone runs."""
     import threading
 
+    from plugwork.runtime import reconfigure
     from plugwork.runtime.priority import realtime_thread
+
+    model_robot = reconfigure.model_robot
+
+    def slow(*args, **kwargs):
+        time.sleep(0.03)
+        return model_robot(*args, **kwargs)
+
+    monkeypatch.setattr(reconfigure, "model_robot", slow)
 
     rig = VirtualRig(load_example("arm7_gripper"), catalog, PlantConfig())
     change = rig.prepare("insert", "extra", "joint_elbow_m", "j6", "output")
