@@ -221,7 +221,7 @@ def test_limits_hold_over_a_long_random_run(robots, name):
     upper = np.array([j.upper for j in robot.joints])
     vmax = np.array([j.velocity for j in robot.joints])
     effort = np.array([j.effort for j in robot.joints])
-    worst_v = 0.0
+    worst_v, closest = 0.0, np.inf
     for k in range(10000):
         if k % 400 == 0:  # a far random target every 0.4 s
             pose = controller.reference(f).pose.copy()
@@ -232,8 +232,13 @@ def test_limits_hold_over_a_long_random_run(robots, name):
         state = plant.step(tau)
         assert np.all(state.q >= lower) and np.all(state.q <= upper), (k, state.q)
         worst_v = max(worst_v, float(np.max(np.abs(state.v) / vmax)))
+        if controller.avoidance.nearest is not None:
+            closest = min(closest, controller.avoidance.nearest.distance)
     assert worst_v <= 1.0
     assert plant.saturated_steps == 0
+    # the targets fold the arm onto itself at full speed: its links still keep apart (measured
+    # 12.5-80 mm; safety 10 mm)
+    assert closest >= 0.8 * PAPER_STACK.self_collision.safety
 
 
 def test_one_spec_file_reshapes_from_4_to_5_dof(robots, tmp_path):

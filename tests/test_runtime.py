@@ -40,7 +40,7 @@ def test_hot_plug_insert_and_unplug_follow_by_themselves(catalog, tmp_path):
     assert control.controller.frames == ["ee_A", "ee_B"]
     rec = rt.reconfigurations[-1]
     assert rec.ok and (rec.dof_before, rec.dof_after) == (4, 5)
-    assert set(rec.phases_ms) == {"read", "discover", "model", "write", "reshape", "total"}
+    assert set(rec.phases_ms) == {"read", "discover", "model", "collisions", "write", "reshape", "total"}
     assert sorted(p.name for p in rec.folder.iterdir()) == [
         "network.json", "robot.mjcf.xml", "robot.srdf", "robot.urdf", "snapshot.json"]
 

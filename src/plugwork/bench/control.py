@@ -7,9 +7,9 @@ import pinocchio as pin
 
 from ..bus.backends import read_assembly
 from ..catalog import load_catalog
-from ..control import Controller
+from ..control import PAPER_STACK, Controller
 from ..control.qp import solve_levels
-from ..control.trajectory import Circle
+from ..control.trajectory import Circle, MinJerk
 from ..examples import load_example
 from ..model import build_robot
 from ..sim import Plant, PlantConfig
@@ -17,6 +17,8 @@ from ..sim.closed_loop import run
 from .timing import per_call_seconds
 
 ROBOTS = {"arm4": "arm4_pen", "arm5": "arm5_pen", "arm7": "arm7_gripper", "two_arms": "two_arms"}
+WITHOUT_SELF_COLLISION = PAPER_STACK.model_copy(
+    update={"constraints": tuple(c for c in PAPER_STACK.constraints if c != "self_collision")})
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
@@ -70,4 +72,24 @@ def bench_control(args) -> dict[str, tuple[float, str]]:
         out[f"floor_us_{key}"] = (pinocchio + qp, "us (the step's Pinocchio calls and DAQP solves, made alone)")
         out[f"step_over_floor_{key}"] = (out[f"step_us_median_{key}"][0] / (pinocchio + qp), "x")
         out[f"fallbacks_{key}"] = (float(log.fallback.sum()), "steps")
+    out.update(_collision_cost(catalog))
+    return out
+
+
+def _collision_cost(catalog) -> dict[str, tuple[float, str]]:
+    """The 7-DOF arm's step with the self-collision constraint busy (its tip's reference
+    driven into its base, the arm folding onto itself), and the circle without the constraint."""
+    robot = build_robot(read_assembly(load_example(ROBOTS["arm7"]), catalog).snapshot, catalog)
+    out = {}
+    for key, spec, busy in (("collision", PAPER_STACK, True), ("no_collision", WITHOUT_SELF_COLLISION, False)):
+        controller = Controller(robot, spec)
+        plant = Plant(robot, PlantConfig())
+        plant.reset(robot.q_home)
+        f = controller.frames[0]
+        start = controller.reference(f).pose[:3, 3]
+        path = (MinJerk.within(start, np.array([0.0, 0.0, 0.05]), 0.2, 1.0) if busy
+                else Circle(start, 0.04, 2.0, u=(0, 0, 1), w=(1, 0, 0)))
+        log = run(controller, plant, path.duration + 1.0 if busy else 3.0, {f: path})
+        out[f"step_us_median_arm7_{key}"] = (float(np.median(log.step_s) * 1e6), "us")
+        out[f"step_us_p99_arm7_{key}"] = (float(np.percentile(log.step_s, 99) * 1e6), "us")
     return out

@@ -10,6 +10,7 @@ import pinocchio as pin
 from ..catalog.units import friction_torque
 from ..model.robot import RobotModel
 from . import core
+from .avoidance import CollisionAvoidance, damper_bounds
 from .limits import JointLimits
 from .qp import level_failure, solve_levels
 from .stack import PAPER_STACK, CartesianImpedance, ControlError, Posture, StackSpec
@@ -30,8 +31,8 @@ class Problem:
     """The stack's QPs for one state, as plain arrays."""
 
     rows: list[tuple[np.ndarray, np.ndarray]]  # (A, b) per priority level
-    accel_rows: np.ndarray  # M⁻¹: q̈ = M⁻¹ δτ, the rows bounded after the torque box
-    lower: np.ndarray  # [δτ; q̈] bounds
+    accel_rows: np.ndarray  # the accelerations bounded after the torque box: q̈ = M⁻¹ δτ, then a near pair's d̈
+    lower: np.ndarray  # [δτ; q̈; d̈] bounds
     upper: np.ndarray
     nle: np.ndarray  # n(q, q̇): τ = δτ + n
 
@@ -90,6 +91,12 @@ class Controller:
         for k, t in enumerate(self.cartesian_tasks):
             t.reference = Reference(self._ref_pose[k], self._ref_motion[k, 0], self._ref_motion[k, 1])
         self._buffers = core.Buffers.of(n_cart, model.nv)
+        accelerations = self.limits.acceleration if self.limits.use_acceleration else np.full(model.nv, np.inf)
+        self.avoidance = (CollisionAvoidance(robot, self.spec.self_collision, start, self.period, accelerations)
+                          if "self_collision" in self.spec.constraints else None)
+        self._no_rows = np.zeros((0, model.nv)), np.zeros(0)
+        sc = self.spec.self_collision
+        self._damper = np.array([sc.influence, sc.safety, sc.gain, sc.braking])
         self._pack()
         self.hold(start)
         if not core.step.signatures:  # once per process, before a loop runs: compile (or load) the step
@@ -242,7 +249,19 @@ class Controller:
                 parts = [t.rows(model, data, q, v, M, Minv) for t in level]
                 rows.append((np.vstack([a for a, _ in parts]), np.concatenate([b for _, b in parts])))
         lower, upper = self.limits.bounds(q, v, n, self.period)
+        Jd, d = self._avoid(q, v)
+        if len(Jd):
+            nv, damper = model.nv, self._damper
+            bound = damper_bounds(Jd, d, v, lower[nv:], upper[nv:], self.period, *damper)
+            Minv = np.vstack([Minv, Jd @ Minv])
+            lower, upper = np.concatenate([lower, bound]), np.concatenate([upper, np.full(len(Jd), 1e30)])
         return Problem(rows, Minv, lower, upper, n)
+
+    def _avoid(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """J_d and d of the pairs of links near each other in this state (none without the constraint)."""
+        if self.avoidance is None:
+            return self._no_rows
+        return self.avoidance.rows(self.model, self.data, q, v)
 
     def _solve(self, q: np.ndarray, v: np.ndarray):
         """(τ, "") or (None, why): Pinocchio's calls, then one call of the compiled step."""
@@ -254,8 +273,10 @@ class Controller:
             buf.J[k] = pin.getFrameJacobian(model, data, fid, _LWA)
             buf.acc[k] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
             buf.pose[k] = data.oMf[fid].homogeneous
-        tau, level, flag = core.step(q, v, data.M, Minv, data.nle, buf.J, buf.acc, buf.pose, *self._constants,
-                                     self.period, self.spec.priority_tolerance, core.QUADPROG, buf.problem, buf.result)
+        Jd, d = self._avoid(q, v)
+        tau, level, flag = core.step(q, v, data.M, Minv, data.nle, buf.J, buf.acc, buf.pose, *self._constants, Jd,
+                                     d, self._damper, self.period, self.spec.priority_tolerance, core.QUADPROG, buf.problem,
+                                     buf.result)
         if level:
             return None, "torque out of range" if level == -1 else level_failure(level, flag)
         return tau, ""
@@ -269,7 +290,7 @@ class Controller:
         tau = sol.x + p.nle
         if not (np.abs(tau) <= self._effort_check).all():  # False on NaN too
             return None, "torque out of range"
-        return tau, ""
+        return np.clip(tau, -self.limits.effort, self.limits.effort), ""
 
     def friction(self, v: np.ndarray) -> np.ndarray:
         """The identified joint friction at speed v (smooth near zero speed; zero where not identified)."""

@@ -22,6 +22,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from ..catalog.units import FRICTION_SMOOTHING
+from .avoidance import damper_bounds
 from .kernels import add_priority, cartesian_rows, least_squares_terms, limit_bounds, posture_rows
 
 from .qp import REGULARISATION
@@ -103,7 +104,8 @@ def _level_rows(first, last, kinds, index, q, v, M, Minv, J, acc, pose, cart_f, 
 
 @njit(cache=True)
 def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_motion, posture_target,
-         posture_gains, posture_weights, levels, joints, flags, dt, tolerance, fn, problem, result):
+         posture_gains, posture_weights, levels, joints, flags, avoid, avoid_d, damper, dt, tolerance, fn, problem,
+         result):
     """τ = δτ + n(q, q̇) for one state, and (0, 0); or (level, DAQP exit flag) of the level
     that failed (τ empty); or (-1, 0) when τ is beyond a torque limit or not a number.
 
@@ -116,7 +118,9 @@ def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_m
     of levels L, L + 1 offsets into the task list, then the tasks' kinds and their indices.
     `joints` = effort, lower, upper, velocity, acceleration, then the friction law: viscous,
     Coulomb, Stribeck, its speed, offset (rows, by joint); `flags` = use position, velocity,
-    acceleration, torque limits; friction.
+    acceleration, torque limits; friction. `avoid`, `avoid_d`: J_d and d of the pairs of links
+    within the influence distance (control.avoidance; none when no pair is near), `damper` =
+    influence, safety, gain, braking.
     """
     n = q.shape[0]
     if flags[4]:
@@ -128,6 +132,11 @@ def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_m
     L = levels[0]
     kinds, index = levels[L + 2:], levels[L + 2 + levels[L + 1]:]
     G = Minv
+    if avoid.shape[0]:
+        G = np.concatenate((Minv, avoid @ Minv))
+        bound = damper_bounds(avoid, avoid_d, v, lower[n:], upper[n:], dt, damper[0], damper[1], damper[2], damper[3])
+        lower = np.concatenate((lower, bound))
+        upper = np.concatenate((upper, np.full(avoid.shape[0], 1e30)))
     x = np.empty(n)
     for lev in range(L):
         A, b = _level_rows(levels[1 + lev], levels[2 + lev], kinds, index, q, v, M, Minv, J, acc, pose, cart_f,
@@ -143,6 +152,7 @@ def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_m
     for i in range(n):
         if not abs(tau[i]) <= joints[0, i] * (1.0 + 1e-9):  # and NaN
             return tau, -1, 0
+        tau[i] = min(max(tau[i], -joints[0, i]), joints[0, i])  # DAQP's own tolerance, not past the limit
     return tau, 0, 0
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Annotated, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ..documents import read_document, validate
 from ..errors import PlugworkError
@@ -155,14 +155,38 @@ class LimitScale(_Spec):
     acceleration: float = Field(1.0, gt=0, le=1)
 
 
+class SelfCollision(_Spec):
+    """The velocity damper that keeps the robot's links apart (Faverjon and Tournassoud): a
+    pair of links closer than `influence` may approach at most at `gain` · (d − safety) /
+    (influence − safety), so it stops at `safety`. Pairs with one joint between them (that
+    joint's range is theirs), or closer than `safety` where the controller is bound (parts
+    that touch by design), are left out."""
+
+    influence: float = Field(0.05, gt=0, description="m: pairs nearer than this are constrained")
+    safety: float = Field(0.01, ge=0, description="m: the distance a pair stops at")
+    gain: float = Field(0.1, gt=0, description="m/s: the approach speed allowed at the influence distance")
+    braking: float = Field(5.0, gt=0, description="m/s²: the largest separating acceleration a step asks for, "
+                                                  "and the one a fast pair is watched early enough to brake at")
+
+    @model_validator(mode="after")
+    def _distances(self) -> "SelfCollision":
+        if not self.safety < self.influence:
+            raise ValueError(f"safety ({self.safety} m) must be below influence ({self.influence} m)")
+        return self
+
+
+Constraint = Literal["joint_position", "joint_velocity", "joint_acceleration", "joint_torque", "self_collision"]
+
+
 class StackSpec(_Spec):
     """A stack of tasks: levels by priority, constraints, limit scales, tolerances."""
 
     levels: tuple[tuple[Task, ...], ...] = Field(min_length=1, description="highest priority first")
-    constraints: tuple[Literal["joint_position", "joint_velocity", "joint_acceleration", "joint_torque"], ...] = (
-        "joint_position", "joint_velocity", "joint_acceleration", "joint_torque",
+    constraints: tuple[Constraint, ...] = (
+        "joint_position", "joint_velocity", "joint_acceleration", "joint_torque", "self_collision",
     )
     limits: LimitScale = LimitScale()
+    self_collision: SelfCollision = SelfCollision()
     priority_tolerance: float = Field(1e-6, gt=0, description="band kept around a higher level's optimum")
     fallback_damping: float = Field(10.0, gt=0, description="1/s: fallback joint damping is this times the joint inertia")
 

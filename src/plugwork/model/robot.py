@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Callable, Mapping
+from typing import TYPE_CHECKING, Callable, Mapping
 
 import numpy as np
 
@@ -23,6 +23,9 @@ from .naming import name_modules
 from .native import build_model
 from .srdf import write_srdf
 from .urdf import write_urdf
+
+if TYPE_CHECKING:
+    from .geometry import CollisionShapes
 
 
 @dataclass(frozen=True)
@@ -85,6 +88,14 @@ class RobotModel:
             self.__dict__["_collisions"] = collision_matrix(self.bodies, self.q_home, pace=pace,
                                                             samples=SAMPLES if samples is None else samples)
         return self.__dict__["_collisions"]
+
+    @cached_property
+    def collision_shapes(self) -> "CollisionShapes":
+        """The collision shapes and the pairs a controller watches (model.geometry): built
+        by the rebuild, off the loop, so that binding the controller stays cheap."""
+        from .geometry import collision_shapes
+
+        return collision_shapes(self.bodies, self.dynamics.model, self.dynamics.data, self.q_home)
 
     @property
     def dof(self) -> int:

@@ -37,7 +37,10 @@ def rebuild(
     modules = group_modules(network, catalog, mounts)
     t1 = clock()
     robot = model_robot(network, modules, name, before_native, units)
-    return Rebuild(robot, snapshot, {"discover": (t1 - t0) * 1e3, "model": (clock() - t1) * 1e3})
+    t2 = clock()
+    robot.collision_shapes  # the controller's self-collision pairs, made here rather than on the loop's thread
+    return Rebuild(robot, snapshot, {"discover": (t1 - t0) * 1e3, "model": (t2 - t1) * 1e3,
+                                     "collisions": (clock() - t2) * 1e3})
 
 
 def version_folder(out: Path, version: int, robot: RobotModel) -> Path:

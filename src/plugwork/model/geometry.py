@@ -1,0 +1,109 @@
+"""Body tree φ -> Pinocchio's collision geometry (coal shapes), built without the URDF.
+
+Writing the URDF and parsing it back costs 7-20 ms for the examples, on every hot-plug.
+Built here from the shapes the catalog gives, it takes about a millisecond and is what
+`pin.buildGeomFromUrdfString` makes of the written file for boxes, cylinders and spheres
+(tests/test_self_collision.py holds the distances equal). `collision_shapes` then picks the
+pairs a controller must watch (in the rebuild, off the loop's thread). A mesh becomes its
+axis-aligned bounding box in its own frame: larger than the mesh, so the safe side, and a
+convex primitive, whose distance costs microseconds where a mesh's costs far more.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from ..catalog.schema import Shape
+from ..spatial import transform
+from .bodies import BodyTree
+
+#: configurations sampled to find the pairs whose distance no motion changes
+SAMPLES = 4
+SEED = 0
+
+
+@dataclass(frozen=True)
+class CollisionShapes:
+    """The robot's collision shapes, with the pairs whose distance a motion can change and
+    that no joint's own range accounts for: shapes with at least two moving joints between
+    them (two bodies that one joint connects are its module designer's business: the joint's
+    limits say how far they fold, and the catalog's shapes are too coarse near a joint to
+    say better), apart at home, and not at one distance in every configuration."""
+
+    geometry: pin.GeometryModel  # its collision pairs are those pairs
+    link: tuple[str, ...]  # the body of each shape
+
+
+def collision_shapes(tree: BodyTree, model: pin.Model, data: pin.Data, home: np.ndarray) -> CollisionShapes:
+    """`collision_model` and the pairs a controller must watch (see CollisionShapes). `data`:
+    the model's Data (a Data grows as DOF³; the model keeps one)."""
+    geometry = collision_model(tree, model)
+    objects = geometry.geometryObjects
+    link = tuple(model.frames[g.parentFrame].name for g in objects)
+    joint = [g.parentJoint for g in objects]
+    supports = [set(s) - {0} for s in model.supports]
+    candidates = [(i, j) for i in range(len(link)) for j in range(i + 1, len(link))
+                  if len(supports[joint[i]] ^ supports[joint[j]]) >= 2]
+    for i, j in candidates:
+        geometry.addCollisionPair(pin.CollisionPair(i, j))
+    gdata = pin.GeometryData(geometry)
+    rng = np.random.default_rng(SEED)
+    poses = [np.asarray(home, float)] + [rng.uniform(model.lowerPositionLimit, model.upperPositionLimit)
+                                         for _ in range(SAMPLES)]
+    results = gdata.distanceResults
+    d = np.empty((len(poses), len(candidates)))
+    for row, q in zip(d, poses):
+        pin.computeDistances(model, data, geometry, gdata, q)
+        row[:] = [r.min_distance for r in results]
+    keep = [c for k, c in enumerate(candidates) if d[0, k] > 0 and np.ptp(d[:, k]) > 1e-9]
+    geometry.removeAllCollisionPairs()
+    for i, j in keep:
+        geometry.addCollisionPair(pin.CollisionPair(i, j))
+    return CollisionShapes(geometry, link)
+
+
+def collision_model(tree: BodyTree, model: pin.Model) -> pin.GeometryModel:
+    """One geometry object per collision shape of every body, on the body's frame of `model`
+    (the model `native.build_model` made of the same tree); named `<body>_<k>`, as the URDF
+    parser names them."""
+    geometry = pin.GeometryModel()
+    for b in tree.bodies:
+        if not b.collision:
+            continue
+        frame_id = model.getFrameId(b.name)
+        frame = model.frames[frame_id]
+        for k, g in enumerate(b.collision):
+            shape, offset = _shape(g.shape)
+            placement = frame.placement * pin.SE3(transform(g.origin.xyz, g.origin.rpy)) * offset
+            obj = pin.GeometryObject(f"{b.name}_{k}", frame.parentJoint, frame_id, placement, shape)
+            geometry.addGeometryObject(obj)
+    return geometry
+
+
+def bounding_radius(shape: coal.CollisionGeometry) -> float:
+    """The radius of a sphere about the shape's own origin that holds it."""
+    if isinstance(shape, coal.Box):
+        return float(np.linalg.norm(shape.halfSide))
+    if isinstance(shape, coal.Cylinder):
+        return float(np.hypot(shape.radius, shape.halfLength))
+    if isinstance(shape, coal.Sphere):
+        return float(shape.radius)
+    raise TypeError(f"no bounding radius for {type(shape).__name__}")
+
+
+def _shape(s: Shape) -> tuple[coal.CollisionGeometry, pin.SE3]:
+    """The coal shape and its centre's offset in the geometry's frame (a mesh's box is off its origin)."""
+    if s.box is not None:
+        return coal.Box(*s.box), pin.SE3.Identity()
+    if s.cylinder is not None:
+        return coal.Cylinder(*s.cylinder), pin.SE3.Identity()
+    if s.sphere is not None:
+        return coal.Sphere(s.sphere), pin.SE3.Identity()
+    import trimesh
+
+    lo, hi = trimesh.load(s.mesh, force="mesh").bounds * np.asarray(s.scale, float)
+    return coal.Box(*np.maximum(hi - lo, 1e-6)), pin.SE3(np.eye(3), (lo + hi) / 2)
