@@ -15,20 +15,16 @@ bound has come within their watch distance.
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
-import coal
 import numpy as np
 import pinocchio as pin
 from numba import njit
 
-from ..model.geometry import bounding_radius
+from ..model.geometry import configured
 from ..model.robot import RobotModel
 from .stack import SelfCollision
 
-#: m: coal's default (1e-6) leaves a flat face's witness point loose by more than that
-GJK_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -49,43 +45,24 @@ class CollisionAvoidance:
         """`acceleration`: the joints' acceleration bounds (rad/s², by velocity; inf: none)."""
         model = robot.dynamics.model
         shapes = robot.collision_shapes
-        self.spec = spec
-        self.geometry = geometry = shapes.geometry.copy()
-        self.gdata = pin.GeometryData(geometry)
-        pin.computeDistances(model, robot.dynamics.data, geometry, self.gdata, np.asarray(q, float))
-        at_q = np.array([r.min_distance for r in self.gdata.distanceResults])
-        touching = at_q <= spec.safety
-        watched = ~touching
-        pairs = [(p.first, p.second) for p, w in zip(geometry.collisionPairs, watched) if w]
-        self.link = shapes.link
-        self.left_out = sorted({tuple(sorted((self.link[p.first], self.link[p.second])))
-                                for p, t in zip(geometry.collisionPairs, touching) if t})
-        geometry.removeAllCollisionPairs()  # (the pairs it held are references into it: copied above)
-        for a, b in pairs:
-            geometry.addCollisionPair(pin.CollisionPair(a, b))
-        self.gdata = pin.GeometryData(geometry)
-        with warnings.catch_warnings():  # coal 3 deprecates the flag, but Pinocchio's GeometryData sets it
-            warnings.simplefilter("ignore", DeprecationWarning)
-            for request in self.gdata.distanceRequests:
-                # GJK from the last call's answer (Pinocchio's default) gives witness points that
-                # differ by mm between two calls on one state, and rows that chatter with them
-                request.enable_cached_gjk_guess = False
-                request.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
-                request.gjk_tolerance = GJK_TOLERANCE
-        objects = geometry.geometryObjects
-        joint_of = np.array([g.parentJoint for g in objects], int)
-        self.first = np.array([a for a, _ in pairs], int)
-        self.second = np.array([b for _, b in pairs], int)
-        centre = np.array([g.placement.translation for g in objects]).reshape(-1, 3)
-        radius = np.array([bounding_radius(g.geometry) for g in objects])
-        # which velocities move each shape: the columns of the world Jacobian that support its joint
-        self.support = np.zeros((len(objects), model.nv))
-        for k, j in enumerate(joint_of):
-            for a in model.supports[int(j)][1:]:  # the universe moves nothing
-                self.support[k, model.joints[a].idx_v] = 1.0
-        self.lever = _levers(model, joint_of, centre, radius, self.first, self.second)
-        self.known = at_q[watched]  # a lower bound of each pair's distance (see pairs_due)
-        self.period = period
+        self.spec, self.link, self.period = spec, shapes.link, period
+        gdata = shapes.gdata  # the model's one, as its Data is
+        pin.computeDistances(model, robot.dynamics.data, shapes.geometry, gdata, np.asarray(q, float))
+        at_q = np.array([r.min_distance for r in gdata.distanceResults])
+        keep = at_q > spec.safety
+        self.left_out = sorted({tuple(sorted((self.link[a], self.link[b])))
+                                for a, b in zip(shapes.first[~keep], shapes.second[~keep])})
+        self.first, self.second = shapes.first[keep], shapes.second[keep]
+        if keep.all():
+            self.geometry, self.gdata = shapes.geometry, gdata
+        else:
+            self.geometry = geometry = shapes.geometry.copy()
+            geometry.removeAllCollisionPairs()
+            for a, b in zip(self.first.tolist(), self.second.tolist()):
+                geometry.addCollisionPair(pin.CollisionPair(a, b))
+            self.gdata = configured(pin.GeometryData(geometry))
+        self.support, self.lever = shapes.support, shapes.lever[keep]
+        self.known = at_q[keep]  # a lower bound of each pair's distance (see pairs_due)
         self._reach = self.lever @ np.asarray(acceleration, float)  # the most |d̈| any allowed q̈ gives
         self._q = np.asarray(q, float).copy()
         self.nearest: Nearest | None = None
@@ -199,26 +176,3 @@ def damper_bounds(Jd, d, v, qdd_lower, qdd_upper, dt, influence, safety, gain, b
         reach = max(min(0.5 * reach, braking), 1e-3)
         out[r] = min((allowed_rate(d[r], influence, safety, gain, reach) - Jd[r] @ v) / dt, reach)
     return out
-
-
-def _levers(model: pin.Model, joint_of: np.ndarray, centre: np.ndarray, radius: np.ndarray, first: np.ndarray,
-            second: np.ndarray) -> np.ndarray:
-    """lever[pair, velocity]: how fast (m/s per rad/s) that joint can bring the pair's shapes
-    together. A joint between the two (on the path to one, not the other) turns that one's
-    shape, whose points lie within the joints' offsets down to it, plus its own extent, of
-    the axis; a joint above both moves them alike and changes no distance."""
-    def reach(joint: int, shape: int) -> float:
-        # distance bound from `joint`'s origin to any point of `shape`, through the offsets below it
-        j, out = int(joint_of[shape]), float(np.linalg.norm(centre[shape]) + radius[shape])
-        while j != joint:
-            out += float(np.linalg.norm(model.jointPlacements[j].translation))
-            j = model.parents[j]
-        return out
-
-    lever = np.zeros((len(first), model.nv))
-    for k, (a, b) in enumerate(zip(first, second)):
-        up_a, up_b = set(model.supports[int(joint_of[a])]), set(model.supports[int(joint_of[b])])
-        for joint, shape in [(j, a) for j in up_a - up_b] + [(j, b) for j in up_b - up_a]:
-            if joint:
-                lever[k, model.joints[joint].idx_v] = reach(joint, shape)
-    return lever

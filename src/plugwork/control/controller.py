@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from ..catalog.units import friction_torque
+from ..model.geometry import MAX_PAIRS
 from ..model.robot import RobotModel
 from . import core
 from .avoidance import CollisionAvoidance, damper_bounds
@@ -38,6 +40,7 @@ class Problem:
 
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+log = logging.getLogger(__name__)
 
 
 class Controller:
@@ -91,9 +94,14 @@ class Controller:
         for k, t in enumerate(self.cartesian_tasks):
             t.reference = Reference(self._ref_pose[k], self._ref_motion[k, 0], self._ref_motion[k, 1])
         self._buffers = core.Buffers.of(n_cart, model.nv)
-        accelerations = self.limits.acceleration if self.limits.use_acceleration else np.full(model.nv, np.inf)
-        self.avoidance = (CollisionAvoidance(robot, self.spec.self_collision, start, self.period, accelerations)
-                          if "self_collision" in self.spec.constraints else None)
+        self.avoidance = None
+        if "self_collision" in self.spec.constraints:
+            if robot.collision_shapes.too_many:
+                log.warning("%s: self-collision avoidance is off: %d pairs of shapes, above the %d a 1 kHz step "
+                            "can watch", robot.name, robot.collision_shapes.too_many, MAX_PAIRS)
+            else:
+                accelerations = self.limits.acceleration if self.limits.use_acceleration else np.full(model.nv, np.inf)
+                self.avoidance = CollisionAvoidance(robot, self.spec.self_collision, start, self.period, accelerations)
         self._no_rows = np.zeros((0, model.nv)), np.zeros(0)
         sc = self.spec.self_collision
         self._damper = np.array([sc.influence, sc.safety, sc.gain, sc.braking])

@@ -11,6 +11,7 @@ convex primitive, whose distance costs microseconds where a mesh's costs far mor
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import coal
@@ -21,6 +22,12 @@ from ..catalog.schema import Shape
 from ..spatial import transform
 from .bodies import BodyTree
 
+#: above this many pairs of shapes (a 100-module tree has 9000) the per-step pass over their
+#: bounds and the first measurement of every pair cost milliseconds: none is watched, and the
+#: controller says so
+MAX_PAIRS = 2000
+#: m: coal's default (1e-6) leaves a flat face's witness point loose by more than that
+GJK_TOLERANCE = 1e-9
 #: configurations sampled to find the pairs whose distance no motion changes
 SAMPLES = 4
 SEED = 0
@@ -36,6 +43,13 @@ class CollisionShapes:
 
     geometry: pin.GeometryModel  # its collision pairs are those pairs
     link: tuple[str, ...]  # the body of each shape
+    first: np.ndarray  # per pair, its two shapes
+    second: np.ndarray
+    support: np.ndarray  # support[shape, velocity]: 1 where that joint moves the shape
+    lever: np.ndarray  # lever[pair, velocity]: m/s per rad/s that joint can bring the pair together
+    gdata: pin.GeometryData  # the model's one (as its Data), its requests `configured`
+    #: pairs there were, when more than MAX_PAIRS: then none is kept (0: all are)
+    too_many: int = 0
 
 
 def collision_shapes(tree: BodyTree, model: pin.Model, data: pin.Data, home: np.ndarray) -> CollisionShapes:
@@ -48,6 +62,10 @@ def collision_shapes(tree: BodyTree, model: pin.Model, data: pin.Data, home: np.
     supports = [set(s) - {0} for s in model.supports]
     candidates = [(i, j) for i in range(len(link)) for j in range(i + 1, len(link))
                   if len(supports[joint[i]] ^ supports[joint[j]]) >= 2]
+    if len(candidates) > MAX_PAIRS:
+        none, nv = np.zeros(0, int), model.nv
+        return CollisionShapes(geometry, link, none, none, np.zeros((len(link), nv)), np.zeros((0, nv)),
+                               pin.GeometryData(geometry), len(candidates))
     for i, j in candidates:
         geometry.addCollisionPair(pin.CollisionPair(i, j))
     gdata = pin.GeometryData(geometry)
@@ -63,7 +81,47 @@ def collision_shapes(tree: BodyTree, model: pin.Model, data: pin.Data, home: np.
     geometry.removeAllCollisionPairs()
     for i, j in keep:
         geometry.addCollisionPair(pin.CollisionPair(i, j))
-    return CollisionShapes(geometry, link)
+    first, second = (np.array([p[k] for p in keep], int).reshape(-1) for k in (0, 1))
+    support = np.zeros((len(link), model.nv))  # the columns of the world Jacobian that move each shape
+    for g, j in enumerate(joint):
+        for a in list(model.supports[j])[1:]:  # the universe moves nothing
+            support[g, model.joints[a].idx_v] = 1.0
+    centre = np.array([g.placement.translation for g in objects]).reshape(-1, 3)
+    radius = np.array([bounding_radius(g.geometry) for g in objects])
+    lever = _levers(model, np.array(joint, int), centre, radius, support, first, second)
+    return CollisionShapes(geometry, link, first, second, support, lever, configured(pin.GeometryData(geometry)))
+
+
+def _levers(model: pin.Model, joint_of: np.ndarray, centre: np.ndarray, radius: np.ndarray, support: np.ndarray,
+            first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """lever[pair, velocity]: how fast (m/s per rad/s) that joint can bring the pair's shapes
+    together. A joint between the two (on the path to one, not the other) turns that one's
+    shape, whose points lie within the joints' offsets down to it, plus its own extent, of
+    the axis; a joint above both moves them alike and changes no distance."""
+    down = np.zeros(model.njoints)  # Σ of the joints' offsets from the root down to each joint
+    for j in range(1, model.njoints):
+        down[j] = down[model.parents[j]] + np.linalg.norm(model.jointPlacements[j].translation)
+    at_velocity = np.zeros(model.nv)
+    for j in range(1, model.njoints):
+        at_velocity[model.joints[j].idx_v] = down[j]
+    extent = np.linalg.norm(centre, axis=1) + radius + down[joint_of]  # shape's reach from the root's joint
+
+    def side(a, b):
+        return support[a] * (1 - support[b]) * (extent[a][:, None] - at_velocity)
+
+    return side(first, second) + side(second, first)
+
+
+def configured(gdata: pin.GeometryData) -> pin.GeometryData:
+    """GJK from a fixed start: from the last call's answer (Pinocchio's default) two calls on
+    one state give witness points a millimetre apart, and rows that chatter with them."""
+    with warnings.catch_warnings():  # coal 3 deprecates the flag, but Pinocchio's GeometryData sets it
+        warnings.simplefilter("ignore", DeprecationWarning)
+        for request in gdata.distanceRequests:
+            request.enable_cached_gjk_guess = False
+            request.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+            request.gjk_tolerance = GJK_TOLERANCE
+    return gdata
 
 
 def collision_model(tree: BodyTree, model: pin.Model) -> pin.GeometryModel:
