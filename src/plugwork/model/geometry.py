@@ -55,17 +55,23 @@ class CollisionShapes:
 def collision_shapes(tree: BodyTree, model: pin.Model, data: pin.Data, home: np.ndarray) -> CollisionShapes:
     """`collision_model` and the pairs a controller must watch (see CollisionShapes). `data`:
     the model's Data (a Data grows as DOF³; the model keeps one)."""
+    # the shapes in collision_model's order, by body, counted before any is built
+    link = tuple(b.name for b in tree.bodies for _ in b.collision)
+    joint = [model.frames[model.getFrameId(name)].parentJoint for name in link]
+    above = np.zeros((model.njoints, model.njoints))  # above[j, a]: joint a moves joint j's body
+    for j in range(1, model.njoints):
+        above[j, list(model.supports[j])[1:]] = 1.0
+    moved = above[joint].reshape(len(link), model.njoints)  # by shape
+    between = moved @ (1 - moved).T + (1 - moved) @ moved.T  # joints moving one shape, not the other
+    apart = np.triu(between >= 2, 1)
+    if np.count_nonzero(apart) > MAX_PAIRS:
+        none, nv, empty = np.zeros(0, int), model.nv, pin.GeometryModel()
+        return CollisionShapes(empty, (), none, none, np.zeros((0, nv)), np.zeros((0, nv)), pin.GeometryData(empty),
+                               int(np.count_nonzero(apart)))
+    candidates = [(int(i), int(j)) for i, j in zip(*np.nonzero(apart))]
     geometry = collision_model(tree, model)
     objects = geometry.geometryObjects
-    link = tuple(model.frames[g.parentFrame].name for g in objects)
-    joint = [g.parentJoint for g in objects]
-    supports = [set(s) - {0} for s in model.supports]
-    candidates = [(i, j) for i in range(len(link)) for j in range(i + 1, len(link))
-                  if len(supports[joint[i]] ^ supports[joint[j]]) >= 2]
-    if len(candidates) > MAX_PAIRS:
-        none, nv = np.zeros(0, int), model.nv
-        return CollisionShapes(geometry, link, none, none, np.zeros((len(link), nv)), np.zeros((0, nv)),
-                               pin.GeometryData(geometry), len(candidates))
+    assert tuple(model.frames[g.parentFrame].name for g in objects) == link
     for i, j in candidates:
         geometry.addCollisionPair(pin.CollisionPair(i, j))
     gdata = pin.GeometryData(geometry)
