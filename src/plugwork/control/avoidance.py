@@ -25,6 +25,9 @@ from ..model.geometry import configured
 from ..model.robot import RobotModel
 from .stack import SelfCollision
 
+#: m/s²: the least deceleration a row's braking bound assumes (its joints' reach, see
+#: damper_bounds, never taken below this)
+REACH_FLOOR = 1e-3
 
 
 @dataclass(frozen=True)
@@ -46,6 +49,7 @@ class CollisionAvoidance:
         model = robot.dynamics.model
         shapes = robot.collision_shapes
         self.spec, self.link, self.period = spec, shapes.link, period
+        self._damper = (spec.influence, spec.safety, spec.gain, REACH_FLOOR)  # for allowed_rate's upper bound
         gdata = shapes.gdata  # the model's one, as its Data is
         pin.computeDistances(model, robot.dynamics.data, shapes.geometry, gdata, np.asarray(q, float))
         at_q = np.array([r.min_distance for r in gdata.distanceResults])
@@ -83,7 +87,6 @@ class CollisionAvoidance:
             return self._empty
         spec = self.spec
         due, watch, fast = pairs_due(self.known, self.lever, q - self._q, v, spec.influence, spec.braking)
-        damper = (spec.influence, spec.safety, spec.gain, spec.braking)
         self._q[:] = q
         if not len(due):
             return self._empty
@@ -93,8 +96,9 @@ class CollisionAvoidance:
             r = pin.computeDistance(self.geometry, self.gdata, k)
             d = known[k] = r.min_distance
             # a row that no q̈ within the joints' accelerations could meet is left out: it
-            # cannot act (|∂d/∂q_j| ≤ lever) and its witness points cost more than coal's call
-            if d < w and allowed_rate(d, *damper) + u >= -self.period * self._reach[k]:
+            # cannot act (|∂d/∂q_j| ≤ lever; the least braking allows the fastest approach, so
+            # the bound is at most this) and its witness points cost more than coal's call
+            if d < w and allowed_rate(d, *self._damper) + u >= -self.period * self._reach[k]:
                 found[m, 0], found[m, 1] = d, k
                 found[m, 2:] = np.concatenate((r.normal, r.getNearestPoint1(), r.getNearestPoint2()))
                 m += 1
@@ -173,6 +177,6 @@ def damper_bounds(Jd, d, v, qdd_lower, qdd_upper, dt, influence, safety, gain, b
         reach = 0.0
         for i in range(Jd.shape[1]):
             reach += max(Jd[r, i] * qdd_lower[i], Jd[r, i] * qdd_upper[i])
-        reach = max(min(0.5 * reach, braking), 1e-3)
+        reach = max(min(0.5 * reach, braking), REACH_FLOOR)
         out[r] = min((allowed_rate(d[r], influence, safety, gain, reach) - Jd[r] @ v) / dt, reach)
     return out

@@ -89,9 +89,7 @@ def collision_shapes(tree: BodyTree, model: pin.Model, data: pin.Data, home: np.
         geometry.addCollisionPair(pin.CollisionPair(i, j))
     first, second = (np.array([p[k] for p in keep], int).reshape(-1) for k in (0, 1))
     support = np.zeros((len(link), model.nv))  # the columns of the world Jacobian that move each shape
-    for g, j in enumerate(joint):
-        for a in list(model.supports[j])[1:]:  # the universe moves nothing
-            support[g, model.joints[a].idx_v] = 1.0
+    support[:, [model.joints[a].idx_v for a in range(1, model.njoints)]] = moved[:, 1:]
     centre = np.array([g.placement.translation for g in objects]).reshape(-1, 3)
     radius = np.array([bounding_radius(g.geometry) for g in objects])
     lever = _levers(model, np.array(joint, int), centre, radius, support, first, second)
