@@ -44,6 +44,42 @@ def _subtree(esc):
         yield from _subtree(child)
 
 
+def test_the_propagation_delays_come_from_the_receive_times_on_any_tree():
+    """`dc.propagation_delays` from the port times one frame latched, on the shipped trees and
+    random ones up to 24 slaves: each slave's delay is the frame's time from the reference's
+    processing unit to its own, within the ESCs' internal forwarding that no master can see
+    (a few INTERNAL_NS per hop)."""
+    import random
+
+    from plugwork.bus.dc_clock import INTERNAL_NS
+    from plugwork.bus.random_assembly import random_assembly
+    from plugwork.bus.virtual import build_virtual_bus
+    from plugwork.catalog import load_catalog
+    from plugwork.examples import example_names, load_example
+
+    catalog, rng = load_catalog(), random.Random(11)
+    assemblies = [load_example(name) for name in example_names()]
+    assemblies += [random_assembly(catalog, rng.randint(2, 24), rng, name=f"random{i}") for i in range(30)]
+    worst = 0
+    for assembly in assemblies:
+        ring = build_virtual_bus(assembly, catalog).ring()
+        times = wire_times(ring[0])
+        position = {id(e): p for p, e in enumerate(ring, start=1)}
+        parents = {position[id(c)]: (position[id(e)], port) for e in ring for port, c in e.links.items()}
+        open_ports = {position[id(e)]: (0, *e.links) for e in ring}
+        delays = dc.propagation_delays(1, parents, open_ports, {position[id(e)]: times[id(e)][:4] for e in ring})
+        assert set(delays) == set(range(1, len(ring) + 1)), assembly.name
+        depth = {1: 0}
+        for p in sorted(parents):
+            depth[p] = depth[parents[p][0]] + 1
+        for esc in ring:
+            p = position[id(esc)]
+            error = delays[p] - (times[id(esc)][4] - times[id(ring[0])][4])
+            assert abs(error) <= 3 * INTERNAL_NS * depth[p], (assembly.name, p, error)
+            worst = max(worst, abs(error))
+    assert worst > 0  # the internal forwarding is there, and unseen, as on real ESCs
+
+
 def test_the_time_control_loop_follows_the_reference_and_sync0_starts_only_in_the_future():
     """An ESC whose crystal runs 20 ppm fast, given the reference's time every millisecond
     (as an FRMW does), follows it within a few ns in under a second; SYNC0 then
@@ -152,6 +188,28 @@ def test_over_soem_the_clocks_lock_below_a_microsecond_and_the_drives_run_on_syn
             assert s._fprd(R.DC_ACTIVATION, 1)[0] == 0x03
             assert struct.unpack("<I", s._fprd(R.DC_SYNC0_CYCLE, 4))[0] == 1_000_000
             assert all(abs(backend.phase.error_ns) < 500_000 for _ in range(1))
+        finally:
+            backend.close()
+
+
+@needs_netns
+@pytest.mark.parametrize("seed", [7, 8, 9])
+def test_frames_lost_while_the_clocks_are_configured_do_not_leave_a_clock_off(catalog, seed):
+    """3 % of the frames lost at the start. SOEM's configdc does not check its answers: a lost
+    one leaves an offset or a delay made of another reading, or the reference taken for a slave
+    without a clock, and the clocks lock to a wrong time while 0x092C reads 0. The start
+    measures them again: every clock follows the reference within 1 µs as the clocks truly are
+    (the emulator's own), not only as the slaves report it."""
+    from plugwork.bus.soem import SoemBackend
+
+    with emulated_link("--example", "arm4_pen", "--drop", "0.03", "--seed", str(seed)) as link:
+        backend = SoemBackend(link.iface, cycle_timeout_us=20_000, scan_timeout=30)
+        try:
+            for _ in range(300):
+                backend.advance()
+            clocks = json.loads(link.send("clocks"))
+            assert backend.dc and len(clocks) == 8
+            assert max(abs(c["difference_ns"]) for c in clocks) < 1000, clocks
         finally:
             backend.close()
 

@@ -9,11 +9,11 @@ import pytest
 import yaml
 
 from conftest import EXAMPLES
-from plugwork.app.netns import emulated_link, skip_reason
+from plugwork.app.netns import EMULATOR_RET_US, emulated_link, skip_reason
 from plugwork.bus import build_virtual_bus
 from plugwork.bus.backends import read_assembly
 from plugwork.bus.random_assembly import random_assembly
-from plugwork.bus.soem import SoemBackend, SoemError, measure_roundtrip, read_soem
+from plugwork.bus.soem import SoemBackend, SoemError, frame_patience, measure_roundtrip, read_soem
 from plugwork.control import PAPER_STACK
 from plugwork.examples import load_example
 from plugwork.model import build_robot
@@ -91,7 +91,7 @@ def _arm_over_soem(catalog):
     """The runtime with the paper's controller over SOEM, on the emulated 4-DOF arm and its
     MuJoCo twin, after half a second of holding its pose: (link, backend, runtime, controller).
     The twin in lockstep: this loop is unpaced, and a busy machine's stalls are not the master's."""
-    with emulated_link("--example", "arm4_pen", "--plant", "mujoco", "--lockstep") as link:
+    with emulated_link("--example", "arm4_pen", "--plant", "mujoco", "--lockstep") as link, frame_patience(EMULATOR_RET_US):
         backend = SoemBackend(link.iface, cycle_timeout_us=SLOW_PEER_US)
         try:
             control = ControllerPlugin(PAPER_STACK)
@@ -266,9 +266,11 @@ def test_serve_over_soem(catalog):
                 first = client.get("/api/v1/state", headers=auth).json()
                 import time
 
-                time.sleep(0.5)
-                s = client.get("/api/v1/state", headers=auth).json()
-                assert s["mode"] == "running" and s["loop"]["cycles"] > first["loop"]["cycles"] + 200
+                deadline = time.monotonic() + 10  # the loop runs on: 200 cycles more, at whatever pace this machine keeps
+                while (s := client.get("/api/v1/state", headers=auth).json())["loop"]["cycles"] < first["loop"]["cycles"] + 200:
+                    assert time.monotonic() < deadline, (first["loop"], s["loop"])
+                    time.sleep(0.05)
+                assert s["mode"] == "running"
                 assert s["controller"]["mode"] == "qp" and len(s["q"]) == 4
                 assert 0 <= s["loop"]["dc_sync_error_ns"] < 1000  # the clocks as the last poll read them
         finally:

@@ -8,6 +8,7 @@ from __future__ import annotations
 from typing import Callable
 
 from .objects import ObjectError
+from .registers import PROCESSING_ORDER
 
 Read = Callable[[int, int], bytes]
 Write = Callable[[int, int, bytes], None]
@@ -45,6 +46,41 @@ def select_free_run(write: Write) -> None:
     """In PRE-OP: both sync managers free running (the outputs taken as they come)."""
     for index in (SM_OUTPUT_PARAMETER, SM_INPUT_PARAMETER):
         write(index, SYNC_MODE, FREE_RUN.to_bytes(2, "little"))
+
+
+def propagation_delays(reference: int, parents: dict[int, tuple[int, int]], open_ports: dict[int, tuple[int, ...]],
+                       times: dict[int, tuple[int, int, int, int]]) -> dict[int, int]:
+    """Each DC slave's system time delay (0x0928, ns): how long the frame takes from the
+    reference clock to it, from the port receive times one frame latched (0x0900..0x090C,
+    `times`, 32-bit) and the tree (`parents`: position -> (parent, parent port); `open_ports`).
+
+    A slave on its parent's port k: the frame leaves the parent when it is done with the
+    open port before k in processing order (0, 3, 1, 2) and comes back on k; of that wait,
+    the child's own subtree took (its last open port − its port 0), and the rest is the link
+    twice. Its delay: the parent's, the parent's time before it sent the frame on, and one
+    link. Slaves not under the reference through slaves with times are left out: their
+    delays cannot be measured."""
+    def since(t: int, t0: int) -> int:
+        return (t - t0) % (1 << 32)
+
+    def before(ports: tuple[int, ...], k: int) -> int:
+        order = [p for p in (0, *PROCESSING_ORDER) if p in ports or p == 0]
+        return order[order.index(k) - 1]
+
+    def inside(position: int) -> int:  # from port 0 to the last open port in processing order
+        ports = [p for p in (0, *PROCESSING_ORDER) if p in open_ports[position] or p == 0]
+        return since(times[position][ports[-1]], times[position][0])
+
+    delays = {reference: 0}
+    for position in sorted(parents):  # ring order: a parent before its children
+        parent, k = parents[position]
+        if parent not in delays or position not in times:
+            continue
+        t = times[parent]
+        sent = since(t[before(open_ports[parent], k)], t[0])
+        link = (since(t[k], t[before(open_ports[parent], k)]) - inside(position)) // 2
+        delays[position] = delays[parent] + sent + link
+    return delays
 
 
 def difference_ns(raw: int) -> int:

@@ -145,9 +145,10 @@ class Bus:
         import pysoem
 
         clocks = dc_slaves(self.master)
-        distributed = configure_clocks(self.master, clocks)
+        distributed = configure_clocks(self.master, clocks, self.snapshot, self.ifname)
         try:
-            map_process_data(self.master, lambda text: log.warning("%s: %s", self.ifname, text), clocks if distributed else [])
+            map_process_data(self.master, lambda text: log.warning("%s: %s", self.ifname, text),
+                             (lambda: configure_clocks(self.master, clocks, self.snapshot, self.ifname)) if distributed else None)
         except pysoem.ConfigMapError as e:
             raise SdoError(f"{self.ifname}: the process data could not be mapped: {e}") from None
         sync: dict[int, int] = {}

@@ -12,6 +12,7 @@ import logging
 import struct
 import threading
 import time
+from collections import Counter
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Callable
@@ -91,12 +92,16 @@ def _open(ifname: str):
     return master
 
 
-class MappingReadError(SoemError):
-    """SOEM's process-data sizes for a drive are not those of the mapping written into it: SOEM
-    reads 0x1C12/0x1C13 back over SDO and leaves out an entry whose answer came too late."""
+class EnumerationMisread(SoemError):
+    """Something SOEM's enumeration read wrong, a frame or a mailbox answer lost, that only
+    another enumeration reads again; `lost` says what was lost."""
+
+    def __init__(self, text: str, lost: str) -> None:
+        super().__init__(text)
+        self.lost = lost
 
 
-MAPPING_READS = 3  # enumerations tried before such a drive is refused
+ENUMERATIONS = 3  # tried before what SOEM keeps misreading is refused
 
 #: SOEM's timeouts (µs), shorter than its defaults (made for long rings and slow EEPROMs):
 #: SOEM does not send a lost datagram again, it waits out the timeout, so these decide how
@@ -226,6 +231,13 @@ ENABLE_CYCLES = 200
 
 #: the start's burst of process data locks every DC slave to the reference within LOCK_NS, or fails after LOCK_S
 LOCK_NS, LOCK_S, LOCK_BATCH = 100, 2.0, 20
+U64 = 1 << 64  # DC times are 64-bit
+
+#: configdc done again when its latching frame or the reference's offset was lost, this many times at most
+CONFIG_DC_TRIES = 3
+
+#: a state request sent again when no slave took it and none says why (its frame was lost)
+STATE_REQUESTS = 3
 
 #: what the catalog expects of a CiA 402 drive: its units and how it holds (None: not described)
 DriveExpectation = Callable[[SlaveRecord], "tuple[cia402.Scaling, str] | None"]
@@ -284,13 +296,13 @@ def is_cia402(slave) -> bool:
         return False
 
 
-def map_process_data(master, warn: Callable[[str], None], clocks: list[int] = ()) -> None:
+def map_process_data(master, warn: Callable[[str], None], reclock: Callable[[], object] | None = None) -> None:
     """SOEM's config_map. A slave that advertises SDO complete access and answers it wrongly
     (an unexpected frame: a packet error) or refuses it (abort 0x06010000) is mapped again
     with single-subindex access, and `warn` says so. Other mailbox errors raise ConfigMapError.
     (SOEM takes the SII of the first slave of an identity for all of them: units of one
     product and revision share the fault.) The first try can take seconds of mailbox
-    timeouts: `clocks`, the DC slaves already configured, get their offsets anew after it."""
+    timeouts: `reclock` sets the distributed clocks, already configured, anew after it."""
     pysoem = _pysoem()
     try:
         master.config_map()
@@ -311,8 +323,8 @@ def map_process_data(master, warn: Callable[[str], None], clocks: list[int] = ()
         warn(f"slave {position} ({slave.name}) advertises SDO complete access and answers it {how}: "
              "its mapping is read one subindex at a time")
     master.config_map()
-    if clocks:
-        configure_clocks(master, clocks)  # the crystals drifted apart while it waited
+    if reclock is not None:
+        reclock()  # the crystals drifted apart while it waited
 
 
 def dc_slaves(master) -> list[int]:
@@ -331,19 +343,68 @@ def sync_errors(master, slaves: list[int]) -> dict[int, int]:
     return out
 
 
-def configure_clocks(master, slaves: list[int]) -> bool:
-    """SOEM's configdc on the DC slaves `slaves` (receive times latched, propagation delays
-    and system-time offsets written), then each offset moved by its slave's delay, as other
-    masters set it: SOEM's offset puts a slave's clock behind the reference by the time the
-    frame took to reach it, which the drift loop would otherwise take long to remove. Done just
-    before the lock: the crystals drift apart from then on. False: no DC on this bus."""
-    if not slaves or not master.config_dc():
+def configure_clocks(master, slaves: list[int], snapshot: BusSnapshot, ifname: str) -> bool:
+    """Distributed clocks on the DC slaves `slaves` of the bus `snapshot` shows: SOEM's
+    configdc latches every receive time with one frame and sets a first offset and delay;
+    both are then measured again here from what the slaves latched, each register read until
+    it answers. False: no DC on this bus.
+
+    SOEM does not check its datagrams' answers: a lost one leaves an offset or a delay made
+    of another slave's reading, seconds off, which no clock's loop can slew away, while 0x092C
+    reads 0 once it has locked to the wrong time. The offsets: configdc gives each slave the
+    master's time less its receive time at the processing unit (0x0918), so the offsets that
+    disagree with the most common sum are written again from their own latched time. The
+    delays come from the port receive times (`dc.propagation_delays`), and each offset is
+    moved by its delay, as other masters set it: the clock is then ahead of the frame by the
+    time the frame took to reach it, which the loop would otherwise take long to remove. Done
+    just before the lock: the crystals drift apart from then on."""
+    from ..topology import reconstruct
+
+    def read(i: int, register: int, fmt: str):
+        return struct.unpack(fmt, _again(lambda: master.slaves[i]._fprd(register, struct.calcsize(fmt))))
+
+    if not slaves:
         return False
-    for i in slaves[1:]:
-        s = master.slaves[i]
-        offset = struct.unpack("<Q", _again(lambda: s._fprd(R.DC_SYSTEM_TIME_OFFSET, 8)))[0]
-        delay = struct.unpack("<I", _again(lambda: s._fprd(R.DC_SYSTEM_TIME_DELAY, 4)))[0]
-        _again(lambda: s._fpwr(R.DC_SYSTEM_TIME_OFFSET, struct.pack("<Q", (offset + delay) % (1 << 64))))
+    for attempt in range(1, CONFIG_DC_TRIES + 1):
+        before = {i: read(i, R.DC_RECEIVE_TIME_PU, "<Q")[0] for i in slaves}
+        if not master.config_dc():
+            return False
+        latched = {i: read(i, R.DC_RECEIVE_TIME_PU, "<Q")[0] for i in slaves}
+        offsets = {i: read(i, R.DC_SYSTEM_TIME_OFFSET, "<Q")[0] for i in slaves}
+        sums = {i: (latched[i] + offsets[i]) % U64 for i in slaves}
+        common = Counter(sums.values()).most_common(1)[0][0]
+        stale = [i for i in slaves if latched[i] == before[i]]
+        if not stale and sums[slaves[0]] == common:
+            break
+        if attempt == CONFIG_DC_TRIES:
+            if stale:
+                raise SoemError(f"{ifname}: slave {stale[0] + 1} ({master.slaves[stale[0]].name}): no frame latched its receive "
+                                f"times (0x0900) in {CONFIG_DC_TRIES} tries of configdc: frames are being lost")
+            raise EnumerationMisread(f"{ifname}: slave {slaves[0] + 1} ({master.slaves[slaves[0]].name}), the reference clock: "
+                                     f"configdc left its offset (0x0920) apart from its latched receive time (0x0918) "
+                                     f"{CONFIG_DC_TRIES} times", "SOEM's reading of its features (0x0008) was lost: "
+                                     "SOEM takes it for a slave without a clock")
+        log.warning("%s: configdc's frames were lost (%s): configuring again", ifname,
+                    "a latch of the receive times" if stale else "the reference clock's offset")
+    nodes = reconstruct(snapshot).nodes
+    delays = dc.propagation_delays(
+        slaves[0] + 1, {n.position: (n.parent, n.parent_port) for n in nodes if n.parent},
+        {n.position: n.open_ports for n in nodes},
+        {i + 1: read(i, R.DC_RECEIVE_TIME, "<4I") for i in slaves})
+    for i in slaves:
+        if sums[i] != common:
+            log.warning("%s: slave %d (%s): configdc set its clock's offset (0x0920) apart from its latched receive "
+                        "time (0x0918), a frame lost: set again", ifname, i + 1, master.slaves[i].name)
+        delay = delays.get(i + 1)
+        if delay is None:  # behind a slave without a clock: SOEM's figure stands
+            delay = read(i, R.DC_SYSTEM_TIME_DELAY, "<I")[0]
+        else:
+            _again(lambda: master.slaves[i]._fpwr(R.DC_SYSTEM_TIME_DELAY, struct.pack("<I", delay)))
+        _again(lambda: master.slaves[i]._fpwr(R.DC_SYSTEM_TIME_OFFSET, struct.pack("<Q", (common - latched[i] + delay) % U64)))
+        # the time control loop reset (its filter may hold a rate from an earlier time base),
+        # as the ESC datasheets' start-up sequence has it: its own speed counter written back
+        speed = _again(lambda: master.slaves[i]._fprd(R.DC_SPEED_COUNTER_START, 2))
+        _again(lambda: master.slaves[i]._fpwr(R.DC_SPEED_COUNTER_START, speed))
     return True
 
 
@@ -403,14 +464,14 @@ class SoemBackend:
     def _start(self) -> None:
         with self._busy:
             try:
-                for attempt in range(1, MAPPING_READS + 1):
+                for attempt in range(1, ENUMERATIONS + 1):
                     try:
                         self._enumerate()
                         return
-                    except MappingReadError as e:
-                        if attempt == MAPPING_READS:
-                            raise SoemError(f"{e} ({MAPPING_READS} enumerations read it so)") from None
-                        self._warn(f"{e}: SOEM's reading of the PDO assignment lost a mailbox answer; enumerating again")
+                    except EnumerationMisread as e:
+                        if attempt == ENUMERATIONS:
+                            raise SoemError(f"{e} ({ENUMERATIONS} enumerations read it so)") from None
+                        self._warn(f"{e}: {e.lost}; enumerating again")
             except SoemError:
                 raise
             except Exception as e:  # pysoem's own types (a frame lost or late): the runtime holds and tries again
@@ -431,15 +492,17 @@ class SoemBackend:
         self._sync0: list[int] = []  # slaves whose sync managers run on SYNC0
         joints = self._set_up_drives()  # in PRE-OP, before SOEM reads the mappings
         self._configure_clocks()
-        map_process_data(master, lambda text: self._warn(f"{self.ifname}: {text}"), self._dc_slaves if self.dc else [])
+        map_process_data(master, lambda text: self._warn(f"{self.ifname}: {text}"),
+                         (lambda: configure_clocks(master, self._dc_slaves, self._snapshot, self.ifname)) if self.dc else None)
         out_size, in_size = struct.calcsize(OUTPUT_FORMAT), struct.calcsize(INPUT_FORMAT)
         drives = []
         for i, s in enumerate(master.slaves):
             joint = joints.get(i)
             if joint is not None and (len(s.output), len(s.input)) != (joint.setup.outputs.size, joint.setup.inputs.size):
-                raise MappingReadError(f"{self.ifname}: slave {i + 1} ({s.name}): SOEM mapped {len(s.output)} output and "
-                                f"{len(s.input)} input bytes, its mapping has {joint.setup.outputs.size} and "
-                                f"{joint.setup.inputs.size}")
+                raise EnumerationMisread(f"{self.ifname}: slave {i + 1} ({s.name}): SOEM mapped {len(s.output)} output "
+                                         f"and {len(s.input)} input bytes, its mapping has {joint.setup.outputs.size} and "
+                                         f"{joint.setup.inputs.size}",
+                                         "SOEM's reading of the PDO assignment (0x1C12/0x1C13) lost a mailbox answer")
             if joint is not None or (len(s.output) >= out_size and len(s.input) >= in_size):
                 drives.append(i)
         self.drives = [master.slaves[i] for i in drives]
@@ -477,7 +540,7 @@ class SoemBackend:
         """Distributed clocks where the slaves have them (see `configure_clocks`; each
         process-data frame then carries the reference clock's time to the others), SYNC0 on
         the drives set up for it. Without them, free run."""
-        self.dc = configure_clocks(self.master, self._dc_slaves)
+        self.dc = configure_clocks(self.master, self._dc_slaves, self._snapshot, self.ifname)
         self.phase = dc.PhaseLock(self.period_ns) if self.dc else None
         self.dc_sync_error_ns = None
         if not self.dc:
@@ -496,7 +559,7 @@ class SoemBackend:
         """Every CiA 402 drive mapped through SDOs for torque control, by slave index; its units
         checked against the catalog's. Raises SoemError naming the slave and the object."""
         joints = {}
-        self.master.state_check(2, 50_000)
+        self._go(2, "PRE-OP")  # config_init asked for it once: a lost request leaves a slave in INIT
         for i, s in enumerate(self.master.slaves):
             if not is_cia402(s):
                 continue
@@ -548,11 +611,14 @@ class SoemBackend:
             raise SoemError(f"{self.ifname}: " + "; ".join(f"slave {p} ({s.name}): {why}" for p, s, why in stuck))
 
     def _go(self, state: int, name: str) -> None:
+        """All slaves to `state`, the request sent again while every slave that is not there
+        stays where it was without an error (the request's frame was lost); an error is named."""
         master = self.master
-        master.state = state
-        master.write_state()
-        reached = master.state_check(state, 200_000)
-        if reached != state:
+        for _ in range(STATE_REQUESTS):
+            master.state = state
+            master.write_state()
+            if master.state_check(state, 200_000) == state:
+                return
             for _ in range(3):  # SOEM sends it once: a lost or late frame reads every state as 0
                 master.read_state()
                 if any(s.state & 0x0F for s in master.slaves):
@@ -560,10 +626,12 @@ class SoemBackend:
             else:
                 raise SoemError(f"{self.ifname}: slaves did not reach {name}, and their states could not be read "
                                 "(no answer to three state reads)")
-            stuck = [f"slave {i} ({s.name}) in {STATE_NAMES.get(s.state & 0x0F, s.state)}, AL status code 0x{s.al_status:04X}"
-                     f" ({_pysoem().al_status_code_to_string(s.al_status)})"
-                     for i, s in enumerate(master.slaves, start=1) if s.state & 0x0F != state]
-            raise SoemError(f"{self.ifname}: slaves did not reach {name}: " + "; ".join(stuck))
+            behind = [(i, s) for i, s in enumerate(master.slaves, start=1) if s.state & 0x0F != state]
+            if any(s.state & R.AL_ERROR or s.al_status for _, s in behind):
+                break
+        stuck = [f"slave {i} ({s.name}) in {STATE_NAMES.get(s.state & 0x0F, s.state)}, AL status code 0x{s.al_status:04X}"
+                 f" ({_pysoem().al_status_code_to_string(s.al_status)})" for i, s in behind]
+        raise SoemError(f"{self.ifname}: slaves did not reach {name}: " + "; ".join(stuck))
 
     # Backend protocol --------------------------------------------------------------------
     def snapshot(self) -> BusSnapshot:
