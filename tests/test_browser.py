@@ -115,7 +115,7 @@ def drag_to(page, robot, target, *, shift_mm: float = 0.0) -> dict:
 def check_drags(drags: list[dict]) -> None:
     """What a person judges while dragging: no flailing, no joint at its stop, never through the table."""
     for d in drags:
-        assert d["vmax"] < 1.0, f"a joint moved at {d['vmax']:.2f} rad/s during a drag"
+        assert d["vmax"] < 1.0, f"a joint moved at {d['vmax']:.2f} rad/s during a drag: {d}"
         assert d["limitMargin"] > 0.01, f"a joint came within {d['limitMargin']:.3f} rad of its limit during a drag"
         assert d["zmin"] > 0.0, f"the pen went {-d['zmin'] * 1e3:.1f} mm into the table during a drag: {d}"
 

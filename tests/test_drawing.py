@@ -70,6 +70,36 @@ def _rig_and_runtime(catalog, error=ModelErrorSpec(mass=0.05, inertia=0.05, com=
     return rig, rt, teach, draw
 
 
+#: (s, m): the points a page on a busy machine sent while the pen was dragged straight down
+#: (tests/test_browser.py under two busy loops; each went when the last one was answered)
+BUSY_PAGE_DRAG = [(0.0, 0.0), (0.91, -0.037), (1.73, -0.113), (2.165, -0.152), (2.769, -0.191), (3.255, -0.273),
+                  (3.938, -0.314), (4.789, -0.357), (5.811, -0.4), (6.698, -0.489), (7.496, -0.535), (8.404, -0.629),
+                  (9.296, -0.677), (9.897, -0.777), (10.711, -0.828), (11.352, -0.881)]
+
+
+def test_a_hand_whose_points_come_in_steps_does_not_fling_the_wrist(catalog):
+    """The pen taken straight down with the points as a busy page sent them, 4-10 cm apart
+    every 0.4-1 s. A hand that stopped dead at each point flung the light wrist past 1 rad/s
+    (1.04); one that speeds up and slows down as a hand does keeps every joint below
+    0.9 rad/s, and the pen still comes to the last point."""
+    rig = VirtualRig(load_example("arm4_pen"), catalog)
+    control = ControllerPlugin(PAPER_STACK)
+    teach = TeachPlugin(control)
+    rt = Runtime(rig, catalog, [teach, control]).start()
+    rt.run(1.0)
+    teach.begin(rt)
+    rt.run(0.5)
+    top, start, fastest = teach.tip(rt), rt.time, 0.0
+    for k, (t, dz) in enumerate(BUSY_PAGE_DRAG):
+        rig.hand(top + [0, 0, dz])
+        end = start + (BUSY_PAGE_DRAG[k + 1][0] if k + 1 < len(BUSY_PAGE_DRAG) else t + 3.0)
+        while rt.time < end:
+            rt.cycle()
+            fastest = max(fastest, float(np.abs(rt.api.v).max()))
+    assert fastest < 0.9, fastest
+    assert np.linalg.norm(teach.tip(rt) - (top + [0, 0, BUSY_PAGE_DRAG[-1][1]])) < 0.005
+
+
 def test_square_and_circle_on_a_taught_sheet(catalog):
     rig, rt, teach, draw = _rig_and_runtime(catalog)
     c = np.array([0.47, -0.06, 0.10])

@@ -52,11 +52,17 @@ def mode(client, m):
     return ok(client.post("/api/v1/mode", json={"mode": m}, headers=AUTH))
 
 
-def wait(client, condition, timeout=10.0):
-    end = time.monotonic() + timeout
+def wait(client, condition, timeout=10.0, hold=0.0):
+    """The state once `condition` has held for `hold` seconds of the robot's time (a pause as
+    the joints turn back is not rest)."""
+    end, since = time.monotonic() + timeout, None
     while True:
         s = ok(client.get("/api/v1/state", headers=AUTH))
-        if condition(s):
+        if not condition(s):
+            since = None
+        elif since is None:
+            since = s["time"]
+        if since is not None and s["time"] - since >= hold:
             return s
         assert time.monotonic() < end, f"not reached within {timeout} s: mode {s['mode']}, q {s['q']}"
         time.sleep(0.02)
@@ -262,7 +268,8 @@ def test_a_drag_guides_the_tip_smoothly_and_never_through_the_table(client, host
         time.sleep(0.05)
         s = ok(client.get("/api/v1/state", headers=AUTH))
         vmax, zmin = max(vmax, np.abs(s["v"]).max()), min(zmin, s["tips"]["ee_A"]["position"][2])
-    s = wait(client, lambda s: np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - goal) < 0.003 and still(s), 10)
+    s = wait(client, lambda s: np.linalg.norm(np.array(s["tips"]["ee_A"]["position"]) - goal) < 0.003 and still(s), 10,
+             hold=0.3)
     assert vmax < 1.0 and zmin > 0.1
     tilt = np.degrees(np.arccos(-np.array(s["tips"]["ee_A"]["rotation"])[2, 2]))
     assert tilt < 5.0  # the hand holds the pen upright, as a person teaching a sheet does

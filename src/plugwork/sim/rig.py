@@ -21,11 +21,14 @@ from .drives import Drives
 from .plant import JointState, Plant, PlantConfig
 
 
-#: a teaching hand: moves its grip at HAND_SPEED towards the point, holding the tool through
+#: a teaching hand: moves its grip at up to HAND_SPEED towards the point, speeding up and
+#: slowing down at HAND_ACCELERATION (a hand that stops dead at each new point, as the
+#: targets of a slow connection come, flings a light wrist), holding the tool through
 #: a stiff spring-damper, and pushes no harder than HAND_FORCE; it also holds the tool's axis,
 #: turning it from where it was when grasped towards straight down at HAND_TURN_SPEED (a
 #: person teaching a pen holds it upright), with a moment of at most HAND_TORQUE
 HAND_SPEED, HAND_STIFFNESS, HAND_DAMPING, HAND_FORCE = 0.25, 3000.0, 120.0, 60.0
+HAND_ACCELERATION = 1.0  # m/s²
 HAND_TURN_SPEED, HAND_ANGULAR_STIFFNESS, HAND_ANGULAR_DAMPING, HAND_TORQUE = 0.3, 30.0, 1.5, 4.0
 DOWN = np.array([0.0, 0.0, -1.0])
 #: once its grip is there, the hand pushes on while the pen is off (1/s: an integral), up to
@@ -46,6 +49,7 @@ class _Hand:
     axis: np.ndarray  # the tool axis the hand holds
     last_axis: np.ndarray  # the tool axis one step ago
     push: np.ndarray = field(default_factory=lambda: np.zeros(3))  # how much farther it pushes, once there
+    grip_v: np.ndarray = field(default_factory=lambda: np.zeros(3))  # how fast the grip moves
 
 
 def above_table(target: np.ndarray) -> np.ndarray:
@@ -150,11 +154,14 @@ class VirtualRig:
         z = self.plant.site_axis(h.sid).copy()
         dt = self.plant.dt
         v = (p - h.last) / dt
-        step = h.target - h.grip
-        dist = float(np.linalg.norm(step))
-        if dist > HAND_SPEED * dt:
-            step *= HAND_SPEED * dt / dist
-        h.grip = h.grip + step
+        to = h.target - h.grip
+        dist = float(np.linalg.norm(to))
+        if dist <= HAND_SPEED * dt:
+            h.grip, h.grip_v = h.target.copy(), np.zeros(3)
+        else:  # as fast as it can still stop at the target, speeding up and slowing down as a hand does
+            wanted = to * (min(HAND_SPEED, np.sqrt(2.0 * HAND_ACCELERATION * dist)) / dist)
+            h.grip_v = h.grip_v + _bounded(wanted - h.grip_v, HAND_ACCELERATION * dt)
+            h.grip = h.grip + h.grip_v * dt
         h.last = p
         h.axis = _turned(h.axis, DOWN, HAND_TURN_SPEED * dt)
         if dist <= HAND_SPEED * dt:  # there: a person pushes on until the pen is where they want it

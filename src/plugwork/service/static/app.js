@@ -558,7 +558,8 @@ function onState(s) {
   if (tip && app.dragging) {
     band.geometry.setFromPoints([new THREE.Vector3(...tip.position), handle.position.clone()]);
     const d = app.drags[app.drags.length - 1];
-    d.vmax = Math.max(d.vmax, ...s.v.map(Math.abs));
+    const speed = Math.max(...s.v.map(Math.abs));
+    if (speed > d.vmax) { d.vmax = speed; d.vmaxAt = { t: s.time, tip: tip.position, handle: handle.position.toArray(), q: s.q, v: s.v }; }
     if (tip.position[2] < d.zmin) { d.zmin = tip.position[2]; d.zminAt = { t: s.time, tip: tip.position, handle: handle.position.toArray(), q: s.q }; }
     if (fits) d.limitMargin = Math.min(d.limitMargin, ...app.robot.joints.map((j, i) => Math.min(s.q[i] - j.lower, j.upper - s.q[i])));
   }
