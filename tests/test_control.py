@@ -8,7 +8,8 @@ import pytest
 import yaml
 
 from mj import MjProbe
-from plugwork.control import PAPER_STACK, CartesianImpedance, ControlError, Controller, LimitScale, StackSpec, load_stack
+from plugwork.control import (PAPER_STACK, CartesianImpedance, ControlError, Controller, LimitDampers, LimitScale, Posture,
+                              StackSpec, load_stack)
 from plugwork.control.trajectory import Circle, MinJerk
 from plugwork.model.mjcf import write_mjcf
 from plugwork.sim import ModelErrorSpec, Plant, PlantConfig, perturb
@@ -239,6 +240,53 @@ def test_limits_hold_over_a_long_random_run(robots, name):
     # the targets fold the arm onto itself at full speed: its links still keep apart (measured
     # 12.5-80 mm; safety 10 mm)
     assert closest >= 0.8 * PAPER_STACK.self_collision.safety
+
+
+def _posture_beyond_the_wrist_limit(robot, dampers: LimitDampers, periods: int = 5000) -> tuple:
+    """A posture-only stack sent 1 rad past the wrist's upper limit from home, on the ideal
+    plant: (the limits the stack keeps, the wrist's q and q̇ each period)."""
+    controller = Controller(robot, StackSpec(levels=((Posture(task="posture"),),), limit_dampers=dampers))
+    plant = Plant(robot, IDEAL)
+    plant.reset(robot.q_home)
+    i = robot.dof - 1
+    target = robot.q_home.copy()
+    target[i] = robot.joints[i].upper + 1.0
+    controller.set_posture(target)
+    state, q, v = plant.state(), [], []
+    for _ in range(periods):
+        state = plant.step(controller.step(state.q, state.v))
+        q.append(state.q[i])
+        v.append(state.v[i])
+    assert controller.status.fallbacks == 0
+    return controller.limits, i, np.array(q), np.array(v)
+
+
+def test_a_joint_slows_into_its_limit_and_speeds_up_to_its_velocity_limit_gently(robots):
+    """The limit dampers: inside `influence` of the position limit the wrist approaches at
+    most at gain · room / influence (after the braking its entry speed needs), and settles
+    there; the last 5 % to the velocity limit take several `velocity_time`s. Without the
+    dampers the same wrist is still going 5 times as fast 20 mrad from its limit, and takes
+    those 5 % at full acceleration, in a third of the time or less."""
+    robot = robots["arm4_pen"]
+    dampers = LimitDampers()
+    limits, i, q, v = _posture_beyond_the_wrist_limit(robot, dampers)
+    _, _, q0, v0 = _posture_beyond_the_wrist_limit(robot, LimitDampers(influence=1e-9, velocity_time=1e-9))
+    upper, vmax = limits.upper[i], limits.velocity[i]
+    hard = robot.joints[i].upper
+    assert q.max() <= hard and q0.max() <= hard  # the catalog's limit in both
+    room = upper - q
+    allowed = dampers.gain * np.maximum(room, 0) / dampers.influence + 0.02
+    entered = np.argmax(room < dampers.influence)
+    braked = entered + np.argmax(v[entered:] <= allowed[entered:])  # once the entry speed is braked off
+    inside = (np.arange(len(q)) >= braked) & (room < dampers.influence)
+    assert inside.sum() > 200
+    assert np.all(v[inside] <= allowed[inside])
+    assert abs(room[-1]) < 0.002  # it arrives
+    close, close0 = room < 0.02, (upper - q0) < 0.02
+    assert v0[close0].max() > 5 * v[close].max(), (v0[close0].max(), v[close].max())
+    assert np.all(np.abs(v) <= vmax * (1 + 1e-6))
+    rise = lambda w: np.argmax(w >= 0.999 * vmax) - np.argmax(w >= 0.95 * vmax)  # noqa: E731  periods, 95 -> 99.9 %
+    assert v.max() >= 0.999 * vmax and rise(v) >= 3 * rise(v0), (rise(v), rise(v0))
 
 
 def test_one_spec_file_reshapes_from_4_to_5_dof(robots, tmp_path):

@@ -142,7 +142,8 @@ class Controller:
             np.array([(t.spec.stiffness, t.spec.damping_ratio) for t in postures], float).reshape(len(postures), 2),
             np.array([t.root_w for t in postures], float).reshape(len(postures), len(self.robot.joints)),
             np.array([len(self.levels), *offsets, *kinds, *index], np.int64),
-            np.array([lim.effort, lim.lower, lim.upper, lim.velocity, lim.acceleration, *law]),
+            np.array([lim.effort, lim.lower, lim.upper, lim.velocity, lim.acceleration, *law, lim.influence, lim.gain,
+                      lim.velocity_time]),
             np.array([lim.use_position, lim.use_velocity, lim.use_acceleration, lim.use_torque,
                       self._friction is not None], np.int64),
         )

@@ -117,7 +117,8 @@ def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_m
     = √weight by joint. `levels` = number
     of levels L, L + 1 offsets into the task list, then the tasks' kinds and their indices.
     `joints` = effort, lower, upper, velocity, acceleration, then the friction law: viscous,
-    Coulomb, Stribeck, its speed, offset (rows, by joint); `flags` = use position, velocity,
+    Coulomb, Stribeck, its speed, offset, then the limit dampers' influence, gain and velocity
+    time (rows, by joint); `flags` = use position, velocity,
     acceleration, torque limits; friction. `avoid`, `avoid_d`: J_d and d of the pairs of links
     within the influence distance (control.avoidance; none when no pair is near), `damper` =
     influence, safety, gain, braking.
@@ -127,7 +128,8 @@ def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_m
         sign = np.tanh(v / FRICTION_SMOOTHING)
         nle = (nle + joints[5] * v + joints[6] * sign + joints[7] * sign * np.exp(-((v / joints[8]) ** 2))
                + joints[9] * np.abs(sign))
-    lower, upper = limit_bounds(q, v, nle, joints[0], joints[1], joints[2], joints[3], joints[4], dt,
+    lower, upper = limit_bounds(q, v, nle, joints[0], joints[1], joints[2], joints[3], joints[4], joints[10], joints[11],
+                                joints[12], dt,
                                 flags[0] != 0, flags[1] != 0, flags[2] != 0, flags[3] != 0)
     L = levels[0]
     kinds, index = levels[L + 2:], levels[L + 2 + levels[L + 1]:]

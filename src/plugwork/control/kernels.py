@@ -256,12 +256,26 @@ def posture_rows(q, v, M, target, k, zeta, root_w):
 
 # limits and QP assembly ---------------------------------------------------------------------
 @njit(cache=True)
-def limit_bounds(q, v, nle, effort, lower, upper, velocity, acceleration, dt, use_pos, use_vel, use_acc, use_tau):
+def _damped_speed(room, influence, gain, a):
+    """The fastest approach to a position limit `room` away: gain · room / influence inside
+    the influence distance, and outside it the speed from which braking at half of `a`
+    comes to `gain` at the influence distance (so the damper is not entered too fast)."""
+    if room <= influence:
+        return gain * room / influence
+    return np.sqrt(gain * gain + a * (room - influence))
+
+
+@njit(cache=True)
+def limit_bounds(q, v, nle, effort, lower, upper, velocity, acceleration, influence, gain, velocity_time, dt,
+                 use_pos, use_vel, use_acc, use_tau):
     """Bounds of DAQP's form, lower ≤ [δτ; M⁻¹δτ] ≤ upper: torque box first, then q̈.
 
     q̈ keeps velocity and position inside their limits after one period; for position the
     velocity must still allow stopping before the limit at full deceleration,
-    v ≤ √(2·a_max·room). Braking is never asked beyond a_max.
+    v ≤ √(2·a_max·room). The dampers (stack.LimitDampers) come on top: within `influence`
+    of a position limit the approach speed is at most gain · room / influence, braked down
+    to before it is entered (`_damped_speed`), and the velocity limit is approached over
+    `velocity_time`. Braking is never asked beyond a_max.
     """
     n = q.shape[0]
     lo, hi = np.empty(2 * n), np.empty(2 * n)
@@ -274,11 +288,15 @@ def limit_bounds(q, v, nle, effort, lower, upper, velocity, acceleration, dt, us
         h = a if use_acc else 1e6
         l = -h
         if use_vel:
-            h = min(h, (velocity[i] - v[i]) / dt)
-            l = max(l, (-velocity[i] - v[i]) / dt)
+            up, down = velocity[i] - v[i], -velocity[i] - v[i]
+            h = min(h, up / dt, up / velocity_time[i])
+            l = max(l, down / dt, down / velocity_time[i])
         if use_pos:
-            h = min(h, (np.sqrt(2 * a * max(upper[i] - q[i], 0.0)) - v[i]) / dt)
-            l = max(l, (-np.sqrt(2 * a * max(q[i] - lower[i], 0.0)) - v[i]) / dt)
+            above, below = max(upper[i] - q[i], 0.0), max(q[i] - lower[i], 0.0)
+            h = min(h, (np.sqrt(2 * a * above) - v[i]) / dt)
+            l = max(l, (-np.sqrt(2 * a * below) - v[i]) / dt)
+            h = min(h, (_damped_speed(above, influence[i], gain[i], a) - v[i]) / dt)
+            l = max(l, (-_damped_speed(below, influence[i], gain[i], a) - v[i]) / dt)
         h = max(h, -a)
         l = min(l, a)
         if l > h:

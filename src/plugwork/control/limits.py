@@ -25,6 +25,9 @@ class JointLimits:
     velocity: np.ndarray
     acceleration: np.ndarray
     effort: np.ndarray
+    influence: np.ndarray  # the dampers (stack.LimitDampers), by joint
+    gain: np.ndarray
+    velocity_time: np.ndarray
     use_position: bool
     use_velocity: bool
     use_acceleration: bool
@@ -42,6 +45,9 @@ class JointLimits:
             velocity=arr(lambda x: x.velocity) * scale.velocity * VELOCITY_MARGIN,
             acceleration=arr(lambda x: x.acceleration) * scale.acceleration,
             effort=arr(lambda x: x.effort) * scale.torque,
+            influence=np.full(len(j), spec.limit_dampers.influence),
+            gain=np.full(len(j), spec.limit_dampers.gain),
+            velocity_time=np.full(len(j), spec.limit_dampers.velocity_time),
             use_position="joint_position" in spec.constraints,
             use_velocity="joint_velocity" in spec.constraints,
             use_acceleration="joint_acceleration" in spec.constraints,
@@ -51,6 +57,7 @@ class JointLimits:
     def bounds(self, q: np.ndarray, v: np.ndarray, nle: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """lower ≤ [δτ; q̈] ≤ upper for the next period (see kernels.limit_bounds)."""
         return limit_bounds(
-            q, v, nle, self.effort, self.lower, self.upper, self.velocity, self.acceleration, dt,
+            q, v, nle, self.effort, self.lower, self.upper, self.velocity, self.acceleration, self.influence,
+            self.gain, self.velocity_time, dt,
             self.use_position, self.use_velocity, self.use_acceleration, self.use_torque,
         )

@@ -155,6 +155,18 @@ class LimitScale(_Spec):
     acceleration: float = Field(1.0, gt=0, le=1)
 
 
+class LimitDampers(_Spec):
+    """How a joint comes to its limits, the hard ones kept below: within `influence` of a
+    position limit it may approach at most at `gain` · room / `influence` (the velocity
+    damper of the self-collision rows, on one joint: it slows on the way in and settles, where
+    the braking bound alone would brake at full deceleration at the last moment); and it
+    speeds up to its velocity limit over `velocity_time`, not within one period."""
+
+    influence: float = Field(0.1, gt=0, description="rad: a joint nearer a position limit than this is slowed")
+    gain: float = Field(0.5, gt=0, description="rad/s: the approach speed allowed at the influence distance")
+    velocity_time: float = Field(0.02, gt=0, description="s: a joint comes to its velocity limit over this time")
+
+
 class SelfCollision(_Spec):
     """The velocity damper that keeps the robot's links apart (Faverjon and Tournassoud): a
     pair of links closer than `influence` may approach at most at `gain` · (d − safety) /
@@ -186,6 +198,7 @@ class StackSpec(_Spec):
         "joint_position", "joint_velocity", "joint_acceleration", "joint_torque", "self_collision",
     )
     limits: LimitScale = LimitScale()
+    limit_dampers: LimitDampers = LimitDampers()
     self_collision: SelfCollision = SelfCollision()
     priority_tolerance: float = Field(1e-6, gt=0, description="band kept around a higher level's optimum")
     fallback_damping: float = Field(10.0, gt=0, description="1/s: fallback joint damping is this times the joint inertia")
