@@ -17,7 +17,7 @@ from . import cia402
 from .objects import ABORT_CODES, DATA_TYPES, TYPE_CODES, ObjectError, decode, encode
 from .snapshot import is_anonymous
 from .soem import (STATE_NAMES, SoemError, _again, _open_enumerated, configure_clocks, dc_slaves, is_cia402, lock_clocks,
-                   mailbox_protocols, map_process_data, sdo_access, sync_errors)
+                   mailbox_protocols, map_process_data, read_register, sdo_access, sync_errors)
 
 log = logging.getLogger(__name__)
 
@@ -160,7 +160,7 @@ class Bus:
             sync = {clocks[0]: 0, **sync_errors(self.master, clocks)}
         out = []
         for position, (slave, record) in enumerate(zip(self.master.slaves, self.snapshot.slaves), start=1):
-            state = struct.unpack("<H", _again(lambda: slave._fprd(R.AL_STATUS, 2)))[0]
+            state = read_register(slave, R.AL_STATUS, "<H")[0]
             name = state & 0x0F
             out.append(SlaveInfo(position, slave.name, record.vendor_id, record.product_code, record.revision,
                                  None if is_anonymous(record.serial) else record.serial, STATE_NAMES.get(name, f"0x{name:X}") + (" + ERROR" if state & R.AL_ERROR else ""),

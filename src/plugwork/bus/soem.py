@@ -71,6 +71,11 @@ def _again(call, tries: int = 5):
     return call()
 
 
+def read_register(slave, register: int, fmt: str) -> tuple:
+    """A slave's ESC register unpacked by `fmt` (struct), read until it answers (`_again`)."""
+    return struct.unpack(fmt, _again(lambda: slave._fprd(register, struct.calcsize(fmt))))
+
+
 def _interface_error(ifname: str) -> SoemError:
     import os
     import socket
@@ -186,7 +191,7 @@ def _fits(master, snapshot: BusSnapshot) -> str:
         if (s.man, s.id, s.rev) != (rec.vendor_id, rec.product_code, rec.revision):
             return f"slave {pos}: SOEM read a different identity"
         try:
-            station = struct.unpack("<H", _again(lambda: s._fprd(R.STATION_ADDRESS, 2)))[0]
+            station = read_register(s, R.STATION_ADDRESS, "<H")[0]
         except Exception:
             return f"slave {pos}: SOEM cannot address it"
         if station != probe.NODE_OFFSET + pos:
@@ -331,15 +336,14 @@ def dc_slaves(master) -> list[int]:
     """Indices of the slaves whose ESC has distributed clocks (register 0x0008); the first is
     the reference clock."""
     return [i for i, s in enumerate(master.slaves)
-            if struct.unpack("<H", _again(lambda: s._fprd(R.FEATURES, 2)))[0] & R.DC_SUPPORTED]
+            if read_register(s, R.FEATURES, "<H")[0] & R.DC_SUPPORTED]
 
 
 def sync_errors(master, slaves: list[int]) -> dict[int, int]:
     """|system time − the reference's| (ns, 0x092C) of each DC slave but the reference, by index."""
     out = {}
     for i in slaves[1:]:
-        raw = struct.unpack("<I", _again(lambda: master.slaves[i]._fprd(R.DC_SYSTEM_TIME_DIFFERENCE, 4)))[0]
-        out[i] = abs(dc.difference_ns(raw))
+        out[i] = abs(dc.difference_ns(read_register(master.slaves[i], R.DC_SYSTEM_TIME_DIFFERENCE, "<I")[0]))
     return out
 
 
@@ -360,17 +364,14 @@ def configure_clocks(master, slaves: list[int], snapshot: BusSnapshot, ifname: s
     just before the lock: the crystals drift apart from then on."""
     from ..topology import reconstruct
 
-    def read(i: int, register: int, fmt: str):
-        return struct.unpack(fmt, _again(lambda: master.slaves[i]._fprd(register, struct.calcsize(fmt))))
-
     if not slaves:
         return False
     for attempt in range(1, CONFIG_DC_TRIES + 1):
-        before = {i: read(i, R.DC_RECEIVE_TIME_PU, "<Q")[0] for i in slaves}
+        before = {i: read_register(master.slaves[i], R.DC_RECEIVE_TIME_PU, "<Q")[0] for i in slaves}
         if not master.config_dc():
             return False
-        latched = {i: read(i, R.DC_RECEIVE_TIME_PU, "<Q")[0] for i in slaves}
-        offsets = {i: read(i, R.DC_SYSTEM_TIME_OFFSET, "<Q")[0] for i in slaves}
+        latched = {i: read_register(master.slaves[i], R.DC_RECEIVE_TIME_PU, "<Q")[0] for i in slaves}
+        offsets = {i: read_register(master.slaves[i], R.DC_SYSTEM_TIME_OFFSET, "<Q")[0] for i in slaves}
         sums = {i: (latched[i] + offsets[i]) % U64 for i in slaves}
         common = Counter(sums.values()).most_common(1)[0][0]
         stale = [i for i in slaves if latched[i] == before[i]]
@@ -390,14 +391,14 @@ def configure_clocks(master, slaves: list[int], snapshot: BusSnapshot, ifname: s
     delays = dc.propagation_delays(
         slaves[0] + 1, {n.position: (n.parent, n.parent_port) for n in nodes if n.parent},
         {n.position: n.open_ports for n in nodes},
-        {i + 1: read(i, R.DC_RECEIVE_TIME, "<4I") for i in slaves})
+        {i + 1: read_register(master.slaves[i], R.DC_RECEIVE_TIME, "<4I") for i in slaves})
     for i in slaves:
         if sums[i] != common:
             log.warning("%s: slave %d (%s): configdc set its clock's offset (0x0920) apart from its latched receive "
                         "time (0x0918), a frame lost: set again", ifname, i + 1, master.slaves[i].name)
         delay = delays.get(i + 1)
         if delay is None:  # behind a slave without a clock: SOEM's figure stands
-            delay = read(i, R.DC_SYSTEM_TIME_DELAY, "<I")[0]
+            delay = read_register(master.slaves[i], R.DC_SYSTEM_TIME_DELAY, "<I")[0]
         else:
             _again(lambda: master.slaves[i]._fpwr(R.DC_SYSTEM_TIME_DELAY, struct.pack("<I", delay)))
         _again(lambda: master.slaves[i]._fpwr(R.DC_SYSTEM_TIME_OFFSET, struct.pack("<Q", (common - latched[i] + delay) % U64)))

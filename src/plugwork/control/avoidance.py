@@ -180,3 +180,14 @@ def damper_bounds(Jd, d, v, qdd_lower, qdd_upper, dt, influence, safety, gain, b
         reach = max(min(0.5 * reach, braking), REACH_FLOOR)
         out[r] = min((allowed_rate(d[r], influence, safety, gain, reach) - Jd[r] @ v) / dt, reach)
     return out
+
+
+@njit(cache=True)
+def with_pairs(Minv, lower, upper, Jd, d, v, dt, damper):
+    """The accelerations bounded after the torque box, q̈ = M⁻¹ δτ, with each near pair's
+    d̈ = J_d M⁻¹ δτ ≥ its `damper_bounds` row below them (`damper` = influence, safety, gain,
+    braking): the compiled step and `Controller.problem` build the same QP from it."""
+    n = Minv.shape[0]
+    bound = damper_bounds(Jd, d, v, lower[n:], upper[n:], dt, damper[0], damper[1], damper[2], damper[3])
+    return (np.concatenate((Minv, Jd @ Minv)), np.concatenate((lower, bound)),
+            np.concatenate((upper, np.full(Jd.shape[0], 1e30))))

@@ -12,7 +12,7 @@ from ..catalog.units import friction_torque
 from ..model.geometry import MAX_PAIRS
 from ..model.robot import RobotModel
 from . import core
-from .avoidance import CollisionAvoidance, damper_bounds
+from .avoidance import CollisionAvoidance, with_pairs
 from .limits import JointLimits
 from .qp import level_failure, solve_levels
 from .stack import PAPER_STACK, CartesianImpedance, ControlError, Posture, StackSpec
@@ -260,10 +260,7 @@ class Controller:
         lower, upper = self.limits.bounds(q, v, n, self.period)
         Jd, d = self._avoid(q, v)
         if len(Jd):
-            nv, damper = model.nv, self._damper
-            bound = damper_bounds(Jd, d, v, lower[nv:], upper[nv:], self.period, *damper)
-            Minv = np.vstack([Minv, Jd @ Minv])
-            lower, upper = np.concatenate([lower, bound]), np.concatenate([upper, np.full(len(Jd), 1e30)])
+            Minv, lower, upper = with_pairs(Minv, lower, upper, Jd, d, v, self.period, self._damper)
         return Problem(rows, Minv, lower, upper, n)
 
     def _avoid(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

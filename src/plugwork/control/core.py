@@ -22,7 +22,7 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 from ..catalog.units import FRICTION_SMOOTHING
-from .avoidance import damper_bounds
+from .avoidance import with_pairs
 from .kernels import add_priority, cartesian_rows, least_squares_terms, limit_bounds, posture_rows
 
 from .qp import REGULARISATION
@@ -135,10 +135,7 @@ def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_m
     kinds, index = levels[L + 2:], levels[L + 2 + levels[L + 1]:]
     G = Minv
     if avoid.shape[0]:
-        G = np.concatenate((Minv, avoid @ Minv))
-        bound = damper_bounds(avoid, avoid_d, v, lower[n:], upper[n:], dt, damper[0], damper[1], damper[2], damper[3])
-        lower = np.concatenate((lower, bound))
-        upper = np.concatenate((upper, np.full(avoid.shape[0], 1e30)))
+        G, lower, upper = with_pairs(Minv, lower, upper, avoid, avoid_d, v, dt, damper)
     x = np.empty(n)
     for lev in range(L):
         A, b = _level_rows(levels[1 + lev], levels[2 + lev], kinds, index, q, v, M, Minv, J, acc, pose, cart_f,
