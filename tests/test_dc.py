@@ -152,9 +152,10 @@ def test_a_drive_set_to_sync0_refuses_safe_op_while_sync0_does_not_run():
     esc.write(R.DC_START_TIME, struct.pack("<Q", clock.system(0) + 10**8))
     esc.write(R.DC_SYNC0_CYCLE, struct.pack("<I", 100_000))  # below the drive's 125 µs
     esc.write(R.DC_ACTIVATION, b"\x03")
-    assert request(R.AL_SAFEOP) == (R.AL_PREOP | R.AL_ERROR, 0x0035)
+    assert request(R.AL_SAFEOP) == (R.AL_PREOP | R.AL_ERROR, 0x0030)  # the error stays until acknowledged
+    assert request(R.AL_SAFEOP | R.AL_ACKNOWLEDGE) == (R.AL_PREOP | R.AL_ERROR, 0x0035)
     esc.write(R.DC_SYNC0_CYCLE, struct.pack("<I", 1_000_000))
-    assert request(R.AL_SAFEOP) == (R.AL_SAFEOP, 0)
+    assert request(R.AL_SAFEOP | R.AL_ACKNOWLEDGE) == (R.AL_SAFEOP, 0)
     assert esc.objects.value(dc.SM_OUTPUT_PARAMETER, dc.CYCLE_TIME) == 1_000_000  # it says what it runs at
 
 

@@ -119,7 +119,11 @@ def test_runtime_follows_a_hot_plug_through_soem_and_the_arm_stays_put(catalog):
 
 
 def test_drives_hold_when_the_master_stalls_and_follow_again(catalog):
-    """The process-data watchdog: with no references for longer than it, every drive holds."""
+    """The process-data watchdog: with no references for longer than it, every drive holds
+    and its slave falls to SAFE-OP with AL status code 0x001B, as commercial slaves do; the
+    master's poll sees it, holds the robot saying so, acknowledges, and brings the bus back
+    to OP, where the drives follow again."""
+    import json
     import time
 
     with _arm_over_soem(catalog) as (link, backend, rt, _):
@@ -128,8 +132,13 @@ def test_drives_hold_when_the_master_stalls_and_follow_again(catalog):
         stalled = _motion(link)
         assert stalled["holding"] == list(backend.serials), stalled
         assert stalled["joint_mrad"] < 2.0, stalled
-        rt.run(0.3)
-        assert _motion(link)["holding"] == []  # references again: the drives follow them
+        drives = [p - 1 for p in backend.positions]
+        assert [json.loads(link.send("states"))[i] for i in drives] == [4] * len(drives)  # SAFE-OP
+        _until(rt, lambda: rt.holding)
+        assert "fell to SAFE-OP+ERROR, AL status code 0x001B" in rt.hold_reason, rt.hold_reason
+        _until(rt, lambda: not rt.holding and _motion(link)["holding"] == [])  # the drives follow again
+        assert json.loads(link.send("states")) == [8] * len(backend.master.slaves)
+        assert _motion(link)["joint_mrad"] < 2.0
 
 
 @pytest.mark.parametrize("lockstep", [True, False])
@@ -253,9 +262,11 @@ def test_serve_over_soem(catalog):
     from plugwork.service.server import ServeOptions, host_for
 
     with emulated_link("--example", "arm4_pen", "--plant", "mujoco") as link:
-        host = host_for(None, f"soem:{link.iface}", catalog, ServeOptions(), {}).start()
+        host = host_for(None, f"soem:{link.iface}", catalog, ServeOptions(), {})
+        app = create_app(host, "soem-token-123")  # before the loop, as `serve` does
+        host.start()
         try:
-            with TestClient(create_app(host, "soem-token-123"), base_url="http://127.0.0.1") as client:
+            with TestClient(app, base_url="http://127.0.0.1") as client:
                 auth = {"Authorization": "Bearer soem-token-123"}
                 robot = client.get("/api/v1/robot", headers=auth).json()
                 assert robot["dof"] == 4 and [j["serial"] for j in robot["joints"]] == [1002, 1003, 1005, 1007]

@@ -98,8 +98,8 @@ class Emulator:
         tau, hold = np.zeros(len(self.drives)), np.zeros(len(self.drives), dtype=bool)
         for k, esc in enumerate(self.drives):
             serial = esc.identity.serial
-            if esc.outputs_written:
-                esc.outputs_written = False
+            if esc.outputs_written or (esc.watchdog_set and serial in self._last_output):
+                esc.outputs_written = esc.watchdog_set = False  # a new watchdog time counts from now too
                 self._last_output[serial] = now
             last, watchdog = self._last_output.get(serial), esc.watchdog_s()
             tau[k], hold[k] = esc.drive_cycle(last is not None, watchdog > 0 and last is not None and now - last > watchdog)

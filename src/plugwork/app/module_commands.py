@@ -123,7 +123,8 @@ def cmd_identify(args) -> int:
                   + (f" ({used} with identified parameters already: the prior)" if used else ""))
             what = "the payload" if args.payload else "every unit's friction and inertias"
             phase(f"exciting for {args.duration:g} s about the home pose to identify {what}")
-            rt.run(0.2)
+            if not realtime:  # on a bus no torque goes out (and the drives' watchdog stays off) before
+                rt.run(0.2)  # the first excitation is designed: a design beside a running loop can stall it
             result = identify_running(rt, excite, args.duration, payload=args.payload, seed=args.seed,
                                       progress=fraction, note=phase)
         label = rt.reconfigurations[-1].folder.name if rt.reconfigurations[-1].folder else f"plugwork v{rt.version:03d}"

@@ -53,6 +53,48 @@ def bench_ethercat(args) -> dict[str, tuple[float, str]]:
             out[f"pdo_roundtrip_us_p99{suffix}"] = (float(np.percentile(rt, 99) * 1e6), "us")
             out[f"pdo_lost_frames{suffix}"] = (float(backend.lost_frames), "of 5000")
     out.update(_bench_drives(catalog, repeat))
+    out.update(_bench_poll(repeat))
+    return out
+
+
+def _bench_poll(repeat: int) -> dict[str, tuple[float, str]]:
+    """The longest gap between two process-data cycles of a 1 kHz loop while the bus is
+    polled from another thread (arm7_gripper, 11 slaves): with the poll's datagrams read by
+    the loop one a cycle (`bus.poll`), and sent by the watcher all at once, as before."""
+    import threading
+
+    out: dict[str, tuple[float, str]] = {}
+    with emulated_link("--example", "arm7_gripper", "--plant", "mujoco") as link:
+        backend = SoemBackend(link.iface, cycle_timeout_us=20_000)
+        stop, starts = threading.Event(), []
+
+        def loop() -> None:
+            n = len(backend.drives)
+            while not stop.is_set():
+                starts.append(time.perf_counter())
+                backend.write(np.zeros(n), np.ones(n, dtype=bool))
+                backend.advance()
+                time.sleep(max(0.0, starts[-1] + 1e-3 - time.perf_counter()))
+
+        thread = threading.Thread(target=loop, daemon=True)
+        thread.start()
+        try:
+            time.sleep(0.5)
+            for key, sweep in (("spread", backend._poll.sweep), ("at_once", lambda: backend._poll.sweep(at_once=True))):
+                gaps = []
+                for _ in range(5 * repeat):
+                    t0 = time.perf_counter()
+                    sweep()
+                    t1 = time.perf_counter()
+                    during = [b - a for a, b in zip(starts, starts[1:]) if b >= t0 and a <= t1]
+                    gaps.append(max(during, default=t1 - t0))
+                    time.sleep(0.05)
+                out[f"poll_gap_ms_max_{key}"] = (max(gaps) * 1e3, f"ms (longest cycle gap during {len(gaps)} polls)")
+                out[f"poll_gap_ms_median_{key}"] = (statistics.median(gaps) * 1e3, "ms (median over the polls of each one's longest gap)")
+        finally:
+            stop.set()
+            thread.join()
+            backend.close()
     return out
 
 

@@ -161,6 +161,7 @@ class Esc:
     def power_up(self) -> None:
         """Registers as at power-on: INIT, station address 0, no FMMU or sync manager set."""
         self.outputs_written = False  # set when process data reached the outputs (the watchdog's trigger)
+        self.watchdog_set = False  # set when the master wrote the watchdog's time (it starts counting again)
         identity = self.identity
         self.mem = bytearray(R.REGISTER_SPACE)
         self.clock = DcClock(self.mem, zlib.crc32(self.label.encode()) ^ identity.serial, time.monotonic_ns())
@@ -261,6 +262,8 @@ class Esc:
             for i, byte in enumerate(data):
                 if address + i not in _READ_ONLY:
                     self.mem[address + i] = byte
+        if address <= R.WATCHDOG_TIME_PD + 1 and end > R.WATCHDOG_TIME_PD:
+            self.watchdog_set = True
         if address <= R.EEPROM_CONTROL + 1 and address + len(data) > R.EEPROM_CONTROL:
             self._eeprom_command()
         if address < _DC_END and address + len(data) > R.DC_RECEIVE_TIME:
@@ -268,13 +271,19 @@ class Esc:
         if self.sdo is not None:
             self._mailbox_written(address, len(data), repeat_before)
         if address <= R.AL_CONTROL and address + len(data) > R.AL_CONTROL:
-            self._al_request(self.mem[R.AL_CONTROL] & 0x0F)
+            control = self.mem[R.AL_CONTROL]
+            self._al_request(control & 0x0F, bool(control & R.AL_ACKNOWLEDGE))
 
-    def _al_request(self, state: int) -> None:
-        """The AL state machine: INIT -> PRE-OP -> SAFE-OP -> OP, one step up at a time."""
-        current = self.mem[R.AL_STATUS] & 0x0F
+    def _al_request(self, state: int, acknowledged: bool = False) -> None:
+        """The AL state machine: INIT -> PRE-OP -> SAFE-OP -> OP, one step up at a time. An
+        error indication stays until the master acknowledges it (AL control bit 4): until
+        then no request goes up (ETG.1000.6); one down is taken, as commercial slaves do."""
+        status = self.mem[R.AL_STATUS]
+        current = status & 0x0F
         order = {R.AL_INIT: 0, R.AL_PREOP: 1, R.AL_SAFEOP: 2, R.AL_OP: 3}
         if state not in order:
+            return
+        if status & R.AL_ERROR and not acknowledged and order[state] >= order.get(current, 0):
             return
         if state == R.AL_INIT and self.sdo is not None:  # the mailbox starts afresh: counter, replies, buffers
             self.sdo = SdoServer(self.objects, R.MAILBOX_SIZE, self._broken_ca)
@@ -283,7 +292,7 @@ class Esc:
         if order[state] > order.get(current, 0) + 1:
             self._al_error(current, 0x0011)  # invalid requested state change
         elif state == R.AL_OP and self.refuse_op:
-            self._al_error(R.AL_SAFEOP, 0x001B)  # sync manager watchdog
+            self._al_error(R.AL_SAFEOP, R.SYNC_MANAGER_WATCHDOG)
         elif state == R.AL_SAFEOP and current == R.AL_PREOP and self.drive is not None and (
                 code := self.drive.check_sync_managers(self._sm_length(2), self._sm_length(3), self.clock.sync0_cycle_ns)):
             self._al_error(R.AL_PREOP, code)  # the sync managers do not fit the mapping
@@ -328,14 +337,22 @@ class Esc:
     def drive_cycle(self, commanded: bool, watchdog_ran_out: bool) -> tuple[float, bool]:
         """The drive's answer to this cycle's outputs: (torque at the output in N m, hold).
         Plugwork's layout holds below OP, on the halt bit, before the first outputs and when
-        the watchdog ran out; a CiA 402 drive as its state machine says."""
+        the watchdog ran out; a CiA 402 drive as its state machine says. A watchdog that runs
+        out in OP takes the slave to SAFE-OP with an error (0x001B), as commercial slaves do:
+        the master must acknowledge it before it asks for OP again."""
         if self.drive is not None:
             rx = self.drive.rx
-            return self.drive.cycle(bytes(self.mem[R.SM2_OUTPUTS : R.SM2_OUTPUTS + rx.size]), commanded,
-                                    watchdog_ran_out)
-        tau, control = self.outputs()
-        hold = self.al_state() != R.AL_OP or bool(control & CONTROLWORD_HALT) or not commanded or watchdog_ran_out
-        return tau, hold
+            out = self.drive.cycle(bytes(self.mem[R.SM2_OUTPUTS : R.SM2_OUTPUTS + rx.size]), commanded,
+                                   watchdog_ran_out)
+        else:
+            tau, control = self.outputs()
+            out = tau, self.al_state() != R.AL_OP or bool(control & CONTROLWORD_HALT) or not commanded or watchdog_ran_out
+        self.mem[R.WATCHDOG_STATUS_PD] = 0 if watchdog_ran_out else 1
+        if watchdog_ran_out and self.al_state() == R.AL_OP:
+            self._al_error(R.AL_SAFEOP, R.SYNC_MANAGER_WATCHDOG)
+            if self.drive is not None:
+                self.drive.leave_op()
+        return out
 
     def drive_measured(self, q: float, v: float, tau: float) -> None:
         """The joint as the drive measures it, into the inputs the master reads next."""

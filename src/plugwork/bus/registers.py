@@ -17,6 +17,7 @@ AL_STATUS = 0x0130
 AL_STATUS_CODE = 0x0134
 WATCHDOG_DIVIDER = 0x0400
 WATCHDOG_TIME_PD = 0x0420  # process-data watchdog, in units of the divider
+WATCHDOG_STATUS_PD = 0x0440  # bit 0: 1 while the process-data watchdog has not run out
 EEPROM_CONFIG = 0x0500
 EEPROM_CONTROL = 0x0502
 EEPROM_ADDRESS = 0x0504
@@ -82,7 +83,9 @@ EEPROM_BUSY = 0x8000
 EEPROM_ERRORS = 0x2000  # missing acknowledge: the EEPROM did not answer
 
 AL_INIT, AL_PREOP, AL_BOOT, AL_SAFEOP, AL_OP = 1, 2, 3, 4, 8
-AL_ERROR = 0x10
+AL_ERROR = 0x10  # AL status: error indication
+AL_ACKNOWLEDGE = 0x10  # AL control: the master acknowledges the error indication
+SYNC_MANAGER_WATCHDOG = 0x001B  # AL status code
 
 #: Order in which an ESC passes a frame on after its processing unit (port 0 comes last).
 PROCESSING_ORDER = (3, 1, 2)

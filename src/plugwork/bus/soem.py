@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import BusFault, PlugworkError
 from . import cia402, dc, probe
+from .poll import Poll
 from .esc import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT
 from .objects import IDENTITY, IDENTITY_SERIAL, UNSUPPORTED_ACCESS, ObjectError, emergency_text
 from . import registers as R
@@ -30,6 +31,9 @@ log = logging.getLogger("plugwork.bus")
 
 PYSOEM_VERSION = "1.1.13"
 STATE_NAMES = {1: "INIT", 2: "PRE-OP", 3: "BOOT", 4: "SAFE-OP", 8: "OP"}
+# a poll's one read of a slave's status registers: DL status (0x0110) to AL status code (0x0134)
+STATUS_SPAN = R.AL_STATUS_CODE + 2 - R.DL_STATUS
+AL_AT, AL_CODE_AT = R.AL_STATUS - R.DL_STATUS, R.AL_STATUS_CODE - R.DL_STATUS
 
 
 MAILBOX_PROTOCOLS = {0x01: "AoE", 0x02: "EoE", 0x04: "CoE", 0x08: "FoE", 0x10: "SoE", 0x20: "VoE"}
@@ -74,6 +78,11 @@ def _again(call, tries: int = 5):
 def read_register(slave, register: int, fmt: str) -> tuple:
     """A slave's ESC register unpacked by `fmt` (struct), read until it answers (`_again`)."""
     return struct.unpack(fmt, _again(lambda: slave._fprd(register, struct.calcsize(fmt))))
+
+
+def _links(status: list) -> tuple[bytes | None, ...]:
+    """Each slave's DL status from a poll's status reads (None: it did not answer)."""
+    return tuple(r[:2] if r is not None else None for r in status)
 
 
 def _interface_error(ifname: str) -> SoemError:
@@ -454,6 +463,7 @@ class SoemBackend:
         self.master = None
         self._busy = threading.RLock()  # held while the bus is enumerated again
         self._failed = False
+        self._armed = False  # the drives' process-data watchdogs are on
         self._coe: list = []  # (ring position, slave) whose mailboxes are read for emergencies
         self._emergency: list[str] = []
         try:
@@ -517,8 +527,9 @@ class SoemBackend:
             s.add_emergency_callback(lambda e, pos=pos, name=s.name: self._emergency.append(
                 f"slave {pos} ({name}) sent an emergency: {emergency_text(e.error_code, e.error_reg)}; "
                 f"data {e.b1:02X} {e.w1:04X} {e.w2:04X}"))
-        for s in self.drives:
-            _again(lambda: s.set_watchdog("processdata", self.watchdog_ms))
+        for s in self.drives:  # off until the first torque (`write`): a loop not yet cycling trips nothing
+            _again(lambda: s.set_watchdog("processdata", 0))
+        self._armed = False
         # the first outputs a drive sees in OP ask it to hold, until a controller takes it
         self.write(np.zeros(len(self.drives)), np.ones(len(self.drives), dtype=bool))
         self._go(4, "SAFE-OP")
@@ -529,7 +540,8 @@ class SoemBackend:
         self.expected_wkc = master.expected_wkc
         self.wkc_errors = 0  # frames back with a wrong working counter
         self.lost_frames = 0  # frames not back within the cycle timeout
-        self._dl = self._dl_status()
+        self._poll = Poll(self._reads())
+        self._dl = _links(self._poll.sweep(at_once=True)[:len(master.slaves)])
         self._unreadable = 0  # bus polls in a row whose DL status could not be read
         n = len(self.drives)
         self._state = JointIO(np.zeros(n), np.zeros(n), np.zeros(n))
@@ -637,28 +649,82 @@ class SoemBackend:
     # Backend protocol --------------------------------------------------------------------
     def snapshot(self) -> BusSnapshot:
         """The last full reading, refreshed when any slave's DL status changed (a link came or
-        went) or could not be read three polls in a row (a slave vanished)."""
+        went) or could not be read three polls in a row (a slave vanished). The registers are
+        read one datagram per process-data cycle (`bus.poll`), so a look at the bus never
+        stops the process data."""
         if self._failed:  # the last enumeration did not get the bus to OP: try again
             self._restart()
             return self._snapshot
-        problems = self._emergencies() + self._drive_problems()
-        now = self._dl_status()
+        n = len(self.master.slaves)
+        found = self._poll.sweep()
+        status, errors = found[:n], found[n + len(self._coe):]
+        now = _links(status)
         changed = any(a is not None and a != b for a, b in zip(now, self._dl))
         self._unreadable = self._unreadable + 1 if None in now else 0
+        fallen = self._fallen(status)
         # a slave that does not answer while the process data is short of it has lost its
         # address (power-cycled, or reset by a unit inserted before it): read the bus again now;
         # one that does not answer while the process data is whole: after three polls
-        if changed or (self._unreadable and not self._state.fresh) or self._unreadable >= 3:
+        if (changed or (self._unreadable and not self._state.fresh) or self._unreadable >= 3
+                or fallen is None):  # (None: a slave below SAFE-OP, which only a new set-up brings back)
             self._restart()  # the slaves are set up afresh: what they reported before is moot
             return self._snapshot
+        problems = self._emergencies() + self._drive_problems() + fallen
         if problems:
             raise BusFault("; ".join(problems))
-        if self.dc:
-            try:
-                self.dc_sync_error_ns = max(sync_errors(self.master, self._dc_slaves).values(), default=0)
-            except Exception:  # a lost frame: the figure waits for the next poll
-                pass
+        if self.dc and None not in errors:  # (None: a lost frame: the figure waits for the next poll)
+            self.dc_sync_error_ns = max(errors, default=0)
         return self._snapshot
+
+    def _reads(self) -> list[Callable[[], object]]:
+        """What a poll reads, one datagram each: every slave's DL status to AL status code,
+        every mailbox's full flag (and the mailbox when it is full), every DC slave's sync
+        error (the reference's own is not a difference)."""
+        master = self.master
+        status = [lambda s=s: s._fprd(R.DL_STATUS, STATUS_SPAN) for s in master.slaves]
+        mailboxes = [lambda s=s: self._read_mailbox(s) for _, s in self._coe]
+        clocks = [lambda s=master.slaves[i]: abs(dc.difference_ns(struct.unpack(
+                  "<I", s._fprd(R.DC_SYSTEM_TIME_DIFFERENCE, 4))[0])) for i in self._dc_slaves[1:]] if self.dc else []
+        return status + mailboxes + clocks
+
+    @staticmethod
+    def _read_mailbox(s) -> bool:
+        """Only a full read mailbox is read (SOEM's receive waits out its timeout on an empty
+        one); an emergency in it reaches the callback set at the enumeration."""
+        full = bool(s._fprd(R.SM0 + R.SM_LENGTH + R.SM_STATUS, 1)[0] & R.SM_MAILBOX_FULL)
+        if full:
+            s.mbx_receive()
+        return full
+
+    def _fallen(self, status: list) -> list[str] | None:
+        """The slaves that left OP, each told to come back: one in SAFE-OP with an error (its
+        process-data watchdog ran out, say) is acknowledged and asked for OP, as SOEM's own
+        examples do. None when one fell below SAFE-OP (its set-up is gone)."""
+        out = []
+        for i, (s, r) in enumerate(zip(self.master.slaves, status), start=1):
+            if r is None:
+                continue
+            state, code = r[AL_AT], struct.unpack_from("<H", r, AL_CODE_AT)[0]
+            if state & 0x0F == R.AL_OP:
+                continue
+            if state & 0x0F != R.AL_SAFEOP:
+                return None
+            for position, j in zip(self.positions, self.joints):
+                if position == i and j is not None:
+                    j.resets = 0  # the fault resets sent meanwhile went to a slave out of OP
+            try:
+                if state & R.AL_ERROR:
+                    s.state = R.AL_SAFEOP | R.AL_ACKNOWLEDGE
+                    s.write_state()
+                s.state = R.AL_OP
+                s.write_state()
+            except Exception:  # a lost frame: asked again at the next poll
+                pass
+            error = (f"+ERROR, AL status code 0x{code:04X} ({_pysoem().al_status_code_to_string(code)})"
+                     if state & R.AL_ERROR else "")
+            out.append(f"slave {i} ({s.name}) fell to SAFE-OP{error}; "
+                       f"{'acknowledged and ' if error else ''}asked for OP again")
+        return out
 
     def _drive_problems(self) -> list[str]:
         """CiA 402 drives that left "operation enabled" since the last poll, or stay in fault."""
@@ -671,14 +737,7 @@ class SoemBackend:
         return out
 
     def _emergencies(self) -> list[str]:
-        """Read every slave's mailbox: what the slaves reported since the last poll."""
-        for _, s in self._coe:
-            try:
-                # only a full read mailbox is read: SOEM's receive waits out its timeout on an empty one
-                if s._fprd(R.SM0 + R.SM_LENGTH + R.SM_STATUS, 1)[0] & R.SM_MAILBOX_FULL:
-                    s.mbx_receive()  # an emergency in it reaches the callback set at the enumeration
-            except Exception:  # a lost frame: the mailbox is read again at the next poll
-                pass
+        """What the slaves reported since the last poll (read from their mailboxes by it)."""
         reported, self._emergency[:] = list(self._emergency), []
         return reported
 
@@ -686,17 +745,6 @@ class SoemBackend:
         self._failed = True
         self._start()
         self._failed = False
-
-    def _dl_status(self, tries: int = 3) -> tuple[bytes | None, ...]:
-        """Every slave's DL status, each read again on a lost frame (None: it did not answer,
-        e.g. a unit that lost its station address when it was power-cycled)."""
-        out = []
-        for s in self.master.slaves if self.master is not None else ():
-            try:
-                out.append(_again(lambda: s._fprd(R.DL_STATUS, 2), tries))
-            except Exception:  # pysoem's own types for a missing working counter
-                out.append(None)
-        return tuple(out)
 
     def read(self) -> JointIO:
         """This cycle's joints (stale while the bus is enumerated again)."""
@@ -707,12 +755,22 @@ class SoemBackend:
         if not self._busy.acquire(blocking=False):
             return  # being enumerated again: nothing goes out
         try:
+            if not self._armed and (hold is None or not hold.all()):
+                self._arm_watchdogs()
             for k, (s, j, t) in enumerate(zip(self.drives, self.joints, tau)):
                 halt = hold is not None and bool(hold[k])
                 s.output = (j.outputs(float(t), halt) if j is not None else
                             struct.pack(OUTPUT_FORMAT, 0.0 if halt else float(t), CONTROLWORD_HALT if halt else 0))
         finally:
             self._busy.release()
+
+    def _arm_watchdogs(self) -> None:
+        """Every drive's process-data watchdog on, before the first torque goes out: from then
+        on a master that stops sending for longer takes the slave to SAFE-OP (0x001B), and its
+        drive holds on its own."""
+        for s in self.drives:
+            _again(lambda: s.set_watchdog("processdata", self.watchdog_ms))
+        self._armed = True
 
     def advance(self) -> None:
         """One process-data cycle: send the torques, take the joint states."""
@@ -730,6 +788,7 @@ class SoemBackend:
             return
         self.master.send_processdata()
         wkc = self.master.receive_processdata(self.timeout)
+        self._poll.step()  # one datagram of a poll asked for: never more than one a cycle
         self._state.fresh = wkc == self.expected_wkc
         if self.phase is not None and wkc > 0:  # the frame brought the reference clock's time back
             self.pace_offset_s = self.phase.update(self.master.dc_time)

@@ -8,6 +8,8 @@ constants); when the trajectory ends the controller takes over again where the r
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import time
 from typing import Callable
 
@@ -146,8 +148,9 @@ def excite(rt: Runtime, plugin: ExcitePlugin, duration: float, *, seed: int = 0,
     wanted = min(WANTED_SAMPLES, duration / rt.period / Dataset.EVERY / 2)
     parts: list[Dataset] = []
     for k in range(MAX_PASSES):
-        parts.append(_excite_once(rt, plugin, design_excitation(rt.robot, q0, duration, seed=seed + k, workspace=workspace),
-                                  progress))
+        # the first before the loop runs (on a bus: before the first torque); the others beside it
+        design = _cycling(rt, k > 0, design_excitation, rt.robot, q0, duration, seed=seed + k, workspace=workspace)
+        parts.append(_excite_once(rt, plugin, design, progress))
         data = Dataset.concat(parts)
         if len(data) >= wanted:
             return data
@@ -161,6 +164,20 @@ def excite(rt: Runtime, plugin: ExcitePlugin, duration: float, *, seed: int = 0,
             f"lost (the last: {late} of {recorded} cycles more than 15 % off the period, {lost} lost; give the loop "
             "real-time priority, a quieter machine or a longer excitation)")
     return data
+
+
+def _cycling(rt: Runtime, running: bool, fn: Callable, *args, **kwargs):
+    """`fn(*args, **kwargs)`; on a paced loop (a real bus) that is `running`, in a worker while
+    the loop keeps cycling, since a master that stops for longer than the drives' watchdog
+    sends them to SAFE-OP. An unpaced simulation waits for it, so that a run is the same
+    every time."""
+    if not (running and rt.realtime):
+        return fn(*args, **kwargs)
+    with ThreadPoolExecutor(1, thread_name_prefix="plugwork-design") as pool:
+        done = pool.submit(fn, *args, **kwargs)
+        while not done.done():
+            rt.cycle()
+        return done.result()
 
 
 def _excite_once(rt: Runtime, plugin: ExcitePlugin, ex: Excitation, progress: Callable[[float], None] | None) -> Dataset:

@@ -81,7 +81,7 @@ class RecordPlugin(Plugin):
 
     def _changes(self, rt: "Runtime") -> None:
         for rec in rt.reconfigurations[self._seen:]:
-            kind = ("started" if not rec.dof_before else "reconfigured") if rec.ok else "refused"
+            kind = ("resumed" if rec.resumed else "started" if not rec.dof_before else "reconfigured") if rec.ok else "refused"
             said = (f"{kind}: {rec.dof_before} -> {rec.dof_after} DOF" + (f" ({rec.change})" if rec.change else "")
                     + ("" if rec.ok else f": {rec.reason}"))
             self.recorder.event(rec.time, dumps_event(kind, said, dof_before=rec.dof_before, dof_after=rec.dof_after,

@@ -67,6 +67,7 @@ class Reconfiguration:
     folder: Path | None = None
     reason: str = ""
     change: str = ""  # what changed on the bus, by slave and port
+    resumed: bool = False  # a fault of the bus as modelled is over: no new model
 
 
 #: cycles of timing kept (10 minutes at 1 kHz): a long-running loop must not grow
@@ -352,7 +353,7 @@ class Runtime:
             p.reshape(self)
         log.info("resumed: %s is over", reason)
         self.reconfigurations.append(Reconfiguration(self.time, True, self.robot.dof, self.robot.dof, {}, None,
-                                                     change=f"resumed: {reason} is over"))
+                                                     change=f"resumed: {reason} is over", resumed=True))
 
     def _describe(self, snapshot: BusSnapshot, network=None) -> str:
         """What changed since the model's snapshot (`network`: the new snapshot's tree, if built)."""

@@ -80,6 +80,23 @@ def _given_token(headers, query, cookies) -> str | None:
     return query.get("token") or cookies.get(COOKIE)
 
 
+def _warm(app: FastAPI) -> None:
+    """Answer one request in-process, to a path no route has: Starlette builds its middleware
+    stack and FastAPI its routes at the first request, holding the interpreter for ~0.15 s.
+    That must not fall on a client's first request while the robot's loop runs beside it (on
+    a real bus, past the drives' 50 ms watchdog)."""
+    async def receive() -> dict:
+        return {"type": "http.request", "body": b"", "more_body": False}
+
+    async def send(message: dict) -> None:
+        pass
+
+    scope = {"type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": "GET", "scheme": "http",
+             "path": "/api/v1/warm-up", "raw_path": b"/api/v1/warm-up", "query_string": b"", "root_path": "",
+             "headers": [(b"host", b"127.0.0.1")], "client": ("127.0.0.1", 0), "server": ("127.0.0.1", 80)}
+    asyncio.run(app(scope, receive, send))
+
+
 def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ()) -> FastAPI:
     """The FastAPI app over a robot host: typed routes, the event stream and the web app.
     `allowed_hosts`: host names it answers to besides the loopback ones (the address served)."""
@@ -171,6 +188,7 @@ def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ())
         return page
 
     app.mount("/static", StaticFiles(directory=STATIC), name="static")
+    _warm(app)
     return app
 
 

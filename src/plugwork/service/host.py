@@ -229,7 +229,10 @@ class RobotHost:
             self.event("held", f"mode: {before} → held, by the runtime: {rt.hold_reason}", reason=rt.hold_reason,
                        **{"from": before, "to": Mode.HELD})
         for rec in rt.reconfigurations[n_before:]:
-            if rec.ok:
+            if rec.resumed:  # the same model: held where the robot stands until someone runs it again
+                self.enter(Mode.HELD)
+                self.event("resumed", rec.change)
+            elif rec.ok:
                 self._version = rt.version
                 self._bind_tips()
                 self.enter(Mode.HELD)

@@ -90,8 +90,10 @@ def serve(host: RobotHost, opts: ServeOptions, token: str) -> None:
     if opts.host in ("0.0.0.0", "::") and not opts.allow_hosts:
         print("plugwork: requests must name this machine as 127.0.0.1 or localhost; give --allow-host NAME for "
               "each name or address other machines use to reach it", file=sys.stderr)
-    host.start()
+    # the app first: building its schemas holds the interpreter for ~0.1 s, which a running loop
+    # would spend without process data (past the drives' watchdog on a real bus)
     app = create_app(host, token, (opts.host, *opts.allow_hosts))
+    host.start()
     config = uvicorn.Config(app, host=opts.host, port=opts.port, log_level="warning", lifespan="off")
     server = uvicorn.Server(config)
     shown = f"[{opts.host}]" if ":" in opts.host else opts.host
