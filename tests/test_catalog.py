@@ -75,6 +75,29 @@ def test_bad_description_names_file_and_field(tmp_path, change, field, words):
     assert str(path) in str(e.value) and field in str(e.value) and words in str(e.value)
 
 
+def _cia402(d):
+    return d["joint"]["drive"]["cia402"]
+
+
+@pytest.mark.parametrize(
+    "change, field, words",
+    [
+        (lambda d: _cia402(d)["outputs"][0].pop("value"), "joint.drive.cia402", "needs the value it is sent"),
+        (lambda d: _cia402(d)["inputs"][0].update(value=1), "joint.drive.cia402", "an input takes no value"),
+        (lambda d: _cia402(d)["outputs"][0].update(value=70000), "joint.drive.cia402", "does not fit 16 bits"),
+        (lambda d: _cia402(d)["inputs"][0].update(object=0x6064), "joint.drive.cia402.inputs.0.object", "mapped anyway"),
+        (lambda d: _cia402(d)["inputs"][0].update(name="max_torque"), "joint.drive.cia402", "each name and each object once"),
+        (lambda d: _cia402(d)["inputs"][0].update(bits=12), "joint.drive.cia402.inputs.0.bits", "8, 16 or 32"),
+    ],
+)
+def test_a_drives_further_objects_are_checked_by_field(tmp_path, change, field, words):
+    path = _copy_default(tmp_path, "joint_elbow_m_cia402")
+    _edit(path, change)
+    with pytest.raises(CatalogError) as e:
+        load_catalog([tmp_path])
+    assert str(path) in str(e.value) and field in str(e.value) and words in str(e.value), str(e.value)
+
+
 def test_duplicate_identifier_in_one_folder(tmp_path):
     a = _copy_default(tmp_path, "link_straight")
     b = tmp_path / "copy.yaml"

@@ -174,6 +174,40 @@ def test_the_mapping_written_read_back_fixed_or_refused():
         _Drive(Cia402Device(SCALING, lacks=(P.TARGET_TORQUE,))).set_up()
 
 
+def test_more_objects_mapped_as_a_description_asks():
+    """Beyond the needed objects: inputs reported by name, outputs sent with their value; the
+    emulated drive limits its torque demand to 0x6072 and adds 0x60B2 to it, as drives do."""
+    d = _Drive()
+    d.al = 0x02
+    limit, offset = (P.MAX_TORQUE, 0, 16), (P.TORQUE_OFFSET, 0, 16)
+    switches, current = (P.DIGITAL_INPUTS, 0, 32), (P.CURRENT, 0, 16)
+    setup = P.set_up(d.od.read, d.od.write, extra_rx=(limit, offset), extra_tx=(switches, current))
+    d.al = 0x08
+    d.drive.layouts()
+    assert setup.outputs.entries == P.RX_NEEDED + (limit, offset) and setup.inputs.entries[-2:] == (switches, current)
+    joint = P.Cia402Joint(setup, SCALING, inputs=(("switches", switches), ("current", current)),
+                          outputs=(("max_torque", limit, 100), ("torque_offset", offset, 20)))
+    measured = bytearray(d.drive.tx.size)
+    tau = 0.0
+    for command in (2.0,) * 6:  # walked up to "operation enabled", then 2 N m asked (67 thousandths)
+        d.drive.measured(0.0, 0.0, tau, measured)
+        joint.inputs(bytes(measured))
+        tau, hold = d.drive.cycle(joint.outputs(command, False), True, False)
+    assert joint.state == P.ENABLED and not hold
+    assert d.od.value(P.MAX_TORQUE, 0) == 100 and tau == pytest.approx(SCALING.torque(87))  # 67 + 20, within 100
+    tau, _ = d.drive.cycle(joint.outputs(10.0, False), True, False)
+    assert tau == pytest.approx(SCALING.torque(100))  # 333 + 20 asked: the drive's limit
+    d.drive.switch_inputs(0b101)  # negative limit and home switch
+    d.drive.measured(0.0, 0.0, tau, measured)
+    joint.inputs(bytes(measured))
+    assert joint.extras == {"switches": 0b101, "current": 100}
+    d.al = 0x02
+    with pytest.raises(P.DriveSetupError, match=r"refused the mapping: .*0x06040041"):
+        P.set_up(d.od.read, d.od.write, extra_tx=((0x2001, 0, 32),))  # the drive has no such object to map
+    with pytest.raises(P.DriveSetupError, match=r"max_torque: 70000 does not fit 0x6072:00 \(max torque\) \(u16\)"):
+        P.Cia402Joint(setup, SCALING, outputs=(("max_torque", limit, 70000),))
+
+
 def test_units_scaled_to_si_and_disagreements_named():
     s = P.Scaling(131072, 120.0, 0.45)
     assert s.position(131072 * 120) == pytest.approx(2 * np.pi)
@@ -204,9 +238,22 @@ def test_drives_mapped_over_soem_read_back_by_the_service_tools_and_refused_when
                 backend.write(np.zeros(4))
                 backend.advance()
             assert [j.state for j in backend.joints] == [P.ENABLED] * 4 and backend.read().fresh
+            # the medium elbows' description maps their switches (0x60FD) and sends a torque limit (0x6072)
+            elbows = [serial for serial, p in zip(backend.serials, backend.positions) if p in (5, 7)]
+            assert backend.drive_inputs() == {serial: {"digital_inputs": 0} for serial in elbows}
+            assert link.send("digital-inputs 5 4") == "ok"  # its home switch
+            for _ in range(5):
+                backend.write(np.zeros(4))
+                backend.advance()
+            assert backend.drive_inputs()[elbows[0]] == {"digital_inputs": 4}
         finally:
             backend.close()
         print(f"4 CiA 402 drives mapped and switched on in {took:.2f} s")
+        pdos = _cli("pdos", "--bus", f"soem:{link.iface}", "--slave", "5", "--json")
+        assert pdos.returncode == 0, pdos.stderr
+        found = json.loads(pdos.stdout)
+        assert [(e["index"], e["bits"]) for e in found[0]["entries"]][-1] == (0x6072, 16)
+        assert [(e["index"], e["bits"]) for e in found[1]["entries"]][-1] == (0x60FD, 32)
         pdos = _cli("pdos", "--bus", f"soem:{link.iface}", "--slave", "2", "--json")
         assert pdos.returncode == 0, pdos.stderr
         found = json.loads(pdos.stdout)

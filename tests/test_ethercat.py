@@ -255,13 +255,14 @@ def test_discover_and_snapshot_commands_read_soem(catalog, tmp_path, capsys):
 
 @pytest.mark.slow
 def test_serve_over_soem(catalog):
-    """`plugwork serve --bus soem:IF`: the API over a real master; no rig to plug by hand."""
+    """`plugwork serve --bus soem:IF`: the API over a real master on CiA 402 drives; no rig to
+    plug by hand."""
     from fastapi.testclient import TestClient
 
     from plugwork.service.api import create_app
     from plugwork.service.server import ServeOptions, host_for
 
-    with emulated_link("--example", "arm4_pen", "--plant", "mujoco") as link:
+    with emulated_link("--example", "arm4_cia402", "--plant", "mujoco") as link:
         host = host_for(None, f"soem:{link.iface}", catalog, ServeOptions(), {})
         app = create_app(host, "soem-token-123")  # before the loop, as `serve` does
         host.start()
@@ -284,6 +285,8 @@ def test_serve_over_soem(catalog):
                 assert s["mode"] == "running"
                 assert s["controller"]["mode"] == "qp" and len(s["q"]) == 4
                 assert 0 <= s["loop"]["dc_sync_error_ns"] < 1000  # the clocks as the last poll read them
+                # the medium elbows' descriptions map their switches (0x60FD): in the state, by unit serial
+                assert s["drive_inputs"] == {"1005": {"digital_inputs": 0}, "1007": {"digital_inputs": 0}}
         finally:
             host.stop()
             host.rt.backend.close()

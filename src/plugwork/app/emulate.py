@@ -150,7 +150,7 @@ class Emulator:
     def command(self, text: str) -> str:
         """plug LABEL MODULE PARENT CONNECTOR | insert … | unplug LABEL | reassemble ASSEMBLY.yaml
         | load ASSEMBLY.yaml | power-cycle LABEL | stuck POS | unstuck POS | emergency POS CODE [REGISTER]
-        | fault POS CODE [sticky] | device POS fixed-mapping|lacks INDEX|broken-complete-access|assignable
+        | fault POS CODE [sticky] | digital-inputs POS HEX | device POS fixed-mapping|lacks INDEX|broken-complete-access|assignable
         | no-serial POS | crystal POS PPM
         | drop F | bad-wkc F | delay F | mark | motion | states | clocks"""
         words = text.split()
@@ -187,6 +187,9 @@ class Emulator:
                 return "ok"
             elif words[0] == "fault" and len(words) in (3, 4):  # POS CODE [sticky]: a CiA 402 drive faults
                 self._drive_at(int(words[1])).drive.fault(int(words[2], 16), sticky=words[3:] == ["sticky"])
+                return "ok"
+            elif words[0] == "digital-inputs" and len(words) == 3:  # POS HEX: a drive's switches (0x60FD)
+                self._drive_at(int(words[1])).drive.switch_inputs(int(words[2], 16))
                 return "ok"
             elif words[0] == "device" and len(words) in (3, 4):  # another kind of drive in its place
                 esc = self._drive_at(int(words[1]))

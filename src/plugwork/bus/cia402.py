@@ -21,6 +21,7 @@ QUICK_STOP_OPTION, HALT_OPTION = 0x605A, 0x605D
 MODES, MODES_DISPLAY = 0x6060, 0x6061
 POSITION, VELOCITY, TARGET_TORQUE, RATED_TORQUE, TORQUE = 0x6064, 0x606C, 0x6071, 0x6076, 0x6077
 TARGET_POSITION, ENCODER_RESOLUTION, GEAR_RATIO, SUPPORTED_MODES = 0x607A, 0x608F, 0x6091, 0x6502
+MAX_TORQUE, CURRENT, TORQUE_OFFSET, DIGITAL_INPUTS = 0x6072, 0x6078, 0x60B2, 0x60FD
 DEVICE_TYPE, RX_ASSIGN, TX_ASSIGN, RX_PDO, TX_PDO = 0x1000, 0x1C12, 0x1C13, 0x1600, 0x1A00
 PROFILE = 402  # 0x1000 low word of a CiA 402 device
 
@@ -70,9 +71,11 @@ OBJECT_NAMES = {CONTROLWORD: "controlword", STATUSWORD: "statusword", MODES: "mo
                 TARGET_POSITION: "target position", POSITION: "position actual value",
                 VELOCITY: "velocity actual value", TORQUE: "torque actual value", ERROR_CODE: "error code",
                 RATED_TORQUE: "motor rated torque", ENCODER_RESOLUTION: "position encoder resolution",
-                GEAR_RATIO: "gear ratio"}
+                GEAR_RATIO: "gear ratio", MAX_TORQUE: "max torque", CURRENT: "current actual value",
+                TORQUE_OFFSET: "torque offset", DIGITAL_INPUTS: "digital inputs"}
 _FORMATS = {8: "b", 16: "h", 32: "i"}
-UNSIGNED = {CONTROLWORD, STATUSWORD, ERROR_CODE}  # the needed objects of an unsigned type; the others are signed
+# the objects of an unsigned type; the others (a manufacturer's too) are read and written as signed
+UNSIGNED = {CONTROLWORD, STATUSWORD, ERROR_CODE, MAX_TORQUE, DIGITAL_INPUTS}
 
 
 def entry_type(index: int, bits: int) -> str:
@@ -232,13 +235,28 @@ class DriveSetup:
     mapped: str  # "written" or "fixed"
 
 
-def set_up(read: Read, write: Write, *, csp_hold: bool = False) -> DriveSetup:
-    """In PRE-OP: map the objects a torque-controlled joint needs, or use a fixed mapping that
-    holds them; refuse naming the missing object. Raises DriveSetupError."""
-    rx = RX_NEEDED + ((CSP_HOLD,) if csp_hold else ())
+@dataclass(frozen=True)
+class Expected:
+    """What a drive's description asks of it: its units, how it holds, and the objects it maps
+    beyond the needed ones: inputs (name, entry) reported as they come, outputs (name, entry,
+    value) sent with that value every cycle."""
+
+    scaling: Scaling | None = None  # None: the description says nothing of its units
+    hold: str = "halt"
+    inputs: tuple[tuple[str, Entry], ...] = ()
+    outputs: tuple[tuple[str, Entry, int], ...] = ()
+
+
+def set_up(read: Read, write: Write, *, csp_hold: bool = False, extra_rx: tuple[Entry, ...] = (),
+           extra_tx: tuple[Entry, ...] = ()) -> DriveSetup:
+    """In PRE-OP: map the objects a torque-controlled joint needs (and the `extra_` ones its
+    description asks for), or use a fixed mapping that holds them; refuse naming the missing
+    object. Raises DriveSetupError."""
+    rx = RX_NEEDED + ((CSP_HOLD,) if csp_hold else ()) + extra_rx
+    tx = TX_NEEDED + extra_tx
     try:
         write_mapping(write, RX_ASSIGN, RX_PDO, rx)
-        write_mapping(write, TX_ASSIGN, TX_PDO, TX_NEEDED)
+        write_mapping(write, TX_ASSIGN, TX_PDO, tx)
         mapped = "written"
     except ObjectError as e:
         if e.code not in (0x06010002, UNSUPPORTED_ACCESS, 0x08000022):  # read only, unsupported: a fixed mapping
@@ -248,7 +266,7 @@ def set_up(read: Read, write: Write, *, csp_hold: bool = False) -> DriveSetup:
         outputs, inputs = read_mapping(read, RX_ASSIGN), read_mapping(read, TX_ASSIGN)
     except ObjectError as e:
         raise DriveSetupError(f"cannot read its mapping back: {e}") from None
-    missing = outputs.missing(rx) + inputs.missing(TX_NEEDED)
+    missing = outputs.missing(rx) + inputs.missing(tx)
     if missing:
         raise DriveSetupError(f"its {mapped} mapping lacks {lacking(missing)}")
     return DriveSetup(outputs, inputs, read_scaling(read), mapped)
@@ -270,8 +288,18 @@ class Cia402Joint:
     its description says. A drive that leaves "operation enabled" is remembered until the
     bus poll reports it (`dropped`)."""
 
-    def __init__(self, setup: DriveSetup, scaling: Scaling, hold: str = "halt") -> None:
+    def __init__(self, setup: DriveSetup, scaling: Scaling, hold: str = "halt",
+                 inputs: tuple[tuple[str, Entry], ...] = (), outputs: tuple[tuple[str, Entry, int], ...] = ()) -> None:
         self.setup, self.scaling, self.hold_mode = setup, scaling, hold
+        self._inputs = tuple((name, entry[0]) for name, entry in inputs)
+        self._outputs = {entry[0]: value for _, entry, value in outputs}
+        self.extras: dict[str, int] = {name: 0 for name, _ in self._inputs}  # the description's inputs, as they came
+        for name, entry, value in outputs:
+            try:
+                setup.outputs.pack({entry[0]: value}, bytearray(setup.outputs.size))
+            except struct.error:
+                raise DriveSetupError(f"{name}: {value} does not fit {object_name(entry[0], entry[1])} "
+                                      f"({entry_type(entry[0], entry[2])})") from None
         self.statusword = self.error_code = self.mode = self.counts = 0
         self._control = 0
         self._hold_at: int | None = None  # position (increments) a position-mode hold keeps
@@ -289,6 +317,8 @@ class Cia402Joint:
         values = self.setup.inputs.unpack(data)
         before, self.statusword = self.state, values[STATUSWORD]
         self.error_code, self.mode, self.counts = values[ERROR_CODE], values[MODES_DISPLAY], values[POSITION]
+        for name, index in self._inputs:
+            self.extras[name] = values[index]
         now = self.state
         if now in (ENABLED, SWITCHED_ON):
             self.resets = 0
@@ -337,5 +367,6 @@ class Cia402Joint:
                     self.resets += 1
         self._control = control
         out = bytearray(self.setup.outputs.size)
-        self.setup.outputs.pack({CONTROLWORD: control, MODES: mode, TARGET_TORQUE: torque, TARGET_POSITION: target}, out)
+        self.setup.outputs.pack({**self._outputs, CONTROLWORD: control, MODES: mode, TARGET_TORQUE: torque,
+                                 TARGET_POSITION: target}, out)
         return bytes(out)

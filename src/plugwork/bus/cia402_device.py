@@ -31,9 +31,11 @@ FIXED_TX: tuple[P.Entry, ...] = ((P.STATUSWORD, 0, 16), (P.POSITION, 0, 32), (P.
 MAX_ENTRIES = 8
 WATCHDOG_FAULT = 0x8130  # CiA 301: life guard / heartbeat error (the master's outputs stopped)
 #: objects the mapping may hold, with their data types
-MAPPABLE_RX = {P.CONTROLWORD: U16, P.MODES: I8, P.TARGET_TORQUE: I16, P.TARGET_POSITION: I32}
+MAPPABLE_RX = {P.CONTROLWORD: U16, P.MODES: I8, P.TARGET_TORQUE: I16, P.TARGET_POSITION: I32, P.MAX_TORQUE: U16,
+               P.TORQUE_OFFSET: I16}
 MAPPABLE_TX = {P.STATUSWORD: U16, P.MODES_DISPLAY: I8, P.POSITION: I32, P.VELOCITY: I32, P.TORQUE: I16,
-               P.ERROR_CODE: U16}
+               P.ERROR_CODE: U16, P.CURRENT: I16, P.DIGITAL_INPUTS: U32}
+MAX_TORQUE_DEFAULT = 3000  # 0x6072 at power-up, thousandths of the rated torque (300 %, a common peak)
 SM_OUTPUTS_WRONG, SM_INPUTS_WRONG = 0x001D, 0x001E  # AL status codes: invalid output / input configuration
 DC_INVALID_SYNC, DC_INVALID_CYCLE = 0x0030, 0x0035  # AL status codes: invalid DC SYNC configuration / cycle time
 MIN_CYCLE_NS = 125_000  # the shortest SYNC0 cycle the drive runs (0x1C32:05)
@@ -79,6 +81,10 @@ class Cia402Drive:
         od.add(P.RATED_TORQUE, 0, U32, round(s.rated_torque * 1000))
         od.add(P.TORQUE, 0, I16, 0)
         od.add(P.TARGET_POSITION, 0, I32, 0, access="rw")
+        od.add(P.MAX_TORQUE, 0, U16, MAX_TORQUE_DEFAULT, access="rw")
+        od.add(P.TORQUE_OFFSET, 0, I16, 0, access="rw")
+        od.add(P.CURRENT, 0, I16, 0)  # thousandths of the rated current: here, of the rated torque
+        od.add(P.DIGITAL_INPUTS, 0, U32, 0)  # bit 0 negative limit, 1 positive limit, 2 home switch, 16- the maker's
         od.record(P.ENCODER_RESOLUTION, U32, [s.counts_per_revolution, 1])
         gear = s.gear_ratio
         od.record(P.GEAR_RATIO, U32, [round(gear * 1000), 1000] if gear != int(gear) else [int(gear), 1])
@@ -120,6 +126,10 @@ class Cia402Drive:
         """The application writes one of its objects (at its own width; signed but for the unsigned ones)."""
         entry = self.od.entries[(index, 0)]
         entry.data = value.to_bytes(len(entry.data), "little", signed=index not in P.UNSIGNED)
+
+    def switch_inputs(self, bits: int) -> None:
+        """What its digital inputs (0x60FD) see: bit 0 negative limit, 1 positive limit, 2 home."""
+        self._set(P.DIGITAL_INPUTS, bits)
 
     def rebind(self, al_state: Callable[[], int], emergency: Callable[[int, int], None]) -> None:
         """The ESC model it runs on was rebuilt (the rig changed around it)."""
@@ -218,7 +228,9 @@ class Cia402Drive:
         self._set(P.MODES_DISPLAY, mode)
         # a watchdog that ran out has left "operation enabled" above
         applies = in_op and commanded and self.state == P.ENABLED and mode == P.CST and not self._last_control & P.HALT
-        return (self.device.scaling.torque(self.od.value(P.TARGET_TORQUE, 0)) if applies else 0.0), not applies
+        limit = self.od.value(P.MAX_TORQUE, 0)  # the torque demand: target + offset, within the max torque
+        demand = max(-limit, min(limit, self.od.value(P.TARGET_TORQUE, 0) + self.od.value(P.TORQUE_OFFSET, 0)))
+        return (self.device.scaling.torque(demand) if applies else 0.0), not applies
 
     def _command(self, control: int) -> None:
         """The standard's transitions, driven by the controlword."""
@@ -266,8 +278,9 @@ class Cia402Drive:
         s = self.device.scaling
         values = {P.STATUSWORD: self.statusword(), P.MODES_DISPLAY: self.od.value(P.MODES, 0),
                   P.POSITION: s.counts(q), P.VELOCITY: s.counts(v), P.TORQUE: s.permille(tau),
-                  P.ERROR_CODE: self.od.value(P.ERROR_CODE, 0)}
-        for index in (P.STATUSWORD, P.POSITION, P.VELOCITY, P.TORQUE):
+                  P.ERROR_CODE: self.od.value(P.ERROR_CODE, 0), P.CURRENT: s.permille(tau),
+                  P.DIGITAL_INPUTS: self.od.value(P.DIGITAL_INPUTS, 0)}
+        for index in (P.STATUSWORD, P.POSITION, P.VELOCITY, P.TORQUE, P.CURRENT):
             self._set(index, values[index])
         self.tx.pack(values, into)
 

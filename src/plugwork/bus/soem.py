@@ -254,7 +254,7 @@ CONFIG_DC_TRIES = 3
 STATE_REQUESTS = 3
 
 #: what the catalog expects of a CiA 402 drive: its units and how it holds (None: not described)
-DriveExpectation = Callable[[SlaveRecord], "tuple[cia402.Scaling, str] | None"]
+DriveExpectation = Callable[[SlaveRecord], "cia402.Expected | None"]
 
 
 #: the most bytes an SDO upload takes (SOEM wants the buffer before it knows the object's size)
@@ -579,16 +579,19 @@ class SoemBackend:
             where = f"{self.ifname}: slave {i + 1} ({s.name})"
             expected = self.expect(self._snapshot.slaves[i]) if self.expect is not None else None
             read, write = sdo_access(s)
+            expected = expected or cia402.Expected()
             try:
-                setup = cia402.set_up(read, write, csp_hold=expected is not None and expected[1] == "csp")
+                setup = cia402.set_up(read, write, csp_hold=expected.hold == "csp",
+                                      extra_rx=tuple(e for _, e, _ in expected.outputs),
+                                      extra_tx=tuple(e for _, e in expected.inputs))
             except (cia402.DriveSetupError, SoemError) as e:
                 raise SoemError(f"{where}: {e}") from None
             scaling = setup.scaling
-            if expected is not None and (differ := setup.scaling.disagreements(expected[0])):
+            if expected.scaling is not None and (differ := setup.scaling.disagreements(expected.scaling)):
                 use = "the description's (--trust-catalog)" if self.trust_catalog else "the drive's"
                 self._warn(f"{where}: the drive's units disagree with its description: {'; '.join(differ)}; "
                            f"using {use}")
-                scaling = expected[0] if self.trust_catalog else setup.scaling
+                scaling = expected.scaling if self.trust_catalog else setup.scaling
             if setup.mapped == "fixed":
                 self._warn(f"{where}: a fixed PDO mapping, used as it is")
             if i in self._dc_slaves and dc.supports_sync0(read):
@@ -597,7 +600,7 @@ class SoemBackend:
                 except (ValueError, ObjectError, SoemError) as e:
                     raise SoemError(f"{where}: cannot synchronise it on SYNC0: {e}") from None
                 self._sync0.append(i)
-            joints[i] = cia402.Cia402Joint(setup, scaling, expected[1] if expected is not None else "halt")
+            joints[i] = cia402.Cia402Joint(setup, scaling, expected.hold, expected.inputs, expected.outputs)
         return joints
 
     def _warn(self, text: str) -> None:
@@ -745,6 +748,11 @@ class SoemBackend:
         self._failed = True
         self._start()
         self._failed = False
+
+    def drive_inputs(self) -> dict[int, dict[str, int]]:
+        """The inputs each CiA 402 drive's description asked for beyond the needed ones, by unit
+        serial, as the last process data brought them (raw values in the object's type)."""
+        return {serial: dict(j.extras) for serial, j in zip(self.serials, self.joints) if j is not None and j.extras}
 
     def read(self) -> JointIO:
         """This cycle's joints (stale while the bus is enumerated again)."""

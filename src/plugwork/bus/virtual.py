@@ -10,7 +10,7 @@ from ..catalog.schema import ModuleDescription
 from ..errors import AssemblyError
 from . import registers as R
 from ..assembly import Assembly
-from .cia402 import Scaling
+from .cia402 import Expected, Scaling
 from .cia402_device import Cia402Device
 from .esc import Esc, SiiIdentity
 from .objects import IDENTITY, IDENTITY_SERIAL
@@ -95,12 +95,17 @@ def cia402_device(desc: ModuleDescription) -> Cia402Device | None:
 
 def cia402_expectation(catalog):
     """What the catalog says of each CiA 402 drive on a bus (SOEM backend's `expect`): its
-    units and how it holds, by the slave's product code (None where it says nothing)."""
-    def expect(slave: SlaveRecord) -> tuple[Scaling, str] | None:
+    units, how it holds and what more it maps, by the slave's product code (None where it
+    says nothing)."""
+    def expect(slave: SlaveRecord) -> Expected | None:
         now = catalog.current() if hasattr(catalog, "current") else catalog  # a LiveCatalog as it is now
         desc = now.find(slave.vendor_id, slave.product_code, slave.revision)
         device = cia402_device(desc) if desc is not None else None
-        return (device.scaling, desc.joint.drive.cia402.hold) if device is not None else None
+        if device is None:
+            return None
+        c = desc.joint.drive.cia402
+        return Expected(device.scaling, c.hold, tuple((o.name, (o.object, o.subindex, o.bits)) for o in c.inputs),
+                        tuple((o.name, (o.object, o.subindex, o.bits), o.value) for o in c.outputs))
 
     return expect
 

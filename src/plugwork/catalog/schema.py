@@ -223,14 +223,55 @@ class Friction(_Strict):
     load: float = Field(0.0, ge=0, lt=1, description="N m of friction per N m the joint transmits")
 
 
+#: the objects a torque-controlled joint maps anyway (bus.cia402's RX_NEEDED, TX_NEEDED, CSP_HOLD)
+_MAPPED_ANYWAY = {0x6040, 0x6060, 0x6071, 0x6041, 0x6061, 0x6064, 0x606C, 0x6077, 0x603F, 0x607A}
+
+
+class PdoObject(_Strict):
+    """One object a drive maps beyond what a torque-controlled joint needs: an input the
+    runtime reports (0x60FD digital inputs, say), or an output sent with a fixed value every
+    cycle (0x6072 max torque, say)."""
+
+    name: str = Field(pattern=r"^[a-z][a-z0-9_]*$", description="what the runtime calls it (state's drive_inputs)")
+    object: int = Field(ge=0x2000, le=0xFFFF, description="object index (manufacturer 0x2000-0x5FFF, profile 0x6000-)")
+    subindex: int = Field(0, ge=0, le=255)
+    bits: Literal[8, 16, 32]
+    value: int | None = Field(None, description="outputs: the value sent (in the object's own units); inputs take none")
+
+    @field_validator("object")
+    @classmethod
+    def _not_needed(cls, v: int) -> int:
+        if v in _MAPPED_ANYWAY:
+            raise ValueError(f"0x{v:04X} is mapped anyway (a torque-controlled joint needs it)")
+        return v
+
+
 class Cia402(_Strict):
     """A CiA 402 servo drive's units and how it holds (what its objects 0x608F, 0x6076 say;
-    the gear ratio, 0x6091, is the joint's)."""
+    the gear ratio, 0x6091, is the joint's), and the objects it maps beyond the needed ones."""
 
     counts_per_revolution: int = Field(131072, ge=1, le=2**31 - 1, description="encoder increments per motor revolution")
     rated_torque: float = Field(gt=0, le=1e4, description="the motor's rated torque (N m): target torque is in thousandths of it")
     hold: Literal["halt", "quick_stop", "csp"] = Field(
         "halt", description="how the drive holds when the runtime holds: the halt bit, a quick stop, or position mode at the measured position")
+    inputs: list[PdoObject] = Field(default_factory=list, description="more objects in the drive's inputs, reported by name")
+    outputs: list[PdoObject] = Field(default_factory=list, description="more objects in its outputs, each with its value")
+
+    @model_validator(mode="after")
+    def _extras(self) -> "Cia402":
+        for side in ("inputs", "outputs"):
+            for k, o in enumerate(getattr(self, side)):
+                if (o.value is None) == (side == "outputs"):
+                    raise ValueError(f"{side}[{k}] ({o.name}): " + ("an output needs the value it is sent" if side == "outputs"
+                                                                    else "an input takes no value"))
+                if o.value is not None and not -(1 << o.bits - 1) <= o.value < (1 << o.bits):
+                    raise ValueError(f"{side}[{k}] ({o.name}): {o.value} does not fit {o.bits} bits")
+        seen: set = set()
+        for o in self.inputs + self.outputs:
+            if o.name in seen or o.object in seen:
+                raise ValueError(f"{o.name} (0x{o.object:04X}): each name and each object once")
+            seen |= {o.name, o.object}
+        return self
 
 
 class Drive(_Strict):

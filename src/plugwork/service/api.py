@@ -65,6 +65,7 @@ def state_json(host: RobotHost) -> dict:
                        "stiffness": list(s.stiffness), "damping_ratio": s.damping_ratio},
         "loop": {"cycles": s.cycles, "overruns": s.overruns, "period_us_p99": s.period_us_p99,
                  "dc_sync_error_ns": s.dc_sync_error_ns},
+        "drive_inputs": {str(k): v for k, v in (s.drive_inputs or {}).items()},
         "drawing": None if job is None else {"id": job.id, "progress": min(1.0, (s.time - job.started) / job.timeline.duration)},
     }
 

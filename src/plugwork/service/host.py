@@ -69,6 +69,7 @@ class Published:
     period_us_p99: float
     drawing: str | None
     dc_sync_error_ns: int | None = None  # a bus with distributed clocks: the largest system-time difference
+    drive_inputs: dict[int, dict[str, int]] | None = None  # CiA 402 drives: the inputs their descriptions add
 
 
 class Door(Protocol):
@@ -269,6 +270,7 @@ class RobotHost:
              rt.hold_reason if rt.holding else st.reason, st.fallbacks),
             k, z, rt.stats.cycles, rt.stats.overruns, self._p99, self.drawings.current_id,
             getattr(rt.backend, "dc_sync_error_ns", None),
+            rt.backend.drive_inputs() if hasattr(rt.backend, "drive_inputs") else None,
         )
 
     # events ---------------------------------------------------------------------------------------

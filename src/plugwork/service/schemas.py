@@ -324,6 +324,9 @@ class StateOut(BaseModel):
     tips: dict[str, TipOut]
     controller: ControllerOut
     loop: LoopOut
+    drive_inputs: dict[str, dict[str, int]] = Field(
+        default_factory=dict, description="CiA 402 drives, by unit serial: the inputs their descriptions map beyond "
+        "what torque control needs (catalog `drive.cia402.inputs`), raw as the last process data brought them")
     drawing: dict | None = None
 
 

@@ -90,4 +90,11 @@ joint:
   home: 0.5
   drive:
     profile: cia402
-    cia402: {counts_per_revolution: 131072, rated_torque: 0.3, hold: halt}
+    cia402:
+      counts_per_revolution: 131072
+      rated_torque: 0.3
+      hold: halt
+      # mapped beyond what torque control needs: the drive's limit and home switches, reported
+      # in the state; its own torque limit, sent every cycle (3000 thousandths of 0.3 N m x 100: the effort)
+      inputs: [{name: digital_inputs, object: 0x60FD, bits: 32}]
+      outputs: [{name: max_torque, object: 0x6072, bits: 16, value: 3000}]
