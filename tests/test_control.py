@@ -17,6 +17,8 @@ from plugwork.sim.closed_loop import run
 
 IDEAL = PlantConfig(profile="ideal", friction=False)  # the control law's own properties, in the model's world
 K_LIN = 2500.0
+# the paper's stack without the integral term: the impedance's own law
+LAW = StackSpec(levels=((CartesianImpedance(task="cartesian_impedance", integral_time=0.0),), (Posture(task="posture"),)))
 ROBOTS = ["arm4_pen", "arm5_pen", "arm7_gripper", "two_arms"]
 
 
@@ -88,13 +90,31 @@ def test_steady_state_error_is_force_over_stiffness(robots, name):
     def push(controller, plant):
         plant.push(controller.frames[0], force)
 
-    controller, plant, log = loop(robot, 2.5, setup=push)
+    controller, plant, log = loop(robot, 2.5, setup=push, spec=LAW)
     f = controller.frames[0]
     ref = controller.reference(f).pose[:3, 3]
     e = log.actual[f][-300:].mean(axis=0) - ref
     assert e[0] == pytest.approx(force[0] / K_LIN, rel=0.05)
     assert abs(e[1]) < 1e-4 and abs(e[2]) < 5e-4
     assert log.fallback.sum() == 0
+
+
+@pytest.mark.parametrize("name", ["arm4_pen", "arm7_gripper"])
+def test_the_integral_term_takes_a_steady_force_out_and_gives_way_to_a_push(robots, name):
+    """10 N against 2500 N/m is 4 mm without the integral term; with it (0.15 s) the pose is
+    reached. 40 N (16 mm, beyond ten bands of 1 mm) is a push: the integral gives way, and
+    the arm is as compliant as without it."""
+    robot = robots[name]
+    for newtons, left in ((10.0, 0.0), (40.0, 40.0 / K_LIN)):
+        def push(controller, plant):
+            controller.integrate(True)
+            plant.push(controller.frames[0], np.array([newtons, 0, 0]))
+
+        controller, plant, log = loop(robot, 3.0, setup=push)
+        f = controller.frames[0]
+        e = log.actual[f][-300:].mean(axis=0) - controller.reference(f).pose[:3, 3]
+        assert abs(e[0] - left) < 0.05 * newtons / K_LIN, (newtons, e)
+        assert np.abs(e[1:]).max() < 5e-4 and log.fallback.sum() == 0
 
 
 def _modal_damping(robot, log, frame, controller):
@@ -121,7 +141,8 @@ def _modal_damping(robot, log, frame, controller):
 @pytest.mark.parametrize("name", ["arm5_pen", "arm7_gripper"])
 def test_closed_loop_damping_ratio_is_0_7(robots, name):
     robot = robots[name]
-    spec = StackSpec(levels=((CartesianImpedance(task="cartesian_impedance", stiffness=(K_LIN,) * 3 + (0, 0, 0)),),))
+    spec = StackSpec(levels=((CartesianImpedance(task="cartesian_impedance", stiffness=(K_LIN,) * 3 + (0, 0, 0),
+                                                 integral_time=0.0),),))
 
     def step(controller, plant):
         f = controller.frames[0]
@@ -131,6 +152,19 @@ def test_closed_loop_damping_ratio_is_0_7(robots, name):
 
     controller, plant, log = loop(robot, 0.6, spec=spec, setup=step)
     assert _modal_damping(robot, log, controller.frames[0], controller) == pytest.approx(0.7, abs=0.05)
+    # with the integral term (0.15 s) a step overshoots by what its band lets it wind up (1 mm/0.15 s
+    # over the transient), whatever the step's size, and is then reached
+    def step_integrating(controller, plant):
+        controller.integrate(True)
+        step(controller, plant)
+
+    _, _, with_integral = loop(robot, 0.6, setup=step_integrating, spec=StackSpec(levels=((CartesianImpedance(
+        task="cartesian_impedance", stiffness=(K_LIN,) * 3 + (0, 0, 0), integral_time=0.15),),)))
+    f = controller.frames[0]
+    start, goal = with_integral.actual[f][0], with_integral.reference[f][-1]
+    progress = (with_integral.actual[f] - start) @ (goal - start) / np.dot(goal - start, goal - start)
+    overshoot = (progress.max() - 1) * np.linalg.norm(goal - start)
+    assert overshoot < 1.5e-3 and abs(progress[-50:].mean() - 1) < 0.05, (overshoot, progress[-50:].mean())
 
 
 @pytest.mark.parametrize("name", ROBOTS)
@@ -600,7 +634,11 @@ def test_weights_in_a_stack_file_are_checked_naming_the_field(tmp_path):
             ("levels:\n  - - {task: cartesian_impedance, weight: [1, 2]}\n", "levels.0.0.cartesian_impedance.weight"),
             ("levels:\n  - - {task: cartesian_position, weight: -1}\n", "levels.0.0.cartesian_position.weight"),
             ("levels:\n  - - {task: posture, weight: {'A_*': 0}}\n", "levels.0.0.posture.weight"),
-            ("levels:\n  - - {task: pen_axis, stiffness: 0}\n", "levels.0.0.pen_axis.stiffness")):
+            ("levels:\n  - - {task: pen_axis, stiffness: 0}\n", "levels.0.0.pen_axis.stiffness"),
+            ("levels:\n  - - {task: cartesian_impedance, integral_limit: [-0.01, 0]}\n",
+             "levels.0.0.cartesian_impedance.integral_limit"),
+            ("levels:\n  - - {task: cartesian_position, integral_time: -1}\n",
+             "levels.0.0.cartesian_position.integral_time")):
         bad = tmp_path / "bad.yaml"
         bad.write_text(text)
         with pytest.raises(ControlError, match=rf"bad.yaml: {where}"):

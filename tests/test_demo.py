@@ -19,14 +19,17 @@ def test_quick_demo_replays_the_paper(tmp_path, capsys):
     assert [(r["dof"], r["identified"]) for r in report["runs"]] == [(4, False), (5, False), (4, True), (5, True)]
     assert set(report["runs"][0]) == {"config", "identified", "dof", "discovery_ms", "model_ms", "reshape_ms",
                                       "max_xy_error_mm", "rms_xy_error_mm", "plot"}
-    # in the realistic world (the default): the identified model draws better on both sheets
-    # (friction compensated, inertias and torque gains right); measured 0.69-0.82 x the
-    # catalog's maximum, 0.57-0.62 x its RMS
+    # in the realistic world (the default) the drawings' integral term takes out most of what
+    # friction holds back (measured: catalog 0.97 / 2.27 mm, identified 0.96 / 0.80 mm; before
+    # the term 2.16 / 4.82 and 1.85 / 3.82), and the identified model draws the 5-DOF sheet
+    # better still (friction compensated, inertias and torque gains right): 0.35 x the
+    # catalog's maximum, 0.44 x its RMS; on the 4-DOF sheet the two are alike
     assert report["plant"] == {"profile": "realistic", "overrides": {}, "drive_loop": False}
     nominal, identified = report["runs"][:2], report["runs"][2:]
     for a, b in zip(nominal, identified):
-        assert b["max_xy_error_mm"] < 0.9 * a["max_xy_error_mm"], (a, b)
-        assert b["rms_xy_error_mm"] < 0.75 * a["rms_xy_error_mm"], (a, b)
+        assert b["max_xy_error_mm"] < 1.5 and b["rms_xy_error_mm"] <= 1.15 * a["rms_xy_error_mm"], (a, b)
+    assert identified[1]["max_xy_error_mm"] < 0.6 * nominal[1]["max_xy_error_mm"], (nominal[1], identified[1])
+    assert identified[1]["rms_xy_error_mm"] < 0.75 * nominal[1]["rms_xy_error_mm"], (nominal[1], identified[1])
     ident = report["identification"]
     assert all(a * 3 <= b for a, b in zip(ident["rms_after_nm"], ident["rms_before_nm"]))
     assert ident["outcome"] == "improved" and ident["filter_hz"] == 10.0 and ident["actuators"]["delay_cycles"] >= 1

@@ -123,8 +123,11 @@ def test_square_and_circle_on_a_taught_sheet(catalog):
             rt.cycle()
         m = tl.pen_down & ~np.isnan(draw.actual[:, 0])
         err = np.linalg.norm(sheet.to_sheet(draw.actual[m]) - sheet.to_sheet(tl.position[m]), axis=1)
-        # with 5 % mass/inertia error, 2 mm CoM error and uncompensated joint friction
-        assert err.max() < 3.5e-3, (shape, err.max())
+        # with 5 % mass/inertia error, 2 mm CoM error and uncompensated joint friction; the
+        # drawing's integral term takes out what friction holds back (measured: RMS 0.35 and
+        # 0.43 mm, max 1.6 mm; without the term RMS 1.9 and 1.7 mm, max 2.5 and 2.6 mm)
+        rms = np.sqrt(np.mean(err**2))
+        assert err.max() < 2.2e-3 and rms < 0.8e-3, (shape, err.max(), rms)
 
 
 def test_unreachable_sheet_is_refused_before_any_motion(catalog):

@@ -91,8 +91,10 @@ class Controller:
         # Reference is a view of its rows, so every change of a reference is made in place
         n_cart = len(self.cartesian_tasks)
         self._ref_pose, self._ref_motion = np.zeros((n_cart, 4, 4)), np.zeros((n_cart, 2, 6))
+        self._integral = np.zeros((n_cart, 5, 6))  # per task: offset z, 1/T_i, limit, band, error (core.integrate)
         for k, t in enumerate(self.cartesian_tasks):
             t.reference = Reference(self._ref_pose[k], self._ref_motion[k, 0], self._ref_motion[k, 1])
+            t.integral = self._integral[k]
         self._buffers = core.Buffers.of(n_cart, model.nv)
         self.avoidance = None
         if "self_collision" in self.spec.constraints:
@@ -110,6 +112,7 @@ class Controller:
         if not core.step.signatures:  # once per process, before a loop runs: compile (or load) the step
             core.check_daqp()
             self._solve(start, np.zeros(model.nv))
+            core.integrate(np.zeros((0, 5, 6)), np.zeros((0, 9), np.int64), self.period)
 
     def _pack(self) -> None:
         """The stack's constants as the compiled step reads them (again after a change of gains)."""
@@ -123,6 +126,7 @@ class Controller:
             m = len(t.select)
             cart_f[k, 0, :m], cart_f[k, 1, :m], cart_f[k, 2, :m], cart_f[k, 3, :m] = t.k, t.gain_d, t.gain_k, t.root_w
             cart_i[k, :m], cart_i[k, 6:] = t.select, (m, t.free_twist, t.task_mass)
+            self._integral[k, 1:4, :m] = t.integral_rate, t.integral_limit, t.integral_band
         postures = [t for level in self.levels for t in level if isinstance(t, PostureTask)]
         targets = np.array([t.target for t in postures], float).reshape(len(postures), len(self.robot.joints))
         for k, t in enumerate(postures):
@@ -137,7 +141,7 @@ class Controller:
         law = self._friction if self._friction is not None else tuple(np.full(len(j), fill) for _, fill in FRICTION_TERMS)
         self._constants = (
             cart_f, cart_i, np.array([t.spec.damping_ratio for t in tasks], float),
-            self._ref_pose, self._ref_motion,
+            self._ref_pose, self._ref_motion, self._integral,
             targets,
             np.array([(t.spec.stiffness, t.spec.damping_ratio) for t in postures], float).reshape(len(postures), 2),
             np.array([t.root_w for t in postures], float).reshape(len(postures), len(self.robot.joints)),
@@ -148,8 +152,18 @@ class Controller:
                       self._friction is not None], np.int64),
         )
 
+    def integrate(self, on: bool) -> None:
+        """The Cartesian tasks' integral term on, from no offset, while a trajectory is followed
+        that must be met against the joints' friction (a drawing); off, its offset kept until
+        the next hold, where the arm is to be compliant."""
+        if on:
+            self._integral[:, 0] = 0.0
+        self.integrating = on
+
     def hold(self, q: np.ndarray) -> None:
-        """Cartesian references to the poses the frames have at q, at rest."""
+        """Cartesian references to the poses the frames have at q, at rest (no integral term)."""
+        self.integrate(False)
+        self._integral[:, 0] = 0.0
         pin.framesForwardKinematics(self.model, self.data, q)
         for task in self.cartesian_tasks:
             ref = task.reference
@@ -236,6 +250,8 @@ class Controller:
             tau, reason = None, f"numerical failure: {e}"
         if tau is not None:
             self.status.mode, self.status.reason = "qp", ""
+            if self.integrating:
+                core.integrate(self._integral, self._constants[1], self.period)
             return tau
         self.status.mode = "fallback"
         self.status.reason = reason

@@ -36,6 +36,8 @@ QUADPROG = ctypes.cast(ctypes.CDLL(daqp.__file__).daqp_quadprog, ctypes.c_void_p
 PROBLEM_WORDS, RESULT_WORDS, EXITFLAG_INT = 10, 8, 8
 
 CARTESIAN, POSTURE = 0, 1
+#: the integral term: an axis more than PUSHED bands off is pushed, and its offset fades in PUSHED_FADE_S
+PUSHED, PUSHED_FADE_S = 10.0, 0.05
 
 
 @intrinsic
@@ -70,7 +72,7 @@ def quadprog(fn, H, f, A, upper, lower, sense, x, lam, problem, result):
 
 @njit(cache=True)
 def _level_rows(first, last, kinds, index, q, v, M, Minv, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_motion,
-                posture_target, posture_gains, posture_weights):
+                integral, posture_target, posture_gains, posture_weights):
     """The rows of tasks first..last-1 of the stack, stacked."""
     parts_A = []
     parts_b = []
@@ -81,7 +83,7 @@ def _level_rows(first, last, kinds, index, q, v, M, Minv, J, acc, pose, cart_f, 
             A, b = cartesian_rows(J[k], acc[k], pose[k, :3, :3], pose[k, :3, 3], ref_pose[k], ref_motion[k, 0],
                                   ref_motion[k, 1], v, Minv, cart_i[k, :m], cart_f[k, 0, :m], zeta[k],
                                   cart_i[k, 7] != 0, cart_i[k, 8] != 0, cart_f[k, 1, :m], cart_f[k, 2, :m],
-                                  cart_f[k, 3, :m])
+                                  cart_f[k, 3, :m], integral[k])
         else:
             A, b = posture_rows(q, v, M, posture_target[k], posture_gains[k, 0], posture_gains[k, 1],
                                 posture_weights[k])
@@ -103,7 +105,7 @@ def _level_rows(first, last, kinds, index, q, v, M, Minv, J, acc, pose, cart_f, 
 
 
 @njit(cache=True)
-def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_motion, posture_target,
+def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_motion, integral, posture_target,
          posture_gains, posture_weights, levels, joints, flags, avoid, avoid_d, damper, dt, tolerance, fn, problem,
          result):
     """τ = δτ + n(q, q̇) for one state, and (0, 0); or (level, DAQP exit flag) of the level
@@ -112,6 +114,7 @@ def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_m
     Cartesian task k: `J[k]`, `acc[k]` (LOCAL_WORLD_ALIGNED) and `pose[k]` of its frame;
     `cart_i[k]` = selected axes (first cart_i[k, 6] of 6), free twist, task mass;
     `cart_f[k]` = stiffness, damping gain, stiffness gain, √weight of the selected axes;
+    `integral[k]` = the integral term's state (its error is written, its offset read: `integrate`);
     `ref_pose[k]`, `ref_motion[k]` = (velocity, acceleration) of its reference. Posture task k:
     `posture_target[k]`, `posture_gains[k]` = (stiffness, damping ratio), `posture_weights[k]`
     = √weight by joint. `levels` = number
@@ -139,7 +142,7 @@ def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_m
     x = np.empty(n)
     for lev in range(L):
         A, b = _level_rows(levels[1 + lev], levels[2 + lev], kinds, index, q, v, M, Minv, J, acc, pose, cart_f,
-                           cart_i, zeta, ref_pose, ref_motion, posture_target, posture_gains, posture_weights)
+                           cart_i, zeta, ref_pose, ref_motion, integral, posture_target, posture_gains, posture_weights)
         H, f = least_squares_terms(A, b, REGULARISATION)
         m = upper.shape[0]
         flag = quadprog(fn, H, f, G, upper, lower, np.zeros(m, np.int32), x, np.empty(m), problem, result)
@@ -153,6 +156,26 @@ def step(q, v, M, Minv, nle, J, acc, pose, cart_f, cart_i, zeta, ref_pose, ref_m
             return tau, -1, 0
         tau[i] = min(max(tau[i], -joints[0, i]), joints[0, i])  # DAQP's own tolerance, not past the limit
     return tau, 0, 0
+
+
+@njit(cache=True)
+def integrate(integral, cart_i, dt):
+    """After a step whose torque is applied: each Cartesian task's integral offset z += e·dt/T_i
+    per selected axis, with e taken within its band and z within its limit (both against
+    windup: a large transient, a reference step, adds little). An axis more than PUSHED bands
+    off is pushed (a hand, an obstacle): its offset fades instead, so that the arm stays
+    compliant. integral[k] = z, 1/T_i, limit, band, and the error e the step's rows saw."""
+    fade = np.exp(-dt / PUSHED_FADE_S)
+    for k in range(integral.shape[0]):
+        for a in range(cart_i[k, 6]):
+            rate = integral[k, 1, a]
+            if rate > 0.0:
+                band, limit, e = integral[k, 3, a], integral[k, 2, a], integral[k, 4, a]
+                if abs(e) > PUSHED * band:
+                    integral[k, 0, a] *= fade
+                    continue
+                z = integral[k, 0, a] + rate * dt * min(max(e, -band), band)
+                integral[k, 0, a] = min(max(z, -limit), limit)
 
 
 def check_daqp() -> None:

@@ -154,12 +154,14 @@ def reachable_impedance(W, k, zeta):
 
 @njit(cache=True)
 def cartesian_rows(J6, a6, R, p, pose_d, vel_d, acc_d, v, Minv, sel, k, zeta, free_twist, task_mass, gain_d, gain_k,
-                   root_w):
+                   root_w, integral):
     """Rows A δτ ≈ b of a Cartesian impedance task, weighted: ‖A δτ − b‖² is the task's
     ‖J M⁻¹ δτ − ẍ*‖²_W with W = diag(root_w²) over its selected axes.
 
     Task coordinates: linear in base axes, angular in the frame's own axes, so that K is
-    diagonal in the frame of J. J M⁻¹ δτ = (ẍ_d − J̇q̇) − Λ⁻¹(D ė + K e), Λ never inverted.
+    diagonal in the frame of J. J M⁻¹ δτ = (ẍ_d − J̇q̇) − Λ⁻¹(D ė + K (e + z)), Λ never
+    inverted; z = integral[0] is the integral term's offset (core.integrate), and this
+    state's error e goes into integral[4], by selected axis.
     """
     n = v.shape[0]
     m = sel.shape[0]
@@ -188,7 +190,8 @@ def cartesian_rows(J6, a6, R, p, pose_d, vel_d, acc_d, v, Minv, sel, k, zeta, fr
                 i = row - 3
                 J[a, c] = R[0, i] * J6[3, c] + R[1, i] * J6[4, c] + R[2, i] * J6[5, c]
         target[a] = full[3, row] - full[0, row]
-        e[a] = full[1, row]
+        integral[4, a] = full[1, row]
+        e[a] = full[1, row] + integral[0, a]
         s = 0.0
         for c in range(n):
             s += J[a, c] * v[c]

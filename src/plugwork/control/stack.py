@@ -50,6 +50,21 @@ class CartesianImpedance(_Spec):
     )
     weight: float | tuple[float, ...] = Field(
         1.0, description="against the other tasks of its level: one value, or six (x, y, z, roll, pitch, yaw)")
+    integral_time: float = Field(0.15, ge=0, description="s: the integral term's time (0: none), so that a pose is "
+                                 "reached against friction the stiffness alone cannot beat")
+    integral_limit: tuple[float, float] = Field((0.01, 0.0), description="the most the integral term may add to "
+                                                "the error: m (position), rad (orientation; none by default: on an "
+                                                "arm with fewer joints than the task has axes, integrals on axes "
+                                                "it cannot all hold fight each other)")
+    integral_band: tuple[float, float] = Field((0.001, 0.01), description="errors beyond this (m, rad) are "
+                                               "integrated as this much: a reference step or a push winds up little")
+
+    @field_validator("integral_limit", "integral_band")
+    @classmethod
+    def _integral(cls, v):
+        if any(not x >= 0 for x in v):
+            raise ValueError("values must be >= 0 (m, rad)")
+        return v
 
     @field_validator("stiffness")
     @classmethod
@@ -80,6 +95,7 @@ class CartesianPosition(_Spec):
     stiffness: tuple[float, float, float] = Field((2500.0, 2500.0, 2500.0), description="x, y, z (N/m, base axes)")
     damping_ratio: float = Field(0.7, gt=0)
     weight: float | tuple[float, ...] = Field(1.0, description="one value, or three (x, y, z)")
+    integral_time: float = Field(0.15, ge=0, description="s: the integral term's time (0: none), as cartesian_impedance's")
 
     @field_validator("stiffness")
     @classmethod
@@ -97,7 +113,8 @@ class CartesianPosition(_Spec):
         """The same task as a Cartesian impedance with the angular axes free."""
         w = np.broadcast_to(np.asarray(self.weight, float), (3,))
         return CartesianImpedance(task="cartesian_impedance", frame=self.frame, stiffness=(*self.stiffness, 0.0, 0.0, 0.0),
-                                  damping_ratio=self.damping_ratio, weight=(*map(float, w), 1.0, 1.0, 1.0))
+                                  damping_ratio=self.damping_ratio, weight=(*map(float, w), 1.0, 1.0, 1.0),
+                                  integral_time=self.integral_time)
 
 
 class PenAxis(_Spec):

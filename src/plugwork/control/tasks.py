@@ -43,6 +43,12 @@ class CartesianTask:
         self.gain_d = 2 * spec.damping_ratio * np.sqrt(self.k / mass[self.select])
         self.gain_k = self.k / mass[self.select]
         self.reference = Reference(np.eye(4))
+        # the integral term (CartesianImpedance.integral_*) by selected axis: linear, then angular values
+        angular = (self.select >= 3).astype(int)
+        self.integral_rate = np.full(len(self.select), 1.0 / spec.integral_time if spec.integral_time else 0.0)
+        self.integral_limit = np.array(spec.integral_limit)[angular]
+        self.integral_band = np.array(spec.integral_band)[angular]
+        self.integral = np.zeros((5, 6))  # z, 1/T_i, limit, band, e; the controller's stacked array once bound
 
     def rows(self, model, data, q, v, M, Minv) -> tuple[np.ndarray, np.ndarray]:
         """This state's rows A δτ ≈ b (kernels.cartesian_rows)."""
@@ -53,7 +59,7 @@ class CartesianTask:
             pin.getFrameClassicalAcceleration(model, data, self.frame_id, _LWA).vector,
             oMf.rotation, oMf.translation, ref.pose, ref.velocity, ref.acceleration, v, Minv,
             self.select, self.k, self.spec.damping_ratio, self.free_twist, self.task_mass, self.gain_d, self.gain_k,
-            self.root_w,
+            self.root_w, self.integral,
         )
 
     def pose(self, data) -> np.ndarray:

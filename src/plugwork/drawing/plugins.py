@@ -32,6 +32,7 @@ class DrawPlugin(Plugin):
         self.aborted = ""
         self.actual = np.full_like(timeline.position, np.nan)
         self._bind(rt)
+        self.control.controller.integrate(True)  # the pen meets its trajectory against the joints' friction
 
     def _bind(self, rt: Runtime) -> None:
         self.model = rt.robot.dynamics.model
@@ -60,6 +61,8 @@ class DrawPlugin(Plugin):
         i = self._index(t)
         tl = self.timeline
         if i >= len(tl.position):
+            if self.control.controller.integrating:  # the end: no more integral growth, compliant again
+                self.control.controller.integrate(False)
             return
         if tl.pen_down[i]:
             self.pen_now = tl.position[i]
