@@ -5,6 +5,7 @@ import json
 import pytest
 
 from plugwork.app.cli import main
+from plugwork.app.netns import skip_reason
 
 
 @pytest.mark.slow
@@ -57,3 +58,25 @@ def test_quick_demo_replays_the_paper(tmp_path, capsys):
     assert len(replay.drawings) == 4
     for run, drawing in zip(report["runs"], replay.drawings):  # base-frame x-y against the sheet's: within 0.1 mm
         assert abs(drawing.errors_mm().max() - run["max_xy_error_mm"]) < 0.1, (run, drawing.errors_mm().max())
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(bool(skip_reason()), reason=skip_reason() or "")
+def test_the_demo_runs_over_soem_on_cia402_drives(tmp_path, capsys):
+    """`plugwork demo --over-soem`: the same experiment on arm4_cia402 behind SOEM and the ESC
+    emulator: taught, drawn, refused, a CiA 402 joint hot-plugged and configured, identified
+    (measured: 1.12 / 2.29 mm with the catalog, 1.05 / 1.24 mm identified, as on the
+    virtual bus within 0.1-0.5 mm)."""
+    assert main(["demo", "--quick", "--over-soem", "--no-record", "--json", "--out", str(tmp_path)]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert [(r["dof"], r["identified"]) for r in report["runs"]] == [(4, False), (5, False), (4, True), (5, True)]
+    for r in report["runs"]:
+        assert r["max_xy_error_mm"] < 3.0, r
+    assert report["refusals"][0]["joint_motion_rad"] == 0.0
+    assert report["identification"]["outcome"] == "improved"
+    assert report["teaching"]["max_error_mm"] < 1.0
+    assert [m.rsplit("/", 1)[-1] for m in report["models"]] == ["v001_4dof", "v002_5dof", "v003_5dof", "v004_4dof",
+                                                                  "v005_5dof"]
+    network = json.loads((tmp_path / "models" / "v002_5dof" / "network.json").read_text())
+    kinds = [s["module_type"] for s in network["slaves"]]
+    assert kinds.count("joint_elbow_m_cia402") == 3 and "joint_straight_l_cia402" in kinds  # the plugged one too

@@ -156,7 +156,7 @@ def cmd_demo(args) -> int:
     out = Path(args.out)
     record = None if args.no_record else (args.record or out / "run.mcap")
     report = run_demo(_catalog(args), out, quick=args.quick, drawing=args.drawing, progress=Progress(enabled=not args.json),
-                      plant=plant_config(args), record=record)
+                      plant=plant_config(args), record=record, over_soem=args.over_soem)
     if args.json:
         print(json.dumps(report.to_json()))
     else:
@@ -331,7 +331,8 @@ def cmd_emulate(args) -> int:
 
     assembly = load_assembly(args.assembly) if args.assembly else load_example(args.example)
     profile, overrides = args.plant or ("realistic", {})
-    rig = VirtualRig(assembly, _catalog(args), PlantConfig(profile=profile, overrides=overrides, drive_loop=args.drive_loop))
+    rig = VirtualRig(assembly, _catalog(args), PlantConfig(profile=profile, overrides=overrides, drive_loop=args.drive_loop,
+                                                           **({"model_error": args.model_error} if args.model_error else {})))
     faults = Faults(drop=args.drop, delay=args.delay, delay_ms=args.delay_ms, bad_wkc=args.bad_wkc,
                     stuck=set(args.stuck or ()), seed=args.seed, no_dc=args.no_dc)
     emulator = Emulator(rig, faults, plant=args.plant is not None, lockstep=args.lockstep)
@@ -517,6 +518,19 @@ def _emulated_plant(text: str):
     return plant_option("realistic" if text == "mujoco" else text)
 
 
+def _model_error(text: str):
+    """emulate's --model-error: how the plant's bodies differ from the catalog, as JSON (ModelErrorSpec)."""
+    from pydantic import ValidationError
+
+    from ..sim import ModelErrorSpec
+
+    try:
+        return ModelErrorSpec.model_validate_json(text)
+    except ValidationError as e:
+        raise argparse.ArgumentTypeError("; ".join(f"{'.'.join(map(str, x['loc'])) or 'value'}: {x['msg']}"
+                                                   for x in e.errors())) from None
+
+
 def _robot_name(text: str) -> str:
     if not re.fullmatch(r"[A-Za-z0-9_.\-]{1,64}", text):
         raise argparse.ArgumentTypeError(f"1 to 64 letters, digits, '_', '.' or '-', got {text!r}")
@@ -606,6 +620,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the report as JSON instead of the table")
     add_record_option(p, " (default: run.mcap in the output folder)")
     p.add_argument("--no-record", action="store_true", help="do not record the run")
+    p.add_argument("--over-soem", action="store_true",
+                   help="the arm with CiA 402 drives behind a real master: SOEM against plugwork's ESC emulator on a "
+                        "veth pair, in a network namespace (root); the default is the virtual bus")
     _plant(p)
     p.set_defaults(func=cmd_demo)
 
@@ -675,6 +692,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=count(0, 2**32 - 1), default=0)
     p.add_argument("--no-dc", action="store_true", help="ESCs without distributed clocks (the bus runs in free run)")
     p.add_argument("--drive-loop", action="store_true", help="the drives run their own link-torque loop")
+    p.add_argument("--model-error", type=_model_error, default=None, metavar="JSON",
+                   help='how the plant\'s bodies and friction differ from the catalog, e.g. {"mass": 0.05, "seed": 7} '
+                        "(keys mass, com, inertia, friction, seed; default none)")
     p.add_argument("--realtime", action="store_true",
                    help="serve under real-time priority where allowed, as hardware answers: a busy machine does not delay it")
     p.add_argument("--lockstep", action="store_true",

@@ -30,7 +30,7 @@ from ..examples import load_example
 from ..identify import ExcitePlugin, identify_running
 from ..runtime import ControllerPlugin, HistoryPlugin, Reconfiguration, Runtime
 from ..sim import ModelErrorSpec, PlantConfig
-from ..sim.rig import VirtualRig
+from .demo_world import EmulatedWorld, RigWorld
 from ..record import recording
 from ..store import ModuleStore
 
@@ -41,7 +41,8 @@ MODEL_ERROR = ModelErrorSpec(mass=0.05, inertia=0.05, com=0.002, friction=0.2, s
 IDENTIFY_S, QUICK_IDENTIFY_S = 20.0, 10.0  # excitation length (simulated seconds)
 SHEET_1, SHEET_2 = PAPER_SHEETS["sheet 1"], PAPER_SHEETS["sheet 2"]
 LIFT_AFTER_TEACHING = 0.03  # m above the sheet, where the person lets go of the pen
-NEW_JOINT = ("extra", "joint_elbow_m", "fore_link", "output")  # label, module, parent, connector
+NEW_JOINT = ("extra", "joint_elbow_m", "fore_link", "output")  # label, module, parent, connector (+ _cia402 over SOEM)
+World = RigWorld | EmulatedWorld
 
 
 @dataclass
@@ -139,20 +140,19 @@ def _wait(rt: Runtime, condition: Callable[[], bool], limit: float, what: str, p
         progress.fraction(what, 1.0)
 
 
-def _teach(rt: Runtime, rig: VirtualRig, teach: TeachPlugin, corners, errors: list[float]) -> Sheet:
+def _teach(rt: Runtime, world: World, teach: TeachPlugin, corners, errors: list[float]) -> Sheet:
     """A person guides the tip to each corner and presses 'record'; the teach plugin sees
     only the measured joints, so the sheet is where the hand really brought the pen (each
     recorded point's distance from the pen's true tip goes into `errors`, m)."""
     teach.begin(rt)
     teach.clear()
-    tip = rig.plant.model.site(teach.frame).id
     for corner in corners:
-        guide(rt, rig.hand, teach, corner)
+        guide(rt, world.hand, teach, corner)
         recorded = teach.record(rt)
-        errors.append(float(np.linalg.norm(recorded - rig.plant.site_position(tip))))
+        errors.append(float(np.linalg.norm(recorded - world.tip(teach.frame))))
     sheet = teach.sheet()
     # and lifts the pen (held upright all along) off the middle of the sheet before letting go
-    guide(rt, rig.hand, teach, sheet.to_base(np.array([[sheet.width / 2, sheet.height / 2]]), LIFT_AFTER_TEACHING)[0])
+    guide(rt, world.hand, teach, sheet.to_base(np.array([[sheet.width / 2, sheet.height / 2]]), LIFT_AFTER_TEACHING)[0])
     teach.end(rt)
     rt.run(0.3)
     return sheet
@@ -195,10 +195,22 @@ def _reconfigured(rt: Runtime, what: str) -> Reconfiguration:
 def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str | None = None,
              model_error: ModelErrorSpec = MODEL_ERROR, progress: Progress | None = None,
              identify_s: float | None = None, plant: PlantConfig = PlantConfig(),
-             record: Path | None = None) -> DemoReport:
+             record: Path | None = None, over_soem: bool = False) -> DemoReport:
     """`plant`: the simulated world (its model error is `model_error`'s); `record`: the run
-    as an MCAP file (None: not recorded)."""
+    as an MCAP file (None: not recorded); `over_soem`: the arm with CiA 402 drives behind a
+    real master and the ESC emulator (root), instead of the virtual bus."""
     plant = plant.model_copy(update={"model_error": model_error})
+    arm4 = load_example("arm4_cia402" if over_soem else "arm4_pen")
+    world = (EmulatedWorld if over_soem else RigWorld)(arm4, catalog, plant)
+    try:
+        return _run_demo(world, arm4, catalog, out, quick, drawing, model_error, progress, identify_s, plant, record,
+                         "_cia402" if over_soem else "")
+    finally:
+        world.close()
+
+
+def _run_demo(world: World, arm4, catalog, out, quick, drawing, model_error, progress, identify_s, plant, record,
+              variant: str) -> DemoReport:
     identify_s = identify_s or (QUICK_IDENTIFY_S if quick else IDENTIFY_S)
     progress = progress or Progress(enabled=False)
     strokes = load_drawing(drawing or ("square" if quick else "star_in_circle"))
@@ -211,15 +223,15 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
     store = ModuleStore(store_path)
     warm_up()  # load the compiled controller once, so that no phase below is timed with it
 
-    progress.phase("bolting together the 4-DOF pen arm on the virtual bus")
-    arm4 = load_example("arm4_pen")
-    rig = VirtualRig(arm4, catalog, plant)
+    label, module, parent, connector = NEW_JOINT
+    module += variant
+    progress.phase(f"bolting together the 4-DOF pen arm on {world.where}")
     control = ControllerPlugin(PAPER_STACK)
     teach = TeachPlugin(control)
     draw = DrawPlugin(control)
     excite_plugin = ExcitePlugin(control)
     recorder = recording(record, draw=draw)
-    rt = Runtime(rig, catalog, [teach, draw, control, excite_plugin, HistoryPlugin(store), *filter(None, [recorder])],
+    rt = Runtime(world.backend, catalog, [teach, draw, control, excite_plugin, HistoryPlugin(store), *filter(None, [recorder])],
                  out=out / "models", name="plugwork", store=store)
     rt.start()
     first = rt.reconfigurations[0]
@@ -231,7 +243,7 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
     c = np.asarray(corner)
     progress.phase("teaching sheet 1 by hand (gravity compensation only)")
     taught: list[float] = []
-    sheet1 = _teach(rt, rig, teach, [c, c + [w, 0, 0], c + [0, h, 0]], taught)
+    sheet1 = _teach(rt, world, teach, [c, c + [w, 0, 0], c + [0, h, 0]], taught)
     progress.phase("drawing on sheet 1")
     runs = [_run("4-DOF arm, sheet 1", rt, first, sheet1, draw, strokes, progress, "sheet 1", False)]
 
@@ -253,14 +265,13 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
         refusals.append({"config": "4-DOF arm", "sheet": "sheet 2", "reason": str(e), "joint_motion_rad": moved})
         progress.phase(f"refused: {e}")
 
-    label, module, parent, connector = NEW_JOINT
     progress.phase(f"plugging in one more joint module ({module}) between {parent} and the wrist")
-    rig.insert(label, module, parent, connector)
+    world.insert(label, module, parent, connector)
     second = _reconfigured(rt, "rediscovery")
     progress.phase(f"rediscovered {rt.robot.dof} DOF and reshaped: {_phases(second)} -> {second.folder}")
     rt.run(0.5)
     progress.phase("teaching sheet 2 by hand (the 5-DOF arm reaches it)")
-    sheet2 = _teach(rt, rig, teach, corners2, taught)
+    sheet2 = _teach(rt, world, teach, corners2, taught)
     progress.phase("drawing on sheet 2")
     runs.append(_run("5-DOF arm, sheet 2", rt, second, sheet2, draw, strokes, progress, "sheet 2", False))
 
@@ -274,7 +285,7 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
                    f"{third.folder} uses {len(rt.robot.identified)} identified units")
 
     progress.phase("taking the extra joint module out again: the 4-DOF arm's units bring what was identified")
-    rig.reassemble(arm4)
+    world.reassemble(arm4)
     fourth = _reconfigured(rt, "rediscovery")
     if set(rt.robot.identified) != {j.serial for j in rt.robot.joints} | set(rt.robot.identified):
         raise PlugworkError("demo: the 4-DOF model does not use every joint's identified parameters")
@@ -283,7 +294,7 @@ def run_demo(catalog: Catalog, out: Path, *, quick: bool = False, drawing: str |
     runs.append(_run("4-DOF arm, sheet 1", rt, fourth, sheet1, draw, strokes, progress, "sheet 1", True))
 
     progress.phase("plugging the extra joint module in again")
-    rig.insert(label, module, parent, connector)
+    world.insert(label, module, parent, connector)
     fifth = _reconfigured(rt, "rediscovery")
     rt.run(0.5)
     progress.phase("drawing on sheet 2 again (identified parameters)")

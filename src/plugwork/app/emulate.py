@@ -149,7 +149,7 @@ class Emulator:
     # a person's hands, and faults ------------------------------------------------------------
     def command(self, text: str) -> str:
         """plug LABEL MODULE PARENT CONNECTOR | insert … | unplug LABEL | reassemble ASSEMBLY.yaml
-        | load ASSEMBLY.yaml | power-cycle LABEL | stuck POS | unstuck POS | emergency POS CODE [REGISTER]
+        | load ASSEMBLY.yaml | hand SITE X Y Z | hand SITE off | tip SITE | power-cycle LABEL | stuck POS | unstuck POS | emergency POS CODE [REGISTER]
         | fault POS CODE [sticky] | digital-inputs POS HEX | device POS fixed-mapping|lacks INDEX|broken-complete-access|assignable
         | no-serial POS | crystal POS PPM
         | drop F | bad-wkc F | delay F | mark | motion | states | clocks"""
@@ -188,6 +188,12 @@ class Emulator:
             elif words[0] == "fault" and len(words) in (3, 4):  # POS CODE [sticky]: a CiA 402 drive faults
                 self._drive_at(int(words[1])).drive.fault(int(words[2], 16), sticky=words[3:] == ["sticky"])
                 return "ok"
+            elif words[0] == "hand" and len(words) in (3, 5):  # SITE X Y Z | SITE off: a person's hand on the robot
+                self.rig.hand(None if words[2] == "off" else np.array([float(w) for w in words[2:5]]), words[1])
+                return "ok"
+            elif words[0] == "tip" and len(words) == 2:  # SITE: where it truly is (base frame, m)
+                plant = self.rig.plant
+                return json.dumps(plant.site_position(plant.model.site(words[1]).id).tolist())
             elif words[0] == "digital-inputs" and len(words) == 3:  # POS HEX: a drive's switches (0x60FD)
                 self._drive_at(int(words[1])).drive.switch_inputs(int(words[2], 16))
                 return "ok"

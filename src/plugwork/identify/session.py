@@ -167,11 +167,13 @@ def excite(rt: Runtime, plugin: ExcitePlugin, duration: float, *, seed: int = 0,
 
 
 def _cycling(rt: Runtime, running: bool, fn: Callable, *args, **kwargs):
-    """`fn(*args, **kwargs)`; on a paced loop (a real bus) that is `running`, in a worker while
-    the loop keeps cycling, since a master that stops for longer than the drives' watchdog
-    sends them to SAFE-OP. An unpaced simulation waits for it, so that a run is the same
+    """`fn(*args, **kwargs)`; on a bus whose drives watch the master, in a worker while the
+    loop keeps cycling, since a master that stops for longer than their watchdog sends them
+    to SAFE-OP: a paced loop once it is `running` (before, no torque went out), an unpaced
+    one always (it has been running). A simulation waits for it, so that a run is the same
     every time."""
-    if not (running and rt.realtime):
+    watched = getattr(rt.backend, "watchdog_ms", 0) > 0
+    if not (watched and (running or not rt.realtime)):
         return fn(*args, **kwargs)
     with ThreadPoolExecutor(1, thread_name_prefix="plugwork-design") as pool:
         done = pool.submit(fn, *args, **kwargs)
