@@ -329,7 +329,7 @@ def test_the_papers_controller_on_cia402_drives_holds_draws_survives_faults_and_
             m = tl.pen_down & ~np.isnan(draw.actual[:, 0])
             err = np.linalg.norm(sheet.to_sheet(draw.actual[m]) - sheet.to_sheet(tl.position[m]), axis=1)
             print(f"square on CiA 402 drives: max {err.max() * 1e3:.2f} mm, rms {np.sqrt((err ** 2).mean()) * 1e3:.2f} mm")
-            assert err.max() < 3.5e-3  # the plugwork-dialect arm's bound (measured 1.8 mm on both)
+            assert err.max() < 3.5e-3  # the plugwork-dialect arm's bound (measured 1.7 mm, rms 0.4 mm)
 
             assert link.send("fault 3 2310") == "ok"  # a drive faults: held, named, reset, resumed
             until(rt, lambda: rt.holding)
