@@ -226,7 +226,8 @@ def test_the_service_tools_on_the_command_line():
 
 def test_the_sii_pdo_categories_read_back_entry_by_entry():
     """The reader of ETG.2010 categories against the SII image the emulated drive carries."""
-    from plugwork.bus.esc import INPUTS, OUTPUTS, sii_image
+    from plugwork.bus.esc import sii_image
+    from plugwork.bus.layout import INPUTS, OUTPUTS
     from plugwork.bus.sii import categories, pdos
 
     image = sii_image(SiiIdentity(0x504C57, 0x01020201, 1, 7, "joint_elbow_m", process_data=True, mailbox=True))

@@ -16,6 +16,7 @@ from . import registers as R
 from .cia402_device import Cia402Device, Cia402Drive
 from .coe import SdoServer
 from .dc_clock import DcClock
+from .layout import CONTROLWORD_HALT, INPUT_FORMAT, INPUTS, OUTPUT_FORMAT, OUTPUTS
 from .objects import module_objects
 
 
@@ -40,14 +41,6 @@ _DC_END = R.DC_SYNC0_CYCLE + 4  # the DC registers an ESC models
 _READ_ONLY = frozenset({R.DL_STATUS, R.DL_STATUS + 1, R.AL_STATUS, R.AL_STATUS + 1, R.PORT_DESCRIPTOR}
                        | {R.SM0 + R.SM_LENGTH * k + b for k in range(2) for b in (R.SM_STATUS, R.SM_PDI_CONTROL)})
 _READ_ONLY_FIRST, _READ_ONLY_LAST = min(_READ_ONLY), max(_READ_ONLY)
-
-#: process image of a drive, (name, CoE object, data type, bits): outputs (master -> slave)
-#: and inputs. REAL is an IEEE float; the controlword's halt bit asks the drive to hold.
-REAL, UINT16 = 0x0008, 0x0006
-OUTPUTS = (("torque_reference", 0x6071, REAL, 32), ("controlword", 0x6040, UINT16, 16))
-INPUTS = (("position", 0x6064, REAL, 32), ("velocity", 0x606C, REAL, 32), ("torque", 0x6077, REAL, 32))
-OUTPUT_FORMAT, INPUT_FORMAT = "<fH", "<fff"
-CONTROLWORD_HALT = 0x0100  # CiA 402 controlword bit 8
 
 
 def _crc8(data: bytes) -> int:

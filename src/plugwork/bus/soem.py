@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import BusFault, PlugworkError
 from . import cia402, dc, probe
 from .poll import Poll
-from .esc import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT
+from .layout import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT
 from .objects import IDENTITY, IDENTITY_SERIAL, UNSUPPORTED_ACCESS, ObjectError, emergency_text
 from . import registers as R
 from .snapshot import BusSnapshot, SlaveRecord, is_anonymous, unit_serial
