@@ -134,7 +134,7 @@ def test_static_friction_holds_a_joint_that_coulomb_friction_alone_would_let_go(
     ("encoder_bits", 4), ("velocity_filter_hz", 0), ("velocity_noise", -1), ("torque_noise", -0.1),
     ("torque_offset", -1), ("torque_gain_error", 0.7), ("delay_cycles", 20), ("torque_constant_error", 0.9),
     ("stribeck_ratio", 0.5), ("stribeck_velocity", 0), ("coulomb_asymmetry", 1.5), ("load_friction", 2),
-    ("temperature_drift", 1), ("gear_stiffness", 1e4), ("torque_nois", 0.1),
+    ("temperature_drift", 1), ("gear_stiffness", -1e4), ("gear_damping_ratio", 3), ("torque_nois", 0.1),
 ])
 def test_every_key_of_a_plant_file_is_checked_and_named(tmp_path, key, bad):
     path = tmp_path / "plant.yaml"
@@ -159,3 +159,39 @@ def test_a_bad_plant_option_exits_2_naming_the_file(tmp_path, capsys):
     assert f"{path}: delay_cycles:" in capsys.readouterr().err
     assert main(["sim", "--example", "arm4_pen", "--offset", "0,0,-0.02", "--plant", str(tmp_path / "none.yaml")]) == 2
     assert "neither realistic, ideal nor a file" in capsys.readouterr().err
+
+
+def test_an_elastic_gear_deflects_by_what_it_transmits_and_its_sensor_reads_that(catalog):
+    """gear_stiffness: a second state per joint. Held against gravity by a loop on the link's
+    side, each gear deflects by the torque it transmits over its stiffness, the link-side
+    torque sensor reads that torque (within its offset and noise), and the plant stays
+    stable at the control rate (the gear's fast mode substepped); a rigid plant is one state
+    per joint and one step per period, as before."""
+    import pinocchio as pin
+
+    from plugwork.sim import Plant
+
+    rig = _rig(catalog)
+    robot = rig.robot
+    k = 2e4
+    rigid = Plant(robot, PlantConfig(friction=False))
+    elastic = Plant(robot, PlantConfig(overrides={"gear_stiffness": k}, friction=False))
+    assert rigid.model.nv == robot.dof and rigid._substeps == 1
+    assert elastic.model.nv == 2 * robot.dof and elastic._substeps > 1
+    m, d = robot.dynamics.model, robot.dynamics.model.createData()
+    q0 = robot.q_home
+    for plant in (rigid, elastic):
+        state = plant.reset(q0)
+        for _ in range(3000):
+            q, v = plant.joints()
+            state = plant.step(pin.computeGeneralizedGravity(m, d, q) - 20.0 * v + 200.0 * (q0 - q))
+        q, v = plant.joints()
+        g = pin.computeGeneralizedGravity(m, d, q)
+        assert np.abs(v).max() < 1e-3 and np.abs(q - q0).max() < 5e-3  # held, and stable
+        # within the unit's sensor offset and gain error, and its torque constant's (the rigid
+        # joint's sensor reads the motor's torque), and its noise
+        bound = np.array([s.torque_offset for s in plant.sections]) + 0.05 * np.abs(g) + 0.1
+        assert np.all(np.abs(state.tau - g) < bound), (state.tau, g)
+    deflection = elastic.data.qpos[elastic.mqadr] - elastic.joints()[0]
+    np.testing.assert_allclose(deflection * k, elastic.transmitted(), rtol=1e-6, atol=1e-6)  # at rest: damping adds 0
+    np.testing.assert_allclose(elastic.transmitted(), g, atol=0.05)

@@ -29,6 +29,7 @@ EXCITATION_S = 20.0
 #: the demo's plant error: masses and inertias ±5 %, CoMs ±2 mm, friction ±20 %, per unit
 ERROR = ModelErrorSpec(mass=0.05, inertia=0.05, com=0.002, friction=0.2, seed=7)
 PAYLOAD_KG = 0.8
+GEAR_STIFFNESS = 1e4  # N m/rad: a harmonic drive of this size (the torsional stiffness of a CSG-20's class)
 
 
 def identification_rig(store: ModuleStore | None = None, payload: Payload | None = None, example: str = "arm5_pen",
@@ -102,6 +103,9 @@ def bench_identify(args) -> dict[str, tuple[float, str]]:
         return sweep(check_plot_path(args.plot or "identify_sweep.png"))
     realistic, result = _figures(PlantConfig(), timed=True)
     ideal, _ = _figures(PlantConfig(profile="ideal"))
+    # elastic gears (GEAR_STIFFNESS on every joint): the link-side torque sensors do not see the
+    # gears' friction, which acts on the motors' side; the figures say what that leaves
+    elastic, _ = _figures(PlantConfig(overrides={"gear_stiffness": GEAR_STIFFNESS}))
     with tempfile.TemporaryDirectory() as tmp:  # a tool picked up after the units were identified
         store = ModuleStore(Path(tmp) / "modules.sqlite")
         store.identified("bench", "full", result.units.values(), result.summary())
@@ -112,6 +116,7 @@ def bench_identify(args) -> dict[str, tuple[float, str]]:
         **realistic,
         "identify_s": (EXCITATION_S + realistic["identify_compute_s"][0], "s"),
         **{f"{k}_ideal": v for k, v in ideal.items()},
+        **{f"{k}_elastic": v for k, v in elastic.items()},
         "payload_mass_error_pct": (100 * abs(payload.mass - PAYLOAD_KG) / PAYLOAD_KG, "%"),
     }
 

@@ -323,15 +323,11 @@ class Plant(_Strict):
                                  "N m per N m of it")
     temperature_drift: float = Field(-0.002, ge=-0.05, le=0.05, description="friction's relative change per "
                                      "minute of running (the gear's grease warms)")
-    gear_stiffness: float | None = Field(None, gt=0, le=1e7, description="torsional stiffness of the gear (N m/rad); "
-                                         "none: a rigid joint")
-
-    @field_validator("gear_stiffness")
-    @classmethod
-    def _rigid(cls, v: float | None) -> float | None:
-        if v is not None:
-            raise ValueError("elastic gears are not simulated yet: leave gear_stiffness out (a rigid joint)")
-        return v
+    gear_stiffness: float | None = Field(None, gt=0, le=1e7, description="torsional stiffness of the gear (N m/rad) "
+                                         "between the motor's side and the link: a second state per joint; none: a "
+                                         "rigid joint")
+    gear_damping_ratio: float = Field(0.1, ge=0, le=2, description="the gear's damping, as a ratio of the critical "
+                                      "damping of the motor's inertia on its stiffness")
 
 
 #: the world as the controller's model has it: exact sensors, immediate actuation, the model's friction law

@@ -26,6 +26,7 @@ from .drives import TorqueLoops
 from .friction import FrictionLaw
 from .kernels import warm_up
 from .perturb import ModelErrorSpec, Payload, add_payload, perturb
+from .elastic import Gear, rotor, substeps, with_elastic_gears
 from .sensors import Actuators, Encoders, TorqueSensors, UnitErrors
 
 
@@ -75,7 +76,10 @@ class Plant:
         self.config = config
         self.robot = robot
         self.mjcf = write_mjcf(add_payload(perturb(robot.bodies, config.model_error), config.payload), robot.name, 1.0 / config.rate_hz)
-        self.model = mujoco.MjModel.from_xml_string(self.mjcf)
+        self.sections = config.sections(robot)
+        gears = [Gear(j.name, s.gear_stiffness, s.gear_damping_ratio) for j, s in zip(robot.joints, self.sections)
+                 if s.gear_stiffness]
+        self.model = with_elastic_gears(self.mjcf, gears) if gears else mujoco.MjModel.from_xml_string(self.mjcf)
         if not config.friction:
             self.model.dof_damping[:] = 0
             self.model.dof_frictionloss[:] = 0
@@ -83,24 +87,36 @@ class Plant:
             self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
         self.data = mujoco.MjData(self.model)
         self._dt = float(self.model.opt.timestep)
+        # a stiff gear on a light link is a fast mode, which MuJoCo integrates explicitly in position:
+        # substeps short enough for it (sim.elastic.substeps), the control period unchanged
+        self._substeps = substeps(self.model, gears, self._dt)
+        self.model.opt.timestep = self._dt / self._substeps
         names = [j.name for j in robot.joints]
         self.qadr = np.array([self.model.jnt_qposadr[self.model.joint(n).id] for n in names], dtype=int)
         self.vadr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in names], dtype=int)
+        # the motor's side of each joint: the joint itself, or an elastic gear's rotor (sim.elastic),
+        # where the friction, the brake and the motor act; the link's side is what the sensors see
+        motors = [rotor(n) if g else n for n, g in zip(names, (s.gear_stiffness for s in self.sections))]
+        self.mqadr = np.array([self.model.jnt_qposadr[self.model.joint(n).id] for n in motors], dtype=int)
+        self.mvadr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in motors], dtype=int)
+        self.elastic = np.array([bool(s.gear_stiffness) for s in self.sections])
+        self._tendons = np.array([self.model.tendon(rotor(n)).id for n, e in zip(names, self.elastic) if e], dtype=int)
+        self._gear_k = self.model.tendon_stiffness[self._tendons].copy()
+        self._gear_d = self.model.tendon_damping[self._tendons].copy()
         self.act = np.array([self.model.actuator(n).id for n in names], dtype=int)
         self.effort = np.array([j.effort for j in robot.joints])
         self._effort_tolerance = self.effort * (1 + 1e-9)
         self._applied = np.zeros(len(names))
         self._push: tuple[int, np.ndarray, np.ndarray | None] | None = None
         self.saturated_steps = 0  # steps whose commanded torque the motors could not give
-        self._damping = self.model.dof_damping[self.vadr].copy()
+        self._damping = self.model.dof_damping[self.mvadr].copy()
         self._braked, self._brake = np.zeros(len(names), dtype=bool), 0.0
-        self.sections = config.sections(robot)
         errors = UnitErrors.draw(self.sections, [j.serial for j in robot.joints], config.seed)
         self.errors = errors
         self.encoders = Encoders(self.sections, self.dt, np.random.default_rng([config.seed, 1]))
         self.torque_sensors = TorqueSensors(self.sections, errors, np.random.default_rng([config.seed, 2]))
         self.actuators = Actuators(self.sections, errors)
-        self.law = FrictionLaw(self._damping, self.model.dof_frictionloss[self.vadr].copy(), self.sections,
+        self.law = FrictionLaw(self._damping, self.model.dof_frictionloss[self.mvadr].copy(), self.sections,
                                errors.asymmetry)
         drives = {e.name: e.joint.drive for e in robot.bodies.actuated}
         self.loops = (TorqueLoops([drives[n] for n in names], self.effort, self.dt, np.random.default_rng([config.seed, 402]),
@@ -119,7 +135,7 @@ class Plant:
         if damping == self._brake and np.array_equal(engaged, self._braked):
             return  # as it is (the usual case, every step)
         self._braked, self._brake = engaged.copy(), damping
-        self.model.dof_damping[self.vadr] = np.where(self._braked, damping, self._viscous())
+        self.model.dof_damping[self.mvadr] = np.where(self._braked, damping, self._viscous())
 
     def _viscous(self) -> np.ndarray:
         return self.law.warmth(float(self.data.time)) * self._damping if self.law.varies else self._damping
@@ -127,13 +143,19 @@ class Plant:
     def friction(self) -> np.ndarray:
         """The friction torque acting on each joint now (damping and friction loss; brakes excluded)."""
         d = self.data
-        f = -self._viscous() * d.qvel[self.vadr]
+        f = -self._viscous() * d.qvel[self.mvadr]
         rows = d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_FRICTION_DOF
         if rows.any():
             loss = np.zeros(self.model.nv)
             np.add.at(loss, d.efc_id[:d.nefc][rows], d.efc_force[:d.nefc][rows])
-            f = f + loss[self.vadr]
+            f = f + loss[self.mvadr]
         return f
+
+    def transmitted(self) -> np.ndarray:
+        """The torque each elastic gear transmits to its link now (N m, the elastic joints
+        only): its stiffness times motor − link, and its damping on their speeds."""
+        d = self.data
+        return self._gear_k * d.ten_length[self._tendons] + self._gear_d * d.ten_velocity[self._tendons]
 
     @property
     def applied(self) -> np.ndarray:
@@ -148,9 +170,9 @@ class Plant:
     def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> JointState:
         """Put the robot at `q`, at rest."""
         mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[self.qadr] = q
+        self.data.qpos[self.qadr] = self.data.qpos[self.mqadr] = q  # an elastic gear relaxed
         if v is not None:
-            self.data.qvel[self.vadr] = v
+            self.data.qvel[self.vadr] = self.data.qvel[self.mvadr] = v
         mujoco.mj_forward(self.model, self.data)
         self._applied[:] = 0
         self.actuators.reset()
@@ -167,7 +189,13 @@ class Plant:
         return self._state
 
     def _sensed(self) -> np.ndarray:
-        return self.torque_sensors.read(self._applied) if self.loops is None else self.loops.sensed.copy()
+        if self.loops is not None:
+            return self.loops.sensed.copy()
+        torque = self._applied
+        if len(self._tendons):  # on the link's side of an elastic gear the sensor sees what it transmits
+            torque = torque.copy()
+            torque[self.elastic] = self.transmitted()
+        return self.torque_sensors.read(torque)
 
     def step(self, tau: np.ndarray, local: np.ndarray | None = None) -> JointState:
         """Apply a torque for one period (clamped to the motors' limits, and logged); `local`
@@ -178,7 +206,7 @@ class Plant:
         applied = self.actuators.apply(reference, local)
         self._applied = applied
         if self.law.varies:
-            self.law.write(self.data.qvel, self.vadr, applied, float(self.data.time), self._braked, self._brake,
+            self.law.write(self.data.qvel, self.mvadr, applied, float(self.data.time), self._braked, self._brake,
                            self.model.dof_damping, self.model.dof_frictionloss)
         if self.loops is None:
             self.data.ctrl[self.act] = applied
@@ -186,7 +214,8 @@ class Plant:
             self.data.ctrl[self.act] = self.loops.motor(applied, self.friction(), self._braked)
         if self._push is not None:
             self._apply_push()
-        mujoco.mj_step(self.model, self.data)
+        for _ in range(self._substeps):
+            mujoco.mj_step(self.model, self.data)
         qm, vm = self.encoders.read_at(self.data.qpos, self.qadr, self.data.qvel, self.vadr)
         self._state = JointState(qm, vm, self._sensed(), float(self.data.time))
         return self._state
