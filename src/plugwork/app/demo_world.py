@@ -38,20 +38,24 @@ class RigWorld:
         self.backend = self.rig = VirtualRig(assembly, catalog, plant)
 
     def hand(self, target: np.ndarray | None) -> None:
+        """A person's hand guides the pen's tip to `target` (base frame, m), or lets go (None)."""
         self.rig.hand(target)
 
     def tip(self, site: str) -> np.ndarray:
+        """Where `site` truly is (base frame, m): what no sensor says."""
         plant = self.rig.plant
         return plant.site_position(plant.model.site(site).id)
 
     def insert(self, label: str, module: str, parent: str, connector: str) -> None:
+        """A person inserts a module between a connector and what hangs there."""
         self.rig.insert(label, module, parent, connector)
 
     def reassemble(self, assembly: Assembly) -> None:
+        """A person takes the robot back to `assembly` (a module out again)."""
         self.rig.reassemble(assembly)
 
     def close(self) -> None:
-        pass
+        """Nothing to take down: the rig lives in this process."""
 
 
 class EmulatedWorld:
@@ -95,16 +99,21 @@ class EmulatedWorld:
         return reply
 
     def hand(self, target: np.ndarray | None) -> None:
+        """As RigWorld.hand, on the emulator's twin."""
         self._send("hand ee_A off" if target is None else "hand ee_A " + " ".join(f"{x:.9f}" for x in target))
 
     def tip(self, site: str) -> np.ndarray:
+        """As RigWorld.tip, from the emulator's twin."""
         return np.array(json.loads(self._send(f"tip {site}")))
 
     def insert(self, label: str, module: str, parent: str, connector: str) -> None:
+        """As RigWorld.insert, on the emulated bus."""
         self._send(f"insert {label} {module} {parent} {connector}")
 
     def reassemble(self, assembly: Assembly) -> None:
+        """As RigWorld.reassemble, on the emulated bus."""
         self._send(f"reassemble {self._write('reassembled.yaml', assembly.model_dump(mode='json'))}")
 
     def close(self) -> None:
+        """The master closed (the slaves back in INIT), the emulator and its namespace gone."""
         self._stack.close()
