@@ -43,8 +43,7 @@ class RigWorld:
 
     def tip(self, site: str) -> np.ndarray:
         """Where `site` truly is (base frame, m): what no sensor says."""
-        plant = self.rig.plant
-        return plant.site_position(plant.model.site(site).id)
+        return self.rig.plant.site_pose(site)[:3, 3]
 
     def insert(self, label: str, module: str, parent: str, connector: str) -> None:
         """A person inserts a module between a connector and what hangs there."""

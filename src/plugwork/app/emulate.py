@@ -192,8 +192,7 @@ class Emulator:
                 self.rig.hand(None if words[2] == "off" else np.array([float(w) for w in words[2:5]]), words[1])
                 return "ok"
             elif words[0] == "tip" and len(words) == 2:  # SITE: where it truly is (base frame, m)
-                plant = self.rig.plant
-                return json.dumps(plant.site_position(plant.model.site(words[1]).id).tolist())
+                return json.dumps(self.rig.plant.site_pose(words[1])[:3, 3].tolist())
             elif words[0] == "digital-inputs" and len(words) == 3:  # POS HEX: a drive's switches (0x60FD)
                 self._drive_at(int(words[1])).drive.switch_inputs(int(words[2], 16))
                 return "ok"

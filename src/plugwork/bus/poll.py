@@ -1,10 +1,11 @@
 """The bus's registers read a few at a time between process-data cycles.
 
 A look at the bus (every slave's DL and AL status, each mailbox, each clock's sync error) is
-a dozen or more datagrams. Sent at once they stop the process data for as long as they take,
-and pysoem holds the interpreter through each one: against a slow peer that was 70-355 ms,
-past the slaves' 50 ms process-data watchdog. Here the loop makes one read after each
-process-data exchange (`step`), so no cycle waits for more than one datagram; whoever wants
+a dozen or more datagrams, and pysoem holds the interpreter through each one: sent from
+another thread they take the loop's turn for as long as the interpreter lets them (13.5 ms
+at worst against the Python emulator: `bench ethercat`'s poll_gap keys). Here the loop
+makes one read after each process-data exchange (`step`), so no cycle waits for more than
+one datagram; whoever wants
 a pass (the bus watcher, in its own thread) asks for one and waits for it (`sweep`). A loop
 that does not run (or a call from the loop's own thread) gets the pass read at once.
 """

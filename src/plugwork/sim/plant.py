@@ -96,11 +96,11 @@ class Plant:
         self.vadr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in names], dtype=int)
         # the motor's side of each joint: the joint itself, or an elastic gear's rotor (sim.elastic),
         # where the friction, the brake and the motor act; the link's side is what the sensors see
-        motors = [rotor(n) if g else n for n, g in zip(names, (s.gear_stiffness for s in self.sections))]
+        self.elastic = np.isin(names, [g.joint for g in gears])
+        motors = [rotor(n) if e else n for n, e in zip(names, self.elastic)]
         self.mqadr = np.array([self.model.jnt_qposadr[self.model.joint(n).id] for n in motors], dtype=int)
         self.mvadr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in motors], dtype=int)
-        self.elastic = np.array([bool(s.gear_stiffness) for s in self.sections])
-        self._tendons = np.array([self.model.tendon(rotor(n)).id for n, e in zip(names, self.elastic) if e], dtype=int)
+        self._tendons = np.array([self.model.tendon(rotor(g.joint)).id for g in gears], dtype=int)
         self._gear_k = self.model.tendon_stiffness[self._tendons].copy()
         self._gear_d = self.model.tendon_damping[self._tendons].copy()
         self.act = np.array([self.model.actuator(n).id for n in names], dtype=int)
