@@ -308,6 +308,7 @@ def cmd_run(args) -> int:
 
 def cmd_serve(args) -> int:
     """`plugwork serve`: the robot with its web app and API."""
+    from ..service.loop_process import LoopHost, LoopRecipe
     from ..service.server import ServeOptions, host_for, make_token, serve
 
     token = make_token(args.token)
@@ -316,7 +317,10 @@ def cmd_serve(args) -> int:
     opts = ServeOptions(args.host, args.port, token, Path(args.out) if args.out else None, args.rate, args.watch_hz,
                         args.scan_timeout, store_location(args), plant_config(args), args.record, args.foxglove,
                         tuple(args.allow_host))
-    host = host_for(args.example, args.bus, _catalog(args), opts, _mounts(args.mounts))
+    if args.loop == "thread":  # the service's interpreter: for comparison (bench app --loop thread)
+        host = host_for(args.example, args.bus, _catalog(args), opts, _mounts(args.mounts))
+    else:
+        host = LoopHost(LoopRecipe(args.example, args.bus, tuple(args.catalog or ()), opts, _mounts(args.mounts)))
     serve(host, opts, token)
     return 0
 
@@ -666,6 +670,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--mounts", help="YAML mapping of unit serial to mount rotation omega in degrees")
     p.add_argument("--rate", type=bounded(MIN_RATE_HZ, MAX_RATE_HZ), default=1000.0, help="loop rate (Hz)")
     p.add_argument("--watch-hz", type=bounded(0.01, MAX_RATE_HZ), default=5.0, help="bus polling rate (Hz)")
+    p.add_argument("--loop", choices=("process", "thread"), default="process",
+                   help="where the robot's loop runs: its own process (default), or a thread of the service's "
+                        "(whose web server then shares its interpreter; for comparison)")
     _plant(p, drive_loop=False)
     store_option(p)
     add_record_option(p)
@@ -767,6 +774,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--lockstep", action="store_true",
                    help="faults: the emulated twin waits for a late master, as the tests run it (default: the wall clock)")
     p.add_argument("--sweep", action="store_true", help="identify: the error against sensor noise and friction mismatch")
+    p.add_argument("--loop", choices=("process", "thread"), help="app: where the served robot's loop runs (default process)")
     p.add_argument("--plot", help="identify --sweep: the plot's file (default identify_sweep.png)")
     p.set_defaults(func=cmd_bench)
     return top

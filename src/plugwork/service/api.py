@@ -1,4 +1,6 @@
-"""The network API (``/api/v1``), its WebSocket stream, and the web app, over one RobotHost.
+"""The network API (``/api/v1``), its WebSocket stream, and the web app, over one robot host:
+a `RobotHost` in this process, or (as `plugwork serve` runs it) a `LoopHost`, the door into
+the loop's own process; both have the same desks and reads.
 
 Every call but ``health`` needs the token (``Authorization: Bearer``, ``?token=``, or the
 page's cookie); a WebSocket upgrade is also refused unless its Origin is this server's own
@@ -56,7 +58,6 @@ def state_json(host: RobotHost) -> dict:
     s = host.state
     if _last[0] is s:
         return _last[1]
-    job = host.drawings.jobs.get(s.drawing) if s.drawing else None
     return {
         "mode": s.mode, "reason": s.reason, "time": s.time, "model_version": s.model_version,
         "q": s.q.tolist(), "v": s.v.tolist(), "tau": s.tau.tolist(),
@@ -66,7 +67,7 @@ def state_json(host: RobotHost) -> dict:
         "loop": {"cycles": s.cycles, "overruns": s.overruns, "period_us_p99": s.period_us_p99,
                  "dc_sync_error_ns": s.dc_sync_error_ns},
         "drive_inputs": {str(k): v for k, v in (s.drive_inputs or {}).items()},
-        "drawing": None if job is None else {"id": job.id, "progress": min(1.0, (s.time - job.started) / job.timeline.duration)},
+        "drawing": None if s.drawing is None else {"id": s.drawing[0], "progress": s.drawing[1]},
     }
 
 
@@ -322,7 +323,7 @@ def _design_routes(host: RobotHost) -> APIRouter:
 
     @r.post("/design/{job_id}/build", response_model=DesignBuiltOut)
     async def design_build(job_id: str, req: DesignBuildRequest):
-        return await _do(host.rig.build_design, job_id, req.rank)
+        return await _do(host.build_design, job_id, req.rank)
 
     return r
 

@@ -11,7 +11,7 @@ from typing import Callable
 
 import yaml
 
-from ..assembly import Assembly, parse_assembly
+from ..assembly import Assembly
 from ..catalog import Catalog
 from ..design import DesignResult, Task, check_task, design, parse_task
 from ..design.report import assembly_yaml, report_json
@@ -98,18 +98,11 @@ class DesignDesk:
         targets = [{"position": p.tolist(), "axis": a.tolist() if c else None} for p, a, c in zip(xyz, axes, constrained)]
         return {"id": job.id, **report, "targets": targets}
 
-    def proposal(self, job_id: str, rank: int, like: Assembly) -> Assembly:
-        """Proposal `rank` (1 = best) of a search, as the rig is to become: its base keeps the
-        rig's base serial, every other module is a fresh unit."""
+    def proposal(self, job_id: str, rank: int) -> Assembly:
+        """Proposal `rank` (1 = best) of a search."""
         job = self.jobs.get(job_id)
         if job is None:
             raise Refused(f"no design {job_id!r}", 404)
         if not 1 <= rank <= len(job.assemblies):
             raise Refused(f"design {job_id} has {len(job.assemblies)} proposal(s); rank {rank} is not one", 404)
-        chosen = job.assemblies[rank - 1]
-        fresh = max(like.serial_of(i) for i in range(len(like.modules))) + 1
-        modules = []
-        for i, m in enumerate(chosen.modules):
-            same_base = i == 0 and m.module == like.modules[0].module
-            modules.append({**m.model_dump(), "serial": like.serial_of(0) if same_base else fresh + i})
-        return parse_assembly({"name": chosen.name, "summary": chosen.summary, "modules": modules}, chosen.name)
+        return job.assemblies[rank - 1]

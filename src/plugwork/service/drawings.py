@@ -102,10 +102,12 @@ class DrawingDesk:
         self.jobs: dict[str, DrawingJob] = {}
         self._running: DrawingJob | None = None
 
-    @property
-    def current_id(self) -> str | None:
-        """The running drawing's id."""
-        return self._running.id if self._running is not None else None
+    def now(self, time: float) -> tuple[str, float] | None:
+        """The running drawing's id and how far it is at `time` (0..1), for the published state."""
+        job = self._running
+        if job is None:
+            return None
+        return job.id, min(1.0, (time - job.started) / job.timeline.duration)
 
     def plan(self, shape: str | None, svg: str | None, size_mm: float | None) -> DrawingJob:
         """Plan a drawing on the taught sheet from where the tip is now, and check that the

@@ -8,7 +8,9 @@ cycle's state is published. After every cycle it publishes one immutable snapsho
 state; readers take the newest one at their own pace and the loop never waits for them. A
 bus change is modelled in a worker while the loop holds the robot.
 
-The core here owns the loop, the door, the events and the mode (its one writer). Each
+`plugwork serve` runs a host in a process of its own (`loop_process.py`), its published states
+on a state board and its events on a channel. The core here owns the loop, the door, the
+events and the mode (its one writer). Each
 resource has a desk (moves, teaching, drawings, the rig, the model, designs) that works
 through the narrow `Door` and, where it must, looks at every cycle (`observe`) or at a
 change of mode (`on_mode`).
@@ -17,6 +19,7 @@ change of mode (`on_mode`).
 from __future__ import annotations
 
 import logging
+import pickle
 import queue
 import threading
 import time
@@ -67,9 +70,32 @@ class Published:
     cycles: int
     overruns: int
     period_us_p99: float
-    drawing: str | None
+    drawing: tuple[str, float] | None  # the running drawing: its id and how far it is (0..1)
     dc_sync_error_ns: int | None = None  # a bus with distributed clocks: the largest system-time difference
     drive_inputs: dict[int, dict[str, int]] | None = None  # CiA 402 drives: the inputs their descriptions add
+
+
+_ARRAYS = ("q", "v", "tau")
+
+
+def pack_state(s: Published) -> bytes:
+    """A published state as bytes for the state board (arrays as their raw float64 bytes)."""
+    d = dict(s.__dict__)
+    d["mode"] = s.mode.value
+    for name in _ARRAYS:
+        d[name] = s.__dict__[name].tobytes()
+    d["tips"] = {k: (p.tobytes(), R.tobytes()) for k, (p, R) in s.tips.items()}
+    return pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def unpack_state(data: bytes) -> Published:
+    """The published state `pack_state` made (its arrays read-only)."""
+    d = pickle.loads(data)
+    d["mode"] = Mode(d["mode"])
+    for name in _ARRAYS:
+        d[name] = np.frombuffer(d[name])
+    d["tips"] = {k: (np.frombuffer(p), np.frombuffer(R).reshape(3, 3)) for k, (p, R) in d["tips"].items()}
+    return Published(**d)
 
 
 class Door(Protocol):
@@ -125,8 +151,8 @@ class RobotHost:
                           watch_hz=watch_hz, out=out, mounts=mounts, name=name, realtime=True,
                           rebuild_in_worker=True, spin_s=1e-4, store=module_store)
         self.catalog = catalog
-        self.designs = DesignDesk(catalog, lambda **data: self.submit(lambda rt: self.event("design", _design_message(data), **data)))
-        self.rig = RigDesk(self, rig, self.designs)
+        self.designs = DesignDesk(catalog, lambda **data: self.announce("design", design_message(data), **data))
+        self.rig = RigDesk(self, rig)
         self.model = ModelDesk(self)
         self._desks = (self.teaching, self.drawings, self.moves)  # those that watch the cycles and the mode
         self.mode, self.reason = Mode.HELD, ""
@@ -138,6 +164,9 @@ class RobotHost:
         self.state: Published | None = None
         self._version = 0
         self._p99 = 0.0
+        #: where else each published state and each event go (the loop process's board and channel)
+        self.publish_to: Callable[[Published], None] | None = None
+        self.tell: Callable[[dict], None] | None = None
 
     # life cycle ---------------------------------------------------------------------------------
     def start(self) -> "RobotHost":
@@ -171,6 +200,16 @@ class RobotHost:
     def running(self) -> bool:
         """Whether the loop thread runs."""
         return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def dof(self) -> int:
+        """The robot's degrees of freedom (its current model)."""
+        return self.rt.robot.dof
+
+    @property
+    def live_port(self) -> int | None:
+        """The port of the live view in Foxglove, when there is one."""
+        return self.recording.recorder.live_port if self.recording is not None else None
 
     # the one door -------------------------------------------------------------------------------
     def submit(self, fn: Callable[[Runtime], Any]) -> Future:
@@ -268,20 +307,28 @@ class RobotHost:
             rt.time, self.mode, self.reason, self._version, api.q.copy(), api.v.copy(), api.tau.copy(), tips,
             (("held" if rt.holding else "gravity") if (rt.holding or self.control.gravity_only) else st.mode,
              rt.hold_reason if rt.holding else st.reason, st.fallbacks),
-            k, z, rt.stats.cycles, rt.stats.overruns, self._p99, self.drawings.current_id,
+            k, z, rt.stats.cycles, rt.stats.overruns, self._p99, self.drawings.now(rt.time),
             getattr(rt.backend, "dc_sync_error_ns", None),
             rt.backend.drive_inputs() if hasattr(rt.backend, "drive_inputs") else None,
         )
+        if self.publish_to is not None:
+            self.publish_to(self.state)
 
     # events ---------------------------------------------------------------------------------------
     def event(self, kind: str, message: str, **data) -> None:
         """An event for the stream: its kind, one sentence for a person (from what to what,
         and why), and its data for a script."""
         self._seq += 1
-        self.events.append({"type": "event", "event": kind, "seq": self._seq, "time": self.rt.time,
-                            "message": message, **data})
+        e = {"type": "event", "event": kind, "seq": self._seq, "time": self.rt.time, "message": message, **data}
+        self.events.append(e)
+        if self.tell is not None:
+            self.tell(e)
         if self.recording is not None:
             self.recording.recorder.event(self.rt.time, dumps_event(kind, message, **data), "/plugwork/service/events")
+
+    def announce(self, kind: str, message: str, **data) -> None:
+        """An event from off the loop (a design search's progress): the loop thread writes it."""
+        self.submit(lambda rt: self.event(kind, message, **data))
 
     def events_since(self, seq: int) -> list[dict]:
         """Events after sequence number `seq` (for the stream)."""
@@ -321,6 +368,10 @@ class RobotHost:
         if self.mode not in modes:
             raise Refused(f"the robot is {self.mode}: this needs it {' or '.join(modes)}")
 
+    def build_design(self, job_id: str, rank: int) -> dict:
+        """The simulated rig becomes proposal `rank` of design search `job_id`."""
+        return self.rig.build(self.designs.proposal(job_id, rank), job_id, rank)
+
 
 def _answer(answers: list[tuple[Future, bool, Any]]) -> None:
     for future, ok, value in answers:
@@ -330,7 +381,8 @@ def _answer(answers: list[tuple[Future, bool, Any]]) -> None:
             future.set_exception(value)
 
 
-def _design_message(data: dict) -> str:
+def design_message(data: dict) -> str:
+    """A design search's progress, said for a person."""
     if data.get("done"):
         return f"design search done: {data['evaluated']} assemblies evaluated"
     return f"design search: {data['evaluated']} of at most {data['budget']} evaluated"

@@ -8,8 +8,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..assembly import Assembly, parse_assembly
 from ..bus.virtual import mounts_of
-from .designs import DesignDesk
 from .modes import Refused
 
 if TYPE_CHECKING:
@@ -19,11 +19,22 @@ if TYPE_CHECKING:
 MAX_HAND_FORCE = 100.0  # N
 
 
+def fresh_units(chosen: Assembly, like: Assembly) -> Assembly:
+    """A proposal as the rig is to become it: its base keeps the rig's base serial (the
+    same base stays bolted down), every other module is a fresh unit."""
+    fresh = max(like.serial_of(i) for i in range(len(like.modules))) + 1
+    modules = []
+    for i, m in enumerate(chosen.modules):
+        same_base = i == 0 and m.module == like.modules[0].module
+        modules.append({**m.model_dump(), "serial": like.serial_of(0) if same_base else fresh + i})
+    return parse_assembly({"name": chosen.name, "summary": chosen.summary, "modules": modules}, chosen.name)
+
+
 class RigDesk:
     """The simulated rig (`sim`, None on a real bus) and the hand on its tips."""
 
-    def __init__(self, door: "Door", sim: "VirtualRig | None", designs: DesignDesk) -> None:
-        self.door, self.sim, self.designs = door, sim, designs
+    def __init__(self, door: "Door", sim: "VirtualRig | None") -> None:
+        self.door, self.sim = door, sim
 
     def _rig(self, what: str = "this robot is on a real bus") -> "VirtualRig":
         if self.sim is None:
@@ -47,11 +58,11 @@ class RigDesk:
             return {"ok": True}
         return self.door.call(fn)
 
-    def build_design(self, job_id: str, rank: int) -> dict:
-        """Become a design proposal: the runtime rediscovers it like any change, and is told
-        the proposal's mount rotations, which no bus shows."""
+    def build(self, chosen: Assembly, job_id: str, rank: int) -> dict:
+        """Become design proposal `chosen` (`rank` of search `job_id`): the runtime rediscovers
+        it like any change, and is told the proposal's mount rotations, which no bus shows."""
         rig = self._rig("build the proposal by hand from its assembly file")
-        assembly = self.designs.proposal(job_id, rank, rig.assembly)
+        assembly = fresh_units(chosen, rig.assembly)
         apply = rig.prepare_assembly(assembly)
         mounts = mounts_of(assembly)  # the proposal's Ω, told as a site file would
 

@@ -1,4 +1,4 @@
-"""`plugwork serve`: the runtime and its HTTP + WebSocket server in one process."""
+"""`plugwork serve`: the robot's loop in a process of its own, and the HTTP + WebSocket service over it."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from ..catalog import Catalog
 from ..sim.plant import PlantConfig
 from .guard import LOOPBACK
 from .host import RobotHost
+from .loop_process import LoopHost
 
 ENV_TOKEN = "PLUGWORK_TOKEN"
 
@@ -78,7 +79,7 @@ def _live(opts: ServeOptions) -> tuple[str, int] | None:
     return (opts.host, opts.foxglove) if opts.foxglove is not None else None
 
 
-def serve(host: RobotHost, opts: ServeOptions, token: str) -> None:
+def serve(host: "RobotHost | LoopHost", opts: ServeOptions, token: str) -> None:
     """Start the robot, serve until Ctrl-C, then hold the robot and stop the loop."""
     import uvicorn
 
@@ -90,28 +91,30 @@ def serve(host: RobotHost, opts: ServeOptions, token: str) -> None:
     if opts.host in ("0.0.0.0", "::") and not opts.allow_hosts:
         print("plugwork: requests must name this machine as 127.0.0.1 or localhost; give --allow-host NAME for "
               "each name or address other machines use to reach it", file=sys.stderr)
-    # the app first: building its schemas holds the interpreter for ~0.1 s, which a running loop
-    # would spend without process data (past the drives' watchdog on a real bus)
+    # the app first: building its schemas holds the interpreter for ~0.1 s, which a loop in this
+    # process would spend without process data (past the drives' watchdog on a real bus)
     app = create_app(host, token, (opts.host, *opts.allow_hosts))
     host.start()
     config = uvicorn.Config(app, host=opts.host, port=opts.port, log_level="warning", lifespan="off")
     server = uvicorn.Server(config)
     shown = f"[{opts.host}]" if ":" in opts.host else opts.host
-    print(f"plugwork: {host.rt.robot.dof}-DOF robot, serving at http://{shown}:{opts.port}/?token={token}", flush=True)
-    if host.recording is not None and host.recording.recorder.live_port is not None:
-        print(f"plugwork: live in Foxglove at ws://{shown}:{host.recording.recorder.live_port} (no token: "
-              "anyone who reaches it sees the robot)", flush=True)
+    print(f"plugwork: {host.dof}-DOF robot, serving at http://{shown}:{opts.port}/?token={token}", flush=True)
+    if host.live_port is not None:
+        print(f"plugwork: live in Foxglove at ws://{shown}:{host.live_port} (no token: anyone who reaches it sees "
+              "the robot)", flush=True)
+    if getattr(host, "pid", None) is not None:
+        print(f"plugwork: the robot's loop runs in process {host.pid}", flush=True)
     # uvicorn stops on SIGINT/SIGTERM and then raises the signal again: let that land here,
     # so the robot is held and the loop stopped before the process ends
     stopped: list[int] = []
     previous = {sig: signal.signal(sig, lambda s, f: stopped.append(s)) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         server.run()
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    finally:  # a second Ctrl-C or SIGTERM while the robot is being held and its loop stopped waits for that
         host.stop()
         print("plugwork: robot held, loop stopped", flush=True)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def launch(token: str, *args: str, timeout: float = 60.0) -> tuple[subprocess.Popen, str, str]:

@@ -1,0 +1,151 @@
+"""The robot's loop in its own process: the state board's seqlock, the state's encoding, and
+what each side does when the other dies (`plugwork serve` as a user runs it)."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+
+from plugwork.service.board import StateBoard
+from plugwork.service.host import Published, pack_state, unpack_state
+from plugwork.service.modes import Mode
+from plugwork.service.server import launch
+
+TOKEN = "loop-process-token"
+
+
+def _writer(name: str, n: int, ready) -> None:
+    board = StateBoard(name, create=True)
+    ready.set()
+    for k in range(1, n + 1):  # each state: its number, repeated as many times as it says (mod 97)
+        board.write(k.to_bytes(4, "little") * (1 + k % 97))
+        due = time.perf_counter() + 2e-5  # 50 kHz, fifty times the loop's rate
+        while time.perf_counter() < due:
+            pass
+    time.sleep(0.5)
+    board.close()
+
+
+def test_a_reader_never_sees_a_half_written_state():
+    """The writer changes both the content and the length of the state as fast as it can;
+    every state the reader takes must be one the writer wrote whole."""
+    name = f"plugwork-test-{os.getpid()}"
+    ctx = multiprocessing.get_context("spawn")
+    ready = ctx.Event()
+    writer = ctx.Process(target=_writer, args=(name, 100_000, ready))
+    writer.start()
+    assert ready.wait(30)
+    reader = StateBoard(name, create=False)
+    seen, last = 0, 0
+    try:
+        while writer.is_alive() and seen < 20_000:
+            data = reader.read()
+            if data is None:
+                continue
+            k = int.from_bytes(data[:4], "little")
+            assert data == k.to_bytes(4, "little") * (1 + k % 97), f"state {k} read torn"
+            assert k >= last, "an older state after a newer one"
+            seen += k != last
+            last = k
+    finally:
+        reader.close()
+        writer.join(30)
+    assert seen > 100  # the reader did read while the writer wrote
+
+
+def test_a_published_state_survives_its_encoding():
+    rng = np.random.default_rng(3)
+    q, v, tau = rng.normal(size=(3, 7))
+    tips = {"ee_A": (rng.normal(size=3), np.linalg.qr(rng.normal(size=(3, 3)))[0]), "ee_B": (rng.normal(size=3), np.eye(3))}
+    s = Published(1.25, Mode.DRAWING, "why", 3, q, v, tau, tips, ("stack", "", 2), (1.0, 2.0), 0.7, 10, 1, 1003.5,
+                  ("abc", 0.5), 120, {7: {"digital_inputs": 5}})
+    back = unpack_state(pack_state(s))
+    assert back.mode is Mode.DRAWING and back.drawing == ("abc", 0.5) and back.drive_inputs == {7: {"digital_inputs": 5}}
+    for name in ("q", "v", "tau"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(s, name))
+    for k, (p, R) in tips.items():
+        np.testing.assert_array_equal(back.tips[k][0], p)
+        np.testing.assert_array_equal(back.tips[k][1], R)
+    assert (back.time, back.reason, back.model_version, back.cycles, back.dc_sync_error_ns) == (1.25, "why", 3, 10, 120)
+
+
+def _serve():
+    proc, url, line = launch(TOKEN, "--plant", "ideal")
+    pid = int(proc.stdout.readline().rsplit(" ", 1)[1])  # "plugwork: the robot's loop runs in process PID"
+    return proc, url, pid, httpx.Client(base_url=url + "/api/v1", headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30)
+
+
+def _gone(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/status").read_text().split("State:")[1].split()[0] in ("Z", "X")
+    except (FileNotFoundError, IndexError):
+        return True
+
+
+def _wait(what, timeout: float = 30.0) -> None:
+    end = time.monotonic() + timeout
+    while not what():
+        assert time.monotonic() < end, "timed out"
+        time.sleep(0.05)
+
+
+@pytest.mark.slow
+def test_the_service_reports_fault_when_the_loop_process_dies():
+    proc, url, pid, api = _serve()
+    try:
+        assert pid != proc.pid
+        assert api.post("/mode", json={"mode": "running"}).json() == {"mode": "running"}
+        before = api.get("/state").json()
+        assert before["mode"] == "running" and before["loop"]["cycles"] > 0
+        os.kill(pid, signal.SIGKILL)
+        _wait(lambda: api.get("/state").json()["mode"] == "fault")
+        state = api.get("/state").json()
+        assert "loop process ended (killed by SIGKILL)" in state["reason"]
+        refused = api.post("/mode", json={"mode": "held"})
+        assert refused.status_code == 503 and "loop is not running" in refused.json()["detail"]
+        assert api.post("/pose", json={"home": True}).status_code == 503
+        assert api.get("/health").json() == {"ok": True}  # the service itself still answers
+    finally:
+        api.close()
+        proc.terminate()
+        out, err = proc.communicate(timeout=30)
+    assert "robot held, loop stopped" in out, out + err
+
+
+@pytest.mark.slow
+def test_the_loop_process_goes_on_when_the_service_dies():
+    proc, url, pid, api = _serve()
+    board = None
+    try:
+        api.post("/mode", json={"mode": "running"})
+        q0 = np.array(api.get("/state").json()["q"])
+        proc.kill()  # the service, without a word
+        proc.wait(timeout=30)  # (its output pipes stay open: the loop process writes to them too)
+        board = StateBoard(f"plugwork-loop-{pid}", create=False)
+        first = unpack_state(board.read())
+        time.sleep(1.0)
+        later = unpack_state(board.read())
+        assert not _gone(pid)
+        assert later.cycles > first.cycles + 100, "the loop stopped cycling"
+        assert later.mode == Mode.RUNNING  # it goes on as it was: holding where it stood
+        assert np.max(np.abs(later.q - q0)) < 0.01
+        board.close()
+        board = None
+        os.kill(pid, signal.SIGTERM)  # how the orphaned loop is stopped, robot held first
+        _wait(lambda: _gone(pid))
+        assert not Path(f"/dev/shm/plugwork-loop-{pid}").exists()
+    finally:
+        api.close()
+        if board is not None:
+            board.close()
+        if not _gone(pid):
+            os.kill(pid, signal.SIGKILL)
+        proc.stdout.close()
+        proc.stderr.close()
