@@ -11,6 +11,7 @@ is what the two plain writes of the sequence number rely on.
 
 from __future__ import annotations
 
+import time
 from multiprocessing import shared_memory
 import numpy as np
 
@@ -53,20 +54,26 @@ class StateBoard:
         """How many states were written (twice that; odd while one is being written)."""
         return int(self._head[0])
 
-    def read(self, tries: int = 1000) -> bytes | None:
+    def read(self, patience_s: float = 1.0) -> bytes | None:
         """The newest state (None before the first); the very object read last when nothing
-        is new, so that a reader can keep what it made of it."""
-        for _ in range(tries):
+        is new, so that a reader can keep what it made of it. A writer descheduled in the
+        middle of a write (a busy machine) is waited for, yielding, at most `patience_s`."""
+        end = None
+        while True:
             seq = int(self._head[0])
             if seq == self._seen[0]:
                 return self._seen[1]
-            if seq & 1:
-                continue
-            data = bytes(self._shm.buf[_HEADER:_HEADER + int(self._head[1])])
-            if int(self._head[0]) == seq:
-                self._seen = (seq, data if seq else None)
-                return self._seen[1]
-        raise PlugworkError(f"state board {self.name!r}: no consistent state in {tries} reads")
+            if not seq & 1:
+                data = bytes(self._shm.buf[_HEADER:_HEADER + int(self._head[1])])
+                if int(self._head[0]) == seq:
+                    self._seen = (seq, data if seq else None)
+                    return self._seen[1]
+            now = time.monotonic()
+            end = end or now + patience_s
+            if now > end:
+                raise PlugworkError(f"state board {self.name!r}: no whole state in {patience_s:g} s (is its "
+                                    "writer stopped in the middle of a write?)")
+            time.sleep(0)  # let the writer finish
 
     def close(self) -> None:
         """Detach; the owner also removes the segment."""
