@@ -13,6 +13,7 @@ import httpx
 import numpy as np
 import pytest
 
+from plugwork.app.netns import emulated_link, skip_reason
 from plugwork.service.board import StateBoard
 from plugwork.service.host import Published, pack_state, unpack_state
 from plugwork.service.modes import Mode
@@ -149,3 +150,36 @@ def test_the_loop_process_goes_on_when_the_service_dies():
             os.kill(pid, signal.SIGKILL)
         proc.stdout.close()
         proc.stderr.close()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(skip_reason() is not None, reason=skip_reason() or "")
+def test_the_drives_hold_when_the_loop_process_dies():
+    """`plugwork serve --bus soem:IF` on CiA 402 drives: the loop process killed, the service
+    says fault, and the drives hold on their watchdog where the arm was (ETG: SAFE-OP)."""
+    import json
+
+    with emulated_link("--example", "arm4_cia402", "--plant", "mujoco") as link:
+        proc, url, line = launch(TOKEN, "--bus", f"soem:{link.iface}", timeout=180)
+        pid = int(proc.stdout.readline().rsplit(" ", 1)[1])
+        api = httpx.Client(base_url=url + "/api/v1", headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30)
+        try:
+            assert api.post("/mode", json={"mode": "running"}).json() == {"mode": "running"}
+            motion = lambda: json.loads(link.send("motion"))  # noqa: E731
+            _wait(lambda: motion()["holding"] == [])  # the drives follow the master's torques
+            robot = api.get("/robot").json()
+            serials = [j["serial"] for j in robot["joints"]]
+            drives = [p for m in robot["modules"] if m["serial"] in serials for p in m["positions"]]  # ring positions, from 1
+            assert link.send("mark") == "ok"
+            os.kill(pid, signal.SIGKILL)
+            _wait(lambda: api.get("/state").json()["mode"] == "fault")
+            _wait(lambda: motion()["holding"] == serials, timeout=5)
+            states = json.loads(link.send("states"))
+            assert [states[p - 1] for p in drives] == [4] * len(drives), states  # SAFE-OP: their watchdog ran out
+            time.sleep(0.5)
+            assert motion()["joint_mrad"] < 2.0, motion()  # held where the arm was, not dropped
+            assert "killed by SIGKILL" in api.get("/state").json()["reason"]
+        finally:
+            api.close()
+            proc.terminate()
+            proc.communicate(timeout=30)

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..catalog import Catalog
 from ..errors import PlugworkError
+from ..runtime.priority import ordinary_priority
 from .chain import warm_up
 from .evaluate import Evaluation, Evaluator
 from .space import Candidate
@@ -61,6 +62,7 @@ _worker: Evaluator | None = None  # a pool process's evaluator, made by its init
 
 def _start(task: Task, catalog: Catalog) -> None:
     global _worker
+    ordinary_priority()  # the service's raised priority is not a search's
     warm_up()
     _worker = Evaluator(task, catalog)
 

@@ -66,3 +66,29 @@ def worker_thread() -> None:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(WORKER_PRIORITY))
     except (AttributeError, PermissionError, OSError):
         pass  # the loop says so already when it runs without
+
+
+#: the application service's nice value where the system lets it raise itself: above
+#: ordinary processes (a build, a notebook), below the loop's real-time priority
+SERVICE_NICE = -5
+
+
+def service_priority() -> bool:
+    """Run the calling thread, and the threads and processes it starts from now on, at
+    SERVICE_NICE, so that the web server and the stream keep their pace on a busy machine.
+    Without the right it stays as it is (and says nothing: the service only gets slower)."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, SERVICE_NICE)  # on Linux: this thread, inherited by what it starts
+        return True
+    except (AttributeError, PermissionError, OSError):
+        return False
+
+
+def ordinary_priority() -> None:
+    """Back to nice 0 from a raised priority (a design search's worker, started by the service,
+    is ordinary work); a priority already lowered is left as it is."""
+    try:
+        if os.getpriority(os.PRIO_PROCESS, 0) < 0:
+            os.setpriority(os.PRIO_PROCESS, 0, 0)
+    except (AttributeError, OSError):
+        pass

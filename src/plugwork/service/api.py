@@ -39,6 +39,9 @@ from .schemas import (CatalogOut, DesignBuildRequest, DesignBuiltOut, DesignOut,
 STATIC = Path(__file__).with_name("static")
 #: the stream sends the state this often (Hz)
 STREAM_HZ = 50.0
+#: a stream late by up to this many periods (a busy machine) catches up, so that its rate
+#: holds; later than that (a client that does not read) it starts again from now
+CATCH_UP = 5
 
 
 _last: list = [None, None, None]  # (published state, its dict, its JSON): one encoding per state
@@ -172,7 +175,7 @@ def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ())
                     await ws.send_text(json.dumps(e))
                 await ws.send_text('{"type": "state", ' + state_text(host)[1:])
                 due, now = due + period, clock()
-                if due < now - period:  # more than a period behind (a slow client, a busy machine): from now
+                if due < now - CATCH_UP * period:  # far behind (a client that does not read): from now
                     due = now
                 await asyncio.sleep(max(0.0, due - now))
         except (WebSocketDisconnect, RuntimeError):

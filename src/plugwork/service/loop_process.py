@@ -26,7 +26,6 @@ import multiprocessing
 import os
 import queue
 import signal
-import sys
 import threading
 import time
 from collections import deque
@@ -50,9 +49,6 @@ IN_FLIGHT = 64
 DESK_THREADS = 8
 #: a call the loop process has not answered in this long is given up (s)
 CALL_TIMEOUT_S = 120.0
-#: the loop process's interpreter switch interval: a desk thread holding the interpreter
-#: delays the loop's next cycle by at most this (Python's default is 5 ms)
-SWITCH_INTERVAL_S = 2e-4
 #: events the loop process keeps for a service that does not read them (the oldest go)
 EVENTS_KEPT = 2000
 #: the desks whose methods the service may call by name
@@ -79,7 +75,6 @@ def _loop_main(recipe: LoopRecipe, commands: Connection, events: Connection) -> 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the service, which stops this process in order
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda s, f: stop.set())
-    sys.setswitchinterval(SWITCH_INTERVAL_S)
     logging.basicConfig(level=logging.WARNING, format="plugwork loop: %(message)s")
     try:
         host = host_for(recipe.example, recipe.bus, load_catalog(recipe.catalog), recipe.opts, recipe.mounts)
@@ -110,7 +105,10 @@ def _loop_main(recipe: LoopRecipe, commands: Connection, events: Connection) -> 
     stop.wait()
     host.stop()  # the robot held first
     board.close()
-    outbox.put(None)
+    try:
+        outbox.put(None, timeout=1.0)  # a full outbox: the service stopped reading (or is gone)
+    except queue.Full:
+        return
     sender.join(timeout=2.0)
 
 
@@ -196,6 +194,35 @@ class _Desk:
         return lambda *args, **kwargs: self._host.call(f"{self._name}.{method}", *args, **kwargs)
 
 
+class _ModelReads(_Desk):
+    """The model desk, whose reads (the robot's description, its files) are kept here per
+    model version: the app reads them often, and each would take the loop process's
+    interpreter to pickle tens of kilobytes."""
+
+    def __init__(self, host: "LoopHost") -> None:
+        super().__init__(host, "model")
+        self._kept: dict[tuple, Any] = {}  # (model version, method, *args) -> answer
+
+    def _read(self, method: str, *args) -> Any:
+        version = self._host.version()
+        key = (version, method, *args)
+        if key not in self._kept:
+            value = self._host.call(f"model.{method}", *args)
+            if self._host.version() != version:  # remodelled meanwhile: the answer may be of either
+                return value
+            self._kept = {k: v for k, v in self._kept.items() if k[0] == version}
+            self._kept[key] = value
+        return self._kept[key]
+
+    def describe(self) -> dict:
+        """The current robot for the API."""
+        return self._read("describe")
+
+    def file(self, name: str) -> str:
+        """One of the current model version's files."""
+        return self._read("file", name)
+
+
 class LoopHost:
     """The robot host as the service sees it when the loop runs in its own process: the same
     desks and reads as `RobotHost`, each call sent to the loop process and its answer awaited."""
@@ -205,7 +232,7 @@ class LoopHost:
         self.catalog = load_catalog(recipe.catalog)
         self.designs = DesignDesk(self.catalog, lambda **data: self.tell("announce", "design", design_message(data), **data))
         for name in DESKS:
-            setattr(self, name, _Desk(self, name))
+            setattr(self, name, _ModelReads(self) if name == "model" else _Desk(self, name))
         self.events: deque = deque(maxlen=EVENTS_KEPT)
         self.gone: str | None = None  # why the loop process is no more
         self.pid: int | None = None
@@ -297,6 +324,11 @@ class LoopHost:
     def events_since(self, seq: int) -> list[dict]:
         """Events after sequence number `seq` (for the stream)."""
         return [e for e in list(self.events) if e["seq"] > seq]
+
+    def version(self) -> int:
+        """The model version the newest state shows (-1 before the first)."""
+        s = self.state
+        return s.model_version if s is not None else -1
 
     # calls ----------------------------------------------------------------------------------------
     def call(self, path: str, *args, **kwargs) -> Any:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from ..catalog import Catalog
 from ..sim.plant import PlantConfig
+from ..runtime.priority import service_priority
 from .guard import LOOPBACK
 from .host import RobotHost
 from .loop_process import LoopHost
@@ -91,6 +92,7 @@ def serve(host: "RobotHost | LoopHost", opts: ServeOptions, token: str) -> None:
     if opts.host in ("0.0.0.0", "::") and not opts.allow_hosts:
         print("plugwork: requests must name this machine as 127.0.0.1 or localhost; give --allow-host NAME for "
               "each name or address other machines use to reach it", file=sys.stderr)
+    service_priority()  # the loop process and every thread started from here on inherit it
     # the app first: building its schemas holds the interpreter for ~0.1 s, which a loop in this
     # process would spend without process data (past the drives' watchdog on a real bus)
     app = create_app(host, token, (opts.host, *opts.allow_hosts))
