@@ -77,6 +77,31 @@ def test_a_published_state_survives_its_encoding():
     assert (back.time, back.reason, back.model_version, back.cycles, back.dc_sync_error_ns) == (1.25, "why", 3, 10, 120)
 
 
+def test_a_robot_model_crosses_to_the_service_whole(catalog):
+    """The service plans drawings with a copy of the loop's robot: built again from the
+    pickled body tree, it has the same joints, kinematics and dynamics."""
+    import pickle
+
+    import pinocchio as pin
+
+    from plugwork.examples import load_example
+    from plugwork.model.robot import assembled_robot
+
+    robot = assembled_robot(load_example("arm7_gripper"), catalog)
+    copy = pickle.loads(pickle.dumps(robot))
+    assert [(j.name, j.serial, j.lower, j.upper, j.coulomb) for j in copy.joints] == \
+           [(j.name, j.serial, j.lower, j.upper, j.coulomb) for j in robot.joints]
+    q = robot.q_home + np.linspace(-0.3, 0.3, robot.dof)
+    for r in (robot, copy):
+        pin.framesForwardKinematics(r.dynamics.model, r.dynamics.data, q)
+    tip = robot.chains[0].tip
+    np.testing.assert_allclose(copy.dynamics.data.oMf[copy.dynamics.frame_id(tip)].homogeneous,
+                               robot.dynamics.data.oMf[robot.dynamics.frame_id(tip)].homogeneous, atol=1e-12)
+    np.testing.assert_allclose(pin.rnea(copy.dynamics.model, copy.dynamics.data, q, q, q),
+                               pin.rnea(robot.dynamics.model, robot.dynamics.data, q, q, q), atol=1e-9)
+    np.testing.assert_array_equal(copy.dynamics.model.armature, robot.dynamics.model.armature)
+
+
 def _serve():
     proc, url, line = launch(TOKEN, "--plant", "ideal")
     pid = int(proc.stdout.readline().rsplit(" ", 1)[1])  # "plugwork: the robot's loop runs in process PID"

@@ -67,6 +67,11 @@ class RobotModel:
     joints: tuple[JointInfo, ...]  # in the order of q
     identified: tuple[int, ...] = ()  # serials of the units whose identified parameters the model uses
 
+    def __reduce__(self):
+        # pinocchio's geometry data does not pickle: a copy is built again from the body tree
+        # (what a service in another process than the loop plans with, once per model version)
+        return (_rebuilt, (self.name, self.network, self.modules, self.bodies, self.joints, self.identified))
+
     @cached_property
     def urdf(self) -> str:
         """Written when first asked for (the dynamics are built without it): on a hot-plug,
@@ -198,6 +203,14 @@ class RobotModel:
                    "module_type": by_serial[j.serial].description.name, "identified": j.serial in self.identified}
                   for j in self.joints]
         return {"robot": self.name, "slaves": slaves, "joints": joints}
+
+
+def _rebuilt(name: str, network: NetworkTree, modules: ModuleTree, bodies: BodyTree, joints: tuple[JointInfo, ...],
+             identified: tuple[int, ...]) -> RobotModel:
+    """A RobotModel from its pickled parts: the dynamics built again from the body tree."""
+    dynamics = Dynamics(build_model(bodies, name))
+    dynamics.model.armature = np.array([j.armature for j in joints])
+    return RobotModel(name, network, modules, bodies, dynamics, joints, identified)
 
 
 def build_robot(

@@ -295,14 +295,11 @@ def _drawing_routes(host: RobotHost) -> APIRouter:
 
     @r.post("/drawing", response_model=DrawingOut)
     async def drawing(req: DrawingRequest):
-        job = await _do(host.drawings.plan, req.shape, req.svg, req.size_mm)
-        return {"id": job.id, "preview": [s.tolist() for s in job.strokes_on_sheet], "reachable": job.reachable,
-                "reason": job.reason, "duration_s": job.timeline.duration}
+        return await _do(host.drawings.plan, req.shape, req.svg, req.size_mm)
 
     @r.post("/drawing/{job_id}/run", response_model=DrawingRunOut)
     async def run_drawing(job_id: str):
-        job = await _do(host.drawings.run, job_id)
-        return {"id": job.id, "state": job.state, "duration_s": job.timeline.duration}
+        return await _do(host.drawings.run, job_id)
 
     @r.get("/drawing/{job_id}", response_model=DrawingProgress)
     async def drawing_progress(job_id: str):

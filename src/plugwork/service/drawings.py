@@ -1,5 +1,10 @@
 """Drawings the application plans and runs: a job per request, what the API shows of it,
-and the drawing desk that plans, checks, runs and watches them."""
+and the drawing desk that keeps, runs and watches them.
+
+Planning is a pure function of where the tip is (`DrawStart`) and the robot's model
+(`plan_job`): it takes the interpreter for about half a second (a reach check along the
+whole drawing), so a service whose loop runs in its own process plans in its own process
+and hands the loop the planned job (`DrawingDesk.keep`, `DrawingDesk.start`)."""
 
 from __future__ import annotations
 
@@ -17,6 +22,7 @@ from ..errors import PlugworkError
 from .modes import Mode, Refused
 
 if TYPE_CHECKING:
+    from ..model import RobotModel
     from ..runtime import Runtime
     from .host import Door
 
@@ -93,6 +99,63 @@ def on_sheet(job: DrawingJob, most: int = 2000) -> tuple[list, list]:
     return clean(ref), clean(act)
 
 
+@dataclass(frozen=True)
+class DrawStart:
+    """What a drawing is planned from: the taught sheet, the tip's pose and the joints now,
+    and the robot they are of (its model version, the loop's period, the pen's frame)."""
+
+    sheet: Sheet
+    pose: np.ndarray  # 4x4, base frame
+    q: np.ndarray
+    period: float
+    version: int
+    frame: str
+
+
+def check_source(shape: str | None, svg: str | None) -> None:
+    """A drawing is a built-in shape or an uploaded SVG, not both."""
+    if (shape is None) == (svg is None):
+        raise Refused("give either shape or svg", 422)
+
+
+def placed_drawing(shape: str | None, svg: str | None, size_mm: float | None, sheet: Sheet) -> Strokes:
+    """A built-in shape or an uploaded SVG, fitted to the sheet (and made at most `size_mm` across)."""
+    try:
+        strokes = load_drawing(shape) if shape else svg_strokes(svg)
+    except PlugworkError as e:
+        raise Refused(f"{'shape' if shape else 'svg'}: {e}", 422) from None
+    placed = fit(strokes, sheet)
+    return placed if size_mm is None else shrink(placed, sheet, size_mm / 1e3)
+
+
+def plan_job(robot: "RobotModel", start: DrawStart, placed: Strokes, sheet: Sheet, job_id: str) -> DrawingJob:
+    """A drawing's timeline from where the tip is, and whether the robot reaches all of it."""
+    timeline = plan_drawing(sheet, placed, start.pose, start.period)
+    reachable, reason = True, ""
+    try:
+        check_reach(robot, start.frame, timeline, start.q, sheet)
+    except Unreachable as e:
+        reachable, reason = False, str(e)
+    return DrawingJob(job_id, placed, sheet, timeline, reachable, reason, start.version)
+
+
+def plan_and_keep(desk, robot_of: Callable[[int], "RobotModel"], shape: str | None, svg: str | None,
+                  size_mm: float | None) -> dict:
+    """Plan a drawing from where the tip is now with the robot `robot_of(model version)`,
+    and have `desk` (the drawing desk, or the door to it in the loop's process) keep it."""
+    check_source(shape, svg)
+    start = desk.draw_start()
+    placed = placed_drawing(shape, svg, size_mm, start.sheet)
+    return desk.keep(plan_job(robot_of(start.version), start, placed, start.sheet, uuid.uuid4().hex[:12]))
+
+
+def plan_and_start(desk, robot_of: Callable[[int], "RobotModel"], job_id: str) -> dict:
+    """Plan a kept drawing again from where the tip is now, and have `desk` start it."""
+    strokes, sheet = desk.to_run(job_id)
+    start = desk.draw_start()
+    return desk.start(plan_job(robot_of(start.version), start, strokes, sheet, job_id))
+
+
 class DrawingDesk:
     """Drawing: jobs planned on the taught sheet (`sheet` gives it), the one that runs, and
     what ends it (done, aborted, or a change of mode)."""
@@ -109,45 +172,44 @@ class DrawingDesk:
             return None
         return job.id, min(1.0, (time - job.started) / job.timeline.duration)
 
-    def plan(self, shape: str | None, svg: str | None, size_mm: float | None) -> DrawingJob:
+    def plan(self, shape: str | None, svg: str | None, size_mm: float | None) -> dict:
         """Plan a drawing on the taught sheet from where the tip is now, and check that the
         current robot reaches all of it (off the loop: nothing moves)."""
-        if (shape is None) == (svg is None):
-            raise Refused("give either shape or svg", 422)
+        return plan_and_keep(self, lambda version: self.door.rt.robot, shape, svg, size_mm)
+
+    def run(self, job_id: str) -> dict:
+        """Draw a planned drawing, planned again from where the tip is now."""
+        return plan_and_start(self, lambda version: self.door.rt.robot, job_id)
+
+    def draw_start(self) -> DrawStart:
+        """Where a drawing would start now, on the taught sheet."""
         sheet = self._sheet()
         if sheet is None:
             raise Refused("no sheet: teach three points (origin, +x, +y) and make a sheet first", 409)
-        try:
-            strokes = load_drawing(shape) if shape else svg_strokes(svg)
-        except PlugworkError as e:
-            raise Refused(f"{'shape' if shape else 'svg'}: {e}", 422) from None
-        placed = fit(strokes, sheet)
-        if size_mm is not None:
-            placed = shrink(placed, sheet, size_mm / 1e3)
-        job = self._plan(placed, sheet, uuid.uuid4().hex[:12])
+        state, frame = self.door.state, self.plugin.frame
+        pose = np.eye(4)
+        pose[:3, :3], pose[:3, 3] = state.tips[frame][1], state.tips[frame][0]
+        return DrawStart(sheet, pose, state.q.copy(), self.door.rt.period, state.model_version, frame)
+
+    def keep(self, job: DrawingJob) -> dict:
+        """Keep a planned drawing (the oldest go beyond KEPT); what the API shows of it."""
         self.jobs[job.id] = job
         while len(self.jobs) > KEPT:
             self.jobs.pop(next(iter(self.jobs)))
-        return job
+        return {"id": job.id, "preview": [s.tolist() for s in job.strokes_on_sheet], "reachable": job.reachable,
+                "reason": job.reason, "duration_s": job.timeline.duration}
 
-    def _plan(self, placed: Strokes, sheet: Sheet, job_id: str) -> DrawingJob:
-        state, rt = self.door.state, self.door.rt
-        frame = self.plugin.frame
-        start = np.eye(4)
-        start[:3, :3], start[:3, 3] = state.tips[frame][1], state.tips[frame][0]
-        timeline = plan_drawing(sheet, placed, start, rt.period)
-        reachable, reason = True, ""
-        try:
-            check_reach(rt.robot, frame, timeline, state.q, sheet)
-        except Unreachable as e:
-            reachable, reason = False, str(e)
-        return DrawingJob(job_id, placed, sheet, timeline, reachable, reason, state.model_version)
-
-    def run(self, job_id: str) -> DrawingJob:
-        """Draw a planned drawing, if the robot is the one it was planned for."""
+    def to_run(self, job_id: str) -> tuple[Strokes, Sheet]:
+        """A planned drawing's strokes and sheet, to plan it again from where the tip is, if
+        the robot runs."""
         job = self._job(job_id)
         self.door.require(Mode.RUNNING)
-        fresh = self._plan(job.strokes_on_sheet, job.sheet, job.id)  # from where the tip is now
+        return job.strokes_on_sheet, job.sheet
+
+    def start(self, fresh: DrawingJob) -> dict:
+        """Start drawing `fresh`, planned again a moment ago, if the robot is the one it was
+        planned for and still where it was then."""
+        self._job(fresh.id)
         if not fresh.reachable:
             raise Refused(fresh.reason, 422)
         start = fresh.timeline.position[0].copy()
@@ -163,10 +225,10 @@ class DrawingDesk:
             self.plugin.begin(rt, fresh.timeline)
             fresh.state, fresh.started = "running", rt.time
             fresh.actual = self.plugin.actual
-            self.jobs[job.id] = self._running = fresh
-            self.door.event("drawing", f"mode: running → drawing ({fresh.timeline.duration:.1f} s of drawing)", id=job.id,
+            self.jobs[fresh.id] = self._running = fresh
+            self.door.event("drawing", f"mode: running → drawing ({fresh.timeline.duration:.1f} s of drawing)", id=fresh.id,
                             duration_s=fresh.timeline.duration, **{"from": Mode.RUNNING, "to": Mode.DRAWING})
-            return fresh
+            return {"id": fresh.id, "state": fresh.state, "duration_s": fresh.timeline.duration}
         return self.door.call(fn)
 
     def progress(self, job_id: str) -> dict:

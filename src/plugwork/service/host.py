@@ -37,6 +37,7 @@ from ..catalog import Catalog, LiveCatalog
 from ..control import PAPER_STACK, StackSpec
 from ..control.controller import warm_up
 from ..drawing import DrawPlugin, TeachPlugin
+from ..model import RobotModel
 from ..record import dumps_event, recording
 from ..runtime import ControllerPlugin, Runtime
 from ..runtime.priority import realtime_thread
@@ -367,6 +368,11 @@ class RobotHost:
         """Refuse (409) unless the robot is in one of `modes`."""
         if self.mode not in modes:
             raise Refused(f"the robot is {self.mode}: this needs it {' or '.join(modes)}")
+
+    def robot_model(self) -> tuple[int, RobotModel]:
+        """The model version and its robot, as one cycle saw them (a service that plans in a
+        process of its own gets a copy of the robot, built again there)."""
+        return self.call(lambda rt: (self._version, rt.robot))
 
     def build_design(self, job_id: str, rank: int) -> dict:
         """The simulated rig becomes proposal `rank` of design search `job_id`."""

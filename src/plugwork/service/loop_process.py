@@ -36,8 +36,10 @@ from typing import Any
 
 from ..catalog import load_catalog
 from ..errors import PlugworkError
+from ..model import RobotModel
 from .board import StateBoard
 from .designs import DesignDesk
+from .drawings import plan_and_keep, plan_and_start
 from .host import Published, design_message, pack_state, unpack_state
 from .modes import Mode, Refused
 
@@ -199,8 +201,8 @@ class _ModelReads(_Desk):
     model version: the app reads them often, and each would take the loop process's
     interpreter to pickle tens of kilobytes."""
 
-    def __init__(self, host: "LoopHost") -> None:
-        super().__init__(host, "model")
+    def __init__(self, host: "LoopHost", name: str = "model") -> None:
+        super().__init__(host, name)
         self._kept: dict[tuple, Any] = {}  # (model version, method, *args) -> answer
 
     def _read(self, method: str, *args) -> Any:
@@ -223,6 +225,19 @@ class _ModelReads(_Desk):
         return self._read("file", name)
 
 
+class _DrawingPlans(_Desk):
+    """The drawing desk, whose plans are made here (half a second of the interpreter each,
+    which the loop's process must not spend) and handed to the loop's desk to keep and run."""
+
+    def plan(self, shape: str | None, svg: str | None, size_mm: float | None) -> dict:
+        """Plan a drawing on the taught sheet from where the tip is now (see DrawingDesk.plan)."""
+        return plan_and_keep(self, self._host.robot, shape, svg, size_mm)
+
+    def run(self, job_id: str) -> dict:
+        """Draw a planned drawing, planned again here from where the tip is now."""
+        return plan_and_start(self, self._host.robot, job_id)
+
+
 class LoopHost:
     """The robot host as the service sees it when the loop runs in its own process: the same
     desks and reads as `RobotHost`, each call sent to the loop process and its answer awaited."""
@@ -232,7 +247,7 @@ class LoopHost:
         self.catalog = load_catalog(recipe.catalog)
         self.designs = DesignDesk(self.catalog, lambda **data: self.tell("announce", "design", design_message(data), **data))
         for name in DESKS:
-            setattr(self, name, _ModelReads(self) if name == "model" else _Desk(self, name))
+            setattr(self, name, {"model": _ModelReads, "drawings": _DrawingPlans}.get(name, _Desk)(self, name))
         self.events: deque = deque(maxlen=EVENTS_KEPT)
         self.gone: str | None = None  # why the loop process is no more
         self.pid: int | None = None
@@ -245,6 +260,7 @@ class LoopHost:
         self._send = threading.Lock()
         self._seen: tuple[bytes, Published] | None = None
         self._stopping = False
+        self._robot: tuple[int, RobotModel] | None = None
 
     # life cycle ---------------------------------------------------------------------------------
     def start(self, timeout: float = 600.0) -> "LoopHost":
@@ -324,6 +340,14 @@ class LoopHost:
     def events_since(self, seq: int) -> list[dict]:
         """Events after sequence number `seq` (for the stream)."""
         return [e for e in list(self.events) if e["seq"] > seq]
+
+    def robot(self, version: int) -> RobotModel:
+        """The robot of model version `version`, a copy kept here (built again from the loop's)."""
+        if self._robot is None or self._robot[0] != version:
+            self._robot = self.call("robot_model")
+        if self._robot[0] != version:
+            raise Refused("the robot changed while the request was on its way; ask again")
+        return self._robot[1]
 
     def version(self) -> int:
         """The model version the newest state shows (-1 before the first)."""
