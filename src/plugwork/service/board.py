@@ -49,11 +49,6 @@ class StateBoard:
         self._head[1] = len(data)
         self._head[0] = seq + 2
 
-    @property
-    def sequence(self) -> int:
-        """How many states were written (twice that; odd while one is being written)."""
-        return int(self._head[0])
-
     def read(self, patience_s: float = 1.0) -> bytes | None:
         """The newest state (None before the first); the very object read last when nothing
         is new, so that a reader can keep what it made of it. A writer descheduled in the

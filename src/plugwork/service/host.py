@@ -10,10 +10,9 @@ bus change is modelled in a worker while the loop holds the robot.
 
 `plugwork serve` runs a host in a process of its own (`loop_process.py`), its published states
 on a state board and its events on a channel. The core here owns the loop, the door, the
-events and the mode (its one writer). Each
-resource has a desk (moves, teaching, drawings, the rig, the model, designs) that works
-through the narrow `Door` and, where it must, looks at every cycle (`observe`) or at a
-change of mode (`on_mode`).
+events and the mode (its one writer). Each resource has a desk (moves, teaching, drawings,
+the rig, the model, designs) that works through the narrow `Door` and, where it must, looks
+at every cycle (`observe`) or at a change of mode (`on_mode`).
 """
 
 from __future__ import annotations
@@ -333,7 +332,7 @@ class RobotHost:
 
     def events_since(self, seq: int) -> list[dict]:
         """Events after sequence number `seq` (for the stream)."""
-        return [e for e in list(self.events) if e["seq"] > seq]
+        return events_after(self.events, seq)
 
     # the mode (loop thread) -----------------------------------------------------------------------
     def enter(self, mode: Mode, reason: str = "") -> None:
@@ -377,6 +376,11 @@ class RobotHost:
     def build_design(self, job_id: str, rank: int) -> dict:
         """The simulated rig becomes proposal `rank` of design search `job_id`."""
         return self.rig.build(self.designs.proposal(job_id, rank), job_id, rank)
+
+
+def events_after(events: deque, seq: int) -> list[dict]:
+    """The events of `events` after sequence number `seq` (a copy: the loop appends meanwhile)."""
+    return [e for e in list(events) if e["seq"] > seq]
 
 
 def _answer(answers: list[tuple[Future, bool, Any]]) -> None:

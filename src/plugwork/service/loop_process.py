@@ -40,7 +40,7 @@ from ..model import RobotModel
 from .board import StateBoard
 from .designs import DesignDesk
 from .drawings import plan_and_keep, plan_and_start
-from .host import Published, design_message, pack_state, unpack_state
+from .host import Published, design_message, events_after, pack_state, unpack_state
 from .modes import Mode, Refused
 
 log = logging.getLogger("plugwork.service")
@@ -201,7 +201,7 @@ class _ModelReads(_Desk):
     model version: the app reads them often, and each would take the loop process's
     interpreter to pickle tens of kilobytes."""
 
-    def __init__(self, host: "LoopHost", name: str = "model") -> None:
+    def __init__(self, host: "LoopHost", name: str) -> None:
         super().__init__(host, name)
         self._kept: dict[tuple, Any] = {}  # (model version, method, *args) -> answer
 
@@ -250,7 +250,6 @@ class LoopHost:
             setattr(self, name, {"model": _ModelReads, "drawings": _DrawingPlans}.get(name, _Desk)(self, name))
         self.events: deque = deque(maxlen=EVENTS_KEPT)
         self.gone: str | None = None  # why the loop process is no more
-        self.pid: int | None = None
         self._info: dict = {}
         self._board: StateBoard | None = None
         self._proc = None
@@ -282,7 +281,7 @@ class LoopHost:
         if kind == "failed":
             self._proc.join(timeout=5.0)
             raise PlugworkError(info)
-        self._info, self.pid = info, info["pid"]
+        self._info = info
         self._board = StateBoard(info["board"], create=False)
         threading.Thread(target=self._listen, name="plugwork-loop-listener", daemon=True).start()
         return self
@@ -304,9 +303,9 @@ class LoopHost:
         self._proc = None
 
     @property
-    def running(self) -> bool:
-        """Whether the loop process runs and answers."""
-        return self._proc is not None and self.gone is None
+    def pid(self) -> int | None:
+        """The loop process's id, once it runs."""
+        return self._info.get("pid")
 
     @property
     def dof(self) -> int:
@@ -339,7 +338,7 @@ class LoopHost:
 
     def events_since(self, seq: int) -> list[dict]:
         """Events after sequence number `seq` (for the stream)."""
-        return [e for e in list(self.events) if e["seq"] > seq]
+        return events_after(self.events, seq)
 
     def robot(self, version: int) -> RobotModel:
         """The robot of model version `version`, a copy kept here (built again from the loop's)."""

@@ -104,7 +104,7 @@ def serve(host: "RobotHost | LoopHost", opts: ServeOptions, token: str) -> None:
     if host.live_port is not None:
         print(f"plugwork: live in Foxglove at ws://{shown}:{host.live_port} (no token: anyone who reaches it sees "
               "the robot)", flush=True)
-    if getattr(host, "pid", None) is not None:
+    if isinstance(host, LoopHost):
         print(f"plugwork: the robot's loop runs in process {host.pid}", flush=True)
     # uvicorn stops on SIGINT/SIGTERM and then raises the signal again: let that land here,
     # so the robot is held and the loop stopped before the process ends
