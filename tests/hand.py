@@ -10,14 +10,14 @@ import numpy as np
 
 
 def guide(state: Callable[[], dict], go: Callable[[list], object], release: Callable[[], object], target, *,
-          tolerance: float = 0.003, timeout: float = 20.0) -> None:
+          tolerance: float = 0.003, timeout: float = 20.0, frame: str = "ee_A") -> None:
     target = np.asarray(target, float)
     end = time.monotonic() + timeout
     go(target.tolist())
     try:
         while True:
             s = state()
-            p = np.array(s["tips"]["ee_A"]["position"])
+            p = np.array(s["tips"][frame]["position"])
             if np.linalg.norm(p - target) < tolerance and max(abs(x) for x in s["v"]) < 0.02:
                 return
             assert time.monotonic() < end, f"the hand could not bring the tip to {target}: at {p}"

@@ -11,7 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from plugwork.client import Client
 from plugwork.drawing import PAPER_SHEETS
+from plugwork.service.server import launch
 from test_client import TOKEN, server  # noqa: F401  (server is a fixture)
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
@@ -54,12 +56,12 @@ def wait_js(page, condition: str, timeout: float = 20_000) -> None:
         raise AssertionError(f"not within {timeout / 1000:.0f} s: {condition}; the page showed {shown}") from None
 
 
-def wait_at_rest(robot, near, timeout: float = 30.0, tolerance: float = 0.003) -> np.ndarray:
-    """Wait as a person watching would: until the pen rests within `tolerance` of `near`."""
+def wait_at_rest(robot, near, timeout: float = 30.0, tolerance: float = 0.003, frame: str = "ee_A") -> np.ndarray:
+    """Wait as a person watching would: until the tip rests within `tolerance` of `near`."""
     end = time.monotonic() + timeout
     while True:
         s = robot.state()
-        tip = np.array(s["tips"]["ee_A"]["position"])
+        tip = np.array(s["tips"][frame]["position"])
         if np.linalg.norm(tip - near) < tolerance and max(abs(x) for x in s["v"]) < 0.01:
             return tip
         assert time.monotonic() < end, f"the pen did not come to rest at the handle {near}: at {tip}, v = {s['v']}"
@@ -73,7 +75,7 @@ def mouse_path(page, a, b, steps: int = 20) -> None:
         page.wait_for_timeout(40)
 
 
-def one_drag(page, robot, a, b, shift: bool = False) -> dict:
+def one_drag(page, robot, a, b, shift: bool = False, frame: str = "ee_A") -> dict:
     """Press at pixel `a`, move to pixel `b`, wait until the pen rests at the handle, let go;
     then the pen must stay where the handle was let go."""
     js = page.evaluate
@@ -85,15 +87,15 @@ def one_drag(page, robot, a, b, shift: bool = False) -> dict:
         page.keyboard.up("Shift")
     mouse_path(page, a, b)
     held_at = np.array(js("window.plugwork.handle()"))
-    wait_at_rest(robot, held_at)
+    wait_at_rest(robot, held_at, frame=frame)
     page.mouse.up()
     js("window.plugwork.released")  # the hand has let go (a promise: evaluate waits for it)
     page.wait_for_timeout(1000)
-    rest = wait_at_rest(robot, held_at, timeout=5.0, tolerance=0.005)  # it stays where it was let go
+    rest = wait_at_rest(robot, held_at, timeout=5.0, tolerance=0.005, frame=frame)  # it stays where it was let go
     return {"handle": held_at, "rest": rest}
 
 
-def drag_to(page, robot, target, *, shift_mm: float = 0.0) -> dict:
+def drag_to(page, robot, target, *, shift_mm: float = 0.0, frame: str = "ee_A") -> dict:
     """A person bringing the pen to `target`: the height first (the arrow above the ball, or
     in the top view a Shift-drag of `shift_mm` pixels up, 1 mm a pixel), then the ball in
     the view's plane to where `target` is on the screen."""
@@ -103,13 +105,13 @@ def drag_to(page, robot, target, *, shift_mm: float = 0.0) -> dict:
     h = np.array(js("window.plugwork.handle()"))
     if view == "top" and shift_mm:
         a = screen(h)
-        one_drag(page, robot, a, (a[0], a[1] - shift_mm), shift=True)
+        one_drag(page, robot, a, (a[0], a[1] - shift_mm), shift=True, frame=frame)
     elif view != "top" and abs(target[2] - h[2]) > 0.002:
         one_drag(page, robot, screen(h + [0, 0, 0.08]),
-                 screen([h[0], h[1], target[2] + 0.08]))
+                 screen([h[0], h[1], target[2] + 0.08]), frame=frame)
     h = np.array(js("window.plugwork.handle()"))
     plane = [target[0], target[1], h[2]] if view != "front" else [target[0], h[1], target[2]]
-    return one_drag(page, robot, screen(h), screen(plane))
+    return one_drag(page, robot, screen(h), screen(plane), frame=frame)
 
 
 def check_drags(drags: list[dict]) -> None:
@@ -120,13 +122,13 @@ def check_drags(drags: list[dict]) -> None:
         assert d["zmin"] > 0.0, f"the pen went {-d['zmin'] * 1e3:.1f} mm into the table during a drag: {d}"
 
 
-def teach_by_dragging(page, robot, corners, shot: str, shift_mm: float = 0.0) -> list:
+def teach_by_dragging(page, robot, corners, shot: str, shift_mm: float = 0.0, frame: str = "ee_A") -> list:
     page.click("#btn-teach")
     until(page, "window.plugwork.state.mode === 'teaching'")
     before = len(page.evaluate("window.plugwork.teach.points"))
     handles = []
     for k, corner in enumerate(corners):
-        r = drag_to(page, robot, corner, shift_mm=shift_mm if k == 0 else 0.0)
+        r = drag_to(page, robot, corner, shift_mm=shift_mm if k == 0 else 0.0, frame=frame)
         assert np.linalg.norm(r["rest"] - r["handle"]) < 0.005, (r["rest"], r["handle"])
         handles.append(r["handle"])
         page.click("#btn-record")
@@ -256,6 +258,56 @@ def test_the_papers_experiment_through_the_page_by_dragging(server):  # noqa: F8
         browser.close()
 
 
+@pytest.fixture()
+def two_arms():
+    proc, url, _ = launch(TOKEN, "--example", "two_arms", "--plant", "ideal")
+    robot = Client(url, TOKEN)
+    yield robot
+    robot.close()
+    proc.terminate()
+    proc.communicate(timeout=20)
+
+
+def test_chain_b_of_two_arms_is_taught_and_draws_in_the_page(two_arms):
+    """On the robot with two arms a person picks chain B in the page, teaches its sheet by
+    dragging its tip and draws on it: arm B draws, arm A keeps still and keeps no sheet."""
+    from playwright.sync_api import sync_playwright
+
+    robot = two_arms
+    SHOTS.mkdir(exist_ok=True)
+    with sync_playwright() as pw:
+        browser, page, errors = open_app(pw, robot, "window.plugwork && window.plugwork.ready && window.plugwork.state")
+        js = page.evaluate
+        assert page.is_visible("#chain") and page.locator("#chain option").count() == 2
+        assert js("window.plugwork.chain") == "ee_A"
+        page.select_option("#chain", "ee_B")
+        until(page, "window.plugwork.chain === 'ee_B' && window.plugwork.teach.frame === 'ee_B'")
+        assert "ee_B" in page.inner_text("#tipname") and "ee_B" in page.inner_text("#teachtitle")
+        page.click("#btn-run")
+        until(page, "window.plugwork.state.mode === 'running'")
+        a_before = np.array(robot.state()["tips"]["ee_A"]["position"])
+        c = np.array([0.45, -0.30, 0.10])  # in front of arm B (its shoulder at y = -0.22)
+        teach_by_dragging(page, robot, [c, c + [0.12, 0, 0], c + [0, 0.12, 0]], "9_two_arms_teaching_b.png", frame="ee_B")
+        taught = robot.points("ee_B")
+        assert taught["sheet"]["width"] == pytest.approx(0.12, abs=0.01), taught["sheet"]
+        assert robot.points("ee_A")["sheet"] is None and robot.points("ee_A")["points"] == []
+        e = preview_and_draw(page, "square", 60)
+        assert js("window.plugwork.drawing.frame") == "ee_B" and js("window.plugwork.history.drawings.at(-1).frame") == "ee_B"
+        a_after = np.array(robot.state()["tips"]["ee_A"]["position"])
+        assert np.linalg.norm(a_after - a_before) < 0.005, (a_before, a_after)  # arm A kept still throughout
+        page.wait_for_timeout(500)
+        page.screenshot(path=SHOTS / "10_two_arms_drawn_b.png")
+        print(f"\nchain B of two_arms, taught and drawn through the page: x-y error max {e:.2f} mm")
+        assert e < 5.0
+        # back to chain A: its own (empty) teaching, and no sheet to draw on
+        page.select_option("#chain", "ee_A")
+        until(page, "window.plugwork.teach.frame === 'ee_A' && window.plugwork.sheet === null")
+        page.click("#btn-preview", force=True)  # greyed out, yet a person can click it
+        assert "teach a sheet for ee_A first" in page.inner_text(".why[data-for=btn-preview]")
+        assert not errors, errors
+        browser.close()
+
+
 def test_the_design_panel_proposes_builds_and_runs_an_assembly(server):  # noqa: F811
     """A task typed into the design panel, its proposals, one built on the rig (every view
     follows), and the new robot visiting the task's points."""
@@ -302,18 +354,17 @@ def test_the_design_panel_proposes_builds_and_runs_an_assembly(server):  # noqa:
         browser.close()
 
 
-def test_the_friction_panel_draws_a_units_identified_law_against_the_catalogs(catalog, tmp_path):
-    """A unit identified in the store, the panel opened: its identified law drawn (solid red,
-    where the law puts it at the speeds a joint runs) over the catalog's (dashed), each term
-    with its spread; a unit never identified shows the catalog's law and says so."""
+def test_the_module_panel_shows_a_units_record_and_identifies_the_robot(catalog, tmp_path):
+    """A unit identified in the store, the module panel opened: its history, and its identified
+    law drawn (solid red, where the law puts it at the speeds a joint runs) over the catalog's
+    (dashed), each term with its spread; a unit never identified shows the catalog's law and
+    says so; Identify, clicked, excites the robot and keeps what it found on that unit."""
     from playwright.sync_api import sync_playwright
 
     from plugwork.bus.backends import read_assembly
     from plugwork.catalog.units import FrictionEstimate, UnitParameters, friction_torque
     from plugwork.examples import load_example
     from plugwork.model import build_robot
-    from plugwork.service.server import launch
-    from plugwork.client import Client
     from plugwork.store import ModuleStore
 
     reading = read_assembly(load_example("arm4_pen"), catalog)
@@ -325,15 +376,17 @@ def test_the_friction_panel_draws_a_units_identified_law_against_the_catalogs(ca
                            stribeck_velocity=0.06)
     store = tmp_path / "modules.sqlite"
     ModuleStore(store).identified("arm4", "full", [UnitParameters(serial=joint.serial, product_code=code, friction=law)], {})
-    proc, url, _ = launch(TOKEN, "--plant", "ideal", "--store", str(store))
+    proc, url, _ = launch(TOKEN, "--store", str(store))  # the realistic plant: the catalog is not the world
     robot = Client(url, TOKEN)
     SHOTS.mkdir(exist_ok=True)
     try:
         with sync_playwright() as pw:
-            browser, page, errors = open_app(pw, robot, "window.plugwork && window.plugwork.ready && window.plugwork.frictionReady")
-            page.click("#frictionpanel summary")
-            page.select_option("#fserial", str(joint.serial))
+            browser, page, errors = open_app(pw, robot, "window.plugwork && window.plugwork.ready && window.plugwork.modulesReady")
+            page.click("#modulepanel summary")
+            page.select_option("#userial", str(joint.serial))
             until(page, f"window.plugwork.friction && window.plugwork.friction.serial === {joint.serial}")
+            history = page.inner_text("#uhistory")
+            assert f"serial {joint.serial}" in history and "1 identification(s)" in history and "on arm4 (full" in history
             legend = page.inner_text("#fplot .u-legend")
             assert "catalog (joint_" in legend and f"identified on unit {joint.serial}" in legend
             info = page.inner_text("#finfo")
@@ -350,16 +403,32 @@ def test_the_friction_panel_draws_a_units_identified_law_against_the_catalogs(ca
                     return [...best];
                 }""", [v, tau])
                 assert rgb[0] > 150 and rgb[1] < 110 and rgb[2] < 110, (v, tau, rgb)
-            page.locator("#frictionpanel").scroll_into_view_if_needed()
-            page.locator("#frictionpanel").screenshot(path=SHOTS / "8_friction_panel.png")
-            page.select_option("#fserial", str(other.serial))
+            page.locator("#modulepanel").scroll_into_view_if_needed()
+            page.locator("#modulepanel").screenshot(path=SHOTS / "8_module_panel.png")
+            page.select_option("#userial", str(other.serial))
             until(page, f"window.plugwork.friction.serial === {other.serial}")
-            assert "not identified on this unit" in page.inner_text("#finfo")
+            assert "not identified on this unit" in page.inner_text("#finfo") and "never identified" in page.inner_text("#uhistory")
             assert "identified on unit" not in page.inner_text("#fplot .u-legend")
+            # the person identifies the robot from the panel: it excites, estimates, keeps, remodels
+            page.click("#btn-identify", force=True)  # the robot is held: refused, and the button says why
+            assert "press Run first" in page.inner_text(".why[data-for=btn-identify]")
+            page.click("#btn-run")
+            until(page, "window.plugwork.state.mode === 'running'")
+            page.fill("#iduration", "8")
+            page.click("#btn-identify")
+            until(page, "window.plugwork.state.mode === 'identifying'", timeout=20_000)
+            until(page, "document.getElementById('iverdict').className !== ''", timeout=90_000)
+            assert page.get_attribute("#iverdict", "class") == "ok", page.inner_text("#iverdict")
+            assert page.evaluate("window.plugwork.identified.outcome") in ("improved", "confirmed")
+            until(page, f"window.plugwork.unit && window.plugwork.unit.serial === {other.serial} && "
+                        "window.plugwork.unit.history.identifications.length === 1", timeout=20_000)
+            until(page, "document.getElementById('fplot').innerText.includes('identified on unit')", timeout=10_000)
+            assert robot.unit(other.serial)["identified"]["friction"] is not None  # kept in the store, by serial
+            page.locator("#modulepanel").screenshot(path=SHOTS / "8b_module_panel_identified.png")
             # the token left the address bar (and so the history); the page works on from its cookie
             assert "token" not in page.url and page.url.rstrip("/") == url
             page.reload()
-            until(page, "window.plugwork && window.plugwork.ready && window.plugwork.frictionReady")
+            until(page, "window.plugwork && window.plugwork.ready && window.plugwork.modulesReady")
             assert "token" not in page.url and page.evaluate("document.cookie") == ""  # HttpOnly: not for scripts
             assert not errors, errors  # the app runs under its content security policy: nothing refused
             browser.close()

@@ -315,7 +315,7 @@ def test_teach_a_sheet_by_hand_and_draw_on_it(client, host):
     mode(client, "running")
     ok(client.post("/api/v1/pose", json={"home": True}, headers=AUTH))
     r = client.post("/api/v1/drawing", json={"shape": "square"}, headers=AUTH)
-    if host.teaching.sheet is None:
+    if host.teaching.sheet() is None:
         assert r.status_code == 409 and "no sheet" in r.json()["detail"]
     mode(client, "teaching")
     ok(client.delete("/api/v1/teach", headers=AUTH))
@@ -351,6 +351,31 @@ def test_teach_a_sheet_by_hand_and_draw_on_it(client, host):
     assert p["state"] == "done" and p["progress"] == 1.0
     assert 0 < p["rms_xy_error_mm"] <= p["max_xy_error_mm"] < 5.0
     assert sum(a[0] is not None for a in p["actual"]) > 100
+
+
+def test_each_chain_of_two_arms_is_taught_on_its_own(catalog):
+    """On a robot with two arms, points recorded with chain B's tip are B's alone: A keeps
+    none and has no sheet to draw on; a tip the robot does not have is refused by name."""
+    for h in serve(catalog, "two_arms"):
+        for c in app_client(h):
+            mode(c, "running")
+            mode(c, "teaching")
+            at_b = ok(c.post("/api/v1/teach/record?frame=ee_B", headers=AUTH))["position"]
+            assert np.allclose(at_b, ok(c.get("/api/v1/state", headers=AUTH))["tips"]["ee_B"]["position"], atol=1e-3)
+            b, a = ok(c.get("/api/v1/teach?frame=ee_B", headers=AUTH)), ok(c.get("/api/v1/teach", headers=AUTH))
+            assert b["frame"] == "ee_B" and [p["position"] for p in b["points"]] == [at_b]
+            assert a["frame"] == "ee_A" and a["points"] == [] and a["sheet"] is None
+            r = c.delete("/api/v1/teach/last?frame=ee_A", headers=AUTH)
+            assert r.status_code == 409 and "no recorded point of ee_A" in r.json()["detail"]
+            r = c.post("/api/v1/teach/sheet?frame=ee_B", headers=AUTH)
+            assert r.status_code == 422 and "three points recorded with ee_B" in r.json()["detail"] and "1 recorded" in r.json()["detail"]
+            r = c.post("/api/v1/teach/record?frame=ee_C", headers=AUTH)
+            assert r.status_code == 422 and "'ee_C'" in r.json()["detail"] and "ee_A, ee_B" in r.json()["detail"]
+            mode(c, "running")
+            r = c.post("/api/v1/drawing", json={"shape": "square", "frame": "ee_B"}, headers=AUTH)
+            assert r.status_code == 409 and "no sheet for ee_B" in r.json()["detail"]
+            ok(c.delete("/api/v1/teach/last?frame=ee_B", headers=AUTH))
+            assert ok(c.get("/api/v1/teach?frame=ee_B", headers=AUTH))["points"] == []
 
 
 def test_rig_changes_reconfigure_and_the_stream_says_so(client, host):
@@ -504,6 +529,54 @@ def test_a_joint_units_friction_is_shown_against_the_catalogs(catalog, tmp_path,
             assert shown["catalog"] == ok(client.get(f"/api/v1/modules/{first['serial']}/friction", headers=AUTH))["catalog"]
             r = c.get("/api/v1/modules/4242/friction", headers=AUTH)
             assert r.status_code == 404 and f"{first['serial']} ({first['name']})" in r.json()["detail"]
+    finally:
+        h.stop()
+
+
+def test_the_robot_is_identified_from_the_api_and_its_units_keep_it(catalog, tmp_path):
+    """POST /identification on the running robot (the realistic plant: the catalog is not the
+    world): it excites, estimates, keeps every unit's parameters by serial, and the robot is
+    held and remodelled with them; GET /modules/{serial} shows the unit's record. One that is
+    stopped midway by a change of mode says so and keeps nothing; a second at once is refused."""
+    import threading
+
+    rig = VirtualRig(load_example("arm4_pen"), catalog, PlantConfig())
+    h = RobotHost(rig, catalog, rig=rig, store=tmp_path / "modules.sqlite").start()
+    try:
+        with TestClient(create_app(h, TOKEN), base_url="http://127.0.0.1") as c:
+            serial = ok(c.get("/api/v1/robot", headers=AUTH))["joints"][1]["serial"]
+            end = time.monotonic() + 10
+            while (u := ok(c.get(f"/api/v1/modules/{serial}", headers=AUTH)))["history"] is None:  # written after discovery
+                assert time.monotonic() < end
+                time.sleep(0.1)
+            assert u["kind"] == "joint" and u["identified"] is None and u["history"]["identifications"] == []
+            assert c.get("/api/v1/modules/4242", headers=AUTH).status_code == 404
+            r = c.post("/api/v1/identification", json={"duration_s": 6}, headers=AUTH)
+            assert r.status_code == 409 and "needs it running" in r.json()["detail"]
+            mode(c, "running")
+            version = ok(c.get("/api/v1/state", headers=AUTH))["model_version"]
+            d = ok(c.post("/api/v1/identification", json={"duration_s": 6}, headers=AUTH))
+            assert d["outcome"] == "improved" and d["kind"] == "full" and len(d["units"]) >= 4
+            assert all(a < b for a, b in zip(d["rms_after_nm"], d["rms_before_nm"]))
+            s = wait(c, lambda s: s["model_version"] == version + 1, 5)
+            assert s["mode"] == "held"  # remodelled with what was found
+            u = ok(c.get(f"/api/v1/modules/{serial}", headers=AUTH))
+            assert u["identified"]["friction"]["viscous"] > 0 and len(u["history"]["identifications"]) == 1
+            assert any(e["event"] == "identification" and e.get("done") for e in h.events)
+
+            mode(c, "running")
+            answer = {}
+            th = threading.Thread(target=lambda: answer.update(r=c.post("/api/v1/identification", json={"duration_s": 6},
+                                                                         headers=AUTH)))
+            th.start()
+            wait(c, lambda s: s["mode"] == "identifying", 20)
+            r = c.post("/api/v1/identification", json={"duration_s": 6}, headers=AUTH)
+            assert r.status_code == 409 and "an identification is running" in r.json()["detail"]
+            mode(c, "running")  # the person stops it
+            th.join(20)
+            assert answer["r"].status_code == 409 and "stopped: mode: identifying → running" in answer["r"].json()["detail"]
+            assert ok(c.get("/api/v1/state", headers=AUTH))["mode"] == "running"
+            assert len(ok(c.get(f"/api/v1/modules/{serial}", headers=AUTH))["history"]["identifications"]) == 1
     finally:
         h.stop()
 

@@ -46,8 +46,9 @@ class Client:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _do(self, method: str, path: str, body: dict | None = None, timeout: Any = httpx.USE_CLIENT_DEFAULT) -> Any:
-        r = self.http.request(method, path, json=body, timeout=timeout)
+    def _do(self, method: str, path: str, body: dict | None = None, timeout: Any = httpx.USE_CLIENT_DEFAULT,
+            frame: str | None = None) -> Any:
+        r = self.http.request(method, path, json=body, timeout=timeout, params=None if frame is None else {"frame": frame})
         if r.status_code >= 400:
             try:
                 data = r.json()
@@ -93,31 +94,44 @@ class Client:
                                                 "rpy": None if rpy is None else list(rpy),
                                                 "axis": None if axis is None else list(axis), "duration": duration})
 
-    # teaching -------------------------------------------------------------------------------------
-    def record(self) -> dict:
+    # the units ------------------------------------------------------------------------------------
+    def unit(self, serial: int) -> dict:
+        """A unit of the robot: its history and identified parameters in the module store."""
+        return self._do("GET", f"/modules/{serial}")
+
+    def identify(self, duration_s: float = 20.0, *, seed: int = 0, payload: bool = False) -> dict:
+        """Excite the running robot, identify its units (or a payload), keep them by serial and
+        remodel: the report, when it is done (its progress is on the stream)."""
+        return self._do("POST", "/identification", {"duration_s": duration_s, "seed": seed, "payload": payload},
+                        timeout=None)
+
+    # teaching (each chain's tip on its own; `frame` None: the first chain's) -------------------------
+    def record(self, frame: str | None = None) -> dict:
         """Teaching: record where the tip is now."""
-        return self._do("POST", "/teach/record")
+        return self._do("POST", "/teach/record", frame=frame)
 
-    def points(self) -> dict:
-        """The recorded teaching points."""
-        return self._do("GET", "/teach")
+    def points(self, frame: str | None = None) -> dict:
+        """The points recorded with the tip, and its sheet."""
+        return self._do("GET", "/teach", frame=frame)
 
-    def sheet(self) -> dict:
-        """Make a sheet of the three recorded points (origin, +x, +y)."""
-        return self._do("POST", "/teach/sheet")
+    def sheet(self, frame: str | None = None) -> dict:
+        """Make the tip's sheet of the three points last recorded with it (origin, +x, +y)."""
+        return self._do("POST", "/teach/sheet", frame=frame)
 
-    def clear_points(self) -> dict:
-        """Forget the recorded teaching points."""
-        return self._do("DELETE", "/teach")
+    def clear_points(self, frame: str | None = None) -> dict:
+        """Forget the points recorded with the tip."""
+        return self._do("DELETE", "/teach", frame=frame)
 
-    def undo_point(self) -> dict:
-        """Forget the last recorded teaching point."""
-        return self._do("DELETE", "/teach/last")
+    def undo_point(self, frame: str | None = None) -> dict:
+        """Forget the last point recorded with the tip."""
+        return self._do("DELETE", "/teach/last", frame=frame)
 
     # drawing ----------------------------------------------------------------------------------------
-    def drawing(self, shape: str | None = None, *, svg: str | None = None, size_mm: float | None = None) -> dict:
-        """Plan a drawing (a built-in shape or an SVG) on the sheet and check that the robot reaches it."""
-        return self._do("POST", "/drawing", {"shape": shape, "svg": svg, "size_mm": size_mm})
+    def drawing(self, shape: str | None = None, *, svg: str | None = None, size_mm: float | None = None,
+                frame: str | None = None) -> dict:
+        """Plan a drawing (a built-in shape or an SVG) on the sheet taught with `frame` (default:
+        the first chain's tip) and check that the robot reaches it."""
+        return self._do("POST", "/drawing", {"shape": shape, "svg": svg, "size_mm": size_mm, "frame": frame})
 
     def run_drawing(self, drawing_id: str) -> dict:
         """Draw a planned drawing."""
@@ -151,18 +165,18 @@ class Client:
         """Simulated rig: become proposal `rank` of a search (the runtime rediscovers it)."""
         return self._do("POST", f"/design/{design_id}/build", {"rank": rank})
 
-    def push(self, force: Sequence[float], frame: str = "ee_A") -> dict:
+    def push(self, force: Sequence[float], frame: str | None = None) -> dict:
         """A hand pushing the tip with a constant force (N, base axes); (0, 0, 0) lets go."""
         return self._do("POST", "/rig/hand", {"frame": frame, "force": list(force)})
 
-    def hand_to(self, target: Sequence[float], frame: str = "ee_A") -> dict:
+    def hand_to(self, target: Sequence[float], frame: str | None = None) -> dict:
         """A hand that guides the tip to `target` (m, base frame) as a person would; called
         again while it holds, the hand moves on (a drag). `let_go()` releases it."""
         return self._do("POST", "/rig/hand", {"frame": frame, "target": list(target)})
 
-    def let_go(self, frame: str = "ee_A") -> dict:
+    def let_go(self, frame: str | None = None) -> dict:
         """The hand lets go of the tip; the robot stays where it was (gravity compensation)."""
-        return self._do("DELETE", f"/rig/hand?frame={frame}")
+        return self._do("DELETE", "/rig/hand", frame=frame)
 
     # waiting --------------------------------------------------------------------------------------------
     def wait(self, condition: Callable[[dict], bool], timeout: float = 30.0, poll: float = 0.02) -> dict:

@@ -25,8 +25,9 @@ class DrawPlugin(Plugin):
         self.pen_now: np.ndarray | None = None  # the reference given this cycle while the pen is down (a recording's)
         self._now = 0.0
 
-    def begin(self, rt: Runtime, timeline: Timeline) -> None:
-        """Start drawing a timeline from now."""
+    def begin(self, rt: Runtime, timeline: Timeline, frame: str | None = None) -> None:
+        """Start drawing a timeline from now, with `frame` (by default the one it was made with)."""
+        self.frame = frame or self.frame
         self.timeline = timeline
         self.start = rt.time
         self.aborted = ""
@@ -85,28 +86,41 @@ class DrawPlugin(Plugin):
 
 @dataclass(frozen=True)
 class TaughtPoint:
-    """A recorded point (base frame, m) and the robot that recorded it (model version, DOF)."""
+    """A recorded point (base frame, m), the tip that recorded it, and the robot it was
+    recorded with (model version, DOF)."""
 
     position: np.ndarray
     model_version: int
     dof: int
+    frame: str = "ee_A"
 
 
 class TeachPlugin(Plugin):
     """Teaching mode: the controller only compensates gravity (with light damping) so that
-    a hand can guide the tip; `record` stores where the tip is now, from the forward
+    a hand can guide any tip; `record` stores where a tip is now, from the forward
     kinematics of the measured joints. It is never told where the hand is going: any three
-    recorded points that are not on one line make a sheet. Points are positions in the base
-    frame, so they survive a reconfiguration; each says which robot taught it."""
+    points recorded with one tip that are not on one line make that tip's sheet. Points are
+    positions in the base frame, so they survive a reconfiguration; each says which tip and
+    which robot taught it. `frame` is the tip a call without one means."""
 
     def __init__(self, control: ControllerPlugin, frame: str = "ee_A") -> None:
         self.control, self.frame = control, frame
-        self.points: list[TaughtPoint] = []
+        self.taught: list[TaughtPoint] = []
         self.active = False
+
+    def points_of(self, frame: str | None = None) -> list[TaughtPoint]:
+        """The points recorded with a tip (by default `frame`), oldest first."""
+        frame = frame or self.frame
+        return [p for p in self.taught if p.frame == frame]
+
+    @property
+    def points(self) -> list[TaughtPoint]:
+        """The points recorded with the default tip, oldest first."""
+        return self.points_of()
 
     @property
     def recorded(self) -> list[np.ndarray]:
-        """The recorded positions, oldest first."""
+        """The positions recorded with the default tip, oldest first."""
         return [p.position for p in self.points]
 
     def begin(self, rt: Runtime) -> None:
@@ -118,36 +132,42 @@ class TeachPlugin(Plugin):
     def _bind(self, rt: Runtime) -> None:
         self.model = rt.robot.dynamics.model
         self.data = rt.robot.dynamics.data
-        self.frame_id = rt.robot.dynamics.frame_id(self.frame)
 
-    def tip(self, rt: Runtime) -> np.ndarray:
-        """The measured tip position now (base frame)."""
+    def tip(self, rt: Runtime, frame: str | None = None) -> np.ndarray:
+        """A tip's measured position now (base frame)."""
         pin.framesForwardKinematics(self.model, self.data, rt.api.q)
-        return self.data.oMf[self.frame_id].translation.copy()
+        return self.data.oMf[rt.robot.dynamics.frame_id(frame or self.frame)].translation.copy()
 
-    def record(self, rt: Runtime) -> np.ndarray:
-        """Record where the tip is now (forward kinematics of the measured joints)."""
-        p = self.tip(rt)
-        self.points.append(TaughtPoint(p, rt.version, rt.robot.dof))
+    def record(self, rt: Runtime, frame: str | None = None) -> np.ndarray:
+        """Record where a tip is now (forward kinematics of the measured joints)."""
+        frame = frame or self.frame
+        p = self.tip(rt, frame)
+        self.taught.append(TaughtPoint(p, rt.version, rt.robot.dof, frame))
         return p
 
-    def undo(self) -> TaughtPoint:
-        """Forget the last recorded point; says so when there is none."""
-        if not self.points:
-            raise PlugworkError("teaching: no recorded point to undo")
-        return self.points.pop()
+    def undo(self, frame: str | None = None) -> TaughtPoint:
+        """Forget the last point recorded with a tip; says so when there is none."""
+        mine = self.points_of(frame)
+        if not mine:
+            raise PlugworkError(f"teaching: no recorded point of {frame or self.frame} to undo")
+        last = mine[-1]
+        self.taught = [p for p in self.taught if p is not last]
+        return last
 
-    def clear(self) -> None:
-        """Forget the recorded points."""
-        self.points = []
+    def clear(self, frame: str | None = None) -> None:
+        """Forget the points recorded with a tip."""
+        frame = frame or self.frame
+        self.taught = [p for p in self.taught if p.frame != frame]
 
-    def sheet(self):
-        """The sheet of the last three recorded points (origin, +x, +y); says why not."""
+    def sheet(self, frame: str | None = None):
+        """The sheet of the last three points recorded with a tip (origin, +x, +y); says why not."""
         from .sheet import Sheet
 
-        if len(self.recorded) < 3:
-            raise PlugworkError(f"teaching: a sheet needs three recorded points (origin, +x, +y); {len(self.recorded)} recorded")
-        return Sheet.from_points(*self.recorded[-3:])
+        mine = [p.position for p in self.points_of(frame)]
+        if len(mine) < 3:
+            raise PlugworkError(f"teaching: a sheet needs three points recorded with {frame or self.frame} "
+                                f"(origin, +x, +y); {len(mine)} recorded")
+        return Sheet.from_points(*mine[-3:])
 
     def end(self, rt: Runtime) -> None:
         """Back to the stack, holding where the hand left the robot."""

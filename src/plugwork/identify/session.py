@@ -8,9 +8,9 @@ constants); when the trajectory ends the controller takes over again where the r
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
-
 import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -18,6 +18,7 @@ import pinocchio as pin
 
 from ..catalog.units import friction_torque
 from ..errors import IdentificationError
+from ..model import RobotModel
 from ..runtime import ControllerPlugin, Plugin, Runtime
 from .actuators import Calibration, calibrate
 from .filtering import judged, robot_cycles
@@ -118,24 +119,85 @@ class ExcitePlugin(Plugin):
         """Fraction of the excitation done."""
         return self._i / len(self.q) if self.excitation is not None else 0.0
 
-    def timing(self) -> tuple[int, int, int]:
-        """(cycles recorded, cycles late by Dataset.LATE of the period or more, cycles lost) of the last excitation."""
+    def cut_short(self, rt: Runtime, reason: str) -> None:
+        """Stop an excitation under way (the controller takes over where the robot is)."""
+        if self.active:
+            self.aborted = reason
+            self.control.resume(rt)
+
+    def log(self) -> "ExcitationLog":
+        """What the last excitation recorded (copies: the plugin may excite again)."""
         k = self._i
-        steps, gaps = np.diff(self.cycles[:k]), np.diff(self.stamps[:k])
-        return k, int(np.sum(np.abs(gaps - self._period) >= Dataset.LATE * self._period)), int(np.sum(steps - 1))
+        return ExcitationLog(self.q[:k].copy(), self.v[:k].copy(), self.tau[:k].copy(), self.sent[:k].copy(),
+                             self.stamps[:k].copy(), self.cycles[:k].copy(), self._period)
+
+    def timing(self) -> tuple[int, int, int]:
+        """(cycles recorded, late, lost) of the last excitation (see ExcitationLog.timing)."""
+        return self.log().timing()
 
     def calibration(self) -> Calibration:
         """The drives' torque gains, sensor offsets and delay over the last excitation."""
-        k = self._i
-        stamps, cycles = self.stamps[:k], self.cycles[:k]
-        at = robot_cycles(stamps, cycles, self._period)
-        return calibrate(self.sent[:k], self.tau[:k], at, self._period,
-                         judged(at, Dataset.on_time(stamps, cycles, self._period), self._period))
+        return self.log().calibration()
 
     def dataset(self) -> Dataset:
         """The recorded samples, those near a lost or late cycle left out."""
-        k = self._i
-        return Dataset.from_log(self.q[:k], self.v[:k], self.tau[:k], self.stamps[:k], self.cycles[:k], self._period)
+        return self.log().dataset()
+
+
+@dataclass(frozen=True)
+class ExcitationLog:
+    """One excitation's record, sample by sample: measured joints and torques, the torque the
+    drives were told, when (the clock's stamp and the loop's cycle). Plain arrays, so that
+    the estimate can be made away from the loop (another thread, another process)."""
+
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    sent: np.ndarray
+    stamps: np.ndarray
+    cycles: np.ndarray
+    period: float
+
+    def timing(self) -> tuple[int, int, int]:
+        """(cycles recorded, cycles late by Dataset.LATE of the period or more, cycles lost)."""
+        steps, gaps = np.diff(self.cycles), np.diff(self.stamps)
+        return len(self.q), int(np.sum(np.abs(gaps - self.period) >= Dataset.LATE * self.period)), int(np.sum(steps - 1))
+
+    def calibration(self) -> Calibration:
+        """The drives' torque gains, sensor offsets and delay."""
+        at = robot_cycles(self.stamps, self.cycles, self.period)
+        return calibrate(self.sent, self.tau, at, self.period,
+                         judged(at, Dataset.on_time(self.stamps, self.cycles, self.period), self.period))
+
+    def dataset(self) -> Dataset:
+        """The recorded samples, those near a lost or late cycle left out."""
+        return Dataset.from_log(self.q, self.v, self.tau, self.stamps, self.cycles, self.period)
+
+
+def wanted_samples(duration: float, period: float) -> float:
+    """Usable samples an identification wants from excitations of `duration` (at most half
+    what one pass can give)."""
+    return min(WANTED_SAMPLES, duration / period / Dataset.EVERY / 2)
+
+
+def too_few(data: Dataset, last: ExcitationLog, duration: float) -> IdentificationError:
+    """Why excitations that left `data` cannot be identified from (the last one's timing)."""
+    recorded, late, lost = last.timing()
+    return IdentificationError(
+        f"only {len(data)} usable samples in {MAX_PASSES} excitations of {duration:g} s: most cycles were late or "
+        f"lost (the last: {late} of {recorded} cycles more than 15 % off the period, {lost} lost; give the loop "
+        "real-time priority, a quieter machine or a longer excitation)")
+
+
+def estimate(robot: RobotModel, data: Dataset, last: ExcitationLog, payload: bool = False) -> Identification:
+    """The units' parameters (or the payload) from excitation data, the drives calibrated on
+    the last excitation, the fit checked on held-out data."""
+    if payload:
+        result = identify_payload(robot, data)
+    else:
+        result = with_actuators(identify(robot, data), robot, last.calibration())
+    result.outcome = check_fit(result)
+    return result
 
 
 def excite(rt: Runtime, plugin: ExcitePlugin, duration: float, *, seed: int = 0, workspace: Workspace = Workspace(),
@@ -145,7 +207,7 @@ def excite(rt: Runtime, plugin: ExcitePlugin, duration: float, *, seed: int = 0,
     on `rt` and return what it recorded. When late or lost cycles leave too few usable
     samples (a busy machine), it excites again on another trajectory, up to MAX_PASSES."""
     q0 = rt.robot.q_home if start is None else np.asarray(start, float)
-    wanted = min(WANTED_SAMPLES, duration / rt.period / Dataset.EVERY / 2)
+    wanted = wanted_samples(duration, rt.period)
     parts: list[Dataset] = []
     for k in range(MAX_PASSES):
         # the first before the loop runs (on a bus: before the first torque); the others beside it
@@ -158,11 +220,7 @@ def excite(rt: Runtime, plugin: ExcitePlugin, duration: float, *, seed: int = 0,
             note(f"{len(data)} usable samples so far, {wanted:.0f} wanted (the others were next to late or lost "
                  f"cycles): exciting again ({k + 2}/{MAX_PASSES})")
     if len(data) < MIN_SAMPLES:
-        recorded, late, lost = plugin.timing()
-        raise IdentificationError(
-            f"only {len(data)} usable samples in {MAX_PASSES} excitations of {duration:g} s: most cycles were late or "
-            f"lost (the last: {late} of {recorded} cycles more than 15 % off the period, {lost} lost; give the loop "
-            "real-time priority, a quieter machine or a longer excitation)")
+        raise too_few(data, plugin.log(), duration)
     return data
 
 
@@ -203,9 +261,4 @@ def identify_running(rt: Runtime, plugin: ExcitePlugin, duration: float, *, payl
                      note: Callable[[str], None] | None = None) -> Identification:
     """Excite a running robot, identify its units, and check the fit on held-out data."""
     data = excite(rt, plugin, duration, seed=seed, workspace=workspace, start=start, progress=progress, note=note)
-    if payload:
-        result = identify_payload(rt.robot, data)
-    else:
-        result = with_actuators(identify(rt.robot, data), rt.robot, plugin.calibration())
-    result.outcome = check_fit(result)
-    return result
+    return estimate(rt.robot, data, plugin.log(), payload)

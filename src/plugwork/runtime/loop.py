@@ -149,7 +149,7 @@ class Runtime:
                                           initializer=worker_thread if realtime else None) if in_worker else None
         self._pending = None  # the worker's poll (and rebuild) in flight
         self._writing = None  # the writer thread's writing of the last version's files
-        self._changed = False  # set by the worker as soon as it sees the bus changed
+        self._changed = ""  # why the model is being rebuilt, set by the worker as soon as it sees it
         self._cycle_ended = threading.Event()
         self._next_start: float | None = None  # realtime: when the next cycle is due
         self.store = store
@@ -199,7 +199,7 @@ class Runtime:
         if self._pending is not None and self._pending.done():
             self._swap_in()
         elif self._changed:
-            self._hold("the bus changed")
+            self._hold(self._changed)
         if self._k % self.watch_every == 0 and self._pending is None:
             if self._worker is not None:
                 self._pending = self._worker.submit(self._poll, self._seen, self.robot.dof)
@@ -263,7 +263,7 @@ class Runtime:
         if snapshot == seen and not self._catalog_changed() and asked == self._remodels[1]:
             return None
         t_seen = clock()
-        self._changed = True
+        self._changed = "the bus changed" if snapshot != seen else self._remodel or "the catalog changed"
         try:
             catalog = self._catalog_now()
             quiet = self._quiet_moment if self._worker is not None else None
@@ -323,10 +323,11 @@ class Runtime:
                 self._resume()
             return None
         snapshot, t0, t_seen, before, result, change, asked = done
-        self._changed = False
+        why = self._changed or "the bus changed"
+        self._changed = ""
         self._remodels[1] = asked  # one asked for while this rebuild ran gets the next poll
         self._seen = snapshot
-        self._hold("the bus changed")
+        self._hold(why)
         if isinstance(result, PlugworkError):
             return self._refuse(result, t0, t_seen, before, change)
         result, self.catalog = result

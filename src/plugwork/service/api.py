@@ -17,10 +17,11 @@ import asyncio
 import json
 import secrets
 from pathlib import Path
+from typing import Annotated
 from urllib.parse import urlsplit
 
 from fastapi.exceptions import RequestValidationError
-from fastapi import APIRouter, Depends, FastAPI, HTTPException, Request, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, Depends, FastAPI, HTTPException, Query, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import HTMLResponse, JSONResponse, PlainTextResponse, Response
 from fastapi.staticfiles import StaticFiles
 
@@ -33,8 +34,9 @@ from .designs import read_task, shipped_tasks
 from .guard import Guard, inline_script_hashes
 from .schemas import (CatalogOut, DesignBuildRequest, DesignBuiltOut, DesignOut, DesignRequest, DesignTasksOut, DrawingOut,
                       DrawingProgress, DrawingRequest, DrawingRunOut, FrictionOut, GainsOut, GainsRequest, HandOut,
-                      HandRequest, ModeOut, ModeRequest, MountOut, MountRequest, MoveOut, Ok, PointOut, PoseRequest,
-                      ReferenceRequest, RigModuleRequest, RobotOut, SheetOut, StateOut, TeachOut)
+                      HandRequest, IdentificationOut, IdentificationRequest, ModeOut, ModeRequest, MountOut, MountRequest,
+                      MoveOut, Ok, PointOut, PoseRequest, ReferenceRequest, RigModuleRequest, RobotOut, SheetOut, StateOut,
+                      TeachOut, UnitOut)
 
 STATIC = Path(__file__).with_name("static")
 #: the stream sends the state this often (Hz)
@@ -42,6 +44,8 @@ STREAM_HZ = 50.0
 #: a stream late by up to this many periods (a busy machine) catches up, so that its rate
 #: holds; later than that (a client that does not read) it starts again from now
 CATCH_UP = 5
+#: the chain tip a teaching, drawing or hand request acts on
+Tip = Annotated[str | None, Query(max_length=64, description="a chain's tip frame (default: the first chain's)")]
 
 
 _last: list = [None, None, None]  # (published state, its dict, its JSON): one encoding per state
@@ -140,7 +144,7 @@ def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ())
         return {"ok": True}
 
     api = APIRouter(prefix="/api/v1", dependencies=[Depends(authorised)])
-    for router in (_robot_routes(host), _move_routes(host), _teaching_routes(host), _drawing_routes(host),
+    for router in (_robot_routes(host), _module_routes(host), _move_routes(host), _teaching_routes(host), _drawing_routes(host),
                    _design_routes(host), _rig_routes(host)):
         api.include_router(router)
 
@@ -230,6 +234,17 @@ def _robot_routes(host: RobotHost) -> APIRouter:
     async def mode(req: ModeRequest):
         return await _do(host.set_mode, req.mode)
 
+    return r
+
+
+def _module_routes(host: RobotHost) -> APIRouter:
+    """The robot's units: their history and identified parameters, their mounts, identification."""
+    r = APIRouter(tags=["modules"])
+
+    @r.get("/modules/{serial}", response_model=UnitOut)
+    async def unit(serial: int):
+        return await _do(host.model.unit, serial)
+
     @r.put("/modules/{serial}/mount", response_model=MountOut)
     async def mount(serial: int, req: MountRequest):
         return await _do(host.model.set_mount, serial, req.omega_deg)
@@ -237,6 +252,10 @@ def _robot_routes(host: RobotHost) -> APIRouter:
     @r.get("/modules/{serial}/friction", response_model=FrictionOut)
     async def friction(serial: int):
         return await _do(host.model.friction, serial)
+
+    @r.post("/identification", response_model=IdentificationOut)
+    async def identification(req: IdentificationRequest):
+        return await _do(host.identification.run, req.duration_s, req.seed, req.payload)
 
     return r
 
@@ -265,25 +284,25 @@ def _teaching_routes(host: RobotHost) -> APIRouter:
     r = APIRouter(tags=["teaching"])
 
     @r.post("/teach/record", response_model=PointOut)
-    async def record():
-        return await _do(host.teaching.record)
+    async def record(frame: Tip = None):
+        return await _do(host.teaching.record, frame)
 
     @r.get("/teach", response_model=TeachOut)
-    async def teach():
-        return {"points": host.teaching.points(), "sheet": host.teaching.sheet_out(),
+    async def teach(frame: Tip = None):
+        return {**await _do(host.teaching.taught, frame),
                 "suggested": [{"name": n, "corner": c, "width": w, "height": h} for n, (c, w, h) in PAPER_SHEETS.items()]}
 
     @r.post("/teach/sheet", response_model=SheetOut)
-    async def sheet():
-        return await _do(host.teaching.make_sheet)
+    async def sheet(frame: Tip = None):
+        return await _do(host.teaching.make_sheet, frame)
 
     @r.delete("/teach/last", response_model=PointOut)
-    async def undo():
-        return await _do(host.teaching.undo_point)
+    async def undo(frame: Tip = None):
+        return await _do(host.teaching.undo_point, frame)
 
     @r.delete("/teach", response_model=Ok)
-    async def clear():
-        await _do(host.teaching.clear_points)
+    async def clear(frame: Tip = None):
+        await _do(host.teaching.clear_points, frame)
         return {"ok": True}
 
     return r
@@ -295,7 +314,7 @@ def _drawing_routes(host: RobotHost) -> APIRouter:
 
     @r.post("/drawing", response_model=DrawingOut)
     async def drawing(req: DrawingRequest):
-        return await _do(host.drawings.plan, req.shape, req.svg, req.size_mm)
+        return await _do(host.drawings.plan, req.shape, req.svg, req.size_mm, req.frame)
 
     @r.post("/drawing/{job_id}/run", response_model=DrawingRunOut)
     async def run_drawing(job_id: str):
@@ -343,7 +362,7 @@ def _rig_routes(host: RobotHost) -> APIRouter:
         return await _do(host.rig.push, req.frame, req.force, req.target)
 
     @r.delete("/rig/hand", response_model=HandOut)
-    async def let_go(frame: str = "ee_A"):
+    async def let_go(frame: Tip = None):
         return await _do(host.rig.let_go, frame)
 
     @r.post("/rig/{kind}", response_model=Ok)

@@ -20,6 +20,7 @@ from ..drawing.plan import Timeline
 from ..drawing.shapes import Strokes, from_svg
 from ..errors import PlugworkError
 from .modes import Mode, Refused
+from .tips import chain_tip
 
 if TYPE_CHECKING:
     from ..model import RobotModel
@@ -43,6 +44,7 @@ class DrawingJob:
     reachable: bool
     reason: str
     version: int
+    frame: str  # the tip that draws it
     state: str = "planned"
     started: float = 0.0
     actual: np.ndarray | None = field(default=None, repr=False)
@@ -136,31 +138,32 @@ def plan_job(robot: "RobotModel", start: DrawStart, placed: Strokes, sheet: Shee
         check_reach(robot, start.frame, timeline, start.q, sheet)
     except Unreachable as e:
         reachable, reason = False, str(e)
-    return DrawingJob(job_id, placed, sheet, timeline, reachable, reason, start.version)
+    return DrawingJob(job_id, placed, sheet, timeline, reachable, reason, start.version, start.frame)
 
 
 def plan_and_keep(desk, robot_of: Callable[[int], "RobotModel"], shape: str | None, svg: str | None,
-                  size_mm: float | None) -> dict:
-    """Plan a drawing from where the tip is now with the robot `robot_of(model version)`,
-    and have `desk` (the drawing desk, or the door to it in the loop's process) keep it."""
+                  size_mm: float | None, frame: str | None = None) -> dict:
+    """Plan a drawing on a tip's sheet from where that tip is now with the robot
+    `robot_of(model version)`, and have `desk` (the drawing desk, or the door to it in the
+    loop's process) keep it."""
     check_source(shape, svg)
-    start = desk.draw_start()
+    start = desk.draw_start(frame)
     placed = placed_drawing(shape, svg, size_mm, start.sheet)
     return desk.keep(plan_job(robot_of(start.version), start, placed, start.sheet, uuid.uuid4().hex[:12]))
 
 
 def plan_and_start(desk, robot_of: Callable[[int], "RobotModel"], job_id: str) -> dict:
     """Plan a kept drawing again from where the tip is now, and have `desk` start it."""
-    strokes, sheet = desk.to_run(job_id)
-    start = desk.draw_start()
+    strokes, sheet, frame = desk.to_run(job_id)
+    start = desk.draw_start(frame)
     return desk.start(plan_job(robot_of(start.version), start, strokes, sheet, job_id))
 
 
 class DrawingDesk:
-    """Drawing: jobs planned on the taught sheet (`sheet` gives it), the one that runs, and
-    what ends it (done, aborted, or a change of mode)."""
+    """Drawing: jobs planned on a tip's taught sheet (`sheet(tip)` gives it), the one that
+    runs, and what ends it (done, aborted, or a change of mode)."""
 
-    def __init__(self, door: "Door", plugin: DrawPlugin, sheet: Callable[[], Sheet | None]) -> None:
+    def __init__(self, door: "Door", plugin: DrawPlugin, sheet: Callable[[str], Sheet | None]) -> None:
         self.door, self.plugin, self._sheet = door, plugin, sheet
         self.jobs: dict[str, DrawingJob] = {}
         self._running: DrawingJob | None = None
@@ -172,21 +175,22 @@ class DrawingDesk:
             return None
         return job.id, min(1.0, (time - job.started) / job.timeline.duration)
 
-    def plan(self, shape: str | None, svg: str | None, size_mm: float | None) -> dict:
-        """Plan a drawing on the taught sheet from where the tip is now, and check that the
-        current robot reaches all of it (off the loop: nothing moves)."""
-        return plan_and_keep(self, lambda version: self.door.rt.robot, shape, svg, size_mm)
+    def plan(self, shape: str | None, svg: str | None, size_mm: float | None, frame: str | None = None) -> dict:
+        """Plan a drawing on a tip's taught sheet from where that tip is now, and check that
+        the current robot reaches all of it (off the loop: nothing moves)."""
+        return plan_and_keep(self, lambda version: self.door.rt.robot, shape, svg, size_mm, frame)
 
     def run(self, job_id: str) -> dict:
         """Draw a planned drawing, planned again from where the tip is now."""
         return plan_and_start(self, lambda version: self.door.rt.robot, job_id)
 
-    def draw_start(self) -> DrawStart:
-        """Where a drawing would start now, on the taught sheet."""
-        sheet = self._sheet()
+    def draw_start(self, frame: str | None = None) -> DrawStart:
+        """Where a drawing with a tip would start now, on the sheet taught with it."""
+        frame = chain_tip(self.door.rt.robot, frame)
+        sheet = self._sheet(frame)
         if sheet is None:
-            raise Refused("no sheet: teach three points (origin, +x, +y) and make a sheet first", 409)
-        state, frame = self.door.state, self.plugin.frame
+            raise Refused(f"no sheet for {frame}: teach three points (origin, +x, +y) with it and make a sheet first", 409)
+        state = self.door.state
         pose = np.eye(4)
         pose[:3, :3], pose[:3, 3] = state.tips[frame][1], state.tips[frame][0]
         return DrawStart(sheet, pose, state.q.copy(), self.door.rt.period, state.model_version, frame)
@@ -196,15 +200,15 @@ class DrawingDesk:
         self.jobs[job.id] = job
         while len(self.jobs) > KEPT:
             self.jobs.pop(next(iter(self.jobs)))
-        return {"id": job.id, "preview": [s.tolist() for s in job.strokes_on_sheet], "reachable": job.reachable,
-                "reason": job.reason, "duration_s": job.timeline.duration}
+        return {"id": job.id, "frame": job.frame, "preview": [s.tolist() for s in job.strokes_on_sheet],
+                "reachable": job.reachable, "reason": job.reason, "duration_s": job.timeline.duration}
 
-    def to_run(self, job_id: str) -> tuple[Strokes, Sheet]:
-        """A planned drawing's strokes and sheet, to plan it again from where the tip is, if
-        the robot runs."""
+    def to_run(self, job_id: str) -> tuple[Strokes, Sheet, str]:
+        """A planned drawing's strokes, sheet and tip, to plan it again from where the tip
+        is, if the robot runs."""
         job = self._job(job_id)
         self.door.require(Mode.RUNNING)
-        return job.strokes_on_sheet, job.sheet
+        return job.strokes_on_sheet, job.sheet, job.frame
 
     def start(self, fresh: DrawingJob) -> dict:
         """Start drawing `fresh`, planned again a moment ago, if the robot is the one it was
@@ -212,8 +216,7 @@ class DrawingDesk:
         self._job(fresh.id)
         if not fresh.reachable:
             raise Refused(fresh.reason, 422)
-        start = fresh.timeline.position[0].copy()
-        frame = self.plugin.frame
+        start, frame = fresh.timeline.position[0].copy(), fresh.frame
 
         def fn(rt):
             self.door.require(Mode.RUNNING)
@@ -222,11 +225,12 @@ class DrawingDesk:
             if np.linalg.norm(self.door.state.tips[frame][0] - start) > REPLAN_TOLERANCE:
                 raise Refused("the robot moved since the drawing was planned; run it again")
             self.door.enter(Mode.DRAWING)
-            self.plugin.begin(rt, fresh.timeline)
+            self.plugin.begin(rt, fresh.timeline, frame)
             fresh.state, fresh.started = "running", rt.time
             fresh.actual = self.plugin.actual
             self.jobs[fresh.id] = self._running = fresh
-            self.door.event("drawing", f"mode: running → drawing ({fresh.timeline.duration:.1f} s of drawing)", id=fresh.id,
+            self.door.event("drawing", f"mode: running → drawing ({fresh.timeline.duration:.1f} s of drawing with {frame})",
+                            id=fresh.id, frame=frame,
                             duration_s=fresh.timeline.duration, **{"from": Mode.RUNNING, "to": Mode.DRAWING})
             return {"id": fresh.id, "state": fresh.state, "duration_s": fresh.timeline.duration}
         return self.door.call(fn)
@@ -240,7 +244,7 @@ class DrawingDesk:
         elif job.state == "done":
             done = 1.0
         ref, act = on_sheet(job)
-        return {"id": job.id, "state": job.state, "progress": done, "reference": ref, "actual": act,
+        return {"id": job.id, "frame": job.frame, "state": job.state, "progress": done, "reference": ref, "actual": act,
                 "reason": job.reason if not job.reachable else "", **job_errors(job)}
 
     def _job(self, job_id: str) -> DrawingJob:

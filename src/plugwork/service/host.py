@@ -36,12 +36,14 @@ from ..catalog import Catalog, LiveCatalog
 from ..control import PAPER_STACK, StackSpec
 from ..control.controller import warm_up
 from ..drawing import DrawPlugin, TeachPlugin
+from ..identify import ExcitePlugin
 from ..model import RobotModel
 from ..record import dumps_event, recording
 from ..runtime import ControllerPlugin, Runtime
 from ..runtime.priority import realtime_thread
 from .designs import DesignDesk
 from .drawings import DrawingDesk
+from .identification import ExcitationDesk, IdentificationDesk
 from .modes import Mode, Refused, check_transition
 from .model import ModelDesk
 from .motion import MotionPlugin
@@ -135,8 +137,10 @@ class RobotHost:
         self.control = ControllerPlugin(stack)
         self.moves = MotionDesk(self, MotionPlugin(self.control))
         self.teaching = TeachingDesk(self, TeachPlugin(self.control))
-        self.drawings = DrawingDesk(self, DrawPlugin(self.control), lambda: self.teaching.sheet)
-        plugins = [self.teaching.plugin, self.drawings.plugin, self.moves.plugin, self.control]
+        self.drawings = DrawingDesk(self, DrawPlugin(self.control), self.teaching.sheet)
+        self.excitation = ExcitationDesk(self, ExcitePlugin(self.control))
+        # the excitation's torque replaces the controller's: it runs after it
+        plugins = [self.teaching.plugin, self.drawings.plugin, self.moves.plugin, self.control, self.excitation.plugin]
         module_store = None
         if store is not None:
             from ..runtime import HistoryPlugin
@@ -154,7 +158,9 @@ class RobotHost:
         self.designs = DesignDesk(catalog, lambda **data: self.announce("design", design_message(data), **data))
         self.rig = RigDesk(self, rig)
         self.model = ModelDesk(self)
-        self._desks = (self.teaching, self.drawings, self.moves)  # those that watch the cycles and the mode
+        self.identification = IdentificationDesk(self.excitation, lambda version: self.rt.robot, lambda: self.rt.store,
+                                                 lambda message, **data: self.announce("identification", message, **data))
+        self._desks = (self.teaching, self.drawings, self.moves, self.excitation)  # those that watch the cycles and the mode
         self.mode, self.reason = Mode.HELD, ""
         self.events: deque = deque(maxlen=2000)
         self._seq = 0

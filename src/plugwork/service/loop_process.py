@@ -40,6 +40,7 @@ from ..model import RobotModel
 from .board import StateBoard
 from .designs import DesignDesk
 from .drawings import plan_and_keep, plan_and_start
+from .identification import IdentificationDesk
 from .host import Published, design_message, events_after, pack_state, unpack_state
 from .modes import Mode, Refused
 
@@ -54,7 +55,7 @@ CALL_TIMEOUT_S = 120.0
 #: events the loop process keeps for a service that does not read them (the oldest go)
 EVENTS_KEPT = 2000
 #: the desks whose methods the service may call by name
-DESKS = ("moves", "teaching", "drawings", "model", "rig")
+DESKS = ("moves", "teaching", "drawings", "model", "rig", "excitation")
 
 
 @dataclass(frozen=True)
@@ -229,9 +230,9 @@ class _DrawingPlans(_Desk):
     """The drawing desk, whose plans are made here (half a second of the interpreter each,
     which the loop's process must not spend) and handed to the loop's desk to keep and run."""
 
-    def plan(self, shape: str | None, svg: str | None, size_mm: float | None) -> dict:
-        """Plan a drawing on the taught sheet from where the tip is now (see DrawingDesk.plan)."""
-        return plan_and_keep(self, self._host.robot, shape, svg, size_mm)
+    def plan(self, shape: str | None, svg: str | None, size_mm: float | None, frame: str | None = None) -> dict:
+        """Plan a drawing on a tip's taught sheet from where that tip is now (see DrawingDesk.plan)."""
+        return plan_and_keep(self, self._host.robot, shape, svg, size_mm, frame)
 
     def run(self, job_id: str) -> dict:
         """Draw a planned drawing, planned again here from where the tip is now."""
@@ -248,6 +249,10 @@ class LoopHost:
         self.designs = DesignDesk(self.catalog, lambda **data: self.tell("announce", "design", design_message(data), **data))
         for name in DESKS:
             setattr(self, name, {"model": _ModelReads, "drawings": _DrawingPlans}.get(name, _Desk)(self, name))
+        # estimates are made here, from what the loop's excitation desk recorded
+        self.identification = IdentificationDesk(self.excitation, self.robot, self._store,
+                                                 lambda message, **data: self.tell("announce", "identification", message, **data))
+        self._module_store = None
         self.events: deque = deque(maxlen=EVENTS_KEPT)
         self.gone: str | None = None  # why the loop process is no more
         self._info: dict = {}
@@ -347,6 +352,15 @@ class LoopHost:
         if self._robot[0] != version:
             raise Refused("the robot changed while the request was on its way; ask again")
         return self._robot[1]
+
+    def _store(self):
+        """The module store the loop's runtime uses, opened here too (SQLite and PostgreSQL take
+        a writer beside readers)."""
+        if self._module_store is None and self.recipe.opts.store is not None:
+            from ..store import ModuleStore
+
+            self._module_store = ModuleStore(self.recipe.opts.store)
+        return self._module_store
 
     def version(self) -> int:
         """The model version the newest state shows (-1 before the first)."""

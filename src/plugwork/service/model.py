@@ -7,11 +7,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..errors import StoreError
 from ..model.naming import name_modules
 from ..topology import incidence_matrix
 from .friction import friction_out
 from .modes import Refused
-from .schemas import FrictionOut
+from .schemas import FrictionOut, UnitOut
 
 if TYPE_CHECKING:
     from .host import Door
@@ -39,6 +40,28 @@ class ModelDesk:
     def friction(self, serial: int) -> FrictionOut:
         """A joint unit's friction: the catalog's law beside the one identified on it."""
         return friction_out(self.door.rt.robot, serial, self.door.rt.store)
+
+    def unit(self, serial: int) -> UnitOut:
+        """A unit of the robot: its history and identified parameters in the module store."""
+        robot, store = self.door.rt.robot, self.door.rt.store
+        module = next((m for m in robot.modules.modules if m.serial == serial), None)
+        if module is None:
+            serials = ", ".join(str(m.serial) for m in robot.modules.modules)
+            raise Refused(f"no module with serial {serial} on this robot (its serials: {serials})", 404)
+        history = identified = None
+        if store is not None:
+            try:
+                history = store.unit(serial).to_json()
+            except StoreError:
+                pass  # never seen by the store yet (the history plugin writes it soon after discovery)
+            try:
+                found = store.parameters().get(serial)
+            except StoreError as e:
+                raise Refused(f"the module store cannot be read: {e}", 503) from None
+            identified = found.model_dump() if found is not None else None
+        return UnitOut(serial=serial, label=name_modules(robot.modules).module[module.index], module=module.description.name,
+                       kind=module.description.kind, store=None if store is None else str(store.location),
+                       history=history, identified=identified)
 
     def describe(self) -> dict:
         """The current robot for the API (computed once per model version)."""

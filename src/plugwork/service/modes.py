@@ -16,15 +16,18 @@ class Mode(StrEnum):
     RUNNING = "running"
     TEACHING = "teaching"
     DRAWING = "drawing"
+    IDENTIFYING = "identifying"
     FAULT = "fault"
 
 
-#: mode -> modes a request may move it to (``drawing`` is entered by running a drawing)
+#: mode -> modes a request may move it to (``drawing`` is entered by running a drawing,
+#: ``identifying`` by starting an identification)
 ALLOWED: dict[Mode, frozenset[Mode]] = {
     Mode.HELD: frozenset({Mode.HELD, Mode.RUNNING, Mode.TEACHING}),
-    Mode.RUNNING: frozenset({Mode.HELD, Mode.RUNNING, Mode.TEACHING, Mode.DRAWING}),
+    Mode.RUNNING: frozenset({Mode.HELD, Mode.RUNNING, Mode.TEACHING, Mode.DRAWING, Mode.IDENTIFYING}),
     Mode.TEACHING: frozenset({Mode.HELD, Mode.RUNNING, Mode.TEACHING}),
     Mode.DRAWING: frozenset({Mode.HELD, Mode.RUNNING}),
+    Mode.IDENTIFYING: frozenset({Mode.HELD, Mode.RUNNING}),
     Mode.FAULT: frozenset({Mode.HELD}),
 }
 

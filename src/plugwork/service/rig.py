@@ -11,6 +11,7 @@ import numpy as np
 from ..assembly import Assembly, parse_assembly
 from ..bus.virtual import mounts_of
 from .modes import Refused
+from .tips import chain_tip
 
 if TYPE_CHECKING:
     from ..sim.rig import VirtualRig
@@ -74,7 +75,7 @@ class RigDesk:
             return {"ok": True, "assembly": assembly.name, "modules": len(assembly.modules)}
         return self.door.call(fn)
 
-    def push(self, frame: str, force=None, target=None) -> dict:
+    def push(self, frame: str | None, force=None, target=None) -> dict:
         """A hand on the tip: a constant force, or a hand that guides it to a target (a hand
         already there takes the new target, as a drag does; the target stays above the table).
         Answers the target the hand goes to."""
@@ -84,8 +85,7 @@ class RigDesk:
         f = None if force is None else np.asarray(force, float)
         if f is not None and np.linalg.norm(f) > MAX_HAND_FORCE:
             raise Refused(f"force: at most {MAX_HAND_FORCE:g} N", 422)
-        if frame not in [c.tip for c in self.door.rt.robot.chains]:
-            raise Refused(f"frame: {frame!r} is not a chain tip of this robot", 422)
+        frame = chain_tip(self.door.rt.robot, frame)
 
         def fn(rt):
             if target is not None:
@@ -95,9 +95,10 @@ class RigDesk:
             return {"ok": True, "target": None}
         return self.door.call(fn)
 
-    def let_go(self, frame: str) -> dict:
+    def let_go(self, frame: str | None = None) -> dict:
         """The hand lets go of the tip (the robot stays where it was: gravity compensation)."""
         rig = self._rig()
+        frame = chain_tip(self.door.rt.robot, frame)
 
         def fn(rt):
             rig.hand(None, site=frame)

@@ -60,6 +60,16 @@ class DrawingRequest(Request):
     shape: str | None = Field(None, max_length=64, description="a built-in drawing")
     svg: str | None = Field(None, max_length=MAX_SVG_BYTES, description="the text of an SVG file")
     size_mm: float | None = Field(None, gt=5, le=2000, description="largest side on the sheet (default: fill it)")
+    frame: str | None = Field(None, max_length=64, description="the chain tip that draws, on the sheet taught with it "
+                                                              "(default: the first chain's tip)")
+
+
+class IdentificationRequest(Request):
+    """POST /api/v1/identification: an excitation of the running robot, and what to identify."""
+
+    duration_s: float = Field(20.0, ge=6.0, le=600.0, description="the excitation's length (s), after 3 s to its start")
+    seed: int = Field(0, ge=0, le=2**32 - 1, description="of the excitation's trajectory")
+    payload: bool = Field(False, description="identify only a load the tool holds, everything else as modelled")
 
 
 class RigModuleRequest(Request):
@@ -81,7 +91,7 @@ class MountRequest(Request):
 class HandRequest(Request):
     """POST /api/v1/rig/hand: the simulated hand's push while teaching."""
 
-    frame: str = Field("ee_A", max_length=64)
+    frame: str | None = Field(None, max_length=64, description="the chain tip the hand holds (default: the first chain's)")
     force: Vec3 | None = Field(None, description="N, base frame: a constant push; (0, 0, 0) lets go")
     target: Vec3 | None = Field(None, description="instead of force: the hand guides the tip to this point (m, base "
                                                   "frame) as a person would: a spring-damper of at most 60 N, evaluated "
@@ -348,17 +358,19 @@ class SuggestedSheet(BaseModel):
 
 
 class TeachOut(BaseModel):
-    """The recorded points and the sheet they make, if any (with the robot that taught it)."""
+    """A tip's recorded points and the sheet they make, if any (with the robot that taught it)."""
 
+    frame: str = Field(description="the chain tip they were recorded with")
     points: list[TeachPoint]
-    sheet: dict | None = None
+    sheet: "SheetOut | None" = None
     suggested: list[SuggestedSheet] = Field(description="the paper's sheets, where its experiment draws")
 
 
 class DrawingOut(BaseModel):
-    """A planned drawing: its id, whether the robot reaches it and why not."""
+    """A planned drawing: its id, the tip that draws it, whether the robot reaches it and why not."""
 
     id: str
+    frame: str
     preview: list[list[list[float]]] = Field(description="strokes on the sheet, each a list of [x, y] (m)")
     reachable: bool
     reason: str
@@ -369,6 +381,7 @@ class DrawingProgress(BaseModel):
     """A drawing's progress and, once done, its errors."""
 
     id: str
+    frame: str
     state: Literal["planned", "running", "done", "aborted"]
     progress: float
     reference: list[list[float | None]] = Field(description="[x, y] on the sheet (m), decimated; [null, null] while the pen is up")
@@ -468,3 +481,66 @@ class CatalogOut(BaseModel):
 
     modules: list[CatalogModuleOut]
     rig: RigLayoutOut
+
+
+class UnitFault(BaseModel):
+    """A fault the store recorded on a unit."""
+
+    time: str = Field(description="UTC, ISO 8601")
+    what: str
+
+
+class UnitIdentification(BaseModel):
+    """An identification the store recorded on a unit: when, on which robot, and the fit."""
+
+    time: str
+    robot: str
+    kind: Literal["full", "payload"]
+    fit: dict = Field(description="samples, rank, condition number, outcome, per-joint verdict and residuals")
+
+
+class UnitHistoryOut(BaseModel):
+    """A unit's life as the module store saw it."""
+
+    first_seen: str
+    last_seen: str
+    operation_s: float = Field(description="time in operation (s)")
+    peak_torque_ratio: float = Field(description="the highest torque it gave, as a fraction of its limit")
+    robots: list[str]
+    faults: list[UnitFault]
+    identifications: list[UnitIdentification]
+
+
+class UnitOut(BaseModel):
+    """GET /api/v1/modules/{serial}: a unit of the robot, its history in the module store and
+    the parameters identified on it (null where the store has none)."""
+
+    serial: int
+    label: str
+    module: str
+    kind: str
+    store: str | None = Field(description="the module store read (null: the service has none)")
+    history: UnitHistoryOut | None
+    identified: dict | None = Field(description="the unit's identified parameters (bodies, friction, actuator, payload)")
+
+
+class IdentificationOut(BaseModel):
+    """POST /api/v1/identification's answer: what was identified and how well (the report of
+    `plugwork identify`); the units are kept by serial and the robot remodelled with them."""
+
+    robot: str
+    dof: int
+    joints: list[str]
+    kind: Literal["full", "payload"]
+    excitation_s: float
+    store: str
+    samples: int
+    rank: int
+    parameters: int
+    condition_number: float
+    outcome: str = Field(description="improved, or confirmed (the model was as good already)")
+    verdict: list[str] = Field(description="per joint: better, same or worse than the model on held-out data")
+    rms_before_nm: list[float]
+    rms_after_nm: list[float]
+    friction_laws: dict[str, dict[str, float]]
+    units: list[dict]

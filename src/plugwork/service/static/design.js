@@ -1,9 +1,9 @@
 // plugwork web app, design panel: a task in (a shipped one or edited YAML), ranked assemblies
 // out, one of them built on the simulated rig, and the task's points visited by the new robot.
 import * as THREE from 'three';
-import { app, api, act, esc, log, scene } from '/static/app.js';
+import { $, act, api, app, el, fillSelect, log } from '/static/ui.js';
+import { scene } from '/static/scene.js';
 
-const $ = (id) => document.getElementById(id);
 const markers = new THREE.Group();  // the task's points in the 3D view
 scene.add(markers);
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
@@ -33,14 +33,15 @@ function showResult(d) {
     ? `${d.proposals.length} proposal(s) by ${d.objective}; ${d.evaluated} evaluated, ${d.pruned} pruned (${how}), ${d.seconds.toFixed(1)} s${fewer}`
     : `no assembly meets the task${closest}`;
   v.className = d.proposals.length ? 'ok' : 'bad';
-  const rows = d.proposals.map((p) => {
+  const head = el('tr', {}, ...['#', 'modules', 'DOF', 'kg', 'worst τ', ''].map((h) => el('th', {}, h)));
+  const rows = d.proposals.flatMap((p) => {
     const worst = Math.max(0, ...Object.values(p.worst_torque_ratio));
-    return `<tr><td>${p.rank}</td><td>${p.modules}</td><td>${p.dof}</td><td>${p.mass_kg.toFixed(1)}</td>`
-      + `<td>${(100 * worst).toFixed(0)}%</td><td><button data-rank="${p.rank}">build</button></td></tr>`
-      + `<tr><td class="chain" colspan="6">${esc(p.assembly.split(' > ').slice(1).join(' › '))}</td></tr>`;
+    const button = el('button', { 'data-rank': p.rank }, 'build');
+    button.onclick = () => build(p.rank, button);
+    return [el('tr', {}, ...[p.rank, p.modules, p.dof, p.mass_kg.toFixed(1), `${(100 * worst).toFixed(0)}%`].map((x) => el('td', {}, x)), el('td', {}, button)),
+      el('tr', {}, el('td', { class: 'chain', colSpan: 6 }, p.assembly.split(' > ').slice(1).join(' › ')))];
   });
-  $('dresults').innerHTML = '<tr><th>#</th><th>modules</th><th>DOF</th><th>kg</th><th>worst τ</th><th></th></tr>' + rows.join('');
-  for (const b of $('dresults').querySelectorAll('button')) b.onclick = () => build(+b.dataset.rank, b);
+  $('dresults').replaceChildren(head, ...rows);
   showTargets(d.targets);
 }
 
@@ -89,7 +90,7 @@ app.onDesign = (e) => {
 
 (async () => {
   const t = await api('GET', '/design/tasks');
-  $('dtask').innerHTML = t.tasks.map((x) => `<option>${esc(x.name)}</option>`).join('');
+  fillSelect($('dtask'), t.tasks.map((x) => [x.name, x.name]));
   const fill = () => { $('dyaml').value = t.tasks.find((x) => x.name === $('dtask').value).yaml; };
   $('dtask').onchange = fill;
   if (t.tasks.length) fill();
