@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from plugwork.app.netns import EMULATOR_RET_US, emulated_link, skip_reason
-from plugwork.bus import cia402 as P
-from plugwork.bus.cia402_device import Cia402Device, Cia402Drive
-from plugwork.bus.objects import ObjectDictionary, ObjectError
+from plugwork.bus.standard import cia402 as P
+from plugwork.bus.master import drive as D
+from plugwork.bus.slave.cia402_device import Cia402Device, Cia402Drive
+from plugwork.bus.standard.objects import ObjectDictionary, ObjectError
 
 SCALING = P.Scaling(131072, 100.0, 0.3)
 soem = pytest.mark.skipif(skip_reason() is not None, reason=skip_reason() or "")
@@ -29,7 +30,7 @@ class _Drive:
     def set_up(self):
         """Mapped for torque, as a master does it in PRE-OP."""
         self.al = 0x02
-        setup = P.set_up(self.od.read, self.od.write)
+        setup = D.set_up(self.od.read, self.od.write)
         self.al = 0x08
         self.drive.layouts()
         return setup
@@ -110,13 +111,13 @@ def test_the_master_walks_a_drive_holds_it_as_described_and_says_when_it_drops()
     for hold_mode in ("halt", "quick_stop", "csp"):
         d = _Drive()
         setup = d.set_up()
-        joint = P.Cia402Joint(setup, SCALING, hold_mode)
+        joint = D.Cia402Joint(setup, SCALING, hold_mode)
         if hold_mode == "csp":
             d.al = 0x02
-            setup = P.set_up(d.od.read, d.od.write, csp_hold=True)
+            setup = D.set_up(d.od.read, d.od.write, csp_hold=True)
             d.al = 0x08
             d.drive.layouts()
-            joint = P.Cia402Joint(setup, SCALING, hold_mode)
+            joint = D.Cia402Joint(setup, SCALING, hold_mode)
 
         def cycle(tau, hold, q=0.5):
             out = d.drive.cycle(joint.outputs(tau, hold), True, False)
@@ -156,7 +157,7 @@ def test_the_master_walks_a_drive_holds_it_as_described_and_says_when_it_drops()
 def test_the_mapping_written_read_back_fixed_or_refused():
     d = _Drive()
     setup = d.set_up()
-    assert setup.mapped == "written" and setup.outputs.entries == P.RX_NEEDED and setup.inputs.entries == P.TX_NEEDED
+    assert setup.mapped == "written" and setup.outputs.entries == D.RX_NEEDED and setup.inputs.entries == D.TX_NEEDED
     assert setup.scaling == SCALING
     with pytest.raises(ObjectError, match="0x08000022"):  # the mapping changes in PRE-OP only
         d.od.write(P.RX_ASSIGN, 0, b"\0")
@@ -169,8 +170,8 @@ def test_the_mapping_written_read_back_fixed_or_refused():
     with pytest.raises(ObjectError, match="0x06040041"):  # not mappable
         d.od.write(P.RX_PDO, 0, b"\1")
     fixed = _Drive(Cia402Device(SCALING, fixed_mapping=True)).set_up()
-    assert fixed.mapped == "fixed" and not fixed.outputs.missing(P.RX_NEEDED) and fixed.outputs.entries[-1] == (0, 0, 8)
-    with pytest.raises(P.DriveSetupError, match=r"its fixed mapping lacks 0x6071:00 \(target torque\) \(16 bits\)"):
+    assert fixed.mapped == "fixed" and not fixed.outputs.missing(D.RX_NEEDED) and fixed.outputs.entries[-1] == (0, 0, 8)
+    with pytest.raises(D.DriveSetupError, match=r"its fixed mapping lacks 0x6071:00 \(target torque\) \(16 bits\)"):
         _Drive(Cia402Device(SCALING, lacks=(P.TARGET_TORQUE,))).set_up()
 
 
@@ -181,11 +182,11 @@ def test_more_objects_mapped_as_a_description_asks():
     d.al = 0x02
     limit, offset = (P.MAX_TORQUE, 0, 16), (P.TORQUE_OFFSET, 0, 16)
     switches, current = (P.DIGITAL_INPUTS, 0, 32), (P.CURRENT, 0, 16)
-    setup = P.set_up(d.od.read, d.od.write, extra_rx=(limit, offset), extra_tx=(switches, current))
+    setup = D.set_up(d.od.read, d.od.write, extra_rx=(limit, offset), extra_tx=(switches, current))
     d.al = 0x08
     d.drive.layouts()
-    assert setup.outputs.entries == P.RX_NEEDED + (limit, offset) and setup.inputs.entries[-2:] == (switches, current)
-    joint = P.Cia402Joint(setup, SCALING, inputs=(("switches", switches), ("current", current)),
+    assert setup.outputs.entries == D.RX_NEEDED + (limit, offset) and setup.inputs.entries[-2:] == (switches, current)
+    joint = D.Cia402Joint(setup, SCALING, inputs=(("switches", switches), ("current", current)),
                           outputs=(("max_torque", limit, 100), ("torque_offset", offset, 20)))
     measured = bytearray(d.drive.tx.size)
     tau = 0.0
@@ -202,10 +203,10 @@ def test_more_objects_mapped_as_a_description_asks():
     joint.inputs(bytes(measured))
     assert joint.extras == {"switches": 0b101, "current": 100}
     d.al = 0x02
-    with pytest.raises(P.DriveSetupError, match=r"refused the mapping: .*0x06040041"):
-        P.set_up(d.od.read, d.od.write, extra_tx=((0x2001, 0, 32),))  # the drive has no such object to map
-    with pytest.raises(P.DriveSetupError, match=r"max_torque: 70000 does not fit 0x6072:00 \(max torque\) \(u16\)"):
-        P.Cia402Joint(setup, SCALING, outputs=(("max_torque", limit, 70000),))
+    with pytest.raises(D.DriveSetupError, match=r"refused the mapping: .*0x06040041"):
+        D.set_up(d.od.read, d.od.write, extra_tx=((0x2001, 0, 32),))  # the drive has no such object to map
+    with pytest.raises(D.DriveSetupError, match=r"max_torque: 70000 does not fit 0x6072:00 \(max torque\) \(u16\)"):
+        D.Cia402Joint(setup, SCALING, outputs=(("max_torque", limit, 70000),))
 
 
 def test_units_scaled_to_si_and_disagreements_named():
@@ -224,8 +225,8 @@ def _cli(*args):
 
 @soem
 def test_drives_mapped_over_soem_read_back_by_the_service_tools_and_refused_when_lacking(catalog):
-    from plugwork.bus.soem import SoemBackend, SoemError
-    from plugwork.bus.virtual import cia402_expectation
+    from plugwork.bus.master.soem import SoemBackend, SoemError
+    from plugwork.bus.master.drive import cia402_expectation
 
     with emulated_link("--example", "arm4_cia402") as link:
         t0 = time.perf_counter()
@@ -284,9 +285,9 @@ def test_drives_mapped_over_soem_read_back_by_the_service_tools_and_refused_when
 
 @soem
 def test_the_papers_controller_on_cia402_drives_holds_draws_survives_faults_and_a_hot_plug(catalog, monkeypatch):
-    from plugwork.bus import soem as S
-    from plugwork.bus.soem import SoemBackend
-    from plugwork.bus.virtual import cia402_expectation
+    from plugwork.bus.master import soem as S
+    from plugwork.bus.master.soem import SoemBackend
+    from plugwork.bus.master.drive import cia402_expectation
     from plugwork.control import PAPER_STACK
     from plugwork.drawing import DrawPlugin, Sheet, builtin, fit, plan_drawing
     from plugwork.runtime import ControllerPlugin, Runtime

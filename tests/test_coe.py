@@ -7,11 +7,11 @@ import struct
 
 import pytest
 
-from plugwork.bus import registers as R
-from plugwork.bus.coe import MAILBOX_HEADER, SdoServer
-from plugwork.bus.esc import Esc, SiiIdentity
+from plugwork.bus.standard import registers as R
+from plugwork.bus.slave.coe import MAILBOX_HEADER, SdoServer
+from plugwork.bus.slave.esc import Esc, SiiIdentity
 from plugwork.app.netns import emulated_link, skip_reason
-from plugwork.bus.objects import module_objects
+from plugwork.bus.standard.objects import module_objects
 
 SERIAL = 4242
 
@@ -149,7 +149,7 @@ NOTES = "calibrated 2026-12-01 by the lab; harmonic drive of the yaw joint repla
 def test_sdo_through_soem_against_the_emulator():
     """SOEM's mailbox against the emulated base: expedited, normal and segmented transfers,
     aborts named, a slave without a mailbox said so; then the same under 5 % frame loss."""
-    from plugwork.bus.sdo import Bus, SdoError
+    from plugwork.bus.master.sdo import Bus, SdoError
 
     with emulated_link("--example", "arm4_pen") as link:
         with Bus(link.iface) as bus:
@@ -226,9 +226,9 @@ def test_the_service_tools_on_the_command_line():
 
 def test_the_sii_pdo_categories_read_back_entry_by_entry():
     """The reader of ETG.2010 categories against the SII image the emulated drive carries."""
-    from plugwork.bus.esc import sii_image
-    from plugwork.bus.layout import INPUTS, OUTPUTS
-    from plugwork.bus.sii import categories, pdos
+    from plugwork.bus.slave.esc import sii_image
+    from plugwork.bus.standard.layout import INPUTS, OUTPUTS
+    from plugwork.bus.standard.sii import categories, pdos
 
     image = sii_image(SiiIdentity(0x504C57, 0x01020201, 1, 7, "joint_elbow_m", process_data=True, mailbox=True))
     word = lambda a: struct.unpack_from("<H", image, 2 * a)[0]  # noqa: E731
@@ -244,7 +244,7 @@ def test_the_sii_pdo_categories_read_back_entry_by_entry():
 def test_an_emergency_holds_the_robot_naming_slave_code_and_register(catalog):
     """The emulated base reports an over-temperature (CiA 301 0x4210, error register generic
     + temperature) through its mailbox: the runtime over SOEM holds, saying who and what."""
-    from plugwork.bus.soem import SoemBackend
+    from plugwork.bus.master.soem import SoemBackend
     from plugwork.control import PAPER_STACK
     from plugwork.runtime import ControllerPlugin, Runtime
 

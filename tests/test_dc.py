@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from plugwork.app.netns import EMULATOR_RET_US, emulated_link, skip_reason
-from plugwork.bus import dc
-from plugwork.bus import registers as R
-from plugwork.bus.dc_clock import LINK_NS, DcClock, wire_times
+from plugwork.bus.master import dc
+from plugwork.bus.standard import registers as R
+from plugwork.bus.slave.dc_clock import LINK_NS, DcClock, wire_times
 
 needs_netns = pytest.mark.skipif(bool(skip_reason()), reason=skip_reason() or "")
 
@@ -22,7 +22,7 @@ needs_netns = pytest.mark.skipif(bool(skip_reason()), reason=skip_reason() or ""
 def test_the_receive_times_follow_the_frame_through_the_tree():
     """A frame reaches each ESC later than its parent, and comes back into a parent's port
     only after it went through everything behind that port."""
-    from plugwork.bus.virtual import build_virtual_bus
+    from plugwork.bus.slave.virtual import build_virtual_bus
     from plugwork.catalog import load_catalog
     from plugwork.examples import load_example
 
@@ -51,9 +51,9 @@ def test_the_propagation_delays_come_from_the_receive_times_on_any_tree():
     (a few INTERNAL_NS per hop)."""
     import random
 
-    from plugwork.bus.dc_clock import INTERNAL_NS
-    from plugwork.bus.random_assembly import random_assembly
-    from plugwork.bus.virtual import build_virtual_bus
+    from plugwork.bus.slave.dc_clock import INTERNAL_NS
+    from plugwork.assembly.random_trees import random_assembly
+    from plugwork.bus.slave.virtual import build_virtual_bus
     from plugwork.catalog import load_catalog
     from plugwork.examples import example_names, load_example
 
@@ -130,7 +130,7 @@ def test_the_phase_lock_brings_the_masters_frames_to_their_point_of_the_cycle():
 def test_a_drive_set_to_sync0_refuses_safe_op_while_sync0_does_not_run():
     """ETG.1020: 0x1C32:01 = 2 (DC SYNC0) asks for SYNC0; without it the drive refuses SAFE-OP
     with AL status 0x0030, and with a cycle shorter than 0x1C32:05 with 0x0035."""
-    from plugwork.bus.virtual import build_virtual_bus
+    from plugwork.bus.slave.virtual import build_virtual_bus
     from plugwork.catalog import load_catalog
     from plugwork.examples import load_example
 
@@ -164,9 +164,9 @@ def test_over_soem_the_clocks_lock_below_a_microsecond_and_the_drives_run_on_syn
     """arm4_cia402: SOEM's configdc, the start's burst, SYNC0 on the four drives at the loop
     period; the system-time differences stay below 1 µs while the loop runs, as the ESCs
     report them (0x092C) and as they are (the emulator's own clocks)."""
-    from plugwork.bus import soem as S
-    from plugwork.bus.soem import SoemBackend
-    from plugwork.bus.virtual import cia402_expectation
+    from plugwork.bus.master import soem as S
+    from plugwork.bus.master.soem import SoemBackend
+    from plugwork.bus.master.drive import cia402_expectation
 
     monkeypatch.setitem(S.SOEM_TIMEOUTS, "ret", EMULATOR_RET_US)
     with emulated_link("--example", "arm4_cia402") as link:
@@ -201,7 +201,7 @@ def test_frames_lost_while_the_clocks_are_configured_do_not_leave_a_clock_off(ca
     without a clock, and the clocks lock to a wrong time while 0x092C reads 0. The start
     measures them again: every clock follows the reference within 1 µs as the clocks truly are
     (the emulator's own), not only as the slaves report it."""
-    from plugwork.bus.soem import SoemBackend
+    from plugwork.bus.master.soem import SoemBackend
 
     with emulated_link("--example", "arm4_pen", "--drop", "0.03", "--seed", str(seed)) as link:
         backend = SoemBackend(link.iface, cycle_timeout_us=20_000, scan_timeout=30)
@@ -217,7 +217,7 @@ def test_frames_lost_while_the_clocks_are_configured_do_not_leave_a_clock_off(ca
 
 @needs_netns
 def test_without_distributed_clocks_the_bus_runs_in_free_run_and_says_so_once(catalog, caplog):
-    from plugwork.bus.soem import SoemBackend
+    from plugwork.bus.master.soem import SoemBackend
 
     with emulated_link("--example", "arm4_pen", "--no-dc") as link, caplog.at_level(logging.WARNING):
         backend = SoemBackend(link.iface, cycle_timeout_us=20_000)
@@ -236,9 +236,9 @@ def test_without_distributed_clocks_the_bus_runs_in_free_run_and_says_so_once(ca
 def test_a_clock_that_cannot_lock_is_named_and_the_bus_is_left_in_init(catalog, monkeypatch):
     """A crystal 500 ppm off (the ESC's loop slews 100 ppm at most): the start refuses the bus
     naming the slave and its register, and takes every slave back to INIT."""
-    from plugwork.bus import soem as S
-    from plugwork.bus.soem import SoemBackend, SoemError
-    from plugwork.bus.virtual import cia402_expectation
+    from plugwork.bus.master import soem as S
+    from plugwork.bus.master.soem import SoemBackend, SoemError
+    from plugwork.bus.master.drive import cia402_expectation
 
     monkeypatch.setitem(S.SOEM_TIMEOUTS, "ret", EMULATOR_RET_US)
     with emulated_link("--example", "arm4_cia402") as link:

@@ -136,10 +136,10 @@ def test_a_robot_of_imported_drives_is_built_and_its_units_keep_the_serial_of_th
 @pytest.mark.slow
 def test_imported_drives_over_soem_enabled_holding_the_pose_with_serials_from_their_objects(tmp_path, monkeypatch):
     from plugwork.app.netns import EMULATOR_RET_US, emulated_link, skip_reason
-    from plugwork.bus import cia402 as P
-    from plugwork.bus import soem as S
-    from plugwork.bus.soem import SoemBackend
-    from plugwork.bus.virtual import cia402_expectation
+    from plugwork.bus.standard import cia402 as P
+    from plugwork.bus.master import soem as S
+    from plugwork.bus.master.soem import SoemBackend
+    from plugwork.bus.master.drive import cia402_expectation
     from plugwork.control import PAPER_STACK
     from plugwork.runtime import ControllerPlugin, Runtime
 
@@ -182,11 +182,11 @@ def test_a_drive_that_answers_complete_access_wrongly_and_one_without_any_serial
     import pysoem
 
     from plugwork.app.netns import EMULATOR_RET_US, emulated_link, skip_reason
-    from plugwork.bus import soem as S
-    from plugwork.bus.sdo import Bus
-    from plugwork.bus.soem import SoemBackend
+    from plugwork.bus.master import soem as S
+    from plugwork.bus.master.sdo import Bus
+    from plugwork.bus.master.soem import SoemBackend
     from plugwork.bus.snapshot import is_anonymous
-    from plugwork.bus.virtual import cia402_expectation
+    from plugwork.bus.master.drive import cia402_expectation
     from plugwork.control import PAPER_STACK
     from plugwork.runtime import ControllerPlugin, HistoryPlugin, Runtime
     from plugwork.store import ModuleStore

@@ -12,8 +12,8 @@ from conftest import EXAMPLES
 from plugwork.app.netns import EMULATOR_RET_US, emulated_link, skip_reason
 from plugwork.bus import build_virtual_bus
 from plugwork.bus.backends import read_assembly
-from plugwork.bus.random_assembly import random_assembly
-from plugwork.bus.soem import SoemBackend, SoemError, frame_patience, measure_roundtrip, read_soem
+from plugwork.assembly.random_trees import random_assembly
+from plugwork.bus.master.soem import SoemBackend, SoemError, frame_patience, measure_roundtrip, read_soem
 from plugwork.control import PAPER_STACK
 from plugwork.examples import load_example
 from plugwork.model import build_robot

@@ -438,7 +438,7 @@ def test_huge_buses_give_a_model_or_a_clear_refusal_within_4_gb(tmp_path):
     import random
 
     from plugwork.bus.backends import read_assembly
-    from plugwork.bus.random_assembly import random_assembly
+    from plugwork.assembly.random_trees import random_assembly
     from plugwork.catalog import load_catalog
 
     catalog = load_catalog()

@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 from plugwork.bus import build_virtual_bus
-from plugwork.bus.random_assembly import random_assembly
+from plugwork.assembly.random_trees import random_assembly
 from plugwork.catalog import load_catalog
 from plugwork.catalog.library import DEFAULT_DIR
 from plugwork.examples import example_names, load_example

@@ -7,9 +7,9 @@ import struct
 import threading
 import time
 
-from plugwork.bus import poll as P
-from plugwork.bus import registers as R
-from plugwork.bus.esc import Esc, SiiIdentity
+from plugwork.bus.master import poll as P
+from plugwork.bus.standard import registers as R
+from plugwork.bus.slave.esc import Esc, SiiIdentity
 
 
 class Reads:

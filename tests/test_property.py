@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from plugwork.bus import build_virtual_bus, parse_snapshot
-from plugwork.bus.random_assembly import random_assembly
+from plugwork.assembly.random_trees import random_assembly
 from plugwork.catalog import group_modules
 from plugwork.errors import PlugworkError, TopologyError
 from plugwork.topology import reconstruct

@@ -5,8 +5,8 @@ import json
 import pytest
 
 from plugwork.bus import build_virtual_bus, load_snapshot, parse_snapshot
-from plugwork.bus import registers as R
-from plugwork.bus.esc import Esc, SiiIdentity, _crc8
+from plugwork.bus.standard import registers as R
+from plugwork.bus.slave.esc import Esc, SiiIdentity, _crc8
 from plugwork.errors import SnapshotError
 from plugwork.examples import load_example
 

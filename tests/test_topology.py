@@ -1,5 +1,6 @@
 """Reconstruction of parents and parent ports from ring order and open ports."""
 
+import json
 import re
 
 import pytest
@@ -82,6 +83,20 @@ def test_open_port_that_is_not_implemented():
 def test_empty_ring():
     with pytest.raises(TopologyError, match="no slaves"):
         reconstruct(parse_snapshot({"slaves": []}))
+
+
+def test_a_reading_met_again_gets_the_tree_built_then():
+    """χ is built once per reading: the same snapshot read again (the SOEM scan checks each
+    reading, then the runtime models the one it returned) gets that χ, not a new walk; another
+    reading gets its own, and a reading that makes no tree is refused every time."""
+    first = reconstruct(snap(0b1001, 0b0011, 0b0001))
+    again = reconstruct(parse_snapshot(json.loads(snap(0b1001, 0b0011, 0b0001).to_json())))  # equal, built anew
+    assert again is first
+    other = reconstruct(snap(0b1011, 0b0001, 0b0001))
+    assert other is not first and other.edges() != first.edges()
+    for _ in range(2):
+        with pytest.raises(TopologyError, match="not implemented"):
+            reconstruct(snap(0b1001, 0b0001, descriptor=0x0F))
 
 
 def test_the_incidence_matrix_is_chi_in_the_papers_compact_form():

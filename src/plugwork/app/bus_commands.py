@@ -9,7 +9,7 @@ from ..errors import PlugworkError
 
 
 def _bus(args):
-    from ..bus.sdo import Bus
+    from ..bus.master.sdo import Bus
 
     if not args.bus.startswith("soem:"):
         raise PlugworkError(f"--bus {args.bus!r}: the service tools talk to a real bus: soem:IFNAME")
@@ -58,7 +58,7 @@ def cmd_pdos(args) -> int:
 
 def cmd_drives(args) -> int:
     """Every CiA 402 drive: state by name, statusword, mode, error code, position, velocity, torque."""
-    from ..bus.objects import error_meaning
+    from ..bus.standard.objects import error_meaning
 
     found = _listing(args, lambda bus: bus.drives())
     if found is None:
@@ -74,7 +74,7 @@ def cmd_drives(args) -> int:
 
 def cmd_sdo(args) -> int:
     """An SDO upload (read) or download (write) of one object."""
-    from ..bus.sdo import parse_object, parse_value
+    from ..bus.master.sdo import parse_object, parse_value
 
     index, sub = parse_object(args.object)
     with _bus(args) as bus:
@@ -97,7 +97,7 @@ def cmd_sdo(args) -> int:
 
 def add_parsers(sub, scan_timeout) -> None:
     """The slaves and sdo commands."""
-    from ..bus.sdo import TYPE_NAMES
+    from ..bus.master.sdo import TYPE_NAMES
 
     p = sub.add_parser("slaves", help="every slave on a bus: identity, AL state, mailbox protocols, DC, process-data sizes")
     p.add_argument("--bus", required=True, help="soem:IFNAME")

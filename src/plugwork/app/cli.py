@@ -199,7 +199,7 @@ def _event(text: str, duration: float):
 def _check_events(assembly, catalog, events) -> None:
     """Apply the events to the assembly on paper first: a mistake is refused before anything runs."""
     from ..assembly import changed
-    from ..bus.virtual import build_virtual_bus
+    from ..bus.slave.virtual import build_virtual_bus
 
     for t, kind, what in events:
         where = f"--event at {t:g} s ({kind} {' '.join(what)})"
@@ -228,7 +228,7 @@ def cmd_run(args) -> int:
     from ..control.controller import warm_up
     from ..record import recording
     from ..runtime import ControllerPlugin, HistoryPlugin, Runtime
-    from ..bus.virtual import mounts_of
+    from ..bus.slave.virtual import mounts_of
     from ..sim.rig import VirtualRig
 
     _one_cycle_at_least(args)
@@ -241,8 +241,8 @@ def cmd_run(args) -> int:
         kind, _, ifname = args.bus.partition(":")
         if kind != "soem" or not ifname or events:
             raise PlugworkError("run --bus takes soem:IFNAME (plug modules on the real or emulated bus, not with --event)")
-        from ..bus.soem import SoemBackend
-        from ..bus.virtual import cia402_expectation
+        from ..bus.master.soem import SoemBackend
+        from ..bus.master.drive import cia402_expectation
 
         backend = SoemBackend(ifname, scan_timeout=args.scan_timeout, expect=cia402_expectation(catalog),
                               trust_catalog=args.trust_catalog, period_s=1.0 / args.rate)
@@ -328,7 +328,7 @@ def cmd_serve(args) -> int:
 def cmd_emulate(args) -> int:
     """`plugwork emulate`: a simulated robot's EtherCAT ring on a network interface."""
     from ..assembly import load_assembly
-    from ..bus.emulator import Faults
+    from ..bus.wire.emulator import Faults
     from ..sim import PlantConfig
     from ..sim.rig import VirtualRig
     from .emulate import Emulator

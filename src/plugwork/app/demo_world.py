@@ -63,8 +63,8 @@ class EmulatedWorld:
     where = "an emulated EtherCAT bus, through SOEM"
 
     def __init__(self, assembly: Assembly, catalog: Catalog, plant: PlantConfig) -> None:
-        from ..bus.soem import SoemBackend, frame_patience
-        from ..bus.virtual import cia402_expectation
+        from ..bus.master.soem import SoemBackend, frame_patience
+        from ..bus.master.drive import cia402_expectation
         from .netns import EMULATOR_RET_US, emulated_link, skip_reason
 
         reason = skip_reason()

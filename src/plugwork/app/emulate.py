@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..bus import frames as F
-from ..bus.emulator import EmulatedRing, Faults
-from ..bus.esc import sii_image
-from ..bus.objects import IDENTITY, IDENTITY_SERIAL
+from ..bus.wire import frames as F
+from ..bus.wire.emulator import EmulatedRing, Faults
+from ..bus.slave.esc import sii_image
+from ..bus.standard.objects import IDENTITY, IDENTITY_SERIAL
 from ..errors import PlugworkError
 from ..sim.rig import VirtualRig
 

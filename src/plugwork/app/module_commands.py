@@ -67,7 +67,7 @@ def _progress(enabled: bool):
 def _rig(args, catalog):
     """The robot to identify: a simulated rig (with the stated plant error and payload) or a SOEM bus."""
     from ..assembly import load_assembly
-    from ..bus.virtual import mounts_of
+    from ..bus.slave.virtual import mounts_of
     from ..sim import ModelErrorSpec
     from ..sim.perturb import Payload
     from ..sim.rig import VirtualRig
@@ -76,8 +76,8 @@ def _rig(args, catalog):
     if args.bus and kind == "soem" and target:
         if args.model_error or args.payload_kg:
             raise PlugworkError("--model-error and --payload-kg describe a simulated rig, not a real bus")
-        from ..bus.soem import SoemBackend
-        from ..bus.virtual import cia402_expectation
+        from ..bus.master.soem import SoemBackend
+        from ..bus.master.drive import cia402_expectation
 
         return SoemBackend(target, scan_timeout=args.scan_timeout, expect=cia402_expectation(catalog)), {}, True
     if args.bus and not (kind == "virtual" and target):

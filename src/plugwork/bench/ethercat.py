@@ -11,8 +11,8 @@ import numpy as np
 import yaml
 
 from ..app.netns import EMULATOR_RET_US, emulated_link, skip_reason
-from ..bus.random_assembly import random_assembly_of_size
-from ..bus.soem import SoemBackend, measure_config_init, measure_roundtrip, read_soem
+from ..assembly.random_trees import random_assembly_of_size
+from ..bus.master.soem import SoemBackend, measure_config_init, measure_roundtrip, read_soem
 from ..catalog import load_catalog
 from ..errors import PlugworkError
 
@@ -115,9 +115,11 @@ def _seven_drives(catalog) -> dict:
 def _bench_drives(catalog, repeat: int) -> dict[str, tuple[float, str]]:
     """Seven CiA 402 drives: SDO round trips, their mapping, the way to "operation enabled",
     and the distributed clocks while the process data runs."""
-    from ..bus import cia402, soem
-    from ..bus.sdo import Bus
-    from ..bus.virtual import cia402_expectation
+    from ..bus.master import soem
+    from ..bus.standard import cia402
+    from ..bus.master import drive
+    from ..bus.master.sdo import Bus
+    from ..bus.slave.virtual import cia402_expectation
 
     out: dict[str, tuple[float, str]] = {}
     with tempfile.TemporaryDirectory() as tmp, soem.frame_patience(EMULATOR_RET_US):
@@ -139,7 +141,7 @@ def _bench_drives(catalog, repeat: int) -> dict[str, tuple[float, str]]:
                 for p in drives:
                     read, write = soem.sdo_access(bus.slave(p))
                     t0 = time.perf_counter()
-                    cia402.set_up(read, write)
+                    drive.set_up(read, write)
                     mapping.append(time.perf_counter() - t0)
                 out["pdo_mapping_ms_per_slave"] = (statistics.median(mapping) * 1e3, "ms (written and read back, median of 7)")
             to_op, errors = [], []

@@ -22,8 +22,8 @@ import yaml
 from ..app.netns import EMULATOR_RET_US, emulated_link, skip_reason
 from ..assembly import Assembly, changed
 from ..bus.backends import read_assembly
-from ..bus.soem import SoemBackend, SoemError, frame_patience, read_soem
-from ..bus.virtual import cia402_expectation
+from ..bus.master.soem import SoemBackend, SoemError, frame_patience, read_soem
+from ..bus.master.drive import cia402_expectation
 from ..catalog import Catalog, LiveCatalog, load_catalog
 from ..control import PAPER_STACK
 from ..errors import PlugworkError

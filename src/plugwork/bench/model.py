@@ -10,8 +10,8 @@ import time
 import numpy as np
 import pinocchio as pin
 
-from ..bus.random_assembly import random_assembly_of_size
-from ..bus.virtual import build_virtual_bus
+from ..assembly.random_trees import random_assembly_of_size
+from ..bus.slave.virtual import build_virtual_bus
 from ..catalog import load_catalog
 from ..examples import load_example
 from ..model import build_robot

@@ -10,8 +10,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..assembly import Assembly, Mounted, plugged, unplugged
-from ..bus.random_assembly import random_assembly_of_size
-from ..bus.virtual import build_virtual_bus
+from ..assembly.random_trees import random_assembly_of_size
+from ..bus.slave.virtual import build_virtual_bus
 from ..catalog import Catalog, load_catalog
 from ..control import PAPER_STACK
 from ..control.controller import warm_up

@@ -8,7 +8,7 @@ from ..catalog.library import Catalog
 from ..errors import PlugworkError
 from ..assembly import Assembly, load_assembly
 from .snapshot import BusSnapshot
-from .virtual import build_virtual_bus, mounts_of
+from .slave.virtual import build_virtual_bus, mounts_of
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,7 @@ def read_bus(spec: str, catalog: Catalog, *, scan_timeout: float = 10.0) -> BusR
     if kind == "virtual" and target:
         return read_assembly(load_assembly(target), catalog)
     if kind == "soem" and target:
-        from .soem import read_soem
+        from .master.soem import read_soem
 
         return BusReading(read_soem(target, scan_timeout=scan_timeout), {}, target)
     raise PlugworkError(f"bus {spec!r}: expected virtual:ASSEMBLY.yaml or soem:IFNAME")

@@ -14,7 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from ..documents import field_path, read_document, validate
 from ..errors import SnapshotError
 from ..limits import MAX_SLAVES
-from .registers import implemented_ports, open_ports
+from .standard.registers import implemented_ports, open_ports
 
 U32 = Field(ge=0, le=0xFFFFFFFF)
 

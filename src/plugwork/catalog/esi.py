@@ -20,7 +20,8 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..bus import cia402
+from ..bus.standard import cia402
+from ..bus.master import drive
 
 MAPPING_KEYS = ("identifier", "name", "kind", "summary", "variant_of", "ports", "connectors", "bodies", "joint", "tcp",
                 "cia402")
@@ -252,15 +253,15 @@ def _joint(device: Device, d: dict, given: dict, where: str, hint: str, need, no
 def _check_pdos(device: Device, where: str, need, csp: bool) -> None:
     """What the master maps must be there: the objects in the dictionary, and in the PDOs
     when the device's mapping cannot be written (`PdoConfig` off, or every PDO fixed)."""
-    rx_needed = cia402.RX_NEEDED + ((cia402.CSP_HOLD,) if csp else ())
+    rx_needed = drive.RX_NEEDED + ((drive.CSP_HOLD,) if csp else ())
     if device.objects is not None:
-        for index, sub, _ in rx_needed + cia402.TX_NEEDED:
+        for index, sub, _ in rx_needed + drive.TX_NEEDED:
             if index not in device.objects:
                 need(where, f"Profile/Dictionary: no object {cia402.object_name(index, sub)}, which torque control needs")
-    for tag, pdos, needed in (("RxPdo", device.rx, rx_needed), ("TxPdo", device.tx, cia402.TX_NEEDED)):
+    for tag, pdos, needed in (("RxPdo", device.rx, rx_needed), ("TxPdo", device.tx, drive.TX_NEEDED)):
         if device.pdo_config and (not pdos or not all(p.fixed for p in pdos)):
             continue  # the master writes its own mapping
         usable = [p for p in pdos if device.pdo_assign or p.sm is not None]
         missing = cia402.Layout(tuple(e for p in usable for e in p.entries)).missing(needed)  # the master's own rule
         if missing:
-            need(where, f"{tag}: the fixed mapping lacks {cia402.lacking(missing)}")
+            need(where, f"{tag}: the fixed mapping lacks {drive.lacking(missing)}")

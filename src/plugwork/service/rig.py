@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..assembly import Assembly, parse_assembly
-from ..bus.virtual import mounts_of
+from ..bus.slave.virtual import mounts_of
 from .modes import Refused
 from .tips import chain_tip
 

@@ -53,14 +53,14 @@ def make_token(given: str | None) -> str:
 def host_for(example: str | None, bus: str | None, catalog: Catalog, opts: ServeOptions, mounts: dict[int, float]) -> RobotHost:
     """A simulated rig of an example (arm4_pen by default) or of an assembly file, or a real bus."""
     from ..assembly import load_assembly
-    from ..bus.virtual import mounts_of
+    from ..bus.slave.virtual import mounts_of
     from ..errors import PlugworkError
     from ..examples import load_example
     from ..sim.rig import VirtualRig
 
     if bus and bus.startswith("soem:"):
-        from ..bus.soem import SoemBackend
-        from ..bus.virtual import cia402_expectation
+        from ..bus.master.soem import SoemBackend
+        from ..bus.master.drive import cia402_expectation
 
         backend = SoemBackend(bus.partition(":")[2], scan_timeout=opts.scan_timeout, expect=cia402_expectation(catalog),
                               period_s=1.0 / opts.rate_hz)

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..assembly import Assembly, changed
 from ..bus.snapshot import BusSnapshot
-from ..bus.virtual import build_virtual_bus
+from ..bus.slave.virtual import build_virtual_bus
 from ..catalog import Catalog
 from ..model import assembled_robot
 from .drives import Drives

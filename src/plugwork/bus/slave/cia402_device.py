@@ -16,9 +16,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from . import cia402 as P
-from . import dc as D
-from .objects import I8, I16, I32, U8, U16, U32, ObjectDictionary, ObjectError
+from ..standard import cia402 as P
+from ..standard import sync as D
+from ..standard.objects import I8, I16, I32, U8, U16, U32, ObjectDictionary, ObjectError
 
 #: the drive's default mapping, as drives ship (position control); a torque joint remaps it
 DEFAULT_RX: tuple[P.Entry, ...] = ((P.CONTROLWORD, 0, 16), (P.TARGET_POSITION, 0, 32))

@@ -14,9 +14,9 @@ import time
 from dataclasses import dataclass, field
 
 from . import frames as F
-from . import registers as R
-from .dc_clock import wire_times
-from .esc import Esc
+from ..standard import registers as R
+from ..slave.dc_clock import wire_times
+from ..slave.esc import Esc
 
 
 @dataclass

@@ -13,7 +13,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 
-from .objects import TOO_LONG, UNSUPPORTED_ACCESS, ObjectDictionary, ObjectError
+from ..standard.objects import TOO_LONG, UNSUPPORTED_ACCESS, ObjectDictionary, ObjectError
 
 MAILBOX_HEADER = struct.Struct("<HHBB")  # length, address, channel | priority << 6, type | counter << 4
 MBX_ERROR, MBX_COE = 0x00, 0x03

@@ -16,9 +16,9 @@ import socket
 import struct
 import time
 
-from . import frames as F
-from . import registers as R
-from .snapshot import BusSnapshot, SlaveRecord
+from ..wire import frames as F
+from ..standard import registers as R
+from ..snapshot import BusSnapshot, SlaveRecord
 
 #: the station address given to the slave at ring position n (SOEM's EC_NODEOFFSET, so the
 #: addresses stay the same whichever master assigned them)

@@ -5,16 +5,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ..catalog.library import Catalog
-from ..catalog.schema import ModuleDescription
-from ..errors import AssemblyError
-from . import registers as R
-from ..assembly import Assembly
-from .cia402 import Expected, Scaling
+from ...assembly import Assembly
+from ...catalog.library import Catalog
+from ...catalog.schema import ModuleDescription
+from ...errors import AssemblyError
+from ..snapshot import BusSnapshot, SlaveRecord, unit_serial
+from ..standard import registers as R
+from ..standard.cia402 import Scaling
+from ..standard.objects import IDENTITY, IDENTITY_SERIAL
 from .cia402_device import Cia402Device
 from .esc import Esc, SiiIdentity
-from .objects import IDENTITY, IDENTITY_SERIAL
-from .snapshot import BusSnapshot, SlaveRecord, unit_serial
 
 
 @dataclass
@@ -91,23 +91,6 @@ def cia402_device(desc: ModuleDescription) -> Cia402Device | None:
         return None
     c = joint.drive.cia402
     return Cia402Device(Scaling(c.counts_per_revolution, joint.gear_ratio, c.rated_torque))
-
-
-def cia402_expectation(catalog):
-    """What the catalog says of each CiA 402 drive on a bus (SOEM backend's `expect`): its
-    units, how it holds and what more it maps, by the slave's product code (None where it
-    says nothing)."""
-    def expect(slave: SlaveRecord) -> Expected | None:
-        now = catalog.current() if hasattr(catalog, "current") else catalog  # a LiveCatalog as it is now
-        desc = now.find(slave.vendor_id, slave.product_code, slave.revision)
-        device = cia402_device(desc) if desc is not None else None
-        if device is None:
-            return None
-        c = desc.joint.drive.cia402
-        return Expected(device.scaling, c.hold, tuple((o.name, (o.object, o.subindex, o.bits)) for o in c.inputs),
-                        tuple((o.name, (o.object, o.subindex, o.bits), o.value) for o in c.outputs))
-
-    return expect
 
 
 def port_of(desc: ModuleDescription, connector: str) -> tuple[int, int]:

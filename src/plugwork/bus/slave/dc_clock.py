@@ -18,7 +18,7 @@ from __future__ import annotations
 import random
 import struct
 
-from . import registers as R
+from ..standard import registers as R
 
 MAX_RATE = 1e-4  # the control loop slews the clock by at most 100 ppm
 GAIN = 50.0  # 1/s: the loop's proportional gain on the difference

@@ -12,12 +12,12 @@ import zlib
 from collections import deque
 from dataclasses import dataclass
 
-from . import registers as R
+from ..standard import registers as R
 from .cia402_device import Cia402Device, Cia402Drive
 from .coe import SdoServer
 from .dc_clock import DcClock
-from .layout import CONTROLWORD_HALT, INPUT_FORMAT, INPUTS, OUTPUT_FORMAT, OUTPUTS
-from .objects import module_objects
+from ..standard.layout import CONTROLWORD_HALT, INPUT_FORMAT, INPUTS, OUTPUT_FORMAT, OUTPUTS
+from ..standard.objects import module_objects
 
 
 @dataclass(frozen=True)

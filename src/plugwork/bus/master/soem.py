@@ -19,13 +19,15 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import BusFault, PlugworkError
-from . import cia402, dc, probe
+from ...errors import BusFault, PlugworkError
+from . import dc, probe
+from . import drive
+from ..standard import cia402
 from .poll import Poll
-from .layout import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT
-from .objects import IDENTITY, IDENTITY_SERIAL, UNSUPPORTED_ACCESS, ObjectError, emergency_text
-from . import registers as R
-from .snapshot import BusSnapshot, SlaveRecord, is_anonymous, unit_serial
+from ..standard.layout import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT
+from ..standard.objects import IDENTITY, IDENTITY_SERIAL, UNSUPPORTED_ACCESS, ObjectError, emergency_text
+from ..standard import registers as R
+from ..snapshot import BusSnapshot, SlaveRecord, is_anonymous, unit_serial
 
 log = logging.getLogger("plugwork.bus")
 
@@ -152,7 +154,7 @@ def scan(ifname: str, scan_timeout: float = 10.0, progress=None) -> BusSnapshot:
     Each datagram is sent until its answer comes back (bus.probe), so a lossy link costs
     time, never a wrong tree; when `scan_timeout` seconds run out the error says why the
     last reading was not believed. `progress(readings, why)` hears of each one that was not."""
-    from ..topology import reconstruct
+    from ...topology import reconstruct
 
     if not scan_timeout > 0:
         raise SoemError(f"scan timeout {scan_timeout!r}: must be a positive number of seconds")
@@ -254,7 +256,7 @@ CONFIG_DC_TRIES = 3
 STATE_REQUESTS = 3
 
 #: what the catalog expects of a CiA 402 drive: its units and how it holds (None: not described)
-DriveExpectation = Callable[[SlaveRecord], "cia402.Expected | None"]
+DriveExpectation = Callable[[SlaveRecord], "drive.Expected | None"]
 
 
 #: the most bytes an SDO upload takes (SOEM wants the buffer before it knows the object's size)
@@ -371,7 +373,7 @@ def configure_clocks(master, slaves: list[int], snapshot: BusSnapshot, ifname: s
     moved by its delay, as other masters set it: the clock is then ahead of the frame by the
     time the frame took to reach it, which the loop would otherwise take long to remove. Done
     just before the lock: the crystals drift apart from then on."""
-    from ..topology import reconstruct
+    from ...topology import reconstruct
 
     if not slaves:
         return False
@@ -568,7 +570,7 @@ class SoemBackend:
         if self.dc:
             self.dc_sync_error_ns = lock_clocks(self.master, self._dc_slaves, self.timeout, self.ifname)
 
-    def _set_up_drives(self) -> dict[int, cia402.Cia402Joint]:
+    def _set_up_drives(self) -> dict[int, drive.Cia402Joint]:
         """Every CiA 402 drive mapped through SDOs for torque control, by slave index; its units
         checked against the catalog's. Raises SoemError naming the slave and the object."""
         joints = {}
@@ -579,12 +581,12 @@ class SoemBackend:
             where = f"{self.ifname}: slave {i + 1} ({s.name})"
             expected = self.expect(self._snapshot.slaves[i]) if self.expect is not None else None
             read, write = sdo_access(s)
-            expected = expected or cia402.Expected()
+            expected = expected or drive.Expected()
             try:
-                setup = cia402.set_up(read, write, csp_hold=expected.hold == "csp",
+                setup = drive.set_up(read, write, csp_hold=expected.hold == "csp",
                                       extra_rx=tuple(e for _, e, _ in expected.outputs),
                                       extra_tx=tuple(e for _, e in expected.inputs))
-            except (cia402.DriveSetupError, SoemError) as e:
+            except (drive.DriveSetupError, SoemError) as e:
                 raise SoemError(f"{where}: {e}") from None
             scaling = setup.scaling
             if expected.scaling is not None and (differ := setup.scaling.disagreements(expected.scaling)):
@@ -600,7 +602,7 @@ class SoemBackend:
                 except (ValueError, ObjectError, SoemError) as e:
                     raise SoemError(f"{where}: cannot synchronise it on SYNC0: {e}") from None
                 self._sync0.append(i)
-            joints[i] = cia402.Cia402Joint(setup, scaling, expected.hold, expected.inputs, expected.outputs)
+            joints[i] = drive.Cia402Joint(setup, scaling, expected.hold, expected.inputs, expected.outputs)
         return joints
 
     def _warn(self, text: str) -> None:

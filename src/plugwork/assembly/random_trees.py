@@ -6,8 +6,8 @@ import random
 
 from ..catalog.library import Catalog
 from ..errors import PlugworkError
-from ..assembly import Assembly, Mounted
-from .virtual import build_virtual_bus
+from . import Assembly, Mounted
+from ..bus.slave.virtual import build_virtual_bus
 
 
 def random_assembly(catalog: Catalog, n_slaves: int, rng: random.Random, *, name: str = "random") -> Assembly:

@@ -1,5 +1,5 @@
 """Distributed clocks on the master's side: the sync modes a slave offers and takes
-(ETG.1020's sync manager parameter objects 0x1C32/0x1C33), the system-time difference an
+(ETG.1020's sync manager parameter objects, `bus.standard.sync`), the system-time difference an
 ESC reports, and the phase lock that keeps the master's frames at a fixed point of the
 SYNC0 cycle. Pure: reading and writing go through the callables it is given."""
 
@@ -7,17 +7,14 @@ from __future__ import annotations
 
 from typing import Callable
 
-from .objects import ObjectError
-from .registers import PROCESSING_ORDER
+from ..standard.objects import ObjectError
+from ..standard.registers import PROCESSING_ORDER
+from ..standard.sync import (DC_SYNC0, FREE_RUN, MIN_CYCLE_TIME, SM_INPUT_PARAMETER, SM_OUTPUT_PARAMETER,
+                             SUPPORTS_SYNC0, SYNC_MODE, SYNC_MODES_SUPPORTED)
 
 Read = Callable[[int, int], bytes]
 Write = Callable[[int, int, bytes], None]
 
-# ETG.1020: the output (SM2) and input (SM3) sync manager parameters
-SM_OUTPUT_PARAMETER, SM_INPUT_PARAMETER = 0x1C32, 0x1C33
-SYNC_MODE, CYCLE_TIME, SYNC_MODES_SUPPORTED, MIN_CYCLE_TIME = 1, 2, 4, 5
-FREE_RUN, SM_SYNCHRONOUS, DC_SYNC0 = 0, 1, 2
-SUPPORTS_SYNC0 = 0x0004  # 0x1C32:04 bits 2-3 = 01: DC SYNC0
 
 #: the master sends this long after SYNC0 (SOEM's examples' choice): the outputs are in the
 #: drives well before the next pulse, which applies them

@@ -11,11 +11,12 @@ import logging
 import struct
 from dataclasses import asdict, dataclass
 
-from ..errors import PlugworkError
-from . import registers as R
-from . import cia402
-from .objects import ABORT_CODES, DATA_TYPES, TYPE_CODES, ObjectError, decode, encode
-from .snapshot import is_anonymous
+from ...errors import PlugworkError
+from ..standard import registers as R
+from ..standard import cia402
+from . import drive
+from ..standard.objects import ABORT_CODES, DATA_TYPES, TYPE_CODES, ObjectError, decode, encode
+from ..snapshot import is_anonymous
 from .soem import (STATE_NAMES, SoemError, _again, _open_enumerated, configure_clocks, dc_slaves, is_cia402, lock_clocks,
                    mailbox_protocols, map_process_data, read_register, sdo_access, sync_errors)
 
@@ -171,7 +172,7 @@ class Bus:
     def pdos(self, position: int) -> list:
         """The process data a slave maps, entry by entry: a CoE slave's assigned PDOs (0x1C12,
         0x1C13) from its object dictionary, another's from its SII (what SOEM maps for it)."""
-        from .sii import Pdo, PdoEntry, pdos
+        from ..standard.sii import Pdo, PdoEntry, pdos
 
         slave = self.slave(position)
         if is_cia402(slave):
@@ -217,8 +218,8 @@ class Bus:
             read, _ = self.access(position)
             value = lambda index, size, signed=False: int.from_bytes(read(index, 0)[:size], "little", signed=signed)  # noqa: E731
             try:
-                scaling = cia402.read_scaling(read)
-            except cia402.DriveSetupError as e:
+                scaling = drive.read_scaling(read)
+            except drive.DriveSetupError as e:
                 raise SdoError(f"slave {position}: {e}") from None
             status, mode = value(cia402.STATUSWORD, 2), value(cia402.MODES_DISPLAY, 1, True)
             out.append(DriveInfo(position, slave.name, cia402.state_of(status), status, mode,
