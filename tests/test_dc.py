@@ -13,6 +13,7 @@ import pytest
 
 from plugwork.app.netns import EMULATOR_RET_US, emulated_link, skip_reason
 from plugwork.bus.master import dc
+from plugwork.bus.standard import sync
 from plugwork.bus.standard import registers as R
 from plugwork.bus.slave.dc_clock import LINK_NS, DcClock, wire_times
 
@@ -141,7 +142,7 @@ def test_a_drive_set_to_sync0_refuses_safe_op_while_sync0_does_not_run():
         return esc.read_u16(R.AL_STATUS), esc.read_u16(R.AL_STATUS_CODE)
 
     assert request(R.AL_PREOP) == (R.AL_PREOP, 0)
-    esc.objects.write(dc.SM_OUTPUT_PARAMETER, dc.SYNC_MODE, struct.pack("<H", dc.DC_SYNC0))
+    esc.objects.write(sync.SM_OUTPUT_PARAMETER, sync.SYNC_MODE, struct.pack("<H", sync.DC_SYNC0))
     sizes = esc.drive.shipped_layouts(esc.device)
     for sm, layout in ((2, sizes[0]), (3, sizes[1])):
         struct.pack_into("<H", esc.mem, R.SM0 + R.SM_LENGTH * sm + 2, layout.size)  # the master's SM setup
@@ -156,7 +157,7 @@ def test_a_drive_set_to_sync0_refuses_safe_op_while_sync0_does_not_run():
     assert request(R.AL_SAFEOP | R.AL_ACKNOWLEDGE) == (R.AL_PREOP | R.AL_ERROR, 0x0035)
     esc.write(R.DC_SYNC0_CYCLE, struct.pack("<I", 1_000_000))
     assert request(R.AL_SAFEOP | R.AL_ACKNOWLEDGE) == (R.AL_SAFEOP, 0)
-    assert esc.objects.value(dc.SM_OUTPUT_PARAMETER, dc.CYCLE_TIME) == 1_000_000  # it says what it runs at
+    assert esc.objects.value(sync.SM_OUTPUT_PARAMETER, sync.CYCLE_TIME) == 1_000_000  # it says what it runs at
 
 
 @needs_netns
