@@ -454,6 +454,19 @@ def test_page_needs_the_token_and_ships_its_assets(client):
     for asset in ("/static/app.js", "/static/vendor/three/three.module.min.js", "/static/vendor/urdf-loader/URDFLoader.js",
                   "/static/vendor/uplot/uPlot.iife.min.js"):
         assert client.get(asset).status_code == 200, asset
+    # the app's own modules, as the browser finds them: the page's scripts and what each imports
+    import re
+
+    todo, seen = re.findall(r'src="(/static/[\w.]+\.js)"', page.text), set()
+    while todo:
+        module = todo.pop()
+        if module in seen:
+            continue
+        seen.add(module)
+        r = client.get(module)
+        assert r.status_code == 200 and "javascript" in r.headers["content-type"], module
+        todo += re.findall(r"from '(/static/[\w.]+\.js)'", r.text)
+    assert {"/static/app.js", "/static/ui.js", "/static/scene.js", "/static/teaching.js", "/static/modules.js"} <= seen
 
 
 def test_rig_endpoints_are_404_on_a_real_bus(catalog):
