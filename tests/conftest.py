@@ -13,6 +13,24 @@ DATA = Path(__file__).parent / "data"
 EXAMPLES = example_names()
 
 
+def pytest_sessionstart(session):
+    """Compile the numba kernels once, before the workers and the servers they start: in a
+    fresh clone there is no cache yet, and every process that met a kernel first compiled it
+    again (about 25 s of a core each for the controller's, 20 s for the design's and the
+    plant's). The two sets compile side by side, in this process and in a child."""
+    import subprocess
+    import sys
+
+    if hasattr(session.config, "workerinput"):  # a worker: the controller did it before it started
+        return
+    child = subprocess.Popen([sys.executable, "-c", "from plugwork.design.chain import warm_up; warm_up(); "
+                              "from plugwork.sim.kernels import warm_up; warm_up()"])
+    from plugwork.control.controller import warm_up
+
+    warm_up()
+    child.wait()
+
+
 @pytest.fixture(scope="session", autouse=True)
 def own_module_store_and_cache(tmp_path_factory):
     """No test reads or writes the user's module store or cache: fresh ones for the session."""
