@@ -308,6 +308,24 @@ def test_a_fit_worse_than_the_model_is_not_kept(identified):
         check_fit(worse)
 
 
+def test_worse_means_worse_by_more_than_the_noise_not_only_certainly_worse():
+    """Held-out residuals of a quiet world (a perfect catalog, no sensor noise): an RMS grown
+    from 0.010 to 0.014 N m over thousands of samples is statistically certain but smaller
+    than the joint's own residual noise (0.010): the same fit, not a refusal; grown to 0.030,
+    it is worse. Getting better needs no more than the statistics."""
+    from plugwork.identify.estimate import _verdict
+
+    rng = np.random.default_rng(3)
+    r = rng.normal(0, 0.010, 4000)
+    noise = np.array([0.010])
+    joints, kept = np.zeros(4000, dtype=int), np.ones(4000, dtype=bool)
+
+    def verdict(scale: float) -> str:
+        return _verdict(r**2, (scale * r) ** 2, joints, kept, 1, 5, noise)[0][0]
+
+    assert verdict(1.4) == "same" and verdict(3.0) == "worse" and verdict(0.9) == "better"
+
+
 @pytest.mark.slow
 def test_a_loop_with_many_late_cycles_excites_again_until_enough_samples_are_usable():
     """Every sixth cycle late leaves one sample in six usable: the excitation runs again on

@@ -358,7 +358,7 @@ def identify(robot: RobotModel, data: Dataset, *, held_out: float = 0.25) -> Ide
 
     result = Identification({}, rms(before), rms(after), condition, rank, int(active.sum()),
                             len(data), still=[j.name for j, m in zip(robot.joints, moving) if not m])
-    result.verdict, result.rms_change_se = _verdict(before, after, jt, kt, n, correlation)
+    result.verdict, result.rms_change_se = _verdict(before, after, jt, kt, n, correlation, noise)
     result.noise = noise
     result.stribeck_speed = speed
     result.filter_hz = FILTER_HZ
@@ -402,10 +402,13 @@ def _correlation(data: Dataset) -> int:
 
 
 def _verdict(before: np.ndarray, after: np.ndarray, joints: np.ndarray, kept: np.ndarray, n: int,
-             correlation: int) -> tuple[list[str], np.ndarray]:
+             correlation: int, noise: np.ndarray) -> tuple[list[str], np.ndarray]:
     """Per joint: "better", "same" or "worse", by the paired change of the held-out squared
     residuals against its standard error; and that error, as a fraction of the model's own
-    mean squared residual."""
+    mean squared residual. "Worse" needs more: the held-out RMS must also have grown by more
+    than the joint's own residual noise (`noise`, N m). With thousands of samples of a quiet
+    world (a perfect catalog, no sensor noise) a change of a few thousandths of a N m is
+    statistically certain and means nothing, and a refusal throws the whole run away."""
     verdict, se_rel = [], np.full(n, np.nan)
     for j in range(n):
         rows = kept & (joints == j)
@@ -418,7 +421,8 @@ def _verdict(before: np.ndarray, after: np.ndarray, joints: np.ndarray, kept: np
         se_rel[j] = se / base
         mean = float(np.mean(d))
         tolerance = max(FM.SIGNIFICANCE * se, NOISE_FLOOR_NM**2)
-        verdict.append("better" if mean < -tolerance else "worse" if mean > tolerance else "same")
+        grown = np.sqrt(np.mean(after[rows])) - np.sqrt(base)
+        verdict.append("better" if mean < -tolerance else "worse" if mean > tolerance and grown > noise[j] else "same")
     return verdict, se_rel
 
 
@@ -542,7 +546,7 @@ def identify_payload(robot: RobotModel, data: Dataset) -> Identification:
         keep = ds.moving().ravel()
         return A[keep], y[keep], np.tile(np.arange(model.nv), len(ds))[keep]
 
-    A, y, _ = design(fit)
+    A, y, fit_rows = design(fit)
     sigma = np.array([5.0, 0.5, 0.5, 0.5, *(0.05,) * 6])  # a payload is anything from nothing to several kg
     H = np.vstack([A / 0.05, np.diag(1 / sigma)])
     rhs = np.concatenate([y / 0.05, np.zeros(10)])
@@ -570,7 +574,8 @@ def identify_payload(robot: RobotModel, data: Dataset) -> Identification:
     unit = UnitParameters(serial=tool_body.serial, product_code=code, payload=payload)
     out = Identification({tool_body.serial: unit}, rms(np.zeros(10)), rms(x), float(s[0] / s[rank - 1]), rank, 10,
                          len(data), payload=payload)
+    noise = np.array([float(np.sqrt(np.mean(r[fit_rows == k] ** 2))) if (fit_rows == k).any() else 0.0 for k in range(n)])
     out.verdict, out.rms_change_se = _verdict(squared(np.zeros(10)), squared(x), rows, np.ones(len(rows), dtype=bool),
-                                              n, _correlation(data))
+                                              n, _correlation(data), noise)
     return out
 
