@@ -292,7 +292,9 @@ def test_chain_b_of_two_arms_is_taught_and_draws_in_the_page(two_arms):
         assert taught["sheet"]["width"] == pytest.approx(0.12, abs=0.01), taught["sheet"]
         assert robot.points("ee_A")["sheet"] is None and robot.points("ee_A")["points"] == []
         e = preview_and_draw(page, "square", 60)
-        assert js("window.plugwork.drawing.frame") == "ee_B" and js("window.plugwork.history.drawings.at(-1).frame") == "ee_B"
+        assert js("window.plugwork.drawing.frame") == "ee_B"
+        until(page, "window.plugwork.history.drawings.length > 0")  # the drawing's end, as its event told the page
+        assert js("window.plugwork.history.drawings.at(-1).frame") == "ee_B"
         a_after = np.array(robot.state()["tips"]["ee_A"]["position"])
         assert np.linalg.norm(a_after - a_before) < 0.005, (a_before, a_after)  # arm A kept still throughout
         page.wait_for_timeout(500)

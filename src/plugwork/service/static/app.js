@@ -3,7 +3,7 @@
 // URL once; the server keeps it in an HttpOnly cookie, so it leaves the address bar now.
 // One module per view (ui.js holds what they share); this one loads the robot, follows the
 // stream and hands each state and event to the views.
-import { $, api, app, applyRules, fillSelect, log, say, tip, whyOf } from '/static/ui.js';
+import { $, api, app, applyRules, fillSelect, log, say, setText, tip, whyOf } from '/static/ui.js';
 import { loadModel, setView, showState } from '/static/scene.js';
 import { drawTopology } from '/static/topology.js';
 import { loadTeach } from '/static/teaching.js';
@@ -39,20 +39,20 @@ $('chain').addEventListener('change', async () => {
 function readout(s) {
   const at = s.tips[tip()];
   if (!at) return;
-  $('tipname').textContent = tip();
-  $('tipxyz').textContent = `x ${(1000 * at.position[0]).toFixed(1)}  y ${(1000 * at.position[1]).toFixed(1)}  z ${(1000 * at.position[2]).toFixed(1)} mm`;
+  setText($('tipname'), tip());
+  setText($('tipxyz'), `x ${(1000 * at.position[0]).toFixed(1)}  y ${(1000 * at.position[1]).toFixed(1)}  z ${(1000 * at.position[2]).toFixed(1)} mm`);
   const zAxis = at.rotation.map((row) => row[2]);
   const tilt = Math.acos(Math.max(-1, Math.min(1, -zAxis[2]))) * 180 / Math.PI;
-  $('tiptilt').textContent = `tool axis ${tilt.toFixed(1)}° from straight down`;
+  setText($('tiptilt'), `tool axis ${tilt.toFixed(1)}° from straight down`);
 }
 
 function onState(s) {
   app.state = s;
   const badge = $('mode');
-  badge.textContent = s.mode;
-  badge.className = 'badge ' + s.mode;
-  $('reason').textContent = s.reason || (s.controller.mode === 'fallback' ? s.controller.reason : '');
-  $('reason').title = $('reason').textContent;
+  setText(badge, s.mode);
+  if (badge.className !== 'badge ' + s.mode) badge.className = 'badge ' + s.mode;
+  setText($('reason'), s.reason || (s.controller.mode === 'fallback' ? s.controller.reason : ''));
+  if ($('reason').title !== $('reason').textContent) $('reason').title = $('reason').textContent;
   if (app.robot && s.q.length === app.robot.joints.length) followJoints(s.q);
   showState(s);
   readout(s);

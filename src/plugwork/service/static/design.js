@@ -2,7 +2,7 @@
 // out, one of them built on the simulated rig, and the task's points visited by the new robot.
 import * as THREE from 'three';
 import { $, act, api, app, el, fillSelect, log } from '/static/ui.js';
-import { scene } from '/static/scene.js';
+import { redraw, scene } from '/static/scene.js';
 
 const markers = new THREE.Group();  // the task's points in the 3D view
 scene.add(markers);
@@ -17,6 +17,7 @@ function showTargets(targets) {
     m.position.set(...t.position);
     markers.add(m);
   }
+  redraw();
 }
 
 function showResult(d) {

@@ -1,6 +1,6 @@
 // plugwork web app, the guided experiment: the paper's steps, the current one marked, and
 // the control to use next outlined.
-import { $, app, el } from '/static/ui.js';
+import { $, app, el, setText } from '/static/ui.js';
 import { nPoints } from '/static/teaching.js';
 
 function stepsNow() {
@@ -26,14 +26,18 @@ function stepsNow() {
   ];
 }
 
-let outlined = null;
+let outlined = null, shownSteps = '';
 export function guideSteps() {
   if (!app.state || !app.robot) return;
   const steps = stepsNow();
   const current = steps.findIndex(([, done]) => !done);
-  $('steps').replaceChildren(...steps.map(([name, done], i) => el('li', { class: done ? 'done' : i === current ? 'now' : '' }, name)));
+  const now = steps.map(([name, done], i) => `${name}:${done ? 'done' : i === current ? 'now' : ''}`).join();
+  if (now !== shownSteps) {  // built again only when a step changed, not with every state
+    shownSteps = now;
+    $('steps').replaceChildren(...steps.map(([name, done], i) => el('li', { class: done ? 'done' : i === current ? 'now' : '' }, name)));
+  }
   const [target, hint] = current < 0 ? [null, 'the experiment is done: build another robot, or draw again'] : steps[current][2];
-  $('stephint').textContent = hint;
+  setText($('stephint'), hint);
   app.step = current < 0 ? 'done' : `${current + 1}:${steps[current][0]}`;
   if (outlined && outlined.id !== target) outlined.classList.remove('next');
   outlined = target ? $(target) : null;

@@ -21,7 +21,7 @@ export function followJoints(q) {  // the sliders show the arm, unless the perso
   const inputs = $('joints').querySelectorAll('input');
   if (inputs.length !== q.length) return;
   inputs.forEach((input, i) => {
-    if (document.activeElement === input) return;
+    if (document.activeElement === input || Math.abs(+input.value - q[i]) < 5e-4) return;
     input.value = q[i];
     input.nextSibling.textContent = q[i].toFixed(3);
   });

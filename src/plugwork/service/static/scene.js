@@ -48,6 +48,7 @@ scene.add(new THREE.AxesHelper(0.15));
 const suggested = new THREE.Group();
 scene.add(suggested);
 export function drawSuggested(list) {
+  redraw();
   suggested.clear();
   for (const s of list) {
     const [x, y, z] = s.corner;
@@ -93,6 +94,7 @@ export function setView(name) {
   orbit.target.set(...target);
   orbit.update();
   app.view = name;
+  redraw();
   for (const v of Object.keys(VIEWS)) $('view-' + v).classList.toggle('on', v === name);
   arrow.visible = stem.visible = name !== 'top';  // in the top view it would point at the eye: Shift moves up and down
   $('draghint').textContent = name === 'front' ? 'front view: the ball moves in the vertical plane'
@@ -110,15 +112,25 @@ function resize() {
   renderer.setSize(w, h);
   camera.aspect = w / h;
   camera.updateProjectionMatrix();
+  redraw();
 }
 new ResizeObserver(resize).observe(view);
 
-function render() {
+// The view is drawn when something in it changed, at most every MIN_FRAME_MS: a software
+// renderer (a browser without a GPU, a test's headless one) otherwise takes a whole core.
+const MIN_FRAME_MS = 33;
+let dirty = true, drawn = 0;
+export const redraw = () => { dirty = true; };
+orbit.addEventListener('change', redraw);
+THREE.DefaultLoadingManager.onLoad = redraw;  // the robot's meshes, which load after its model
+function render(now) {
   requestAnimationFrame(render);
-  orbit.update();
+  if (!dirty || now - drawn < MIN_FRAME_MS) return;
+  dirty = false;
+  drawn = now;
   renderer.render(scene, camera);
 }
-render();
+requestAnimationFrame(render);
 
 // dragging: a ray from the eye through the mouse, on a plane through the handle
 const ray = new THREE.Raycaster();
@@ -168,6 +180,7 @@ renderer.domElement.addEventListener('pointermove', (ev) => {
   if (drag.kind === 'vertical') p.z = at.z; else p.copy(at);
   p.z = Math.max(p.z, TABLE_CLEARANCE);  // never through the table
   handle.position.copy(p);
+  redraw();
 });
 const endDrag = (ev) => {
   if (!drag.kind || ev.pointerId !== drag.pointer) return;
@@ -217,6 +230,7 @@ export async function loadModel() {
   robot3d = model;
   robot3d.name = 'robot';
   scene.add(robot3d);
+  redraw();
 }
 
 function sheetPoint(sheet, u, v, lift = 0) {
@@ -239,6 +253,7 @@ function drawSheet(s, picked) {
 // What was taught and drawn: every chain's sheet (the picked chain's in colour), the picked
 // chain's recorded points, the drawing's preview and the tip's trace.
 export function drawOverlay() {
+  redraw();
   overlay.clear();
   for (const pt of app.teach ? app.teach.points : []) {
     const m = new THREE.Mesh(new THREE.SphereGeometry(0.007), new THREE.MeshBasicMaterial({ color: '#2a5db0' }));
@@ -262,6 +277,7 @@ export function drawOverlay() {
 
 // A new state in the view: the joints, the handle at the picked tip (or the band to it while
 // dragging, with what a person judges of the drag), the drawing's trace.
+let shown = '';
 export function showState(s) {
   const fits = app.robot && s.q.length === app.robot.joints.length;
   if (robot3d && fits) app.robot.joints.forEach((j, i) => robot3d.setJointValue(j.name, s.q[i]));
@@ -276,6 +292,8 @@ export function showState(s) {
     if (at.position[2] < d.zmin) { d.zmin = at.position[2]; d.zminAt = { t: s.time, tip: at.position, handle: handle.position.toArray(), q: s.q }; }
     if (fits) d.limitMargin = Math.min(d.limitMargin, ...app.robot.joints.map((j, i) => Math.min(s.q[i] - j.lower, j.upper - s.q[i])));
   }
+  const now = `${s.q.map((x) => x.toFixed(5)).join()} ${handle.visible} ${handle.position.toArray().map((x) => x.toFixed(4)).join()}`;
+  if (now !== shown) { shown = now; redraw(); }
   const pen = app.drawing && s.tips[app.drawing.frame];
   if (s.mode === 'drawing' && pen) {
     const p = new THREE.Vector3(...pen.position);

@@ -30,6 +30,12 @@ export function svgEl(tag, attrs = {}, ...children) {
   return e;
 }
 
+// Text into an element only when it changed: the state comes 50 times a second, and every
+// write, even of the same text, makes the browser lay out and paint again.
+export function setText(e, text) {
+  if (e.textContent !== text) e.textContent = text;
+}
+
 // A select's options from [value, label] pairs; the chosen value kept when it is still there.
 export function fillSelect(select, items) {
   const was = select.value;
@@ -109,6 +115,7 @@ export function applyRules() {
     const b = $(id), why = rule();
     const said = whyOf(id);
     if (said && said.dataset.rule && said.textContent !== why) said.hidden = true;  // what a click on it said no longer holds
+    if (b.title === why && b.hasAttribute('aria-disabled')) continue;  // as it was: nothing to lay out again
     b.classList.toggle('blocked', !!why);
     b.setAttribute('aria-disabled', why ? 'true' : 'false');
     b.title = why;
