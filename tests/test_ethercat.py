@@ -112,8 +112,8 @@ def test_runtime_follows_a_hot_plug_through_soem_and_the_arm_stays_put(catalog):
         assert moved["joint_mrad"] < 1.0 and moved["tip_mm"] < 1.0, moved
         assert control.controller.model.nv == 5 and rt.reconfigurations[-1].ok
         assert rt.stats.stale > 0  # the units reset by the insertion were seen, and held for
-        rt.run(0.5)
-        assert moved["holding"] == [] and _motion(link)["holding"] == []
+        rt.run(0.5)  # the drives' watchdogs armed again, one a cycle (holding meanwhile), then they follow
+        assert _motion(link)["holding"] == []
         assert backend.wkc_errors <= 3 and backend.lost_frames <= 3
         assert control.controller.status.fallbacks == 0
 

@@ -189,7 +189,8 @@ def test_the_drives_hold_when_the_loop_process_dies():
         pid = int(proc.stdout.readline().rsplit(" ", 1)[1])
         api = httpx.Client(base_url=url + "/api/v1", headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30)
         try:
-            assert api.post("/mode", json={"mode": "running"}).json() == {"mode": "running"}
+            answer = api.post("/mode", json={"mode": "running"}).json()
+            assert answer == {"mode": "running"}, (answer, api.get("/state").json()["reason"])
             motion = lambda: json.loads(link.send("motion"))  # noqa: E731
             _wait(lambda: motion()["holding"] == [])  # the drives follow the master's torques
             robot = api.get("/robot").json()
@@ -204,6 +205,9 @@ def test_the_drives_hold_when_the_loop_process_dies():
             time.sleep(0.5)
             assert motion()["joint_mrad"] < 2.0, motion()  # held where the arm was, not dropped
             assert "killed by SIGKILL" in api.get("/state").json()["reason"]
+        except AssertionError as e:  # what the service and its loop said of it
+            proc.terminate()
+            raise AssertionError(f"{e}\nplugwork serve said:\n{proc.communicate(timeout=30)[1][-4000:]}") from None
         finally:
             api.close()
             proc.terminate()

@@ -466,6 +466,7 @@ class SoemBackend:
         self._busy = threading.RLock()  # held while the bus is enumerated again
         self._failed = False
         self._armed = False  # the drives' process-data watchdogs are on
+        self._arming = 0  # how many of them are on so far (in ring order)
         self._coe: list = []  # (ring position, slave) whose mailboxes are read for emergencies
         self._emergency: list[str] = []
         try:
@@ -531,7 +532,7 @@ class SoemBackend:
                 f"data {e.b1:02X} {e.w1:04X} {e.w2:04X}"))
         for s in self.drives:  # off until the first torque (`write`): a loop not yet cycling trips nothing
             _again(lambda: s.set_watchdog("processdata", 0))
-        self._armed = False
+        self._armed, self._arming = not self.drives, 0
         # the first outputs a drive sees in OP ask it to hold, until a controller takes it
         self.write(np.zeros(len(self.drives)), np.ones(len(self.drives), dtype=bool))
         self._go(4, "SAFE-OP")
@@ -766,7 +767,9 @@ class SoemBackend:
             return  # being enumerated again: nothing goes out
         try:
             if not self._armed and (hold is None or not hold.all()):
-                self._arm_watchdogs()
+                self._arm_next()
+                if not self._armed:  # no torque before every watchdog is on: each drive holds itself
+                    hold = np.ones(len(self.drives), dtype=bool)
             for k, (s, j, t) in enumerate(zip(self.drives, self.joints, tau)):
                 halt = hold is not None and bool(hold[k])
                 s.output = (j.outputs(float(t), halt) if j is not None else
@@ -774,13 +777,19 @@ class SoemBackend:
         finally:
             self._busy.release()
 
-    def _arm_watchdogs(self) -> None:
-        """Every drive's process-data watchdog on, before the first torque goes out: from then
-        on a master that stops sending for longer takes the slave to SAFE-OP (0x001B), and its
-        drive holds on its own."""
-        for s in self.drives:
-            _again(lambda: s.set_watchdog("processdata", self.watchdog_ms))
-        self._armed = True
+    def _arm_next(self) -> None:
+        """The next drive's process-data watchdog on, before the first torque goes out: from
+        then on a master that stops sending for longer takes the slave to SAFE-OP (0x001B), and
+        its drive holds on its own. One drive a cycle, tried once: the process data flows
+        between two (a watchdog just armed must not run out while the next ones are set, each a
+        read and a write of registers), and a frame a busy machine lost costs this cycle, not
+        the loop (the same drive is tried again in the next)."""
+        try:
+            self.drives[self._arming].set_watchdog("processdata", self.watchdog_ms)
+        except Exception:  # pysoem raises its own types for a missing working counter
+            return
+        self._arming += 1
+        self._armed = self._arming == len(self.drives)
 
     def advance(self) -> None:
         """One process-data cycle: send the torques, take the joint states."""
