@@ -196,6 +196,8 @@ def test_the_drives_hold_when_the_loop_process_dies():
             robot = api.get("/robot").json()
             serials = [j["serial"] for j in robot["joints"]]
             drives = [p for m in robot["modules"] if m["serial"] in serials for p in m["positions"]]  # ring positions, from 1
+            time.sleep(0.3)  # and still following a moment later: not in the middle of a bus re-read, whose
+            _wait(lambda: motion()["holding"] == [])  # drives hold, their watchdogs off, until it ends
             assert link.send("mark") == "ok"
             os.kill(pid, signal.SIGKILL)
             _wait(lambda: api.get("/state").json()["mode"] == "fault")
