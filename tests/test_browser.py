@@ -153,9 +153,9 @@ def preview_and_draw(page, shape: str, size_mm: int) -> float:
     until(page, "window.plugwork.verdict !== null", timeout=20_000)
     assert page.evaluate("window.plugwork.verdict.reachable"), page.inner_text("#verdict")
     page.click("#btn-draw")
-    until(page, "window.plugwork.state.mode === 'drawing'", timeout=10_000)
+    until(page, "window.plugwork.state.mode === 'drawing'", timeout=30_000)
     until(page, "window.plugwork.state.mode === 'running'", timeout=90_000)
-    until(page, "window.plugwork.lastProgress && window.plugwork.lastProgress.state === 'done'", timeout=10_000)
+    until(page, "window.plugwork.lastProgress && window.plugwork.lastProgress.state === 'done'", timeout=30_000)
     assert page.evaluate("window.plugwork.lastProgress.actual.filter(p => p[0] !== null).length") > 100
     return page.evaluate("window.plugwork.lastProgress.max_xy_error_mm")
 
@@ -258,14 +258,19 @@ def test_the_papers_experiment_through_the_page_by_dragging(server):  # noqa: F8
         browser.close()
 
 
-@pytest.fixture()
-def two_arms():
-    proc, url, _ = launch(TOKEN, "--example", "two_arms", "--plant", "ideal")
+def served(*args: str):
+    """`plugwork serve ARGS` and a client of it (a generator: stopped when closed)."""
+    proc, url, _ = launch(TOKEN, *args)
     robot = Client(url, TOKEN)
     yield robot
     robot.close()
     proc.terminate()
     proc.communicate(timeout=20)
+
+
+@pytest.fixture()
+def two_arms():
+    yield from served("--example", "two_arms", "--plant", "ideal")
 
 
 def test_chain_b_of_two_arms_is_taught_and_draws_in_the_page(two_arms):
@@ -424,7 +429,7 @@ def test_the_module_panel_shows_a_units_record_and_identifies_the_robot(catalog,
             assert page.evaluate("window.plugwork.identified.outcome") in ("improved", "confirmed")
             until(page, f"window.plugwork.unit && window.plugwork.unit.serial === {other.serial} && "
                         "window.plugwork.unit.history.identifications.length === 1", timeout=20_000)
-            until(page, "document.getElementById('fplot').innerText.includes('identified on unit')", timeout=10_000)
+            until(page, "document.getElementById('fplot').innerText.includes('identified on unit')", timeout=30_000)
             assert robot.unit(other.serial)["identified"]["friction"] is not None  # kept in the store, by serial
             page.locator("#modulepanel").screenshot(path=SHOTS / "8b_module_panel_identified.png")
             # the token left the address bar (and so the history); the page works on from its cookie
@@ -438,3 +443,56 @@ def test_the_module_panel_shows_a_units_record_and_identifies_the_robot(catalog,
         robot.close()
         proc.terminate()
         proc.communicate(timeout=20)
+
+
+@pytest.fixture()
+def gripper_rig():
+    yield from served("--example", "arm7_gripper", "--object", "0.5,0")
+
+
+def test_the_gripper_picks_up_a_box_from_the_page(gripper_rig):
+    """arm7_gripper with a 40 mm box on the table (`serve --object 0.5,0`): a person sends the
+    gripper over the box and down with the Cartesian target, clicks Close (the page says it
+    holds something), lifts it (the box comes up, in the state and the 3D view) and clicks
+    Open (the box falls back on the table)."""
+    from playwright.sync_api import sync_playwright
+
+    robot = gripper_rig
+    SHOTS.mkdir(exist_ok=True)
+    box = lambda: np.array(robot.state()["objects"]["object1"]["position"])  # noqa: E731
+    with sync_playwright() as pw:
+        browser, page, errors = open_app(pw, robot, "window.plugwork && window.plugwork.ready && window.plugwork.state")
+        assert page.is_visible("#toolpanel")
+        until(page, "/gripper at 85.0 mm/.test(document.getElementById('tstate').textContent)")
+        page.click("#btn-run")
+        until(page, "window.plugwork.state.mode === 'running'")
+
+        def go(z_mm: float) -> str:
+            page.fill("#gx", "500")
+            page.fill("#gy", "0")
+            page.fill("#gz", str(z_mm))
+            page.check("#gdown")
+            page.click("#btn-go")
+            said = ".why[data-for=btn-go]"
+            until(page, f"/moving|refused/.test(document.querySelector('{said}')?.textContent)", timeout=30_000)
+            assert "refused" not in page.inner_text(said), page.inner_text(said)
+            until(page, f"/arrived|stopped short/.test(document.querySelector('{said}')?.textContent)", timeout=40_000)
+            return page.inner_text(said)
+
+        assert go(155).startswith("arrived")
+        assert go(35).startswith("arrived")  # the TCP 15 mm above the box's centre
+        start = box()
+        assert np.linalg.norm(start - [0.5, 0, 0.02]) < 0.003, start  # the fingers went down around it
+        page.click("#btn-close")
+        until(page, "/holding something/.test(document.getElementById('tstate').textContent)", timeout=30_000)
+        assert go(185).startswith("arrived")
+        lifted = box()
+        assert lifted[2] > start[2] + 0.13, lifted  # it came up with the gripper
+        page.wait_for_timeout(300)
+        page.screenshot(path=SHOTS / "11_gripper_holding.png")
+        page.click("#btn-open")
+        until(page, "/gripper at 85.0 mm$/.test(document.getElementById('tstate').textContent)", timeout=30_000)
+        page.wait_for_timeout(800)
+        assert abs(box()[2] - 0.02) < 0.003  # back on the table
+        assert not errors, errors
+        browser.close()

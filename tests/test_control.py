@@ -11,7 +11,7 @@ from mj import MjProbe
 from plugwork.control import (PAPER_STACK, CartesianImpedance, ControlError, Controller, LimitDampers, LimitScale, Posture,
                               StackSpec, load_stack)
 from plugwork.control.trajectory import Circle, MinJerk
-from plugwork.model.mjcf import write_mjcf
+from plugwork.model.mjcf import finger_joints, write_mjcf
 from plugwork.sim import ModelErrorSpec, Plant, PlantConfig, perturb
 from plugwork.sim.closed_loop import run
 
@@ -47,7 +47,8 @@ def test_mjcf_matches_the_urdf_import(robots, name):
     probe = MjProbe(robot.urdf, names)  # URDF import: no armature
     # names, actuators and joint parameters come from the catalog
     assert {m.site(i).name for i in range(m.nsite)} == {f.name for f in robot.bodies.frames}
-    assert {m.body(i).name for i in range(1, m.nbody)} == {b.name for b in robot.bodies.bodies}
+    fingers = {n for c in robot.chains if c.actuation for n in finger_joints(c.tool)}  # the gripper's own, open
+    assert {m.body(i).name for i in range(1, m.nbody)} == {b.name for b in robot.bodies.bodies} | fingers
     for j in robot.joints:
         a = m.actuator(j.name)
         np.testing.assert_allclose(m.actuator_ctrlrange[a.id], [-j.effort, j.effort])

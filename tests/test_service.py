@@ -570,7 +570,10 @@ def test_the_robot_is_identified_from_the_api_and_its_units_keep_it(catalog, tmp
             version = ok(c.get("/api/v1/state", headers=AUTH))["model_version"]
             d = ok(c.post("/api/v1/identification", json={"duration_s": 6}, headers=AUTH))
             assert d["outcome"] == "improved" and d["kind"] == "full" and len(d["units"]) >= 4
-            assert all(a < b for a, b in zip(d["rms_after_nm"], d["rms_before_nm"]))
+            # the catalog is not the world: the held-out residual falls overall, and on no joint
+            # does it grow (a joint the catalog already fits may come out "same")
+            assert "worse" not in d["verdict"] and d["verdict"].count("better") >= 2, d
+            assert sum(d["rms_after_nm"]) < 0.5 * sum(d["rms_before_nm"]), d
             s = wait(c, lambda s: s["model_version"] == version + 1, 5)
             assert s["mode"] == "held"  # remodelled with what was found
             u = ok(c.get(f"/api/v1/modules/{serial}", headers=AUTH))

@@ -79,6 +79,11 @@ class Client:
         """Ask for a mode (held, running, teaching, ...); the state machine may refuse it."""
         return self._do("POST", "/mode", {"mode": mode})
 
+    def tool(self, command: str | float, frame: str | None = None) -> dict:
+        """Open, close, or send a chain's tool to a width (m); the answer once its fingers have
+        stopped: the width they stand at and whether they hold something."""
+        return self._do("POST", "/tool", {"frame": frame, "command": command})
+
     def gains(self, stiffness: Sequence[float], damping_ratio: float) -> dict:
         """New Cartesian stiffness and damping ratio for every Cartesian task."""
         return self._do("PUT", "/controller/gains", {"stiffness": list(stiffness), "damping_ratio": damping_ratio})

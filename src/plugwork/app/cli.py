@@ -315,8 +315,9 @@ def cmd_serve(args) -> int:
     if args.out:
         ensure_folder(Path(args.out))
     opts = ServeOptions(args.host, args.port, token, Path(args.out) if args.out else None, args.rate, args.watch_hz,
-                        args.scan_timeout, store_location(args), plant_config(args), args.record, args.foxglove,
-                        tuple(args.allow_host))
+                        args.scan_timeout, store_location(args), plant_config(args, objects=tuple(
+                            o.model_copy(update={"name": f"object{i + 1}"}) for i, o in enumerate(args.object))),
+                        args.record, args.foxglove, tuple(args.allow_host))
     if args.loop == "thread":  # the service's interpreter: for comparison (bench app --loop thread)
         host = host_for(args.example, args.bus, _catalog(args), opts, _mounts(args.mounts))
     else:
@@ -515,6 +516,20 @@ def _plant(p: argparse.ArgumentParser, *, drive_loop: bool = True) -> None:
                             "which compensates joint friction down to a residual")
 
 
+def _table_object(text: str):
+    """--object X,Y[,SIDE]: a box resting on the table."""
+    from ..sim.tools import SimObject
+
+    try:
+        x, y, *side = finite_floats(text, (2, 3), "--object", bound=5.0)
+    except PlugworkError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    side = side[0] if side else 0.04
+    if not 0.005 <= side <= 0.5:
+        raise argparse.ArgumentTypeError(f"--object {text}: a side within 0.005..0.5 m")
+    return SimObject(size=(side,) * 3, position=(x, y, side / 2))
+
+
 def _emulated_plant(text: str):
     """emulate's --plant: None (no plant behind the process data) or (profile, overrides)."""
     if text == "none":
@@ -674,6 +689,9 @@ def parser() -> argparse.ArgumentParser:
                    help="where the robot's loop runs: its own process (default), or a thread of the service's "
                         "(whose web server then shares its interpreter; for comparison)")
     _plant(p, drive_loop=False)
+    p.add_argument("--object", action="append", default=[], type=_table_object, metavar="X,Y[,SIDE]",
+                   help="a box on the simulated table for a gripper to pick up: its centre's x, y (m, world "
+                        "frame) and its side (m, default 0.04); repeatable")
     store_option(p)
     add_record_option(p)
     p.add_argument("--foxglove", nargs="?", const=8765, type=count(0, 65535), metavar="PORT",

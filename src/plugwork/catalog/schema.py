@@ -370,6 +370,48 @@ class Tcp(_Strict):
     pose: Pose
 
 
+class ToolEntry(_Strict):
+    """One entry of a tool's process data: an object of its own slave. A digital output is a
+    1-bit entry (ETG.5001's 0x7000:0n channels); a width is a REAL in metres."""
+
+    object: int = Field(ge=0x2000, le=0xFFFF, description="object index")
+    subindex: int = Field(ge=0, le=255)
+    bits: Literal[1, 32] = Field(description="1: a digital output or input (0 open, 1 closed); 32: a REAL, metres")
+
+
+class Fingers(_Strict):
+    """A parallel gripper's two fingers as the simulation builds them: boxes that slide
+    towards each other along the body's Y, their inner faces `stroke` apart when open."""
+
+    origin: Pose = Field(description="the point between the fingers (in the tool's body)")
+    size: tuple[Annotated[float, Field(gt=0, le=1)], Annotated[float, Field(gt=0, le=1)],
+                Annotated[float, Field(gt=0, le=1)]] = Field(description="one finger's box (m): x, thickness, length")
+    mass: float = Field(0.02, gt=0, le=10, description="each finger's mass (kg), taken from the body's")
+    friction: float = Field(1.0, gt=0, le=5, description="sliding friction of their pads")
+
+
+class Actuation(_Strict):
+    """How an end effector acts (a gripper's fingers): what it takes, where its slave takes
+    it, and how strong and fast it is. `open_close` tools (a pneumatic gripper on a digital
+    output) take only open and close; `width` tools a width between 0 and `stroke`."""
+
+    command: Literal["width", "open_close"]
+    output: ToolEntry = Field(description="what the master writes: the width, or closed (1) / open (0)")
+    input: ToolEntry | None = Field(None, description="what the tool reports: its measured width, or closed")
+    stroke: float = Field(gt=0, le=1, description="the widest opening (m)")
+    force: float = Field(gt=0, le=1e4, description="each finger's grip force (N)")
+    speed: float = Field(gt=0, le=10, description="how fast each finger moves (m/s)")
+    fingers: Fingers | None = Field(None, description="the fingers the simulation builds (none: it builds none)")
+
+    @model_validator(mode="after")
+    def _entries(self) -> "Actuation":
+        if self.command == "width" and self.output.bits != 32:
+            raise ValueError("output: a width is a REAL (bits: 32)")
+        if self.input is not None and self.input.bits != self.output.bits:
+            raise ValueError(f"input: {self.input.bits} bits where the output has {self.output.bits}")
+        return self
+
+
 class BusMatch(_Strict):
     """How a slave that does not use plugwork's identifier encoding is recognised (a
     commercial drive): its vendor id and product code, and its revision if given."""
@@ -400,6 +442,7 @@ class ModuleDescription(_Strict):
     bodies: list[Body] = Field(min_length=1)
     joint: Joint | None = None
     tcp: Tcp | None = None
+    actuation: Actuation | None = Field(None, description="an end effector that acts (a gripper): its command")
 
     @property
     def bus_identity(self) -> tuple[int, int, int]:
@@ -461,6 +504,8 @@ class ModuleDescription(_Strict):
             raise ValueError(f"a {kind} module has one body, got {bodies}")
         if (kind == "end_effector") != (self.tcp is not None):
             raise ValueError("an end_effector module needs a 'tcp', and only an end_effector may have one")
+        if self.actuation is not None and kind != "end_effector":
+            raise ValueError("actuation: only an end_effector acts")
         if self.tcp is not None and self.tcp.body is not None and self.tcp.body not in bodies:
             raise ValueError(f"tcp.body {self.tcp.body!r} is not among {bodies}")
         if self.input is not None and not self.input.pose.is_identity:

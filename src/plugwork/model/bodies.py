@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..catalog import ModuleTree
-from ..catalog.schema import Geometry, Joint, Pose
+from ..catalog.schema import Actuation, Geometry, Joint, Pose
 from ..spatial import Transform, rot_z, transform
 from ..limits import check_depth, check_dof
 from .naming import name_modules
@@ -66,6 +66,8 @@ class Chain:
     bodies: tuple[str, ...]  # bodies base -> tip
     tool: str | None  # end-effector body, if the chain ends in one
     tool_kind: str | None
+    actuation: Actuation | None = None  # how the tool acts, if it does (a gripper)
+    tool_serial: int = 0  # the end effector's unit serial (what a backend actuates)
 
 
 @dataclass(frozen=True)
@@ -162,5 +164,6 @@ def _chains(tree: ModuleTree, prefix, body_name, edges) -> tuple[list[Frame], li
         path.reverse()
         joints = tuple(parent_edge[b].name for b in path[1:] if parent_edge[b].kind != "fixed")
         tool = body if d.identifier.type == "end_effector" else None
-        chains.append(Chain(name, tip, joints, tuple(path), tool, d.kind if tool else None))
+        chains.append(Chain(name, tip, joints, tuple(path), tool, d.kind if tool else None,
+                            d.actuation if tool else None, leaf.serial if tool else 0))
     return frames, chains

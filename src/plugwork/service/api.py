@@ -36,7 +36,7 @@ from .schemas import (CatalogOut, DesignBuildRequest, DesignBuiltOut, DesignOut,
                       DrawingProgress, DrawingRequest, DrawingRunOut, FrictionOut, GainsOut, GainsRequest, HandOut,
                       HandRequest, IdentificationOut, IdentificationRequest, ModeOut, ModeRequest, MountOut, MountRequest,
                       MoveOut, Ok, PointOut, PoseRequest, ReferenceRequest, RigModuleRequest, RobotOut, SheetOut, StateOut,
-                      TeachOut, UnitOut)
+                      TeachOut, ToolOut, ToolRequest, UnitOut)
 
 STATIC = Path(__file__).with_name("static")
 #: the stream sends the state this often (Hz)
@@ -74,6 +74,8 @@ def state_json(host: RobotHost) -> dict:
         "loop": {"cycles": s.cycles, "overruns": s.overruns, "period_us_p99": s.period_us_p99,
                  "dc_sync_error_ns": s.dc_sync_error_ns},
         "drive_inputs": {str(k): v for k, v in (s.drive_inputs or {}).items()},
+        "tools": s.tools or {},
+        "objects": s.objects or {},
         "drawing": None if s.drawing is None else {"id": s.drawing[0], "progress": s.drawing[1]},
     }
 
@@ -144,8 +146,8 @@ def create_app(host: RobotHost, token: str, allowed_hosts: tuple[str, ...] = ())
         return {"ok": True}
 
     api = APIRouter(prefix="/api/v1", dependencies=[Depends(authorised)])
-    for router in (_robot_routes(host), _module_routes(host), _move_routes(host), _teaching_routes(host), _drawing_routes(host),
-                   _design_routes(host), _rig_routes(host)):
+    for router in (_robot_routes(host), _module_routes(host), _move_routes(host), _tool_routes(host), _teaching_routes(host),
+                   _drawing_routes(host), _design_routes(host), _rig_routes(host)):
         api.include_router(router)
 
     app.include_router(api)
@@ -275,6 +277,17 @@ def _move_routes(host: RobotHost) -> APIRouter:
     @r.post("/reference", response_model=MoveOut)
     async def reference(req: ReferenceRequest):
         return await _do(host.moves.move_frame, req.frame, req.position, req.rpy, req.duration, req.axis)
+
+    return r
+
+
+def _tool_routes(host: RobotHost) -> APIRouter:
+    """Tools: a chain's end effector opened, closed, or set to a width."""
+    r = APIRouter(tags=["tools"])
+
+    @r.post("/tool", response_model=ToolOut)
+    async def tool(req: ToolRequest):
+        return await _do(host.tools.act, req.frame, req.command)
 
     return r
 

@@ -11,7 +11,7 @@ bus change is modelled in a worker while the loop holds the robot.
 `plugwork serve` runs a host in a process of its own (`loop_process.py`), its published states
 on a state board and its events on a channel. The core here owns the loop, the door, the
 events and the mode (its one writer). Each resource has a desk (moves, teaching, drawings,
-the rig, the model, designs) that works through the narrow `Door` and, where it must, looks
+tools, the rig, the model, designs) that works through the narrow `Door` and, where it must, looks
 at every cycle (`observe`) or at a change of mode (`on_mode`).
 """
 
@@ -24,7 +24,7 @@ import threading
 import time
 from collections import deque
 from concurrent.futures import Future
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from itertools import islice
 from pathlib import Path
 from typing import Any, Callable, Protocol
@@ -50,6 +50,7 @@ from .motion import MotionPlugin
 from .moves import MotionDesk
 from .rig import RigDesk
 from .teaching import TeachingDesk
+from .tools import ToolDesk
 
 log = logging.getLogger("plugwork.service")
 
@@ -75,6 +76,8 @@ class Published:
     drawing: tuple[str, float] | None  # the running drawing: its id and how far it is (0..1)
     dc_sync_error_ns: int | None = None  # a bus with distributed clocks: the largest system-time difference
     drive_inputs: dict[int, dict[str, int]] | None = None  # CiA 402 drives: the inputs their descriptions add
+    tools: dict[str, dict] | None = None  # chain tip -> its tool's reading (width, command, holding, moving)
+    objects: dict[str, dict] | None = None  # a simulated rig's objects on the table: name -> position, quaternion, size
 
 
 _ARRAYS = ("q", "v", "tau")
@@ -158,6 +161,7 @@ class RobotHost:
         self.designs = DesignDesk(catalog, lambda **data: self.announce("design", design_message(data), **data))
         self.rig = RigDesk(self, rig)
         self.model = ModelDesk(self)
+        self.tools = ToolDesk(self)
         self.identification = IdentificationDesk(self.excitation, lambda version: self.rt.robot, lambda: self.rt.store,
                                                  lambda message, **data: self.announce("identification", message, **data))
         self._desks = (self.teaching, self.drawings, self.moves, self.excitation)  # those that watch the cycles and the mode
@@ -300,6 +304,8 @@ class RobotHost:
         self._model = robot.dynamics.model
         self._data = robot.dynamics.data  # _publish runs in the loop thread
         self._tip_ids = {c.tip: robot.dynamics.frame_id(c.tip) for c in robot.chains}
+        self._tool_tips = {c.tool_serial: c.tip for c in robot.chains if c.actuation is not None}
+        self._objects = bool(getattr(self.rt.backend, "objects", lambda: None)())
 
     def _publish(self) -> None:
         rt, api = self.rt, self.rt.api
@@ -316,9 +322,17 @@ class RobotHost:
             k, z, rt.stats.cycles, rt.stats.overruns, self._p99, self.drawings.now(rt.time),
             getattr(rt.backend, "dc_sync_error_ns", None),
             rt.backend.drive_inputs() if hasattr(rt.backend, "drive_inputs") else None,
+            self._tools(rt.backend),
+            rt.backend.objects() if self._objects else None,
         )
         if self.publish_to is not None:
             self.publish_to(self.state)
+
+    def _tools(self, backend) -> dict[str, dict] | None:
+        """The tools' readings by chain tip (a backend that reads none: None)."""
+        if not self._tool_tips or not hasattr(backend, "tools"):
+            return None
+        return {self._tool_tips[serial]: asdict(r) for serial, r in backend.tools().items() if serial in self._tool_tips}
 
     # events ---------------------------------------------------------------------------------------
     def event(self, kind: str, message: str, **data) -> None:

@@ -55,7 +55,7 @@ CALL_TIMEOUT_S = 120.0
 #: events the loop process keeps for a service that does not read them (the oldest go)
 EVENTS_KEPT = 2000
 #: the desks whose methods the service may call by name
-DESKS = ("moves", "teaching", "drawings", "model", "rig", "excitation")
+DESKS = ("moves", "teaching", "drawings", "tools", "model", "rig", "excitation")
 
 
 @dataclass(frozen=True)

@@ -85,7 +85,9 @@ class ModelDesk:
         return {
             "model_version": version,
             "dof": robot.dof,
-            "chains": [{"name": c.name, "tip": c.tip, "joints": list(c.joints), "tool": c.tool_kind} for c in robot.chains],
+            "chains": [{"name": c.name, "tip": c.tip, "joints": list(c.joints), "tool": c.tool_kind,
+                        "tool_command": c.actuation and c.actuation.command, "tool_stroke": c.actuation and c.actuation.stroke}
+                       for c in robot.chains],
             "joints": [{"name": j.name, "serial": j.serial, "lower": j.lower, "upper": j.upper, "velocity": j.velocity,
                         "effort": j.effort} for j in robot.joints],
             "modules": modules,

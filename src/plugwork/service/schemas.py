@@ -6,7 +6,7 @@ the field, before anything reaches the robot.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -70,6 +70,15 @@ class IdentificationRequest(Request):
     duration_s: float = Field(20.0, ge=6.0, le=600.0, description="the excitation's length (s), after 3 s to its start")
     seed: int = Field(0, ge=0, le=2**32 - 1, description="of the excitation's trajectory")
     payload: bool = Field(False, description="identify only a load the tool holds, everything else as modelled")
+
+
+class ToolRequest(Request):
+    """POST /api/v1/tool: a chain's tool told to open, close, or go to a width."""
+
+    frame: str | None = Field(None, max_length=64, description="the chain tip whose tool acts (default: the first "
+                                                              "chain's tip)")
+    command: Literal["open", "close"] | Annotated[float, Field(ge=0, le=1)] = Field(
+        description="open, close, or a width in metres (a tool whose catalog entry says `width`)")
 
 
 class RigModuleRequest(Request):
@@ -185,6 +194,9 @@ class ChainOut(BaseModel):
     tip: str
     joints: list[str]
     tool: str | None
+    tool_command: Literal["width", "open_close"] | None = Field(
+        None, description="what its tool takes (POST /tool), if it acts: a width, or only open and close")
+    tool_stroke: float | None = Field(None, description="m, its tool's widest opening")
 
 
 class JointOut(BaseModel):
@@ -321,6 +333,31 @@ class LoopOut(BaseModel):
                                          "slave's system time from the reference clock's at the last bus poll (0x092C)")
 
 
+class ToolStateOut(BaseModel):
+    """A tool's reading: where its fingers stand, where they were told to go, whether they hold something."""
+
+    width: float = Field(description="m, between the fingers")
+    command: float = Field(description="m, the width it was told")
+    holding: bool = Field(description="its fingers stopped wider than told: something is between them")
+    moving: bool
+
+
+class ObjectOut(BaseModel):
+    """An object on a simulated rig's table: where it is (a gripper may carry it)."""
+
+    position: list[float] = Field(description="m, world frame: its centre")
+    quaternion: list[float] = Field(description="w, x, y, z")
+    size: list[float] = Field(description="m: its sides")
+
+
+class ToolOut(ToolStateOut):
+    """POST /api/v1/tool's answer, once the fingers have stopped (or the time for a full stroke is up)."""
+
+    frame: str
+    kind: str | None = Field(description="the end effector's kind (gripper, ...)")
+    serial: int = Field(description="its unit's serial")
+
+
 class StateOut(BaseModel):
     """GET /api/v1/state and the stream: the published state."""
 
@@ -337,6 +374,9 @@ class StateOut(BaseModel):
     drive_inputs: dict[str, dict[str, int]] = Field(
         default_factory=dict, description="CiA 402 drives, by unit serial: the inputs their descriptions map beyond "
         "what torque control needs (catalog `drive.cia402.inputs`), raw as the last process data brought them")
+    tools: dict[str, ToolStateOut] = Field(default_factory=dict, description="by chain tip: the tools that act")
+    objects: dict[str, ObjectOut] = Field(default_factory=dict, description="a simulated rig's objects on the table "
+                                          "(`serve --object`), by name")
     drawing: dict | None = None
 
 

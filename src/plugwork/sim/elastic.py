@@ -35,9 +35,8 @@ def rotor(joint: str) -> str:
     return f"{joint}_rotor"
 
 
-def with_elastic_gears(mjcf: str, gears: list[Gear]) -> mujoco.MjModel:
-    """The plant's model with each of `gears` elastic (see the module's docstring)."""
-    spec = mujoco.MjSpec.from_string(mjcf)
+def with_elastic_gears(spec: mujoco.MjSpec, gears: list[Gear]) -> None:
+    """Each of `gears` made elastic in the plant's model (see the module's docstring)."""
     for g in gears:
         link = spec.joint(g.joint)
         body = link.parent
@@ -54,7 +53,6 @@ def with_elastic_gears(mjcf: str, gears: list[Gear]) -> mujoco.MjModel:
         tendon.springlength = [0.0, 0.0]  # relaxed where motor and link agree
         tendon.wrap_joint(rotor(g.joint), 1.0)
         tendon.wrap_joint(g.joint, -1.0)
-    return spec.compile()
 
 
 #: a substep's share of the fastest gear mode's period (ω·dt): MuJoCo's explicit position update is

@@ -28,6 +28,7 @@ from .kernels import warm_up
 from .perturb import ModelErrorSpec, Payload, add_payload, perturb
 from .elastic import Gear, rotor, substeps, with_elastic_gears
 from .sensors import Actuators, Encoders, TorqueSensors, UnitErrors
+from .tools import Grippers, SimObject, ToolReading, with_objects
 
 
 class PlantConfig(BaseModel):
@@ -48,6 +49,8 @@ class PlantConfig(BaseModel):
                                       "(a --plant FILE.yaml; realistic profile only)")
     model_error: ModelErrorSpec = ModelErrorSpec()
     payload: Payload | None = Field(None, description="a load the tool holds (not in the controller's model)")
+    objects: tuple[SimObject, ...] = Field((), description="boxes on the table for a gripper to pick up (they "
+                                                         "turn contacts on)")
     seed: int = 0
 
     def sections(self, robot: RobotModel) -> list[PlantSection]:
@@ -79,11 +82,14 @@ class Plant:
         self.sections = config.sections(robot)
         gears = [Gear(j.name, s.gear_stiffness, s.gear_damping_ratio) for j, s in zip(robot.joints, self.sections)
                  if s.gear_stiffness]
-        self.model = with_elastic_gears(self.mjcf, gears) if gears else mujoco.MjModel.from_xml_string(self.mjcf)
-        if not config.friction:
-            self.model.dof_damping[:] = 0
-            self.model.dof_frictionloss[:] = 0
-        if not config.contacts:
+        if gears or config.objects:
+            spec = mujoco.MjSpec.from_string(self.mjcf)
+            with_elastic_gears(spec, gears)
+            with_objects(spec, config.objects)
+            self.model = spec.compile()
+        else:
+            self.model = mujoco.MjModel.from_xml_string(self.mjcf)
+        if not (config.contacts or config.objects):
             self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
         self.data = mujoco.MjData(self.model)
         self._dt = float(self.model.opt.timestep)
@@ -100,6 +106,9 @@ class Plant:
         motors = [rotor(n) if e else n for n, e in zip(names, self.elastic)]
         self.mqadr = np.array([self.model.jnt_qposadr[self.model.joint(n).id] for n in motors], dtype=int)
         self.mvadr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in motors], dtype=int)
+        if not config.friction:  # the joints' (a gripper's fingers keep their damping)
+            self.model.dof_damping[self.mvadr] = 0
+            self.model.dof_frictionloss[self.mvadr] = 0
         self._tendons = np.array([self.model.tendon(rotor(g.joint)).id for g in gears], dtype=int)
         self._gear_k = self.model.tendon_stiffness[self._tendons].copy()
         self._gear_d = self.model.tendon_damping[self._tendons].copy()
@@ -122,6 +131,8 @@ class Plant:
         self.loops = (TorqueLoops([drives[n] for n in names], self.effort, self.dt, np.random.default_rng([config.seed, 402]),
                                   errors) if config.drive_loop else None)
         self._state = JointState(np.zeros(len(names)), np.zeros(len(names)), np.zeros(len(names)), 0.0)
+        self.grippers = Grippers(self.model, robot.bodies)
+        self._object_ids = [self.model.body(o.name).id for o in config.objects]
         if self.law.varies or not self.encoders.ideal:
             warm_up()  # the kernels ready before any loop steps this plant
 
@@ -214,11 +225,26 @@ class Plant:
             self.data.ctrl[self.act] = self.loops.motor(applied, self.friction(), self._braked)
         if self._push is not None:
             self._apply_push()
+        self.grippers.step(self.data, self._dt)
         for _ in range(self._substeps):
             mujoco.mj_step(self.model, self.data)
         qm, vm = self.encoders.read_at(self.data.qpos, self.qadr, self.data.qvel, self.vadr)
         self._state = JointState(qm, vm, self._sensed(), float(self.data.time))
         return self._state
+
+    def tools(self) -> dict[int, ToolReading]:
+        """What each gripper's drive reports, by its unit's serial."""
+        return self.grippers.readings(self.data)
+
+    def body_position(self, body: str) -> np.ndarray:
+        """A body's world position (an object on the table: for the simulation's own checks)."""
+        return self.data.xpos[self.model.body(body).id].copy()
+
+    def objects(self) -> dict[str, dict]:
+        """The objects on the table as a view shows them: centre (m), orientation (w, x, y, z), sides (m)."""
+        d = self.data
+        return {o.name: {"position": d.xpos[i].tolist(), "quaternion": d.xquat[i].tolist(), "size": list(o.size)}
+                for o, i in zip(self.config.objects, self._object_ids)}
 
     def push(self, site: str, force: np.ndarray | None, torque: np.ndarray | None = None) -> None:
         """A constant external force (world axes, N) and moment (N m) at a site, e.g. a hand on

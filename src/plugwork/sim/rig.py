@@ -16,9 +16,11 @@ from ..assembly import Assembly, changed
 from ..bus.snapshot import BusSnapshot
 from ..bus.slave.virtual import build_virtual_bus
 from ..catalog import Catalog
+from ..errors import PlugworkError
 from ..model import assembled_robot
 from .drives import Drives
 from .plant import JointState, Plant, PlantConfig
+from .tools import ToolReading
 
 
 #: a teaching hand: moves its grip at up to HAND_SPEED towards the point, speeding up and
@@ -114,6 +116,22 @@ class VirtualRig:
         with its own loop instead (see sim.drives)."""
         self._tau = tau
         self._hold = np.zeros(len(tau), dtype=bool) if hold is None else np.asarray(hold, dtype=bool)
+
+    def actuate(self, serial: int, width: float) -> None:
+        """A tool's command, as its drive takes it from the process data: the width (m) its
+        fingers go to. Refused for a unit that has none."""
+        if serial not in self.plant.grippers.serials:
+            raise PlugworkError(f"unit {serial}: no tool with fingers on this rig (its tools: "
+                                f"{', '.join(map(str, self.plant.grippers.serials)) or 'none'})")
+        self.plant.grippers.command(serial, width)
+
+    def tools(self) -> dict[int, ToolReading]:
+        """What each tool's drive reports, by unit serial (its process data's inputs)."""
+        return self.plant.tools()
+
+    def objects(self) -> dict[str, dict]:
+        """The objects on the simulated table (for the views: no bus reports them)."""
+        return self.plant.objects()
 
     def advance(self) -> None:
         """One plant step."""

@@ -30,3 +30,13 @@ bodies:
 tcp:
   pose:
     xyz: [0, 0, 0.16]
+actuation:
+  command: width
+  output: {object: 0x7000, subindex: 1, bits: 32}  # the width the master asks (REAL, m)
+  input: {object: 0x6000, subindex: 1, bits: 32}  # the width the fingers stand at
+  stroke: 0.085
+  force: 40.0
+  speed: 0.05
+  fingers:
+    origin: {xyz: [0, 0, 0.15]}
+    size: [0.02, 0.012, 0.06]

@@ -10,6 +10,7 @@ import { loadTeach } from '/static/teaching.js';
 import { forgetDrawing, pollDrawing, reevaluate } from '/static/drawing.js';
 import { fillGains, fillJoints, fillMounts, followJoints, loadBuild } from '/static/panels.js';
 import { guideSteps } from '/static/guide.js';
+import { showTool } from '/static/tools.js';
 
 if (new URLSearchParams(location.search).has('token')) history.replaceState(null, '', location.pathname + location.hash);
 
@@ -56,6 +57,7 @@ function onState(s) {
   if (app.robot && s.q.length === app.robot.joints.length) followJoints(s.q);
   showState(s);
   readout(s);
+  showTool(s);
   if (!$('gains').children.length) fillGains(s.controller.stiffness, s.controller.damping_ratio);
   if (s.mode === 'running') app.history.ran = true;
   applyRules();

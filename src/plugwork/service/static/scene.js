@@ -275,6 +275,24 @@ export function drawOverlay() {
   }
 }
 
+// The simulated table's objects (a box a gripper picks up), where the state says they are.
+const objects = new Map();
+const OBJECT_MATERIAL = new THREE.MeshStandardMaterial({ color: '#33994d' });
+function showObjects(list) {
+  for (const [name, o] of Object.entries(list || {})) {
+    let m = objects.get(name);
+    if (!m) {
+      m = new THREE.Mesh(new THREE.BoxGeometry(...o.size), OBJECT_MATERIAL);
+      m.name = name;
+      objects.set(name, m);
+      scene.add(m);
+    }
+    m.position.set(...o.position);
+    const [w, x, y, z] = o.quaternion;
+    m.quaternion.set(x, y, z, w);
+  }
+}
+
 // A new state in the view: the joints, the handle at the picked tip (or the band to it while
 // dragging, with what a person judges of the drag), the drawing's trace.
 let shown = '';
@@ -292,7 +310,9 @@ export function showState(s) {
     if (at.position[2] < d.zmin) { d.zmin = at.position[2]; d.zminAt = { t: s.time, tip: at.position, handle: handle.position.toArray(), q: s.q }; }
     if (fits) d.limitMargin = Math.min(d.limitMargin, ...app.robot.joints.map((j, i) => Math.min(s.q[i] - j.lower, j.upper - s.q[i])));
   }
-  const now = `${s.q.map((x) => x.toFixed(5)).join()} ${handle.visible} ${handle.position.toArray().map((x) => x.toFixed(4)).join()}`;
+  showObjects(s.objects);
+  const placed = Object.values(s.objects || {}).map((o) => o.position.map((x) => x.toFixed(4)).join()).join();
+  const now = `${s.q.map((x) => x.toFixed(5)).join()} ${handle.visible} ${handle.position.toArray().map((x) => x.toFixed(4)).join()} ${placed}`;
   if (now !== shown) { shown = now; redraw(); }
   const pen = app.drawing && s.tips[app.drawing.frame];
   if (s.mode === 'drawing' && pen) {

@@ -84,10 +84,9 @@ export function say(control, text, kind = 'bad') {
 
 // Run a request for a control; a refusal is said at the control (and in the log).
 export async function act(what, fn, control = null) {
+  say(control, '');  // what it said last no longer holds (what `fn` says now stays)
   try {
-    const r = await fn();
-    say(control, '');
-    return r;
+    return await fn();
   } catch (e) {
     say(control, `${what} refused: ${e.message}`);
     log(`${what} refused: ${e.message}`, 'bad');
