@@ -485,6 +485,7 @@ def test_the_gripper_picks_up_a_box_from_the_page(gripper_rig):
         assert np.linalg.norm(start - [0.5, 0, 0.02]) < 0.003, start  # the fingers went down around it
         page.click("#btn-close")
         until(page, "/holding something/.test(document.getElementById('tstate').textContent)", timeout=30_000)
+        until(page, "/tool ee_A: close, holding something 3[5-9]\\.\\d mm wide/.test(document.getElementById('log').textContent)")
         assert go(185).startswith("arrived")
         lifted = box()
         assert lifted[2] > start[2] + 0.13, lifted  # it came up with the gripper

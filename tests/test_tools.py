@@ -3,8 +3,6 @@ the API that opens and closes it."""
 
 from __future__ import annotations
 
-import time
-
 import mujoco
 import numpy as np
 import pytest
@@ -14,19 +12,14 @@ from pydantic import ValidationError
 from plugwork.catalog.schema import ModuleDescription
 from plugwork.examples import load_example
 from plugwork.model import assembled_robot
-from plugwork.model.ik import AxisIk
 from plugwork.model.mjcf import finger_joints, write_mjcf
 from plugwork.service.api import create_app
 from plugwork.service.host import RobotHost
 from plugwork.sim import PlantConfig
 from plugwork.sim.rig import VirtualRig
-from plugwork.sim.tools import SimObject
-from test_service import wait_event
 
 TOKEN = "tools-token-42"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
-CUBE = 0.04  # m: the object's side
-OBJECT_AT = np.array([0.5, 0.0, CUBE / 2])  # on the table, in front of the arm
 
 
 def gripper_entry(catalog) -> dict:
@@ -81,59 +74,32 @@ def test_a_gripper_closes_on_nothing_to_zero_and_holds_nothing(catalog):
         rig.actuate(4242, 0.0)
 
 
-@pytest.mark.slow
-def test_the_gripper_picks_up_a_box_from_the_api_and_lets_it_go(catalog):
-    """arm7_gripper on the realistic plant, a 40 mm box on the table: the arm goes over it and
-    down, POST /tool close holds it (width about the box's, holding), the arm lifts and the
-    box comes up with it, open lets it fall back on the table. A pen does not act."""
-    rig = VirtualRig(load_example("arm7_gripper"), catalog,
-                     PlantConfig(objects=(SimObject(size=(CUBE,) * 3, position=tuple(OBJECT_AT)),)))
+def test_the_api_closes_and_opens_the_gripper_and_says_what_it_holds(catalog):
+    """POST /tool on arm7_gripper (held: a tool acts in any mode but a fault): close answers
+    once the fingers have stopped, here on nothing (0 mm, holding nothing), /state and the
+    event say so; a width goes where it is told; a width beyond the stroke and an unknown tip
+    are refused, naming what is allowed. (Picking a box up: the browser test.)"""
+    rig = VirtualRig(load_example("arm7_gripper"), catalog, PlantConfig(profile="ideal"))
     h = RobotHost(rig, catalog, rig=rig).start()
     try:
         with TestClient(create_app(h, TOKEN), base_url="http://127.0.0.1") as c:
-            def post(path, body, status=200):
-                r = c.post(path, json=body, headers=AUTH)
+            def post(body, status=200):
+                r = c.post("/api/v1/tool", json=body, headers=AUTH)
                 assert r.status_code == status, r.text
                 return r.json()
 
-            def reach(z, duration):
-                seq = h.events[-1]["seq"]
-                post("/api/v1/reference", {"frame": "ee_A", "position": [OBJECT_AT[0], 0, z], "axis": [0, 0, -1],
-                                           "duration": duration})
-                report = wait_event(h, "arrived", seq, timeout=30)
-                assert report["arrived"], report["message"]
-
             state = c.get("/api/v1/state", headers=AUTH).json()
-            assert state["tools"]["ee_A"] == {"width": pytest.approx(0.085, abs=1e-4), "command": 0.085,
-                                              "holding": False, "moving": False}
-            post("/api/v1/mode", {"mode": "running"})
-            robot = h.rt.robot
-            above = AxisIk(robot, "ee_A").solve(robot.q_home, OBJECT_AT + [0, 0, 0.12], np.array([0, 0, -1.0]))
-            assert above.ok
-            seq = h.events[-1]["seq"]
-            post("/api/v1/pose", {"q": above.q.tolist(), "duration": 2.5})
-            assert wait_event(h, "arrived", seq, timeout=30)["arrived"]
-            reach(OBJECT_AT[2] + 0.015, 2.0)  # the TCP 15 mm above the box's centre: the pads around it
-            assert np.linalg.norm(rig.plant.body_position("object") - OBJECT_AT) < 0.002  # not knocked
-
-            grip = post("/api/v1/tool", {"command": "close"})
-            assert grip["frame"] == "ee_A" and grip["kind"] == "gripper" and grip["holding"] and not grip["moving"]
-            assert CUBE - 0.004 < grip["width"] < CUBE + 0.001, grip  # the pads press in a little, no more
-            assert c.get("/api/v1/state", headers=AUTH).json()["tools"]["ee_A"]["holding"]
-            reach(OBJECT_AT[2] + 0.015 + 0.15, 2.0)
-            lifted = rig.plant.body_position("object")
-            assert lifted[2] > OBJECT_AT[2] + 0.13, lifted  # it came up with the fingers
-            assert post("/api/v1/tool", {"command": "close"})["holding"]  # still in hand
-
-            let_go = post("/api/v1/tool", {"command": "open"})
-            assert not let_go["holding"] and let_go["width"] == pytest.approx(0.085, abs=1e-3)
-            time.sleep(0.5)
-            assert abs(rig.plant.body_position("object")[2] - OBJECT_AT[2]) < 0.003  # back on the table
+            assert state["mode"] == "held" and state["tools"]["ee_A"] == {
+                "width": pytest.approx(0.085, abs=1e-4), "command": 0.085, "holding": False, "moving": False}
+            closed = post({"command": "close"})
+            assert closed["frame"] == "ee_A" and closed["kind"] == "gripper" and closed["serial"] == rig.robot.chains[0].tool_serial
+            assert closed["width"] < 1e-4 and not closed["holding"] and not closed["moving"], closed
+            assert c.get("/api/v1/state", headers=AUTH).json()["tools"]["ee_A"]["command"] == 0.0
+            assert post({"frame": "ee_A", "command": 0.03})["width"] == pytest.approx(0.03, abs=5e-4)
             said = [e["message"] for e in h.events if e["event"] == "tool"]
-            assert said[0].startswith("tool ee_A: close, holding something 3") and "open, at 85.0 mm" in said[-1], said
-
-            assert "width within 0..0.085 m" in post("/api/v1/tool", {"command": 0.2}, 422)["detail"]
-            assert "is not a chain tip" in post("/api/v1/tool", {"frame": "ee_Q", "command": "open"}, 422)["detail"]
+            assert said == ["tool ee_A: close, at 0.0 mm", "tool ee_A: 30.0 mm, at 30.0 mm"], said
+            assert "width within 0..0.085 m" in post({"command": 0.2}, 422)["detail"]
+            assert "is not a chain tip" in post({"frame": "ee_Q", "command": "open"}, 422)["detail"]
     finally:
         h.stop()
 
@@ -149,3 +115,46 @@ def test_a_pen_does_not_act_and_says_so(catalog):
             assert c.get("/api/v1/state", headers=AUTH).json()["tools"] == {}
     finally:
         h.stop()
+
+
+def test_a_gripper_on_the_bus_opens_from_the_first_cycle_and_closes_through_its_process_data(catalog):
+    """arm7_gripper's ring emulated behind SOEM: the master knows from the catalog that slave
+    11 is a gripper, writes "open" (85 mm) into its 0x7000:01 from the first cycle (a fresh
+    image's zeros would close it), and a width it is told goes out in the process data; the
+    emulated gripper's fingers follow and its 0x6000:01 brings the width back."""
+    from plugwork.app.netns import EMULATOR_RET_US, emulated_link, skip_reason
+    from plugwork.bus.master.soem import SoemBackend, catalog_backend, frame_patience
+
+    if skip_reason():
+        pytest.skip(skip_reason())
+    serial = assembled_robot(load_example("arm7_gripper"), catalog).chains[0].tool_serial
+    with emulated_link("--example", "arm7_gripper", "--plant", "mujoco", "--lockstep") as link, \
+            frame_patience(EMULATOR_RET_US):
+        backend = catalog_backend(link.iface, catalog, cycle_timeout_us=20_000)
+        try:
+            def cycles(n: int):
+                for _ in range(n):
+                    backend.write(np.zeros(len(backend.drives)), np.ones(len(backend.drives), dtype=bool))
+                    backend.advance()
+                return backend.tools()[serial]
+
+            assert len(backend.drives) == 7 and set(backend.tools()) == {serial}
+            r = cycles(300)
+            assert r.width == pytest.approx(0.085, abs=1e-4) and not r.moving  # open, as it powered up
+            backend.actuate(serial, 0.0)
+            r = cycles(1500)  # 42.5 mm a finger at 50 mm/s: 0.85 s
+            assert r.command == 0.0 and r.width < 1e-4 and not r.moving and not r.holding, r
+            backend.actuate(serial, 0.04)
+            r = cycles(1000)
+            assert r.width == pytest.approx(0.04, abs=5e-4) and not r.moving, r
+            with pytest.raises(Exception, match="no tool on this bus"):
+                backend.actuate(1002, 0.0)
+        finally:
+            backend.close()
+        blind = SoemBackend(link.iface, cycle_timeout_us=20_000)  # no catalog: it knows no tool
+        try:
+            assert blind.tools() == {}
+            with pytest.raises(Exception, match=f"unit {serial} is no tool on this bus"):
+                blind.actuate(serial, 0.0)
+        finally:
+            blind.close()

@@ -241,11 +241,10 @@ def cmd_run(args) -> int:
         kind, _, ifname = args.bus.partition(":")
         if kind != "soem" or not ifname or events:
             raise PlugworkError("run --bus takes soem:IFNAME (plug modules on the real or emulated bus, not with --event)")
-        from ..bus.master.soem import SoemBackend
-        from ..bus.master.drive import cia402_expectation
+        from ..bus.master.soem import catalog_backend
 
-        backend = SoemBackend(ifname, scan_timeout=args.scan_timeout, expect=cia402_expectation(catalog),
-                              trust_catalog=args.trust_catalog, period_s=1.0 / args.rate)
+        backend = catalog_backend(ifname, catalog, scan_timeout=args.scan_timeout, trust_catalog=args.trust_catalog,
+                                  period_s=1.0 / args.rate)
     else:
         rig_catalog = load_catalog([*(args.catalog or ()), *args.rig_catalog]) if args.rig_catalog else catalog
         assembly = load_example(args.example)

@@ -63,8 +63,7 @@ class EmulatedWorld:
     where = "an emulated EtherCAT bus, through SOEM"
 
     def __init__(self, assembly: Assembly, catalog: Catalog, plant: PlantConfig) -> None:
-        from ..bus.master.soem import SoemBackend, frame_patience
-        from ..bus.master.drive import cia402_expectation
+        from ..bus.master.soem import catalog_backend, frame_patience
         from .netns import EMULATOR_RET_US, emulated_link, skip_reason
 
         reason = skip_reason()
@@ -79,8 +78,8 @@ class EmulatedWorld:
                 "--assembly", str(path), "--plant", str(plant_arg), "--lockstep",
                 "--model-error", plant.model_error.model_dump_json(), *(["--drive-loop"] if plant.drive_loop else [])))
             self._stack.enter_context(frame_patience(EMULATOR_RET_US))
-            self.backend = SoemBackend(self.link.iface, cycle_timeout_us=CYCLE_TIMEOUT_US,
-                                       expect=cia402_expectation(catalog), watchdog_ms=WATCHDOG_MS)
+            self.backend = catalog_backend(self.link.iface, catalog, cycle_timeout_us=CYCLE_TIMEOUT_US,
+                                           watchdog_ms=WATCHDOG_MS)
             self._stack.callback(self.backend.close)
         except BaseException:
             self._stack.close()

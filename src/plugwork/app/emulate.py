@@ -26,6 +26,8 @@ import numpy as np
 from ..bus.wire import frames as F
 from ..bus.wire.emulator import EmulatedRing, Faults
 from ..bus.slave.esc import sii_image
+from ..bus.standard import registers as R
+from ..bus.standard.layout import tool_bytes, tool_width
 from ..bus.standard.objects import IDENTITY, IDENTITY_SERIAL
 from ..errors import PlugworkError
 from ..sim.rig import VirtualRig
@@ -52,8 +54,12 @@ class Emulator:
         self._index_drives()
 
     def _index_drives(self) -> None:
-        drives = {esc.identity.serial: esc for esc in self.ring.ring if esc.identity.process_data}
+        drives = {esc.identity.serial: esc for esc in self.ring.ring if esc.identity.process_data and esc.tool is None}
         self.drives = [drives[s] for s in self.rig.serials]
+        escs = {esc.identity.serial: esc for esc in self.ring.ring if esc.tool is not None}
+        # each acting tool's slave and its catalog actuation: its fingers follow what the master writes
+        self.tools = [(escs[c.tool_serial], c.tool_serial, c.actuation) for c in self.rig.robot.chains
+                      if c.actuation is not None and c.tool_serial in escs]
         self._rebase_tips()
 
     def handle(self, frame: bytes) -> bytes | None:
@@ -113,11 +119,25 @@ class Emulator:
                 esc.drive_measured(0.0, 0.0, 0.0)
             return
         self.rig.write(tau, hold)
+        self._tools_follow()
         self.rig.advance()
         s = self.rig.read()
         for esc, q, v, t in zip(self.drives, s.q, s.v, s.tau):
             esc.drive_measured(q, v, t)
+        self._tools_report()
         self._track()
+
+    def _tools_follow(self) -> None:
+        """Each tool's fingers go where its outputs say, once a master wrote them in OP."""
+        for esc, serial, a in self.tools:
+            if esc.al_state() == R.AL_OP and esc.outputs_written:
+                self.rig.actuate(serial, tool_width(a.output, esc.tool_output(), a.stroke))
+
+    def _tools_report(self) -> None:
+        readings = self.rig.tools()
+        for esc, serial, a in self.tools:
+            if a.input is not None and serial in readings:
+                esc.set_inputs(tool_bytes(a.input, readings[serial].width, a.stroke))
 
     # how much the robot moved since `mark` (the fault campaign's figures) -------------------
     def mark(self) -> None:

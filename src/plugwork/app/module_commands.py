@@ -76,10 +76,9 @@ def _rig(args, catalog):
     if args.bus and kind == "soem" and target:
         if args.model_error or args.payload_kg:
             raise PlugworkError("--model-error and --payload-kg describe a simulated rig, not a real bus")
-        from ..bus.master.soem import SoemBackend
-        from ..bus.master.drive import cia402_expectation
+        from ..bus.master.soem import catalog_backend
 
-        return SoemBackend(target, scan_timeout=args.scan_timeout, expect=cia402_expectation(catalog)), {}, True
+        return catalog_backend(target, catalog, scan_timeout=args.scan_timeout), {}, True
     if args.bus and not (kind == "virtual" and target):
         raise PlugworkError(f"--bus {args.bus!r}: expected virtual:ASSEMBLY.yaml or soem:IFNAME")
     assembly = load_assembly(target) if args.bus else load_example(args.example)

@@ -38,7 +38,8 @@ class ExcitePlugin(Plugin):
 
     def __init__(self, control: ControllerPlugin, clock: Callable[[], float] | None = None) -> None:
         """`clock` stamps each sample; by default the wall clock for a paced loop (its samples
-        are as far apart as it says) and the loop's own time for an unpaced one."""
+        are as far apart as it says) and the loop's own time for an unpaced one, or for a
+        backend whose world steps with the loop (`steps_with_the_loop`: a simulated rig)."""
         self.control = control
         self.clock = clock
         self.excitation: Excitation | None = None
@@ -62,7 +63,10 @@ class ExcitePlugin(Plugin):
         n = rt.robot.dof
         self.q, self.v, self.tau, self.sent = (np.zeros((steps, n)) for _ in range(4))
         self.cycles, self.stamps = np.zeros(steps, dtype=np.int64), np.zeros(steps)
-        self._clock = self.clock or (time.perf_counter if rt.realtime else (lambda: rt.time))
+        # a world that steps with the loop (a simulated rig) is on time by the loop's count
+        # whatever the wall clock says: a busy machine's late cycles leave its data whole
+        paced = rt.realtime and not getattr(rt.backend, "steps_with_the_loop", False)
+        self._clock = self.clock or (time.perf_counter if paced else (lambda: rt.time))
         self._period = rt.period
         self.model = rt.robot.dynamics.model
         self.data = rt.robot.dynamics.data

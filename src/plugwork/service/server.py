@@ -59,11 +59,9 @@ def host_for(example: str | None, bus: str | None, catalog: Catalog, opts: Serve
     from ..sim.rig import VirtualRig
 
     if bus and bus.startswith("soem:"):
-        from ..bus.master.soem import SoemBackend
-        from ..bus.master.drive import cia402_expectation
+        from ..bus.master.soem import catalog_backend
 
-        backend = SoemBackend(bus.partition(":")[2], scan_timeout=opts.scan_timeout, expect=cia402_expectation(catalog),
-                              period_s=1.0 / opts.rate_hz)
+        backend = catalog_backend(bus.partition(":")[2], catalog, scan_timeout=opts.scan_timeout, period_s=1.0 / opts.rate_hz)
         return RobotHost(backend, catalog, out=opts.out, mounts=mounts, rate_hz=opts.rate_hz, watch_hz=opts.watch_hz,
                          store=opts.store, record=opts.record, foxglove=_live(opts))
     if bus and not bus.startswith("virtual:"):

@@ -28,7 +28,8 @@ from .kernels import warm_up
 from .perturb import ModelErrorSpec, Payload, add_payload, perturb
 from .elastic import Gear, rotor, substeps, with_elastic_gears
 from .sensors import Actuators, Encoders, TorqueSensors, UnitErrors
-from .tools import Grippers, SimObject, ToolReading, with_objects
+from ..bus.master.tool import ToolReading
+from .tools import Grippers, SimObject, with_objects
 
 
 class PlantConfig(BaseModel):

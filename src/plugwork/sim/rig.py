@@ -20,7 +20,7 @@ from ..errors import PlugworkError
 from ..model import assembled_robot
 from .drives import Drives
 from .plant import JointState, Plant, PlantConfig
-from .tools import ToolReading
+from ..bus.master.tool import ToolReading
 
 
 #: a teaching hand: moves its grip at up to HAND_SPEED towards the point, speeding up and
@@ -63,6 +63,10 @@ def above_table(target: np.ndarray) -> np.ndarray:
 
 class VirtualRig:
     """A simulated robot on a virtual bus: a backend whose modules can be plugged, inserted and unplugged while it runs."""
+
+    #: each `advance` is one period of the world, however late the loop's cycle came: the
+    #: world waits for the loop (identification stamps its samples by the loop's count)
+    steps_with_the_loop = True
 
     def __init__(self, assembly: Assembly, catalog: Catalog, config: PlantConfig = PlantConfig()) -> None:
         self.catalog = catalog

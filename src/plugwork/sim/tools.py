@@ -4,7 +4,7 @@ them, and objects on the table for them to pick up.
 A gripper's drive takes a width and moves each finger towards it at the catalog's speed,
 pressing with at most the catalog's force (the MJCF's force-limited position loops); it
 reports the width its fingers stand at, and that it holds something when they stopped
-wider than it was told (`ToolReading`). The objects are free boxes; they and the table
+wider than it was told (bus.master.tool's `ToolReading`, as a tool on a bus reports). The objects are free boxes; they and the table
 collide with each other and with the robot, the robot not with the table.
 """
 
@@ -16,13 +16,14 @@ import mujoco
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..bus.master.tool import ToolReading, judged
 from ..model.bodies import BodyTree
 from ..model.mjcf import finger_joints
 
 #: objects collide with the robot (conaffinity 1), with each other and with the table (bit 4)
 OBJECT_CONTYPE, OBJECT_CONAFFINITY, TABLE_BIT = 5, 6, 4
-#: fingers slower than this have stopped (m/s); they hold when they stopped this far wider than told (m)
-STOPPED_SPEED, HOLDING_GAP = 0.002, 0.002
+#: fingers slower than this have stopped (m/s)
+STOPPED_SPEED = 0.002
 
 
 class SimObject(BaseModel):
@@ -35,16 +36,6 @@ class SimObject(BaseModel):
     position: tuple[float, float, float] = Field(description="its centre (m, world frame)")
     mass: float = Field(0.2, gt=0, le=100)
     friction: float = Field(1.0, gt=0, le=5)
-
-
-@dataclass(frozen=True)
-class ToolReading:
-    """What a tool's drive reports: where its fingers stand and where they were told to go."""
-
-    width: float  # m, between the fingers' inner faces
-    command: float  # m, the width it was told
-    holding: bool  # stopped wider than told: something is between the fingers
-    moving: bool
 
 
 def with_objects(spec: mujoco.MjSpec, objects: tuple[SimObject, ...]) -> None:
@@ -104,7 +95,7 @@ class Grippers:
         for serial, g in self._tools.items():
             width = g.stroke - float(data.qpos[g.q].sum())
             stopped = float(np.abs(data.qvel[g.v]).max()) < STOPPED_SPEED and g.target == (g.stroke - g.command) / 2
-            out[serial] = ToolReading(width, g.command, stopped and width > g.command + HOLDING_GAP, not stopped)
+            out[serial] = judged(width, g.command, stopped)
         return out
 
 

@@ -24,7 +24,8 @@ from . import dc, probe
 from . import drive
 from ..standard import cia402
 from .poll import Poll
-from ..standard.layout import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT
+from ..standard.layout import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT, tool_entries
+from .tool import ToolIO, ToolReading, tool_expectation
 from ..standard.objects import IDENTITY, IDENTITY_SERIAL, UNSUPPORTED_ACCESS, ObjectError, emergency_text
 from ..standard import registers as R
 from ..snapshot import BusSnapshot, SlaveRecord, is_anonymous, unit_serial
@@ -449,7 +450,10 @@ class SoemBackend:
 
     def __init__(self, ifname: str, *, cycle_timeout_us: int = 2000, scan_timeout: float = 10.0,
                  expect: DriveExpectation | None = None, trust_catalog: bool = False,
-                 watchdog_ms: float = WATCHDOG_MS, period_s: float = 1e-3) -> None:
+                 watchdog_ms: float = WATCHDOG_MS, period_s: float = 1e-3,
+                 tools: Callable[[SlaveRecord], object | None] | None = None) -> None:
+        """`expect`: what the catalog says of each CiA 402 drive; `tools`: of each acting
+        tool (bus.master.tool.tool_expectation), whose outputs then say "open" from the start."""
         self.ifname = ifname
         self.watchdog_ms = watchdog_ms
         self.period_ns = round(period_s * 1e9)  # the loop's period: SYNC0's cycle
@@ -458,6 +462,7 @@ class SoemBackend:
         self.pace_offset_s = 0.0  # what the loop adds to its next start to stay at its phase of SYNC0
         self.phase: dc.PhaseLock | None = None
         self.expect = expect  # the catalog's units for the CiA 402 drives (None: the drives' own)
+        self.expect_tool = tools
         self.trust_catalog = trust_catalog
         self._warned: set[str] = set()
         self.timeout = cycle_timeout_us
@@ -520,6 +525,7 @@ class SoemBackend:
             if joint is not None or (len(s.output) >= out_size and len(s.input) >= in_size):
                 drives.append(i)
         self.drives = [master.slaves[i] for i in drives]
+        self._tools = self._find_tools(drives)
         self.joints = [joints.get(i) for i in drives]  # a CiA 402 drive's side of the master, or None
         self.positions = [i + 1 for i in drives]
         self.serials = tuple(self._snapshot.slaves[i].serial for i in drives)
@@ -761,6 +767,38 @@ class SoemBackend:
         """This cycle's joints (stale while the bus is enumerated again)."""
         return self._state
 
+    def _find_tools(self, drives: list[int]) -> dict[int, ToolIO]:
+        """The tools among the slaves with process data that are no drives, by unit serial,
+        each kept at the command it had (open, for one just found); a tool whose mapping is
+        not what its catalog actuation lays out is named."""
+        found = {}
+        for i, s in enumerate(self.master.slaves):
+            rec = self._snapshot.slaves[i]
+            actuation = self.expect_tool(rec) if self.expect_tool is not None and i not in drives else None
+            if actuation is None:
+                continue
+            outputs, inputs = (sum(e[3] for e in entries) // 8 for entries in tool_entries(actuation))
+            if (len(s.output), len(s.input)) != (outputs, inputs):
+                raise SoemError(f"{self.ifname}: slave {i + 1} ({s.name}): SOEM mapped {len(s.output)} output and "
+                                f"{len(s.input)} input bytes; its catalog actuation lays out {outputs} and {inputs}")
+            before = getattr(self, "_tools", {}).get(rec.serial)
+            found[rec.serial] = ToolIO(actuation, before.command if before else actuation.stroke, slave=s)
+        return found
+
+    def actuate(self, serial: int, width: float) -> None:
+        """A tool's command (m), written into its process data from the next cycle on;
+        refused for a unit that is no tool of this bus."""
+        with self._busy:
+            io = self._tools.get(serial)
+            if io is None:
+                raise PlugworkError(f"{self.ifname}: unit {serial} is no tool on this bus (its tools: "
+                                    f"{', '.join(map(str, self._tools)) or 'none'})")
+            io.command = width
+
+    def tools(self) -> dict[int, ToolReading]:
+        """What each commanded tool reports, by unit serial."""
+        return {serial: io.reading() for serial, io in self._tools.items()}
+
     def write(self, tau: np.ndarray, hold: np.ndarray | None = None) -> None:
         """Torque references; where `hold` is set, the halt bit instead (the drive holds itself)."""
         if not self._busy.acquire(blocking=False):
@@ -774,6 +812,8 @@ class SoemBackend:
                 halt = hold is not None and bool(hold[k])
                 s.output = (j.outputs(float(t), halt) if j is not None else
                             struct.pack(OUTPUT_FORMAT, 0.0 if halt else float(t), CONTROLWORD_HALT if halt else 0))
+            for io in self._tools.values():
+                io.slave.output = io.output()
         finally:
             self._busy.release()
 
@@ -820,6 +860,8 @@ class SoemBackend:
         for i, (s, j) in enumerate(zip(self.drives, self.joints)):
             self._state.q[i], self._state.v[i], self._state.tau[i] = (
                 j.inputs(s.input) if j is not None else struct.unpack_from(INPUT_FORMAT, s.input))
+        for io in self._tools.values():
+            io.read(io.slave.input)
 
     def close(self) -> None:
         """Take the slaves back to INIT and close the master."""
@@ -832,6 +874,12 @@ class SoemBackend:
             self.master.write_state()
             self.master.close()
             self.master = None
+
+
+def catalog_backend(ifname: str, catalog, **kw) -> SoemBackend:
+    """A SOEM backend that knows from the catalog what it must of the slaves it finds: each
+    CiA 402 drive's units and each tool's actuation."""
+    return SoemBackend(ifname, expect=drive.cia402_expectation(catalog), tools=tool_expectation(catalog), **kw)
 
 
 def measure_roundtrip(backend: SoemBackend, cycles: int) -> np.ndarray:

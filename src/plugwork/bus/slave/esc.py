@@ -30,7 +30,7 @@ class SiiIdentity:
     serial: int
     name: str = ""
     alias: int = 0
-    process_data: bool = False  # a joint drive: torque out; position, velocity, torque in
+    process_data: bool = False  # a joint drive (torque out; position, velocity, torque in) or an acting tool
     mailbox: bool = False  # a CoE mailbox (SM0/SM1) with an SDO server over its object dictionary
     serial_in_sii: bool = True  # False: the SII's serial is 0, object 0x1018:04 has it (many commercial drives)
 
@@ -60,36 +60,42 @@ def _category(kind: int, payload: bytes) -> bytes:
 
 
 def _pdo(index: int, sm: int, entries) -> bytes:
+    """(name, object, data type, bits[, subindex]) entries as an SII PDO category's."""
     head = struct.pack("<HBBBBH", index, len(entries), sm, 0, 0, 0)
-    return head + b"".join(struct.pack("<HBBBBH", obj, 0, 0, kind, bits, 0) for _, obj, kind, bits in entries)
+    return head + b"".join(struct.pack("<HBBBBH", e[1], e[4] if len(e) > 4 else 0, 0, e[2], e[3], 0) for e in entries)
 
 
-def _sync_managers(identity: SiiIdentity, drive: Cia402Device | None) -> bytes:
+def _bytes(entries) -> int:
+    return sum(e[3] for e in entries) // 8
+
+
+def _sync_managers(identity: SiiIdentity, drive: Cia402Device | None, tool: tuple | None) -> bytes:
     """The SII's sync manager category: the mailbox's (or none), then the process data's
-    (a CiA 402 drive's at the size of its mapping as it ships)."""
+    (a CiA 402 drive's at the size of its mapping as it ships, a tool's as its entries)."""
     if identity.mailbox:  # SM0 written by the master, SM1 read by it; both enabled
         sm = [struct.pack("<HHBBBB", R.MAILBOX_OUT, R.MAILBOX_SIZE, R.SM0_MAILBOX_CONTROL, 0, 1, 1),
               struct.pack("<HHBBBB", R.MAILBOX_IN, R.MAILBOX_SIZE, R.SM1_MAILBOX_CONTROL, 0, 1, 2)]
     else:
         sm = [struct.pack("<HHBBBB", 0, 0, 0, 0, 0, 0)] * 2
     if identity.process_data:
-        sizes = ((struct.calcsize(OUTPUT_FORMAT), struct.calcsize(INPUT_FORMAT)) if drive is None
-                 else (l.size for l in Cia402Drive.shipped_layouts(drive)))
+        sizes = ((l.size for l in Cia402Drive.shipped_layouts(drive)) if drive is not None
+                 else (_bytes(tool[0]), _bytes(tool[1])) if tool is not None
+                 else (struct.calcsize(OUTPUT_FORMAT), struct.calcsize(INPUT_FORMAT)))
         out, inp = sizes
         sm += [struct.pack("<HHBBBB", R.SM2_OUTPUTS, out, 0x64, 0, 1, 3),  # buffered, written by master
                struct.pack("<HHBBBB", R.SM3_INPUTS, inp, 0x20, 0, 1, 4)]  # buffered, read by master
     return _category(R.CAT_SM, b"".join(sm))
 
 
-def _process_categories() -> bytes:
+def _process_categories(outputs, inputs) -> bytes:
     return (
         _category(R.CAT_FMMU, bytes([1, 2, 0xFF, 0xFF]))  # FMMU0 outputs, FMMU1 inputs
-        + _category(R.CAT_TXPDO, _pdo(0x1A00, 3, INPUTS))
-        + _category(R.CAT_RXPDO, _pdo(0x1600, 2, OUTPUTS))
+        + (_category(R.CAT_TXPDO, _pdo(0x1A00, 3, inputs)) if inputs else b"")
+        + _category(R.CAT_RXPDO, _pdo(0x1600, 2, outputs))
     )
 
 
-def sii_image(identity: SiiIdentity, drive: Cia402Device | None = None) -> bytes:
+def sii_image(identity: SiiIdentity, drive: Cia402Device | None = None, tool: tuple | None = None) -> bytes:
     """EEPROM content: info words 0x00-0x3F, then strings and general categories (and, for a
     drive, FMMU, sync manager and PDO categories, so that any master can map its process data;
     a CiA 402 drive's PDOs are in its object dictionary, assignable unless they are fixed)."""
@@ -115,11 +121,11 @@ def sii_image(identity: SiiIdentity, drive: Cia402Device | None = None) -> bytes
            | (R.COE_DETAILS_COMPLETE_ACCESS if drive is not None and drive.broken_complete_access else 0)
            if identity.mailbox else 0)
     general = bytes([0, 0, 0, 1, 0, coe]) + bytes(10)
-    sm = _sync_managers(identity, drive) if identity.mailbox or identity.process_data else b""
+    sm = _sync_managers(identity, drive, tool) if identity.mailbox or identity.process_data else b""
     if not identity.process_data:
         process = b""
     elif drive is None:
-        process = _process_categories()
+        process = _process_categories(*(tool or (OUTPUTS, INPUTS)))
     else:
         process = _category(R.CAT_FMMU, bytes([1, 2, 0xFF, 0xFF]))
     return (
@@ -136,7 +142,9 @@ class Esc:
     """One ESC. `links[p]` is the ESC whose port 0 is plugged into port p, if any."""
 
     def __init__(self, implemented: tuple[int, ...], identity: SiiIdentity, label: str = "",
-                 drive: Cia402Device | None = None) -> None:
+                 drive: Cia402Device | None = None, tool: tuple | None = None) -> None:
+        """`drive`: a CiA 402 drive behind the process data; `tool`: a tool's entries
+        (layout.tool_entries) instead of a joint's, for an end effector that acts."""
         self.implemented = tuple(sorted(implemented))
         self.identity = identity
         self.label = label
@@ -145,7 +153,8 @@ class Esc:
         if drive is not None and not (identity.mailbox and identity.process_data):
             raise ValueError(f"{label}: a CiA 402 drive needs a CoE mailbox and process data")
         self.device = drive  # a CiA 402 drive behind the process data (None: plugwork's own layout)
-        self.sii = sii_image(identity, drive)
+        self.tool = tool
+        self.sii = sii_image(identity, drive, tool)
         self.refuse_op = False  # fault injection: stays in SAFE-OP with an error
         self.objects = (module_objects(identity.vendor_id, identity.product_code, identity.revision, identity.serial,
                                        identity.name) if identity.mailbox else None)
@@ -355,6 +364,10 @@ class Esc:
         inputs = bytearray(self.drive.tx.size)
         self.drive.measured(q, v, tau, inputs)
         self.set_inputs(bytes(inputs))
+
+    def tool_output(self) -> bytes:
+        """A tool's outputs as the master last wrote them."""
+        return bytes(self.mem[R.SM2_OUTPUTS : R.SM2_OUTPUTS + _bytes(self.tool[0])])
 
     def al_state(self) -> int:
         """The application-layer state (INIT, PRE-OP, SAFE-OP, OP)."""

@@ -12,6 +12,7 @@ from ...errors import AssemblyError
 from ..snapshot import BusSnapshot, SlaveRecord, unit_serial
 from ..standard import registers as R
 from ..standard.cia402 import Scaling
+from ..standard.layout import tool_entries
 from ..standard.objects import IDENTITY, IDENTITY_SERIAL
 from .cia402_device import Cia402Device
 from .esc import Esc, SiiIdentity
@@ -73,10 +74,12 @@ def _escs_of(desc: ModuleDescription, label: str, serial: int) -> list[Esc]:
             serial=serial,
             serial_in_sii=desc.match is None,  # a commercial drive's SII says 0; its 0x1018:04 has it
             name=desc.name if k == 0 else f"{desc.name}/esc{k}",
-            process_data=k == 0 and desc.joint is not None,
+            process_data=k == 0 and (desc.joint is not None or desc.actuation is not None),
             mailbox=spec.mailbox == "coe",
         )
-        escs.append(Esc(spec.implemented, identity, label=f"{label}/esc{k}", drive=cia402_device(desc) if k == 0 else None))
+        tool = tool_entries(desc.actuation) if k == 0 and desc.actuation is not None else None
+        escs.append(Esc(spec.implemented, identity, label=f"{label}/esc{k}", drive=cia402_device(desc) if k == 0 else None,
+                        tool=tool))
     for k, spec in enumerate(desc.escs):
         for port, target in spec.ports.items():
             if target.startswith("esc") and target[3:].isdigit():
