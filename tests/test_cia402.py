@@ -154,6 +154,32 @@ def test_the_master_walks_a_drive_holds_it_as_described_and_says_when_it_drops()
                              '(current, device output side))')
 
 
+def test_a_drive_walked_up_on_stale_inputs_while_the_runtime_holds_is_halted_not_let_fall():
+    """Frames with a wrong working counter bring no inputs: the master's view of a drive stays
+    "switched on" while its walk has taken it to "operation enabled". If the runtime holds
+    meanwhile (it does, on stale data), the drive must get the halt bit: without it an
+    enabled drive applies the target torque, 0, and the joint falls (measured before the
+    fix: the fault campaign's elbow fell 20-246 mrad in 2 of 5 hot-plugs under load)."""
+    d = _Drive()
+    joint = D.Cia402Joint(d.set_up(), SCALING, "halt")
+
+    def cycle(tau, hold, read=True):
+        out = d.drive.cycle(joint.outputs(tau, hold), True, False)
+        if read:
+            inputs = bytearray(d.drive.tx.size)
+            d.drive.measured(0.5, 0.0, out[0], inputs)
+            joint.inputs(bytes(inputs))
+        return out
+
+    for _ in range(4):
+        cycle(0.0, True)
+    cycle(3.0, False, read=False)  # the runtime's first torque: the walk goes on from "switched on"
+    for _ in range(20):  # the ring changes: no inputs come back, and the runtime holds
+        torque, holding = cycle(0.0, True, read=False)
+        assert holding, d.state  # enabled perhaps, but halted: the drive holds the joint itself
+    assert d.state == P.ENABLED and joint.state == P.SWITCHED_ON  # as the stale view has it
+
+
 def test_the_mapping_written_read_back_fixed_or_refused():
     d = _Drive()
     setup = d.set_up()

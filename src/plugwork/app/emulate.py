@@ -144,6 +144,7 @@ class Emulator:
         """Remember where the tips are now, for `motion`."""
         self._q0: dict[int, float] = {}
         self.joint_motion = self.tip_motion = 0.0
+        self._worst: tuple[int, float] | None = None  # the joint that moved most, and when (plant time)
         self._rebase_tips()
 
     def _rebase_tips(self) -> None:
@@ -155,7 +156,9 @@ class Emulator:
     def _track(self) -> None:
         q, _ = self.rig.plant.joints()
         for serial, qi in zip(self.rig.serials, q):
-            self.joint_motion = max(self.joint_motion, abs(qi - self._q0.setdefault(serial, qi)))
+            moved = abs(qi - self._q0.setdefault(serial, qi))
+            if moved > self.joint_motion:
+                self.joint_motion, self._worst = moved, (int(serial), self._plant_s)
         data = self.rig.plant.data
         for sid, p0 in self._tips:
             self.tip_motion = max(self.tip_motion, float(np.linalg.norm(data.site_xpos[sid] - p0)))
@@ -164,7 +167,8 @@ class Emulator:
         """How far the joints and tips moved since `mark`, and the plant's time."""
         holding = [int(s) for s, h in zip(self.rig.serials, self.rig.drives.holding) if h]
         return {"joint_mrad": self.joint_motion * 1e3, "tip_mm": self.tip_motion * 1e3, "holding": holding,
-                "dof": len(self.rig.serials), "plant_s": self._plant_s}
+                "dof": len(self.rig.serials), "plant_s": self._plant_s,
+                "worst": None if self._worst is None else {"serial": self._worst[0], "at_plant_s": self._worst[1]}}
 
     # a person's hands, and faults ------------------------------------------------------------
     def command(self, text: str) -> str:

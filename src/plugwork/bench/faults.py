@@ -223,7 +223,7 @@ def case_hotplug(catalog: Catalog, arm: str, *, lockstep: bool = False) -> Figur
             out[f"hotplug_{name}_state"] = (_state(robot.rt, dof), "")
             phases = robot.rt.reconfigurations[-1].phases_ms
             out[f"hotplug_{name}_reenumerate_ms"] = (phases["read"], "ms, the bus read again (probe + SOEM)")
-            _say(f"hot-plug {name}: {m['joint_mrad']:.2f} mrad, {m['tip_mm']:.2f} mm, {took:.2f} s")
+            _say(f"hot-plug {name}: {m['joint_mrad']:.2f} mrad, {m['tip_mm']:.2f} mm, {took:.2f} s (most: {m['worst']})")
         out["hotplug_files"] = (_files(robot, catalog), "")
     return out
 

@@ -209,6 +209,12 @@ class Cia402Joint:
                     control = DISABLE_VOLTAGE
                 else:
                     self.resets += 1
+            elif control == ENABLE_OPERATION and hold:
+                # enabled, halted: the walk may end in "operation enabled" while the runtime holds
+                # (the statusword it goes by may be some cycles old: frames with a wrong working
+                # counter bring no inputs), and an enabled drive without the halt bit applies the
+                # target torque, 0 here, while the joint falls
+                control |= HALT
         self._control = control
         out = bytearray(self.setup.outputs.size)
         self.setup.outputs.pack({**self._outputs, CONTROLWORD: control, MODES: mode, TARGET_TORQUE: torque,
