@@ -158,3 +158,15 @@ def test_a_gripper_on_the_bus_opens_from_the_first_cycle_and_closes_through_its_
                 blind.actuate(serial, 0.0)
         finally:
             blind.close()
+
+
+@pytest.mark.parametrize("value, said", [("0.5", "expected 2 or 3 comma-separated numbers"),
+                                         ("0.5,0,2", "a side within 0.005..0.5 m"),
+                                         ("0.5,nan", "every value must be a finite number")])
+def test_serve_refuses_a_malformed_object_naming_the_option(capsys, value, said):
+    """`serve --object X,Y[,SIDE]`: a mistake is exit 2 naming --object, before anything starts."""
+    from plugwork.app.cli import main
+
+    code = main(["serve", "--object", value])
+    err = capsys.readouterr().err
+    assert code == 2 and "--object" in err and said in err, err
