@@ -4,8 +4,9 @@ them, and objects on the table for them to pick up.
 A gripper's drive takes a width and moves each finger towards it at the catalog's speed,
 pressing with at most the catalog's force (the MJCF's force-limited position loops); it
 reports the width its fingers stand at, and that it holds something when they stopped
-wider than it was told (bus.master.tool's `ToolReading`, as a tool on a bus reports). The objects are free boxes; they and the table
-collide with each other and with the robot, the robot not with the table.
+wider than it was told (bus.master.tool's `ToolReading`, as a tool on a bus reports). The
+objects are free boxes; they and the table collide with each other and with the robot, the
+robot not with the table.
 """
 
 from __future__ import annotations
