@@ -85,9 +85,7 @@ class ModelDesk:
         return {
             "model_version": version,
             "dof": robot.dof,
-            "chains": [{"name": c.name, "tip": c.tip, "joints": list(c.joints), "tool": c.tool_kind,
-                        "tool_command": c.actuation and c.actuation.command, "tool_stroke": c.actuation and c.actuation.stroke}
-                       for c in robot.chains],
+            "chains": [_chain(c) for c in robot.chains],
             "joints": [{"name": j.name, "serial": j.serial, "lower": j.lower, "upper": j.upper, "velocity": j.velocity,
                         "effort": j.effort} for j in robot.joints],
             "modules": modules,
@@ -114,3 +112,12 @@ class ModelDesk:
                             "remodelled", serial=serial, omega_deg=omega_deg)
             return {"serial": serial, "omega_deg": omega_deg}
         return self.door.call(fn)
+
+
+def _chain(c) -> dict:
+    """A chain as the robot's description gives it, with what its tool takes and its fingers."""
+    a = c.actuation
+    f = a.fingers if a is not None else None
+    return {"name": c.name, "tip": c.tip, "joints": list(c.joints), "tool": c.tool_kind, "tool_body": c.tool,
+            "tool_command": a and a.command, "tool_stroke": a and a.stroke,
+            "tool_fingers": f and {"xyz": list(f.origin.xyz), "rpy": list(f.origin.rpy), "size": list(f.size)}}

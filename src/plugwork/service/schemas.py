@@ -197,6 +197,9 @@ class ChainOut(BaseModel):
     tool_command: Literal["width", "open_close"] | None = Field(
         None, description="what its tool takes (POST /tool), if it acts: a width, or only open and close")
     tool_stroke: float | None = Field(None, description="m, its tool's widest opening")
+    tool_body: str | None = Field(None, description="the tool's body (URDF link)")
+    tool_fingers: dict | None = Field(None, description="its fingers, to draw them: origin (xyz, rpy in the tool's "
+                                      "body), size of one finger's box (m)")
 
 
 class JointOut(BaseModel):

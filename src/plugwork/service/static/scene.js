@@ -230,7 +230,34 @@ export async function loadModel() {
   robot3d = model;
   robot3d.name = 'robot';
   scene.add(robot3d);
+  addFingers();
   redraw();
+}
+
+// A gripper's fingers (the URDF has none: they are the module's own), where its drive says.
+const FINGER_MATERIAL = new THREE.MeshStandardMaterial({ color: '#3a3a40' });
+let fingers = [];  // [tip, stroke, thickness, left, right]
+function addFingers() {
+  fingers = [];
+  for (const c of app.robot ? app.robot.chains : []) {
+    const f = c.tool_fingers, link = f && robot3d.links[c.tool_body];
+    if (!link) continue;
+    const frame = new THREE.Group();
+    frame.position.set(...f.xyz);
+    frame.rotation.set(...f.rpy, 'ZYX');  // URDF's roll, pitch, yaw: about the fixed X, Y, Z
+    const [left, right] = [0, 1].map(() => new THREE.Mesh(new THREE.BoxGeometry(...f.size), FINGER_MATERIAL));
+    frame.add(left, right);
+    link.add(frame);
+    fingers.push([c.tip, c.tool_stroke, f.size[1], left, right]);
+  }
+}
+
+function showFingers(tools) {
+  for (const [tip, stroke, thickness, left, right] of fingers) {
+    const width = tools && tools[tip] ? tools[tip].width : stroke;
+    left.position.y = width / 2 + thickness / 2;
+    right.position.y = -(width / 2 + thickness / 2);
+  }
 }
 
 function sheetPoint(sheet, u, v, lift = 0) {
@@ -311,7 +338,9 @@ export function showState(s) {
     if (fits) d.limitMargin = Math.min(d.limitMargin, ...app.robot.joints.map((j, i) => Math.min(s.q[i] - j.lower, j.upper - s.q[i])));
   }
   showObjects(s.objects);
-  const placed = Object.values(s.objects || {}).map((o) => o.position.map((x) => x.toFixed(4)).join()).join();
+  showFingers(s.tools);
+  const placed = Object.values(s.objects || {}).map((o) => o.position.map((x) => x.toFixed(4)).join()).join()
+    + Object.values(s.tools || {}).map((t) => t.width.toFixed(4)).join();
   const now = `${s.q.map((x) => x.toFixed(5)).join()} ${handle.visible} ${handle.position.toArray().map((x) => x.toFixed(4)).join()} ${placed}`;
   if (now !== shown) { shown = now; redraw(); }
   const pen = app.drawing && s.tips[app.drawing.frame];
