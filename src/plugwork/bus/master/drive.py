@@ -222,18 +222,24 @@ class Cia402Joint:
         return bytes(out)
 
 
+def catalog_entry(catalog, slave: SlaveRecord):
+    """The catalog's description of a slave on the bus, by its identity (None if it has none);
+    a LiveCatalog as it is now."""
+    now = catalog.current() if hasattr(catalog, "current") else catalog
+    return now.find(slave.vendor_id, slave.product_code, slave.revision)
+
+
 def cia402_expectation(catalog) -> Callable[[SlaveRecord], Expected | None]:
     """What the catalog says of each CiA 402 drive on a bus (SOEM backend's `expect`): its
     units, how it holds and what more it maps, by the slave's product code (None where it
     says nothing)."""
     def expect(slave: SlaveRecord) -> Expected | None:
-        now = catalog.current() if hasattr(catalog, "current") else catalog  # a LiveCatalog as it is now
-        desc = now.find(slave.vendor_id, slave.product_code, slave.revision)
+        desc = catalog_entry(catalog, slave)
         joint = desc.joint if desc is not None else None
         if joint is None or joint.drive.cia402 is None:
             return None
         c = joint.drive.cia402
-        return Expected(Scaling(c.counts_per_revolution, joint.gear_ratio, c.rated_torque), c.hold,
+        return Expected(Scaling.of_joint(joint), c.hold,
                         tuple((o.name, (o.object, o.subindex, o.bits)) for o in c.inputs),
                         tuple((o.name, (o.object, o.subindex, o.bits), o.value) for o in c.outputs))
 

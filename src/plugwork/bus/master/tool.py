@@ -10,6 +10,7 @@ from typing import Callable
 from ..snapshot import SlaveRecord
 
 from ..standard.layout import tool_bytes, tool_width
+from .drive import catalog_entry
 
 #: a tool has stopped when its width changed less than this over the last STOP_CYCLES (m)
 STOPPED_WITHIN, STOP_CYCLES = 2e-4, 20
@@ -65,8 +66,7 @@ def tool_expectation(catalog) -> Callable[[SlaveRecord], object | None]:
     tools writes "open" into their outputs from the first cycle, never the zeros of a fresh
     process image (a width of 0 closes a gripper)."""
     def expect(slave: SlaveRecord):
-        now = catalog.current() if hasattr(catalog, "current") else catalog  # a LiveCatalog as it is now
-        desc = now.find(slave.vendor_id, slave.product_code, slave.revision)
+        desc = catalog_entry(catalog, slave)
         return desc.actuation if desc is not None else None
 
     return expect

@@ -92,8 +92,7 @@ def cia402_device(desc: ModuleDescription) -> Cia402Device | None:
     joint = desc.joint
     if joint is None or joint.drive.cia402 is None:
         return None
-    c = joint.drive.cia402
-    return Cia402Device(Scaling(c.counts_per_revolution, joint.gear_ratio, c.rated_torque))
+    return Cia402Device(Scaling.of_joint(joint))
 
 
 def port_of(desc: ModuleDescription, connector: str) -> tuple[int, int]:

@@ -127,6 +127,12 @@ class Scaling:
     gear_ratio: float
     rated_torque: float
 
+    @classmethod
+    def of_joint(cls, joint) -> "Scaling":
+        """The units a joint module's catalog entry gives its CiA 402 drive (`joint.drive.cia402`)."""
+        c = joint.drive.cia402
+        return cls(c.counts_per_revolution, joint.gear_ratio, c.rated_torque)
+
     def position(self, counts: int) -> float:
         """rad at the output."""
         return counts * 2 * math.pi / (self.counts_per_revolution * self.gear_ratio)
