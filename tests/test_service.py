@@ -447,26 +447,31 @@ def test_stream_rate_and_origin_check(client):
 
 
 def test_page_needs_the_token_and_ships_its_assets(client):
-    assert client.get("/").status_code == 401
-    page = client.get(f"/?token={TOKEN}")
-    assert page.status_code == 200 and "/static/app.js" in page.text and "importmap" in page.text
-    assert "https://" not in page.text and "http://" not in page.text  # nothing from a CDN
-    for asset in ("/static/app.js", "/static/vendor/three/three.module.min.js", "/static/vendor/urdf-loader/URDFLoader.js",
-                  "/static/vendor/uplot/uPlot.iife.min.js"):
-        assert client.get(asset).status_code == 200, asset
-    # the app's own modules, as the browser finds them: the page's scripts and what each imports
-    import re
+    """The page: refused without the token, served with it (which leaves the token in a cookie on
+    this module's shared client: taken away after, so that no other test finds it there)."""
+    try:
+        assert client.get("/").status_code == 401
+        page = client.get(f"/?token={TOKEN}")
+        assert page.status_code == 200 and "/static/app.js" in page.text and "importmap" in page.text
+        assert "https://" not in page.text and "http://" not in page.text  # nothing from a CDN
+        for asset in ("/static/app.js", "/static/vendor/three/three.module.min.js", "/static/vendor/urdf-loader/URDFLoader.js",
+                      "/static/vendor/uplot/uPlot.iife.min.js"):
+            assert client.get(asset).status_code == 200, asset
+        # the app's own modules, as the browser finds them: the page's scripts and what each imports
+        import re
 
-    todo, seen = re.findall(r'src="(/static/[\w.]+\.js)"', page.text), set()
-    while todo:
-        module = todo.pop()
-        if module in seen:
-            continue
-        seen.add(module)
-        r = client.get(module)
-        assert r.status_code == 200 and "javascript" in r.headers["content-type"], module
-        todo += re.findall(r"from '(/static/[\w.]+\.js)'", r.text)
-    assert {"/static/app.js", "/static/ui.js", "/static/scene.js", "/static/teaching.js", "/static/modules.js"} <= seen
+        todo, seen = re.findall(r'src="(/static/[\w.]+\.js)"', page.text), set()
+        while todo:
+            module = todo.pop()
+            if module in seen:
+                continue
+            seen.add(module)
+            r = client.get(module)
+            assert r.status_code == 200 and "javascript" in r.headers["content-type"], module
+            todo += re.findall(r"from '(/static/[\w.]+\.js)'", r.text)
+        assert {"/static/app.js", "/static/ui.js", "/static/scene.js", "/static/teaching.js", "/static/modules.js"} <= seen
+    finally:
+        client.cookies.clear()
 
 
 def test_rig_endpoints_are_404_on_a_real_bus(catalog):
