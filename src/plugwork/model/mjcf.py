@@ -3,8 +3,8 @@ armature and velocity limits; see the project's design notes).
 
 Bodies and frames keep their URDF names (frames become sites), each actuated joint gets a
 motor with the catalog's torque limit, a gripper whose catalog entry gives its fingers gets
-them (two slide joints, each on a force-limited position loop: the module's own drive), and damping, friction loss and armature come from
-the catalog. Robot geoms collide with the environment (contype 2 / conaffinity 1) but not
+them (two slide joints, each on a force-limited position loop: the module's own drive), and
+damping, friction loss and armature come from the catalog. Robot geoms collide with the environment (contype 2 / conaffinity 1) but not
 with each other; visual geoms never collide. For MuJoCo's viewer the file brings a light,
 a floor to stand on (drawn only: it collides with nothing, so the plant is the same with
 or without it) and a `home` keyframe.

@@ -305,7 +305,6 @@ class RobotHost:
         self._data = robot.dynamics.data  # _publish runs in the loop thread
         self._tip_ids = {c.tip: robot.dynamics.frame_id(c.tip) for c in robot.chains}
         self._tool_tips = {c.tool_serial: c.tip for c in robot.chains if c.actuation is not None}
-        self._objects = bool(getattr(self.rt.backend, "objects", lambda: None)())
 
     def _publish(self) -> None:
         rt, api = self.rt, self.rt.api
@@ -323,7 +322,7 @@ class RobotHost:
             getattr(rt.backend, "dc_sync_error_ns", None),
             rt.backend.drive_inputs() if hasattr(rt.backend, "drive_inputs") else None,
             self._tools(rt.backend),
-            rt.backend.objects() if self._objects else None,
+            rt.backend.objects() if hasattr(rt.backend, "objects") else None,
         )
         if self.publish_to is not None:
             self.publish_to(self.state)

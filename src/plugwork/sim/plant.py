@@ -237,10 +237,6 @@ class Plant:
         """What each gripper's drive reports, by its unit's serial."""
         return self.grippers.readings(self.data)
 
-    def body_position(self, body: str) -> np.ndarray:
-        """A body's world position (an object on the table: for the simulation's own checks)."""
-        return self.data.xpos[self.model.body(body).id].copy()
-
     def objects(self) -> dict[str, dict]:
         """The objects on the table as a view shows them: centre (m), orientation (w, x, y, z), sides (m)."""
         d = self.data

@@ -86,8 +86,7 @@ class Grippers:
     def step(self, data: mujoco.MjData, dt: float) -> None:
         """Each finger's target one step nearer to its command, at the drive's speed."""
         for g in self._tools.values():
-            goal = (g.stroke - g.command) / 2  # how far each finger goes in from open
-            g.target += float(np.clip(goal - g.target, -g.speed * dt, g.speed * dt))
+            g.target += float(np.clip(g.goal - g.target, -g.speed * dt, g.speed * dt))
             data.ctrl[g.act] = g.target
 
     def readings(self, data: mujoco.MjData) -> dict[int, ToolReading]:
@@ -95,7 +94,7 @@ class Grippers:
         out = {}
         for serial, g in self._tools.items():
             width = g.stroke - float(data.qpos[g.q].sum())
-            stopped = float(np.abs(data.qvel[g.v]).max()) < STOPPED_SPEED and g.target == (g.stroke - g.command) / 2
+            stopped = float(np.abs(data.qvel[g.v]).max()) < STOPPED_SPEED and g.target == g.goal
             out[serial] = judged(width, g.command, stopped)
         return out
 
@@ -109,3 +108,8 @@ class _Gripper:
     act: np.ndarray
     command: float  # the width it was told (m)
     target: float = 0.0  # each finger's position target (m in from open)
+
+    @property
+    def goal(self) -> float:
+        """How far each finger goes in from open for the width it was told."""
+        return (self.stroke - self.command) / 2

@@ -24,7 +24,7 @@ from . import dc, probe
 from . import drive
 from ..standard import cia402
 from .poll import Poll
-from ..standard.layout import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT, tool_entries
+from ..standard.layout import CONTROLWORD_HALT, INPUT_FORMAT, OUTPUT_FORMAT, entry_bytes, tool_entries
 from .tool import ToolIO, ToolReading, tool_expectation
 from ..standard.objects import IDENTITY, IDENTITY_SERIAL, UNSUPPORTED_ACCESS, ObjectError, emergency_text
 from ..standard import registers as R
@@ -463,6 +463,7 @@ class SoemBackend:
         self.phase: dc.PhaseLock | None = None
         self.expect = expect  # the catalog's units for the CiA 402 drives (None: the drives' own)
         self.expect_tool = tools
+        self._tools: dict[int, ToolIO] = {}  # the tools on the bus, by unit serial (`_find_tools`)
         self.trust_catalog = trust_catalog
         self._warned: set[str] = set()
         self.timeout = cycle_timeout_us
@@ -777,11 +778,11 @@ class SoemBackend:
             actuation = self.expect_tool(rec) if self.expect_tool is not None and i not in drives else None
             if actuation is None:
                 continue
-            outputs, inputs = (sum(e[3] for e in entries) // 8 for entries in tool_entries(actuation))
+            outputs, inputs = map(entry_bytes, tool_entries(actuation))
             if (len(s.output), len(s.input)) != (outputs, inputs):
                 raise SoemError(f"{self.ifname}: slave {i + 1} ({s.name}): SOEM mapped {len(s.output)} output and "
                                 f"{len(s.input)} input bytes; its catalog actuation lays out {outputs} and {inputs}")
-            before = getattr(self, "_tools", {}).get(rec.serial)
+            before = self._tools.get(rec.serial)
             found[rec.serial] = ToolIO(actuation, before.command if before else actuation.stroke, slave=s)
         return found
 
@@ -796,7 +797,7 @@ class SoemBackend:
             io.command = width
 
     def tools(self) -> dict[int, ToolReading]:
-        """What each commanded tool reports, by unit serial."""
+        """What each tool the catalog names on this bus reports, by unit serial."""
         return {serial: io.reading() for serial, io in self._tools.items()}
 
     def write(self, tau: np.ndarray, hold: np.ndarray | None = None) -> None:

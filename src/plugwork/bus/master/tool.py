@@ -40,7 +40,7 @@ class ToolIO:
 
     actuation: object  # catalog.schema.Actuation
     command: float
-    slave: object = None  # pysoem's slave, whose process data it is
+    slave: object  # pysoem's slave, whose process data it is
     recent: deque = field(default_factory=lambda: deque(maxlen=STOP_CYCLES))
 
     def output(self) -> bytes:

@@ -16,7 +16,7 @@ from ..standard import registers as R
 from .cia402_device import Cia402Device, Cia402Drive
 from .coe import SdoServer
 from .dc_clock import DcClock
-from ..standard.layout import CONTROLWORD_HALT, INPUT_FORMAT, INPUTS, OUTPUT_FORMAT, OUTPUTS
+from ..standard.layout import CONTROLWORD_HALT, INPUT_FORMAT, INPUTS, OUTPUT_FORMAT, OUTPUTS, entry_bytes
 from ..standard.objects import module_objects
 
 
@@ -65,10 +65,6 @@ def _pdo(index: int, sm: int, entries) -> bytes:
     return head + b"".join(struct.pack("<HBBBBH", e[1], e[4] if len(e) > 4 else 0, 0, e[2], e[3], 0) for e in entries)
 
 
-def _bytes(entries) -> int:
-    return sum(e[3] for e in entries) // 8
-
-
 def _sync_managers(identity: SiiIdentity, drive: Cia402Device | None, tool: tuple | None) -> bytes:
     """The SII's sync manager category: the mailbox's (or none), then the process data's
     (a CiA 402 drive's at the size of its mapping as it ships, a tool's as its entries)."""
@@ -79,7 +75,7 @@ def _sync_managers(identity: SiiIdentity, drive: Cia402Device | None, tool: tupl
         sm = [struct.pack("<HHBBBB", 0, 0, 0, 0, 0, 0)] * 2
     if identity.process_data:
         sizes = ((l.size for l in Cia402Drive.shipped_layouts(drive)) if drive is not None
-                 else (_bytes(tool[0]), _bytes(tool[1])) if tool is not None
+                 else (entry_bytes(tool[0]), entry_bytes(tool[1])) if tool is not None
                  else (struct.calcsize(OUTPUT_FORMAT), struct.calcsize(INPUT_FORMAT)))
         out, inp = sizes
         sm += [struct.pack("<HHBBBB", R.SM2_OUTPUTS, out, 0x64, 0, 1, 3),  # buffered, written by master
@@ -367,7 +363,7 @@ class Esc:
 
     def tool_output(self) -> bytes:
         """A tool's outputs as the master last wrote them."""
-        return bytes(self.mem[R.SM2_OUTPUTS : R.SM2_OUTPUTS + _bytes(self.tool[0])])
+        return bytes(self.mem[R.SM2_OUTPUTS : R.SM2_OUTPUTS + entry_bytes(self.tool[0])])
 
     def al_state(self) -> int:
         """The application-layer state (INIT, PRE-OP, SAFE-OP, OP)."""

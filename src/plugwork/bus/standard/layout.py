@@ -30,6 +30,11 @@ def tool_entries(actuation) -> tuple[tuple, tuple]:
     return entries("command", actuation.output), entries("reading", actuation.input)
 
 
+def entry_bytes(entries) -> int:
+    """The bytes a process image of (name, object, data type, bits, ...) entries takes."""
+    return sum(e[3] for e in entries) // 8
+
+
 def tool_bytes(entry, width: float, stroke: float) -> bytes:
     """A width (m) as a tool's entry carries it: a REAL, or one bit (1: closed, below half its stroke)."""
     return struct.pack("<f", width) if entry.bits == 32 else bytes([width < stroke / 2])
